@@ -1,0 +1,53 @@
+"""Reading ROS 2 parameter files (``--ros-args --params-file``) without rclpy.
+
+A parameter file maps node names (``sea_monitor``, ``/ns/sea_monitor`` or the wildcard ``/**``)
+to ``{ros__parameters: {...}}``. :func:`load_node_parameters` returns the merged
+``ros__parameters`` of one node, wildcard sections first, as rcl does.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from .params import ParameterError
+
+
+def load_node_parameters(path, node_name: str) -> dict:
+    """Return the ``ros__parameters`` that the file gives node ``node_name``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The YAML parameter file.
+    node_name : str
+        Node name without namespace (``sea_monitor``).
+
+    Raises
+    ------
+    ParameterError
+        When the file cannot be read or parsed, or has no section for the node.
+    """
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read parameter file: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(document, dict):
+        raise ParameterError(f"{path}: expected a mapping of node names to ros__parameters")
+    merged = {}
+    found = False
+    for key in ("/**", node_name, f"/{node_name}"):
+        section = document.get(key)
+        if section is None:
+            continue
+        found = True
+        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
+            raise ParameterError(f"{path}: section {key!r} has no ros__parameters mapping")
+        merged.update(section["ros__parameters"])
+    if not found:
+        raise ParameterError(f"{path}: no section for node {node_name!r} "
+                             f"(have: {', '.join(map(str, document))})")
+    return merged

@@ -1,0 +1,120 @@
+"""Residual generators of the three SEA constraints, eqs. (12), (13), (14).
+
+Sign convention (DESIGN section 2): ``tau_sea > 0`` acts on the load towards increasing
+``theta_l``, and the spring deflects by ``theta_m / G_r - theta_l``. The paper's eqs. (3), (12)
+write the deflection the other way round; with this convention every residual is zero when the
+model holds and the sensors are right.
+
+Each generator is stateful (its filters) and processes chunks of samples; chunking does not change
+the output. ``inputs`` names the signals it reads, ``settling_time_s`` how long its filters take to
+forget a start that was not in steady state.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from .filters import (SosFilter, differentiator_sos, first_order_lowpass_sos, settling_time_s,
+                      tustin_sos)
+from .params import JointParams, MonitorSettings
+
+
+class TorsionalSpring:
+    """Torsional spring constraint, eqs. (3)/(12).
+
+    ``r1 = K_eq (theta_m / G_r - theta_l) - tau_sea``  [N·m]
+    """
+
+    name = "torsional_spring"
+    inputs = ("theta_m", "theta_l", "tau_sea")
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        self._k_eq = joint.k_eq
+        self._g_r = joint.gear_ratio
+        self.settling_time_s = 0.0
+
+    def reset(self) -> None:
+        """Nothing to forget: the constraint is algebraic."""
+
+    def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Residual for a chunk; ``x`` maps each of :attr:`inputs` to an array of shape (n,)."""
+        return self._k_eq * (x["theta_m"] / self._g_r - x["theta_l"]) - x["tau_sea"]
+
+
+class JointDynamics:
+    """Joint dynamics constraint, eqs. (8)/(13).
+
+    ``r2 = tau_sea - H_i(s) i_m + H_l(s) theta_l``  [N·m] with
+    ``H_i = K_T G_r K_SEA / (J s^2 + B s + K_SEA)`` and
+    ``H_l = K_SEA (J s^2 + B s) / (J s^2 + B s + K_SEA)``, each discretised by Tustin at the
+    nominal sample rate. Both start in steady state: ``H_i`` at ``K_T G_r i_m[0]``, ``H_l`` at 0.
+    """
+
+    name = "joint_dynamics"
+    inputs = ("theta_l", "tau_sea", "i_m")
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        fs = settings.sample_rate_hz
+        j, b, k = joint.inertia, joint.damping, joint.k_sea
+        den = [j, b, k]
+        self._h_i = SosFilter(tustin_sos([joint.k_t * joint.gear_ratio * k], den, fs))
+        self._h_l = SosFilter(tustin_sos([k * j, k * b, 0.0], den, fs))
+        self.settling_time_s = max(settling_time_s(f.sos, fs) for f in (self._h_i, self._h_l))
+
+    def reset(self) -> None:
+        """Forget the filter states; the next sample starts them in steady state."""
+        self._h_i.reset()
+        self._h_l.reset()
+
+    def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Residual for a chunk; ``x`` maps each of :attr:`inputs` to an array of shape (n,)."""
+        return x["tau_sea"] - self._h_i.process(x["i_m"]) + self._h_l.process(x["theta_l"])
+
+
+class ElectricalMotor:
+    """Electrical motor constraint, eqs. (10)/(11)/(14).
+
+    ``r3 = v_m - R i_m - L di_m/dt - K_e dtheta_m``  [V]
+
+    The derivatives come from the band-limited differentiator ``w s / (s + w)``
+    (:func:`~sea_diagnostics.filters.differentiator_sos`, ``w`` from
+    ``differentiator.cutoff_hz``), and the other terms pass through the matching first-order
+    low-pass ``w / (s + w)``. The residual is thus eq. (10) low-passed as a whole: the terms keep
+    their relative timing, so acceleration does not show up as a residual. With
+    ``velocity_source: differentiate`` the motor velocity is the derivative of ``theta_m``;
+    with ``measured`` it is the ``dtheta_m`` reading, low-passed with the other terms.
+    ``L = 0`` gives eq. (11).
+    """
+
+    name = "electrical_motor"
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        fs, fc = settings.sample_rate_hz, settings.differentiator_cutoff_hz
+        self._r, self._l, self._k_e = joint.resistance, joint.inductance, joint.k_e
+        self._measured = joint.velocity_source == "measured"
+        self.inputs = ("dtheta_m" if self._measured else "theta_m", "i_m", "v_m")
+        self._lowpass = SosFilter(first_order_lowpass_sos(fc, fs))
+        self._derivative = SosFilter(differentiator_sos(fc, fs))
+        self.settling_time_s = settling_time_s(self._lowpass.sos, fs)
+
+    def reset(self) -> None:
+        """Forget the filter states; the next sample starts them in steady state."""
+        self._lowpass.reset()
+        self._derivative.reset()
+
+    def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Residual for a chunk; ``x`` maps each of :attr:`inputs` to an array of shape (n,)."""
+        i_m = x["i_m"]
+        if self._measured:
+            static = x["v_m"] - self._r * i_m - self._k_e * x["dtheta_m"]
+            flux = self._l * i_m
+        else:
+            static = x["v_m"] - self._r * i_m
+            # d/dt (L i_m + K_e theta_m): one differentiator serves both terms.
+            flux = self._l * i_m + self._k_e * x["theta_m"]
+        return self._lowpass.process(static) - self._derivative.process(flux)
+
+
+GENERATORS = {c.name: c for c in (TorsionalSpring, JointDynamics, ElectricalMotor)}
+"""Residual generator class of each constraint name."""

@@ -1,0 +1,183 @@
+"""Threshold detector with warm-up, warn band, minimum violation time, latch and reset.
+
+The detector works on chunks of samples with vectorised numpy operations and carries its state
+from one chunk to the next, so that one sample at a time, chunks of any size, and one whole array
+give the same decisions.
+
+Rules, for each sample ``k`` with stamp ``t[k]`` [s] and filtered residual ``e[k]``:
+
+- before ``warmup_end = t_first + warmup_s`` the sample is in warm-up: no threshold decision;
+- the sample is *over* when it is past warm-up and ``e > threshold`` (the paper prints ``<=`` in
+  eqs. (12)-(14); it means a violation when the filtered residual exceeds the threshold), or when
+  its inputs were invalid (non-finite readings count at once, even during warm-up);
+- a fault is raised when the current run of *over* samples has lasted ``min_violation_s``
+  (``0`` raises on the first sample over);
+- with ``latch`` the fault stays raised until :meth:`Detector.reset`, otherwise it clears on the
+  first sample that is not over.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class Level(enum.IntEnum):
+    """Decision of one sample. The ROS node maps these to DiagnosticStatus levels."""
+
+    OK = 0
+    WARN = 1
+    FAULT = 2
+    WARMUP = 3
+
+
+# Stamps are multiples of the sample period in floating point; a run that has lasted
+# min_violation_s up to rounding must count.
+_TIME_EPS_S = 1e-9
+
+
+@dataclass
+class DetectorState:
+    """State carried between chunks. Times are sample stamps [s]; ``nan`` means none yet."""
+
+    warmup_end_s: float = math.nan
+    last_over: bool = False
+    run_start_s: float = math.nan
+    latched: bool = False
+    first_violation_s: float = math.nan
+    detection_s: float = math.nan
+    peak: float = math.nan
+    last_e: float = math.nan
+    last_invalid: bool = False
+
+
+@dataclass
+class Decisions:
+    """Per-sample output of :meth:`Detector.process`, arrays of shape (n,)."""
+
+    level: np.ndarray
+    fault: np.ndarray
+
+
+class Detector:
+    """Decides, sample by sample, whether one constraint is violated.
+
+    Parameters
+    ----------
+    threshold : float
+        Violation threshold on the filtered residual, in the residual's unit (> 0).
+    warn_fraction : float
+        WARN above ``warn_fraction * threshold``, in (0, 1].
+    min_violation_s : float
+        Time a violation must last before a fault [s], >= 0.
+    latch : bool
+        Keep a raised fault until :meth:`reset`.
+    warmup_s : float
+        Time after the first sample during which no threshold decision is made [s], >= 0.
+    """
+
+    def __init__(self, threshold: float, warn_fraction: float, min_violation_s: float,
+                 latch: bool, warmup_s: float):
+        self.threshold = float(threshold)
+        self.warn_level = float(warn_fraction) * self.threshold
+        self.min_violation_s = float(min_violation_s)
+        self.latch = bool(latch)
+        self.warmup_s = float(warmup_s)
+        self.state = DetectorState()
+
+    def restart(self) -> None:
+        """Forget everything, latched faults included; the next sample starts a warm-up."""
+        self.state = DetectorState()
+
+    def process(self, t: np.ndarray, e: np.ndarray, invalid: np.ndarray) -> Decisions:
+        """Decide a chunk.
+
+        Parameters
+        ----------
+        t : ndarray, shape (n,)
+            Sample stamps [s], increasing.
+        e : ndarray, shape (n,)
+            Filtered residual magnitudes; ignored where ``invalid``.
+        invalid : ndarray of bool, shape (n,)
+            Samples whose inputs were not all finite.
+
+        Returns
+        -------
+        Decisions
+        """
+        st = self.state
+        n = t.size
+        if n == 0:
+            return Decisions(np.zeros(0, dtype=np.int8), np.zeros(0, dtype=bool))
+        if math.isnan(st.warmup_end_s):
+            st.warmup_end_s = float(t[0]) + self.warmup_s
+        warm = t >= st.warmup_end_s
+        with np.errstate(invalid="ignore"):
+            above = e > self.threshold
+            warn = e > self.warn_level
+        over = (warm & above) | invalid
+
+        # Start stamp of the run of over-samples each sample belongs to.
+        prev_over = np.empty(n, dtype=bool)
+        prev_over[0] = st.last_over
+        prev_over[1:] = over[:-1]
+        starts = over & ~prev_over
+        idx = np.maximum.accumulate(np.where(starts, np.arange(n), -1))
+        run_start = np.where(idx >= 0, t[np.maximum(idx, 0)], st.run_start_s)
+        run_start = np.where(over, run_start, np.nan)
+        with np.errstate(invalid="ignore"):
+            fault_now = over & (t - run_start >= self.min_violation_s - _TIME_EPS_S)
+
+        if self.latch:
+            fault = np.logical_or.accumulate(fault_now) | st.latched
+        else:
+            fault = fault_now
+        if math.isnan(st.detection_s) and fault_now.any():
+            k = int(np.argmax(fault_now))
+            st.detection_s = float(t[k])
+            st.first_violation_s = float(run_start[k])
+
+        level = np.where(fault, Level.FAULT,
+                         np.where(~warm, Level.WARMUP,
+                                  np.where(warn & ~invalid, Level.WARN, Level.OK))).astype(np.int8)
+
+        counted = warm & ~invalid
+        if counted.any():
+            chunk_peak = float(np.max(e[counted]))
+            st.peak = chunk_peak if math.isnan(st.peak) else max(st.peak, chunk_peak)
+        st.last_over = bool(over[-1])
+        st.run_start_s = float(run_start[-1])
+        st.latched = bool(fault[-1])
+        st.last_e = float(e[-1])
+        st.last_invalid = bool(invalid[-1])
+        return Decisions(level=level, fault=fault)
+
+    @property
+    def violated(self) -> bool:
+        """Whether the last sample was over threshold or invalid."""
+        return self.state.last_over
+
+    def reset(self) -> tuple[bool, str]:
+        """Clear a latched fault if the last sample is no longer over threshold.
+
+        Returns
+        -------
+        success : bool
+        reason : str
+            Why the reset was refused, or what was cleared.
+        """
+        st = self.state
+        if st.last_invalid:
+            return False, "inputs still invalid (non-finite readings)"
+        if st.last_over:
+            return False, (f"filtered residual {st.last_e:.6g} still above threshold "
+                           f"{self.threshold:.6g}")
+        was = st.latched
+        st.latched = False
+        st.first_violation_s = math.nan
+        st.detection_s = math.nan
+        st.peak = math.nan
+        st.run_start_s = math.nan
+        return True, "fault cleared" if was else "no fault latched"

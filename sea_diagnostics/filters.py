@@ -1,0 +1,130 @@
+"""IIR filters in second-order sections with explicit state.
+
+A filter is a description (its ``sos`` array, shape ``(n_sections, 6)`` as in scipy.signal) and a
+state (``zi``, shape ``(n_sections, 2)``). :class:`SosFilter` holds both and starts in steady state
+for its first input sample, so that a constant signal passes without a start-up transient whatever
+its value (DESIGN section 3). Processing a signal in chunks of any size gives the same output as
+processing it in one pass, because the state is carried exactly from one call to the next.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import signal
+
+
+def tustin_sos(num, den, fs: float) -> np.ndarray:
+    """Discretise a continuous transfer function with the bilinear (Tustin) transform.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Polynomial coefficients in s, highest power first.
+    fs : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    sos : ndarray, shape (n_sections, 6)
+    """
+    numd, dend = signal.bilinear(np.atleast_1d(num), np.atleast_1d(den), fs=fs)
+    # First-order systems give a single section with zero second-order terms.
+    return signal.tf2sos(numd, dend)
+
+
+def butter_lowpass_sos(cutoff_hz: float, fs: float, order: int = 2) -> np.ndarray:
+    """Butterworth low-pass, the residual filter of eqs. (12)-(14).
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        -3 dB frequency [Hz], below ``fs / 2``.
+    fs : float
+        Sample rate [Hz].
+    order : int
+        Filter order; the paper uses 2.
+    """
+    return signal.butter(order, cutoff_hz, btype="low", fs=fs, output="sos")
+
+
+def first_order_lowpass_sos(cutoff_hz: float, fs: float) -> np.ndarray:
+    """``w / (s + w)`` with ``w = 2 pi cutoff_hz``, Tustin at ``fs``."""
+    w = 2.0 * math.pi * cutoff_hz
+    return tustin_sos([w], [1.0, w], fs)
+
+
+def differentiator_sos(cutoff_hz: float, fs: float) -> np.ndarray:
+    """Band-limited differentiator ``w s / (s + w)``, Tustin at ``fs``.
+
+    Its output is the derivative of its input, low-passed by the same first-order filter as
+    :func:`first_order_lowpass_sos`, so a signal and a derivative filtered with the pair have the
+    same delay. Gain at DC is zero; at ``fs / 2`` it is ``2 fs`` [1/s].
+    """
+    w = 2.0 * math.pi * cutoff_hz
+    return tustin_sos([w, 0.0], [1.0, w], fs)
+
+
+def settling_time_s(sos: np.ndarray, fs: float, fraction: float = 1e-3) -> float:
+    """Time for the slowest pole's envelope to decay to ``fraction`` of its start [s].
+
+    Parameters
+    ----------
+    sos : ndarray, shape (n_sections, 6)
+    fs : float
+        Sample rate [Hz].
+    fraction : float
+        Residual fraction of a transient, in (0, 1).
+    """
+    poles = np.concatenate([np.roots(s[3:]) for s in np.atleast_2d(sos)])
+    radius = float(np.max(np.abs(poles))) if poles.size else 0.0
+    if radius == 0.0:
+        return 0.0
+    if radius >= 1.0:
+        raise ValueError(f"filter is not stable: pole radius {radius:.6f} >= 1")
+    return math.log(fraction) / math.log(radius) / fs
+
+
+class SosFilter:
+    """A stateful filter in second-order sections.
+
+    Parameters
+    ----------
+    sos : array_like, shape (n_sections, 6)
+        The filter, as returned by :func:`scipy.signal.butter` with ``output="sos"``.
+
+    Notes
+    -----
+    The state is ``None`` until the first sample; it is then set with
+    :func:`scipy.signal.sosfilt_zi` scaled by that sample, which is the state the filter would
+    have after an infinitely long constant input of that value.
+    """
+
+    def __init__(self, sos):
+        self.sos = np.array(sos, dtype=float, copy=True)
+        self._zi_unit = signal.sosfilt_zi(self.sos)
+        self.zi = None
+
+    def reset(self) -> None:
+        """Forget the state; the next sample starts the filter in steady state again."""
+        self.zi = None
+
+    def process(self, x: np.ndarray) -> np.ndarray:
+        """Filter a chunk of samples and keep the final state.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,)
+            Input samples, finite.
+
+        Returns
+        -------
+        y : ndarray, shape (n,)
+        """
+        x = np.asarray(x, dtype=float)
+        if x.size == 0:
+            return x.copy()
+        if self.zi is None:
+            self.zi = self._zi_unit * x[0]
+        y, self.zi = signal.sosfilt(self.sos, x, zi=self.zi)
+        return y

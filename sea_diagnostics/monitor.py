@@ -1,0 +1,163 @@
+"""The per-joint pipeline: residual generator, evaluation and detector for each constraint.
+
+:class:`JointMonitor` is the one algorithm that both the ROS node (one sample at a time) and the
+offline tools (whole recordings) run. Invalid readings (NaN or inf) are a failed sensor: every
+enabled constraint that reads that signal is *over* on that sample and raises its fault (latched
+when ``latch_faults``); its filters are fed the last valid reading so their state stays finite, and
+its residual is reported as NaN there.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constraints import GENERATORS
+from .detector import Detector, DetectorState
+from .evaluation import ResidualEvaluator
+from .params import JointParams, MonitorSettings
+
+
+@dataclass
+class ChannelOutput:
+    """Per-sample output of one constraint for a chunk, arrays of shape (n,).
+
+    Attributes
+    ----------
+    r : ndarray
+        Residual, NaN where the inputs were invalid or before the first valid sample.
+    e : ndarray
+        Filtered residual magnitude, NaN where ``r`` is.
+    level : ndarray of int8
+        :class:`~sea_diagnostics.detector.Level` of each sample.
+    fault : ndarray of bool
+        Whether a fault is raised (latched or current) at each sample.
+    invalid : ndarray of bool
+        Whether some input of the constraint was not finite.
+    """
+
+    r: np.ndarray
+    e: np.ndarray
+    level: np.ndarray
+    fault: np.ndarray
+    invalid: np.ndarray
+
+    @classmethod
+    def concatenate(cls, parts: list["ChannelOutput"]) -> "ChannelOutput":
+        """Join the outputs of consecutive chunks."""
+        return cls(*(np.concatenate([getattr(p, f) for p in parts])
+                     for f in ("r", "e", "level", "fault", "invalid")))
+
+
+class ConstraintChannel:
+    """One constraint of one joint: generator, evaluator and detector in series."""
+
+    def __init__(self, name: str, joint: JointParams, settings: MonitorSettings):
+        self.name = name
+        self.threshold = joint.thresholds[name]
+        self.generator = GENERATORS[name](joint, settings)
+        self.evaluator = ResidualEvaluator(settings)
+        self.inputs = tuple(self.generator.inputs)
+        self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
+        self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
+                                 settings.latch_faults, self.warmup_s)
+        self._last_valid = None  # last valid reading of each input, shape (len(inputs),)
+
+    @property
+    def state(self) -> DetectorState:
+        """The detector's state: latched, first violation, peak, ..."""
+        return self.detector.state
+
+    def restart(self) -> None:
+        """Start afresh at the next sample: filters in steady state, warm-up, no fault."""
+        self.generator.reset()
+        self.evaluator.reset()
+        self.detector.restart()
+        self._last_valid = None
+
+    def process(self, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> ChannelOutput:
+        """Process a chunk: ``t`` shape (n,) stamps [s], ``signals`` name -> shape (n,)."""
+        x = np.stack([np.asarray(signals[k], dtype=float) for k in self.inputs])
+        n = t.size
+        valid = np.isfinite(x).all(axis=0)
+        r = np.full(n, np.nan)
+        e = np.full(n, np.nan)
+        start = 0
+        if self._last_valid is None:
+            start = int(np.argmax(valid)) if valid.any() else n
+        if start < n:
+            xs, vs = x[:, start:], valid[start:]
+            if not vs.all():
+                # Hold the last valid reading through invalid samples.
+                idx = np.maximum.accumulate(np.where(vs, np.arange(vs.size), -1))
+                xs = np.where(idx >= 0, xs[:, np.maximum(idx, 0)], self._last_valid[:, None])
+            self._last_valid = xs[:, -1].copy()
+            rs = self.generator.residual(dict(zip(self.inputs, xs)))
+            es = self.evaluator.process(rs)
+            r[start:] = np.where(vs, rs, np.nan)
+            e[start:] = np.where(vs, es, np.nan)
+        decisions = self.detector.process(t, e, ~valid)
+        return ChannelOutput(r=r, e=e, level=decisions.level, fault=decisions.fault,
+                             invalid=~valid)
+
+
+class JointMonitor:
+    """All enabled constraints of one joint.
+
+    Parameters
+    ----------
+    joint : JointParams
+    settings : MonitorSettings
+    """
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        self.joint = joint
+        self.settings = settings
+        self.channels = {c: ConstraintChannel(c, joint, settings) for c in joint.constraints}
+        self.inputs = tuple(dict.fromkeys(k for ch in self.channels.values() for k in ch.inputs))
+
+    def process(self, t, signals: Mapping[str, np.ndarray]) -> dict[str, ChannelOutput]:
+        """Run every enabled constraint over a chunk.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Sample stamps [s], increasing.
+        signals : Mapping[str, array_like]
+            At least :attr:`inputs`, each shape (n,), in SI units.
+
+        Returns
+        -------
+        dict
+            Constraint name -> :class:`ChannelOutput`.
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return {c: ch.process(t, signals) for c, ch in self.channels.items()}
+
+    @property
+    def fault(self) -> bool:
+        """Whether any constraint of this joint has a fault raised."""
+        return any(ch.state.latched for ch in self.channels.values())
+
+    def restart(self) -> None:
+        """Start every constraint afresh (new warm-up, faults cleared)."""
+        for ch in self.channels.values():
+            ch.restart()
+
+    def reset_faults(self) -> tuple[bool, str]:
+        """Clear latched faults of the constraints that are back under threshold.
+
+        Returns
+        -------
+        success : bool
+            False when some constraint is still violated; the others are cleared anyway.
+        reason : str
+            One line per constraint that refused.
+        """
+        refusals = []
+        for name, ch in self.channels.items():
+            ok, why = ch.detector.reset()
+            if not ok:
+                refusals.append(f"{self.joint.name}/{name}: {why}")
+        return (not refusals), "; ".join(refusals) if refusals else "faults cleared"

@@ -1,0 +1,371 @@
+"""A simulated SEA joint whose physics is richer than the monitor's model (paper section V).
+
+Physics, in the package's sign convention (``tau_sea > 0`` drives the load towards increasing
+``theta_l``; ``theta_g = theta_m / G_r`` is the gearbox output angle):
+
+- motor RL circuit with back-EMF, eq. (10): ``L di/dt = v - R i - K_e dtheta_m``;
+- rotor and gearbox, seen at the gearbox output, eq. (4) with Coulomb friction added:
+  ``J ddtheta_g = K_T G_r i - B dtheta_g - F_c tanh(dtheta_g / w_c) - tau_s``
+  with ``J = J_rotor G_r^2 + J_gear`` and ``B = B_rotor G_r^2 + B_gear``;
+- the elastic element of eq. (15):
+  ``tau_s = K1 (theta_m / G_r - theta_l) + K2 (theta_m / G1 - theta_l)^2``;
+- a load with inertia, viscous damping and gravity:
+  ``J_l ddtheta_l = tau_s - B_l dtheta_l - m g l sin(theta_l)``;
+- a cascade controller: a PD on the gearbox output angle with trajectory, gravity and
+  spring-deflection feed-forward at the sample rate, and a PI current loop with back-EMF
+  feed-forward, voltage and current limits, at the internal rate.
+
+The controller sees the true state, so an injected sensor fault changes what is published and
+never the motion: what the monitor sees of a fault is the fault alone.
+
+Integration: the linear part is stepped exactly (zero-order-hold matrix exponential) at the
+internal rate ``internal_rate_hz`` (default 5 kHz, five steps per 1 kHz sample; halving
+the step to 10 kHz changes tau_sea by about 1e-3 N·m); the nonlinear
+torques (eq. (15)'s quadratic term, Coulomb friction, gravity) and the voltage are held over each
+internal step.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+
+import numpy as np
+from scipy.linalg import expm
+
+from .params import ParameterError, flatten, require_float
+
+# (name, unit, lower bound, lower bound allowed)
+_PLANT_SPEC = {
+    "gear_ratio": ("", 0.0, False),
+    "k1": ("N·m/rad", 0.0, False),
+    "k2": ("N·m/rad²", None, True),
+    "g1": ("", 0.0, False),
+    "k_t": ("N·m/A", 0.0, False),
+    "k_e": ("V·s/rad", 0.0, False),
+    "resistance": ("Ω", 0.0, False),
+    "inductance": ("H", 0.0, False),
+    "rotor_inertia": ("kg·m²", 0.0, False),
+    "gear_inertia": ("kg·m²", 0.0, True),
+    "rotor_damping": ("N·m·s/rad", 0.0, True),
+    "gear_damping": ("N·m·s/rad", 0.0, True),
+    "coulomb_friction": ("N·m", 0.0, True),
+    "coulomb_velocity_rad_s": ("rad/s", 0.0, False),
+    "load_inertia": ("kg·m²", 0.0, False),
+    "load_damping": ("N·m·s/rad", 0.0, True),
+    "gravity_torque": ("N·m", 0.0, True),
+    "voltage_limit": ("V", 0.0, False),
+    "current_limit": ("A", 0.0, False),
+    "position_kp": ("N·m/rad", 0.0, False),
+    "position_kd": ("N·m·s/rad", 0.0, True),
+    "current_bandwidth_hz": ("Hz", 0.0, False),
+}
+
+
+def _build(cls, prefix: str, mapping: Mapping, spec: Mapping):
+    """Validate ``mapping`` against ``spec`` and build ``cls``; absent keys take defaults."""
+    flat = flatten(mapping)
+    unknown = sorted(set(flat) - set(spec))
+    if unknown:
+        raise ParameterError(f"{prefix}{unknown[0]} is not a parameter here; allowed: "
+                             f"{', '.join(sorted(spec))}")
+    defaults = {f.name: f.default for f in fields(cls)}
+    values = {}
+    for key, (unit, low, low_inclusive) in spec.items():
+        values[key] = require_float(f"{prefix}{key}", flat.get(key, defaults[key]), unit,
+                                    low=low, low_inclusive=low_inclusive)
+    return cls(**values)
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of the simulated joint and its controller, SI units.
+
+    Defaults are the paper's spring (DESIGN section 6) with the motor, gearbox and load values of
+    ``config/paper_plant.yaml``, where each value's reason is given.
+    """
+
+    gear_ratio: float = 105.0
+    k1: float = 5729.5779513          # 100 N·m/deg
+    k2: float = 65.6511540            # 0.02 N·m/deg²
+    g1: float = 105.05
+    k_t: float = 0.07
+    k_e: float = 0.07
+    resistance: float = 0.35
+    inductance: float = 0.25e-3
+    rotor_inertia: float = 1.5e-5
+    gear_inertia: float = 0.01
+    rotor_damping: float = 2.0e-5
+    gear_damping: float = 0.8
+    coulomb_friction: float = 0.3
+    coulomb_velocity_rad_s: float = 0.01
+    load_inertia: float = 0.6
+    load_damping: float = 0.2
+    gravity_torque: float = 40.0
+    voltage_limit: float = 48.0
+    current_limit: float = 15.0
+    position_kp: float = 800.0
+    position_kd: float = 30.0
+    current_bandwidth_hz: float = 500.0
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping, prefix: str = "plant.") -> "PlantParams":
+        """Validate and build from a mapping; ``prefix`` is used in error messages."""
+        return _build(cls, prefix, mapping, _PLANT_SPEC)
+
+    @property
+    def inertia(self) -> float:
+        """J, rotor and gearbox inertia seen at the gearbox output [kg·m²]."""
+        return self.rotor_inertia * self.gear_ratio ** 2 + self.gear_inertia
+
+    @property
+    def damping(self) -> float:
+        """B, viscous damping of rotor and gearbox seen at the gearbox output [N·m·s/rad]."""
+        return self.rotor_damping * self.gear_ratio ** 2 + self.gear_damping
+
+    def spring_torque(self, theta_m, theta_l):
+        """Eq. (15) in the package's sign convention [N·m]; arrays or floats."""
+        return (self.k1 * (theta_m / self.gear_ratio - theta_l)
+                + self.k2 * (theta_m / self.g1 - theta_l) ** 2)
+
+
+_TRAJECTORY_SPEC = {
+    "start": ("rad", None, True),
+    "center": ("rad", None, True),
+    "ramp_s": ("s", 0.0, False),
+}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Desired load angle: a smooth start from rest into a sum of sinusoids.
+
+    ``theta_d(t) = start + w(t) (center - start + sum_k a_k sin(2 pi f_k t + phi_k))`` with
+    ``w`` the quintic smoothstep from 0 to 1 over ``ramp_s`` seconds, so the joint starts at rest
+    at ``start`` with continuous velocity and acceleration.
+
+    Attributes
+    ----------
+    start, center : float
+        Initial and mean load angle [rad].
+    amplitudes : tuple of float
+        ``a_k`` [rad].
+    frequencies_hz : tuple of float
+        ``f_k`` [Hz].
+    phases : tuple of float
+        ``phi_k`` [rad].
+    ramp_s : float
+        Blend time from rest into the motion [s].
+    """
+
+    start: float = 0.2
+    center: float = 0.8
+    amplitudes: tuple = (0.5, 0.1)
+    frequencies_hz: tuple = (0.25, 0.65)
+    phases: tuple = (0.0, 0.0)
+    ramp_s: float = 1.0
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping, prefix: str = "trajectory.") -> "Trajectory":
+        """Validate and build from a mapping; ``prefix`` is used in error messages."""
+        flat = dict(flatten(mapping))
+        lists = {}
+        for key in ("amplitudes", "frequencies_hz", "phases"):
+            value = flat.pop(key, getattr(cls, key))
+            if isinstance(value, str) or not isinstance(value, (list, tuple)):
+                raise ParameterError(f"{prefix}{key} must be a list of numbers, got {value!r}")
+            unit, low = ("Hz", 0.0) if key == "frequencies_hz" else ("rad", None)
+            lists[key] = tuple(require_float(f"{prefix}{key}", v, unit, low=low) for v in value)
+        if not len(lists["amplitudes"]) == len(lists["frequencies_hz"]) == len(lists["phases"]):
+            raise ParameterError(
+                f"{prefix}amplitudes, {prefix}frequencies_hz and {prefix}phases must have the "
+                f"same length, got {len(lists['amplitudes'])}, "
+                f"{len(lists['frequencies_hz'])} and {len(lists['phases'])}")
+        base = _build(_TrajectoryScalars, prefix, flat, _TRAJECTORY_SPEC)
+        return cls(start=base.start, center=base.center, ramp_s=base.ramp_s, **lists)
+
+    def evaluate(self, t: np.ndarray):
+        """Desired angle [rad], velocity [rad/s] and acceleration [rad/s²] at stamps ``t`` [s]."""
+        t = np.asarray(t, dtype=float)
+        g = np.full_like(t, self.center - self.start)
+        dg = np.zeros_like(t)
+        ddg = np.zeros_like(t)
+        for a, f, phi in zip(self.amplitudes, self.frequencies_hz, self.phases):
+            w = 2.0 * math.pi * f
+            arg = w * t + phi
+            g += a * np.sin(arg)
+            dg += a * w * np.cos(arg)
+            ddg -= a * w * w * np.sin(arg)
+        s = np.clip(t / self.ramp_s, 0.0, 1.0)
+        inside = (t > 0.0) & (t < self.ramp_s)
+        blend = s ** 3 * (10.0 - 15.0 * s + 6.0 * s ** 2)
+        dblend = np.where(inside, 30.0 * s ** 2 * (1.0 - s) ** 2 / self.ramp_s, 0.0)
+        ddblend = np.where(inside, 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / self.ramp_s ** 2,
+                           0.0)
+        theta = self.start + blend * g
+        dtheta = dblend * g + blend * dg
+        ddtheta = ddblend * g + 2.0 * dblend * dg + blend * ddg
+        return theta, dtheta, ddtheta
+
+
+@dataclass(frozen=True)
+class _TrajectoryScalars:
+    start: float = Trajectory.start
+    center: float = Trajectory.center
+    ramp_s: float = Trajectory.ramp_s
+
+
+class SeaPlant:
+    """The closed-loop joint, advanced sample by sample.
+
+    Parameters
+    ----------
+    params : PlantParams
+    trajectory : Trajectory
+    sample_rate_hz : float
+        Rate of the published samples and of the position controller [Hz].
+    internal_rate_hz : float
+        Integration rate [Hz]; an integer multiple of ``sample_rate_hz``.
+
+    Notes
+    -----
+    The joint starts at rest at ``trajectory.start`` in static equilibrium: spring torque equal
+    to gravity, motor current holding it. Sample ``k`` is the state at ``t = k / sample_rate_hz``
+    and the voltage applied from then on.
+    """
+
+    def __init__(self, params: PlantParams, trajectory: Trajectory,
+                 sample_rate_hz: float = 1000.0, internal_rate_hz: float = 5000.0):
+        fs = require_float("rate_hz", sample_rate_hz, "Hz", low=0.0)
+        ratio = require_float("internal_rate_hz", internal_rate_hz, "Hz", low=0.0) / fs
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ParameterError(f"internal_rate_hz must be an integer multiple of the sample "
+                                 f"rate {fs:g} Hz, got {internal_rate_hz!r}")
+        self.params = params
+        self.trajectory = trajectory
+        self.sample_rate_hz = fs
+        self.substeps = int(round(ratio))
+        self._h = 1.0 / (fs * self.substeps)
+        self._ad, self._bd = self._discretise(params, self._h)
+        self._k = 0
+        self._x = self._equilibrium(params, trajectory.start)
+        self._pi = 0.0  # current-loop integrator [V]
+
+    @staticmethod
+    def _discretise(p: PlantParams, h: float):
+        """Exact ZOH step of the linear part; inputs [v, torque on rotor, torque on load]."""
+        j, b, jl, gr = p.inertia, p.damping, p.load_inertia, p.gear_ratio
+        a = np.array([
+            [-p.resistance / p.inductance, 0.0, -p.k_e * gr / p.inductance, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0, 0.0],
+            [p.k_t * gr / j, -p.k1 / j, -b / j, p.k1 / j, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0],
+            [0.0, p.k1 / jl, 0.0, -p.k1 / jl, -p.load_damping / jl],
+        ])
+        bm = np.array([
+            [1.0 / p.inductance, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [0.0, 1.0 / j, 0.0],
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0 / jl],
+        ])
+        aug = np.zeros((8, 8))
+        aug[:5, :5] = a
+        aug[:5, 5:] = bm
+        phi = expm(aug * h)
+        return tuple(map(tuple, phi[:5, :5])), tuple(map(tuple, phi[:5, 5:]))
+
+    @staticmethod
+    def _equilibrium(p: PlantParams, theta_l: float) -> list:
+        """State [i, theta_g, dtheta_g, theta_l, dtheta_l] at rest holding gravity."""
+        tau = p.gravity_torque * math.sin(theta_l)
+        theta_g = theta_l + tau / p.k1
+        for _ in range(20):  # Newton on eq. (15); its quadratic term is tiny
+            q = p.gear_ratio * theta_g / p.g1 - theta_l
+            f = p.k1 * (theta_g - theta_l) + p.k2 * q * q - tau
+            theta_g -= f / (p.k1 + 2.0 * p.k2 * q * p.gear_ratio / p.g1)
+        return [tau / (p.k_t * p.gear_ratio), theta_g, 0.0, theta_l, 0.0]
+
+    @property
+    def time_s(self) -> float:
+        """Stamp of the next sample [s]."""
+        return self._k / self.sample_rate_hz
+
+    def advance(self, n: int) -> dict:
+        """Simulate the next ``n`` samples.
+
+        Returns
+        -------
+        dict
+            ``t`` [s] and the true ``theta_m``, ``dtheta_m``, ``theta_l``, ``tau_sea``, ``i_m``,
+            ``v_m``, and the desired ``theta_d`` [rad]; each an array of shape (n,).
+        """
+        p = self.params
+        t = (self._k + np.arange(n)) / self.sample_rate_hz
+        theta_d, dtheta_d, ddtheta_d = self.trajectory.evaluate(t)
+        # Load torque the trajectory needs, and the gearbox angle that produces it.
+        tau_ff = p.load_inertia * ddtheta_d + p.load_damping * dtheta_d \
+            + p.gravity_torque * np.sin(theta_d)
+        theta_g_d = theta_d + tau_ff / p.k1
+        u_ff = p.inertia * ddtheta_d + p.damping * dtheta_d + tau_ff
+        out = np.empty((6, n))
+        # Coefficients as local floats: subscripting in the inner loop costs a third of its time.
+        ((a00, a01, a02, a03, a04), (a10, a11, a12, a13, a14), (a20, a21, a22, a23, a24),
+         (a30, a31, a32, a33, a34), (a40, a41, a42, a43, a44)) = self._ad
+        ((b00, b01, b02), (b10, b11, b12), (b20, b21, b22), (b30, b31, b32),
+         (b40, b41, b42)) = self._bd
+        gr, k1, k2, g1 = p.gear_ratio, p.k1, p.k2, p.g1
+        kp, kd, kti = p.position_kp, p.position_kd, p.k_t * gr
+        r, ke = p.resistance, p.k_e
+        w_ci = 2.0 * math.pi * p.current_bandwidth_hz
+        kpi, kii_h = p.inductance * w_ci, p.resistance * w_ci * self._h
+        vmax, imax = p.voltage_limit, p.current_limit
+        fc, wc, grav = p.coulomb_friction, p.coulomb_velocity_rad_s, p.gravity_torque
+        sin, tanh = math.sin, math.tanh
+        i, thg, wg, thl, wl = self._x
+        z = self._pi
+        for k in range(n):
+            u = u_ff[k] + kp * (theta_g_d[k] - thg) + kd * (dtheta_d[k] - wg)
+            i_cmd = min(max(u / kti, -imax), imax)
+            q = gr * thg / g1 - thl
+            tau_nl = k2 * q * q
+            out[0, k] = gr * thg
+            out[1, k] = gr * wg
+            out[2, k] = thl
+            out[3, k] = k1 * (thg - thl) + tau_nl
+            out[4, k] = i
+            for s in range(self.substeps):
+                if s:
+                    q = gr * thg / g1 - thl
+                    tau_nl = k2 * q * q
+                err = i_cmd - i
+                v = r * i_cmd + ke * gr * wg + kpi * err + z
+                if v > vmax:
+                    v = vmax
+                elif v < -vmax:
+                    v = -vmax
+                else:
+                    z += kii_h * err  # integrate only when not saturated (anti-windup)
+                if s == 0:
+                    out[5, k] = v
+                dm = -tau_nl - fc * tanh(wg / wc)
+                dl = tau_nl - grav * sin(thl)
+                i, thg, wg, thl, wl = (
+                    a00 * i + a01 * thg + a02 * wg + a03 * thl + a04 * wl
+                    + b00 * v + b01 * dm + b02 * dl,
+                    a10 * i + a11 * thg + a12 * wg + a13 * thl + a14 * wl
+                    + b10 * v + b11 * dm + b12 * dl,
+                    a20 * i + a21 * thg + a22 * wg + a23 * thl + a24 * wl
+                    + b20 * v + b21 * dm + b22 * dl,
+                    a30 * i + a31 * thg + a32 * wg + a33 * thl + a34 * wl
+                    + b30 * v + b31 * dm + b32 * dl,
+                    a40 * i + a41 * thg + a42 * wg + a43 * thl + a44 * wl
+                    + b40 * v + b41 * dm + b42 * dl,
+                )
+        self._x = [i, thg, wg, thl, wl]
+        self._pi = z
+        self._k += n
+        names = ("theta_m", "dtheta_m", "theta_l", "tau_sea", "i_m", "v_m")
+        result = {"t": t, "theta_d": theta_d}
+        result.update(zip(names, out))
+        return result

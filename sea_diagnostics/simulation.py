@@ -1,0 +1,151 @@
+"""The faultable SEA joints of the simulator: plant, sensors and faults, built from a mapping.
+
+The mapping is shaped like the simulator's ``ros__parameters`` (DESIGN section 5): ``joints``,
+``rate_hz``, ``seed``, ``internal_rate_hz``, and per joint ``plant.*``, ``trajectory.*``,
+``noise.<signal>``, ``quantum.<signal>`` and ``fault.{sensor, kind, start_s, magnitude}``.
+Everything is seeded: the same mapping gives the same readings, in chunks of any size.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .faults import FaultInjector, FaultSpec
+from .params import ParameterError, flatten, require_float, require_int, split_prefix
+from .plant import PlantParams, SeaPlant, Trajectory
+from .sensors import SensorBank
+
+_JOINT_GROUPS = ("plant", "trajectory", "noise", "quantum", "fault")
+
+
+@dataclass(frozen=True)
+class JointSimConfig:
+    """Everything that defines one simulated joint."""
+
+    name: str
+    plant: PlantParams = field(default_factory=PlantParams)
+    trajectory: Trajectory = field(default_factory=Trajectory)
+    sensors: Mapping = field(default_factory=dict)
+    fault: FaultSpec = field(default_factory=FaultSpec)
+
+    @classmethod
+    def from_mapping(cls, name: str, mapping: Mapping) -> "JointSimConfig":
+        """Validate the joint's section of the simulator parameters.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown group or key, or an out-of-range value.
+        """
+        flat = flatten(mapping)
+        for key in flat:
+            if key.split(".", 1)[0] not in _JOINT_GROUPS:
+                raise ParameterError(f"{name}.{key} is not a simulator joint parameter; allowed "
+                                     f"groups: {', '.join(_JOINT_GROUPS)}")
+        sensor_keys = {k: v for k, v in flat.items() if k.split(".", 1)[0] in ("noise", "quantum")}
+        return cls(
+            name=name,
+            plant=PlantParams.from_mapping(split_prefix(flat, "plant"), f"{name}.plant."),
+            trajectory=Trajectory.from_mapping(split_prefix(flat, "trajectory"),
+                                               f"{name}.trajectory."),
+            sensors=SensorBank.specs_from_mapping(sensor_keys, f"{name}."),
+            fault=FaultSpec.from_mapping(split_prefix(flat, "fault"), f"{name}.fault."),
+        )
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Node-wide simulator settings and the joints in order."""
+
+    joints: tuple
+    rate_hz: float = 1000.0
+    internal_rate_hz: float = 5000.0
+    seed: int = 0
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping) -> "SimulationConfig":
+        """Build from a ``ros__parameters`` mapping with a ``joints`` list.
+
+        Raises
+        ------
+        ParameterError
+            For any bad value, the first one found.
+        """
+        flat = flatten(mapping)
+        names = flat.get("joints")
+        if isinstance(names, str) or not isinstance(names, (list, tuple)) or not names:
+            raise ParameterError(f"joints must be a non-empty list of joint names, got {names!r}")
+        if len(set(names)) != len(names):
+            raise ParameterError(f"joints must not repeat a name, got {list(names)!r}")
+        return cls(
+            joints=tuple(JointSimConfig.from_mapping(n, split_prefix(flat, n)) for n in names),
+            rate_hz=require_float("rate_hz", flat.get("rate_hz", cls.rate_hz), "Hz", low=0.0),
+            internal_rate_hz=require_float("internal_rate_hz",
+                                           flat.get("internal_rate_hz", cls.internal_rate_hz),
+                                           "Hz", low=0.0),
+            seed=require_int("seed", flat.get("seed", cls.seed), low=0),
+        )
+
+
+class JointSimulation:
+    """One simulated joint: the closed-loop plant, its sensors and its fault."""
+
+    def __init__(self, config: JointSimConfig, rate_hz: float, internal_rate_hz: float,
+                 seed_sequence: np.random.SeedSequence):
+        self.config = config
+        self.plant = SeaPlant(config.plant, config.trajectory, rate_hz, internal_rate_hz)
+        sensor_seq, fault_seq = seed_sequence.spawn(2)
+        self.sensors = SensorBank(config.sensors, sensor_seq)
+        self.faults = FaultInjector([config.fault], fault_seq)
+
+    def set_fault(self, fault: FaultSpec) -> None:
+        """Replace the joint's fault (takes effect from the next sample)."""
+        self.faults.set_faults([fault])
+
+    def advance(self, n: int) -> "SimChunk":
+        """Simulate the next ``n`` samples."""
+        true = self.plant.advance(n)
+        t = true.pop("t")
+        theta_d = true.pop("theta_d")
+        measured = self.faults.apply(t, self.sensors.read(true))
+        return SimChunk(t=t, true=true, measured=measured, theta_d=theta_d)
+
+
+@dataclass
+class SimChunk:
+    """Samples of one joint: stamps ``t`` [s], true and measured signals, desired angle."""
+
+    t: np.ndarray
+    true: dict
+    measured: dict
+    theta_d: np.ndarray
+
+    @classmethod
+    def concatenate(cls, parts: list["SimChunk"]) -> "SimChunk":
+        """Join consecutive chunks."""
+        cat = np.concatenate
+        return cls(t=cat([p.t for p in parts]),
+                   true={k: cat([p.true[k] for p in parts]) for k in parts[0].true},
+                   measured={k: cat([p.measured[k] for p in parts]) for k in parts[0].measured},
+                   theta_d=cat([p.theta_d for p in parts]))
+
+
+class Simulation:
+    """All joints of a simulator, advanced together with one stamp per cycle."""
+
+    def __init__(self, config: SimulationConfig):
+        self.config = config
+        seqs = np.random.SeedSequence(config.seed).spawn(len(config.joints))
+        self.joints = {j.name: JointSimulation(j, config.rate_hz, config.internal_rate_hz, s)
+                       for j, s in zip(config.joints, seqs)}
+
+    def advance(self, n: int) -> dict:
+        """Simulate the next ``n`` samples of every joint: name -> :class:`SimChunk`."""
+        return {name: sim.advance(n) for name, sim in self.joints.items()}
+
+    def run(self, duration_s: float) -> dict:
+        """Simulate ``duration_s`` seconds from the current time: name -> :class:`SimChunk`."""
+        n = int(round(duration_s * self.config.rate_hz))
+        return self.advance(n)
