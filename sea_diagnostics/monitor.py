@@ -90,8 +90,11 @@ class ConstraintChannel:
             xs, vs = x[:, start:], valid[start:]
             if not vs.all():
                 # Hold the last valid reading through invalid samples.
+                # Before the first valid one of this chunk, that is the previous chunk's last; on
+                # the first chunk, xs[:, 0] is valid and idx >= 0 throughout.
                 idx = np.maximum.accumulate(np.where(vs, np.arange(vs.size), -1))
-                xs = np.where(idx >= 0, xs[:, np.maximum(idx, 0)], self._last_valid[:, None])
+                before = xs[:, 0] if self._last_valid is None else self._last_valid
+                xs = np.where(idx >= 0, xs[:, np.maximum(idx, 0)], before[:, None])
             self._last_valid = xs[:, -1].copy()
             rs = self.generator.residual(dict(zip(self.inputs, xs)))
             es = self.evaluator.process(rs)

@@ -87,7 +87,7 @@ class PlantParams:
 
     gear_ratio: float = 105.0
     k1: float = 5729.5779513          # 100 N·m/deg
-    k2: float = 65.6511540            # 0.02 N·m/deg²
+    k2: float = 65.6561270            # 0.02 N·m/deg²
     g1: float = 105.05
     k_t: float = 0.07
     k_e: float = 0.07

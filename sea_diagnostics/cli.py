@@ -1,0 +1,93 @@
+"""The ``sea-diagnostics`` command line tool.
+
+Subcommands:
+
+``demo``
+    Runs the paper's scenarios (``config/paper_scenarios.yaml``) on the simulated joint through
+    the monitor's core, prints a table of detections and writes one figure per scenario.
+
+A user's mistake (a bad parameter, a missing file) prints ``error: ...`` and exits with 2.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .config import load_node_parameters
+from .params import MonitorConfig, ParameterError
+from .simulation import SimulationConfig
+
+
+def default_config_dir() -> Path:
+    """The installed ``share/sea_diagnostics/config``, else the source tree's ``config/``."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        installed = Path(get_package_share_directory("sea_diagnostics")) / "config"
+        if installed.is_dir():
+            return installed
+    except (ImportError, LookupError, OSError):
+        # No ament index (no AMENT_PREFIX_PATH, or the package is not installed there).
+        pass
+    return Path(__file__).resolve().parent.parent / "config"
+
+
+def _demo(args) -> int:
+    from .report import format_table, write_figures
+    from .scenarios import load_scenarios, run_scenario
+
+    cfg = Path(args.config_dir) if args.config_dir else default_config_dir()
+    monitor = MonitorConfig.from_mapping(
+        load_node_parameters(cfg / "paper_monitor.yaml", "sea_monitor"))
+    simulator = SimulationConfig.from_mapping(
+        load_node_parameters(cfg / "paper_simulator.yaml", "sea_simulator"))
+    duration, scenarios = load_scenarios(cfg / "paper_scenarios.yaml")
+    results = [run_scenario(s, simulator, monitor, duration) for s in scenarios]
+    print(format_table(results))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "detections.md").write_text(format_table(results) + "\n", encoding="utf-8")
+    for path in write_figures(results, out):
+        print(f"wrote {path}")
+    failures = [f"{r.scenario.name}: {c} {'missed' if c in r.scenario.expect else 'false alarm'}"
+                for r in results for c, s in r.summary.items()
+                if s.detected != (c in r.scenario.expect)]
+    for line in failures:
+        print(f"unexpected: {line}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``sea-diagnostics``."""
+    parser = argparse.ArgumentParser(
+        prog="sea-diagnostics",
+        description="Model-based sensor diagnostics for series elastic actuator joints.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser(
+        "demo", help="run the paper's scenarios on the simulated joint and plot them",
+        description="Simulate the paper's SEA joint (config/paper_simulator.yaml) with each "
+                    "fault of config/paper_scenarios.yaml, run the monitor's core "
+                    "(config/paper_monitor.yaml) over it, print when each constraint raised "
+                    "the fault, and write one figure per scenario. Exits 1 if a constraint "
+                    "missed a fault it should see or raised one in the nominal run.")
+    demo.add_argument("--out", default="results", help="folder for figures and the table "
+                                                       "(default: results)")
+    demo.add_argument("--config-dir", default=None,
+                      help="folder holding paper_monitor.yaml, paper_simulator.yaml and "
+                           "paper_scenarios.yaml (default: the package's config)")
+    demo.set_defaults(func=_demo)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ParameterError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""Tables and figures of scenario results (the paper's Figs. 3-5 and their siblings)."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .params import RESIDUAL_UNITS
+from .signals import UNITS
+
+
+def _fmt(x: float, spec: str = ".3f") -> str:
+    return "-" if math.isnan(x) else format(x, spec)
+
+
+def format_table(results) -> str:
+    """Markdown table: one row per scenario and constraint.
+
+    Columns: scenario, faulty sensor and kind, fault time [s], constraint, whether it must raise
+    the fault, first detection [s], delay [s], peak filtered residual over threshold.
+    """
+    head = ("| scenario | fault | fault time [s] | constraint | expected | first detection [s] "
+            "| delay [s] | peak e / threshold |")
+    lines = [head, "|" + "---|" * 8]
+    for r in results:
+        f = r.scenario.fault
+        fault = f"{f.sensor} {f.kind}" if f.active else "none"
+        t0 = f.start_s if f.active else math.nan
+        for c, s in r.summary.items():
+            delay = s.detection_s - t0 if f.active else math.nan
+            lines.append(
+                f"| {r.scenario.name} | {fault} | {_fmt(t0, '.1f')} | {c} | "
+                f"{'yes' if c in r.scenario.expect else 'no'} | {_fmt(s.detection_s)} | "
+                f"{_fmt(delay)} | {_fmt(s.peak / s.threshold, '.2f')} |")
+    return "\n".join(lines)
+
+
+def write_figures(results, out_dir) -> list:
+    """One PNG per scenario: each constraint's filtered residual against its threshold, with
+    the fault time and first detection marked, and the faulty sensor's reading against the
+    truth (``tau_sea`` for the nominal run). Returns the paths written."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    paths = []
+    for r in results:
+        f = r.scenario.fault
+        n = len(r.outputs) + 1
+        fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n), sharex=True)
+        t = r.samples.t
+        for ax, (c, out) in zip(axes, r.outputs.items()):
+            s = r.summary[c]
+            ax.plot(t, out.e, lw=1.0, label=f"filtered residual e ({c})")
+            ax.axhline(s.threshold, color="r", ls="--", lw=1.0, label="threshold")
+            if f.active:
+                ax.axvline(f.start_s, color="k", ls=":", lw=1.0, label="fault start")
+            if s.detected:
+                ax.axvline(s.detection_s, color="m", lw=1.0, label="detection")
+            ax.set_ylabel(f"e [{RESIDUAL_UNITS[c]}]")
+            top = max(2.0 * s.threshold, np.nanpercentile(out.e, 99.5) * 1.1)
+            ax.set_ylim(0.0, top)
+            ax.legend(loc="upper left", fontsize=7)
+        sensor = f.sensor if f.active else "tau_sea"
+        ax = axes[-1]
+        ax.plot(t, r.samples.measured[sensor], lw=0.8, label=f"{sensor} reading")
+        ax.plot(t, r.samples.true[sensor], lw=0.8, ls="--", label=f"{sensor} true")
+        if f.active:
+            ax.axvline(f.start_s, color="k", ls=":", lw=1.0)
+        ax.set_ylabel(f"{sensor} [{UNITS[sensor]}]")
+        ax.set_xlabel("t [s]")
+        ax.legend(loc="upper left", fontsize=7)
+        title = f"{r.scenario.name}: " + (f"{f.sensor} {f.kind} from {f.start_s:g} s"
+                                          if f.active else "no fault")
+        fig.suptitle(title)
+        fig.tight_layout()
+        path = out_dir / f"{r.scenario.name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths

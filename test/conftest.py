@@ -1,0 +1,40 @@
+"""Shared fixtures: the paper's configuration as shipped in config/."""
+from pathlib import Path
+
+import pytest
+
+from sea_diagnostics.config import load_node_parameters
+from sea_diagnostics.params import MonitorConfig
+from sea_diagnostics.scenarios import load_scenarios
+from sea_diagnostics.simulation import SimulationConfig
+
+CONFIG = Path(__file__).resolve().parent.parent / "config"
+
+
+@pytest.fixture(scope="session")
+def monitor_params():
+    """The ros__parameters of config/paper_monitor.yaml, as a plain dict."""
+    return load_node_parameters(CONFIG / "paper_monitor.yaml", "sea_monitor")
+
+
+@pytest.fixture(scope="session")
+def simulator_params():
+    """The ros__parameters of config/paper_simulator.yaml, as a plain dict."""
+    return load_node_parameters(CONFIG / "paper_simulator.yaml", "sea_simulator")
+
+
+@pytest.fixture(scope="session")
+def monitor_config(monitor_params):
+    return MonitorConfig.from_mapping(monitor_params)
+
+
+@pytest.fixture(scope="session")
+def simulator_config(simulator_params):
+    return SimulationConfig.from_mapping(simulator_params)
+
+
+@pytest.fixture(scope="session")
+def scenarios():
+    """(duration_s, {name: Scenario}) of config/paper_scenarios.yaml."""
+    duration, items = load_scenarios(CONFIG / "paper_scenarios.yaml")
+    return duration, {s.name: s for s in items}

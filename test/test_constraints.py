@@ -1,0 +1,122 @@
+"""Residual generators against signals that satisfy the continuous-time model exactly."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from sea_diagnostics.constraints import ElectricalMotor, JointDynamics, TorsionalSpring
+from sea_diagnostics.params import MonitorSettings
+
+FS = 1000.0
+T = np.arange(0, 6.0, 1 / FS)
+
+
+@pytest.fixture()
+def joint(monitor_config):
+    return monitor_config.joints[0]
+
+
+def test_torsional_residual_is_eq_3(joint):
+    settings = MonitorSettings()
+    g = TorsionalSpring(joint, settings)
+    theta_l = np.array([0.0, 1.2, -0.4])
+    deflection = np.array([0.001, -0.002, 0.0])
+    theta_m = joint.gear_ratio * (theta_l + deflection)
+    tau = joint.k_eq * deflection
+    np.testing.assert_allclose(
+        g.residual({"theta_m": theta_m, "theta_l": theta_l, "tau_sea": tau}), 0.0, atol=1e-9)
+    # A torque reading 2 N·m too high gives r1 = -2 N·m (r1 = K_eq * deflection - tau_sea).
+    np.testing.assert_allclose(
+        g.residual({"theta_m": theta_m, "theta_l": theta_l, "tau_sea": tau + 2.0}), -2.0,
+        atol=1e-9)
+
+
+def dynamics_signals(joint, w=2 * math.pi * 0.7):
+    """theta_l and tau_sea chosen freely; theta_g from eq. (5), i_m from eq. (4)."""
+    a, tq, psi = 0.5, 20.0, 0.4
+    theta_l = 1.2 + a * np.sin(w * T)
+    tau = 15.0 + tq * np.sin(w * T + psi)
+    dtau, ddtau = tq * w * np.cos(w * T + psi), -tq * w * w * np.sin(w * T + psi)
+    dth, ddth = a * w * np.cos(w * T), -a * w * w * np.sin(w * T)
+    k = joint.k_sea
+    dg, ddg = dth + dtau / k, ddth + ddtau / k  # theta_g = theta_l + tau / K_SEA
+    i_m = (joint.inertia * ddg + joint.damping * dg + tau) / (joint.k_t * joint.gear_ratio)
+    return {"theta_l": theta_l, "tau_sea": tau, "i_m": i_m}
+
+
+def test_joint_dynamics_residual_vanishes_on_eqs_4_and_5(joint):
+    g = JointDynamics(joint, MonitorSettings())
+    x = dynamics_signals(joint)
+    r = g.residual(x)
+    # The joint moves at t = 0, so the steady-state start is off and the lightly damped poles
+    # ring; by the settling time the ringing is down to 1e-3 of its start. What remains after
+    # that is Tustin's frequency warping at 0.7 Hz, (w T)^2 / 12 ~ 2e-6 relative.
+    start = np.max(np.abs(r[:50]))
+    assert start > 10.0  # the start transient the warm-up must cover
+    assert np.max(np.abs(r[T >= g.settling_time_s])) < 1e-3 * start + 2e-3
+    assert np.max(np.abs(r[T >= 2 * g.settling_time_s])) < 2e-3
+
+
+def test_joint_dynamics_residual_sees_a_torque_offset(joint):
+    g = JointDynamics(joint, MonitorSettings())
+    x = dynamics_signals(joint)
+    x["tau_sea"] = x["tau_sea"] + 3.0
+    r = g.residual(x)
+    assert np.mean(r[T >= g.settling_time_s]) == pytest.approx(3.0, abs=2e-3)
+
+
+def test_joint_dynamics_at_rest_has_no_start_transient(joint):
+    # A joint held at theta_l = 1.2 rad against 30 N·m: eq. (4) at rest, K_T G_r i = tau.
+    g = JointDynamics(joint, MonitorSettings())
+    n = 3000
+    tau = np.full(n, 30.0)
+    x = {"theta_l": np.full(n, 1.2), "tau_sea": tau,
+         "i_m": tau / (joint.k_t * joint.gear_ratio)}
+    assert np.max(np.abs(g.residual(x))) < 1e-9
+
+
+def electrical_signals(joint, w=2 * math.pi * 1.3):
+    i_m = 3.0 + 2.0 * np.sin(w * T)
+    theta_m = 100.0 + 50.0 * np.sin(0.5 * w * T + 0.3)
+    dtheta_m = 50.0 * 0.5 * w * np.cos(0.5 * w * T + 0.3)
+    v_m = joint.resistance * i_m + joint.inductance * 2.0 * w * np.cos(w * T) \
+        + joint.k_e * dtheta_m  # eq. (10)
+    return {"theta_m": theta_m, "dtheta_m": dtheta_m, "i_m": i_m, "v_m": v_m}
+
+
+@pytest.mark.parametrize("source", ["differentiate", "measured"])
+def test_electrical_residual_vanishes_on_eq_10(joint, source):
+    j = dataclasses.replace(joint, velocity_source=source)
+    g = ElectricalMotor(j, MonitorSettings())
+    assert g.inputs[0] == ("theta_m" if source == "differentiate" else "dtheta_m")
+    x = electrical_signals(j)
+    r = g.residual(x)
+    assert np.max(np.abs(r[T >= 0.5])) < 1e-4  # volts; Tustin warping of d/dt at 1.3 Hz
+
+
+def test_electrical_without_inductance_is_eq_11(joint):
+    j = dataclasses.replace(joint, inductance=0.0)
+    g = ElectricalMotor(j, MonitorSettings())
+    x = electrical_signals(j)
+    x["v_m"] = j.resistance * x["i_m"] + j.k_e * x["dtheta_m"]
+    assert np.max(np.abs(g.residual(x)[T >= 0.5])) < 1e-4
+
+
+def test_electrical_residual_sees_a_voltage_offset(joint):
+    g = ElectricalMotor(joint, MonitorSettings())
+    x = electrical_signals(joint)
+    x["v_m"] = x["v_m"] + 0.5
+    assert np.mean(g.residual(x)[T >= 0.5]) == pytest.approx(0.5, abs=1e-4)
+
+
+def test_reset_restarts_generators_in_steady_state(joint):
+    settings = MonitorSettings()
+    for cls, x in ((JointDynamics, dynamics_signals(joint)),
+                   (ElectricalMotor, electrical_signals(joint))):
+        g = cls(joint, settings)
+        g.residual(x)
+        g.reset()
+        held = {k: np.full(100, v[-1]) for k, v in x.items()}
+        r = g.residual(held)
+        assert np.ptp(r) < 1e-9  # constant input from a fresh steady state: constant output

@@ -1,0 +1,112 @@
+"""The per-joint pipeline: streaming equals batch; invalid readings are sensor faults."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sea_diagnostics.detector import Level
+from sea_diagnostics.faults import FaultSpec
+from sea_diagnostics.monitor import ChannelOutput, JointMonitor
+from sea_diagnostics.simulation import Simulation
+
+
+@pytest.fixture(scope="module")
+def recording(simulator_config):
+    """6 s of the paper's joint with a tau_sea bias at 3 s and a theta_l dropout at 4.5-4.6 s."""
+    sim = Simulation(simulator_config)
+    js = sim.joints["sea_joint"]
+    js.set_fault(FaultSpec("tau_sea", "bias", 3.0, 15.0))
+    first = js.advance(4500)
+    js.set_fault(FaultSpec("theta_l", "dropout", 4.5, 0.0))
+    gap = js.advance(100)
+    js.set_fault(FaultSpec("none"))
+    rest = js.advance(1400)
+    from sea_diagnostics.simulation import SimChunk
+    return SimChunk.concatenate([first, gap, rest])
+
+
+def run_chunks(monitor_config, rec, sizes):
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    outs, k = [], 0
+    for n in sizes:
+        sl = slice(k, k + n)
+        outs.append(jm.process(rec.t[sl], {s: v[sl] for s, v in rec.measured.items()}))
+        k += n
+    assert k == rec.t.size
+    return {c: ChannelOutput.concatenate([o[c] for o in outs]) for c in outs[0]}
+
+
+@pytest.mark.parametrize("mode", ["abs_then_filter", "filter_then_abs"])
+def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recording, mode):
+    cfg = dataclasses.replace(
+        monitor_config, settings=dataclasses.replace(monitor_config.settings, filter_mode=mode,
+                                                     min_violation_s=0.01))
+    n = recording.t.size
+    whole = run_chunks(cfg, recording, [n])
+    single = run_chunks(cfg, recording, [1] * n)
+    rng = np.random.default_rng(3)
+    sizes = []
+    while sum(sizes) < n:
+        sizes.append(int(min(rng.integers(1, 700), n - sum(sizes))))
+    chunked = run_chunks(cfg, recording, sizes)
+    for other in (single, chunked):
+        for c in whole:
+            a, b = whole[c], other[c]
+            np.testing.assert_allclose(b.r, a.r, rtol=1e-9, atol=1e-9 * np.nanmax(abs(a.r)))
+            np.testing.assert_allclose(b.e, a.e, rtol=1e-9, atol=1e-9 * np.nanmax(abs(a.e)))
+            np.testing.assert_array_equal(b.level, a.level)
+            np.testing.assert_array_equal(b.fault, a.fault)
+            np.testing.assert_array_equal(b.invalid, a.invalid)
+
+
+def test_nan_reading_faults_the_constraints_that_read_it(monitor_config, simulator_config):
+    sim = Simulation(simulator_config)
+    js = sim.joints["sea_joint"]
+    js.set_fault(FaultSpec("theta_l", "dropout", 2.0, 0.0))
+    rec = js.advance(2500)
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    out = jm.process(rec.t, rec.measured)
+    gap = rec.t >= 2.0
+    for c in ("torsional_spring", "joint_dynamics"):  # both read theta_l
+        assert out[c].invalid[gap].all() and not out[c].invalid[~gap].any()
+        assert out[c].fault[gap].all() and not out[c].fault[~gap].any()
+        assert np.isnan(out[c].r[gap]).all() and np.isnan(out[c].e[gap]).all()
+        assert jm.channels[c].state.detection_s == pytest.approx(2.0)
+    assert not out["electrical_motor"].fault.any()
+    ok, why = jm.reset_faults()
+    assert not ok
+    assert "sea_joint/torsional_spring: inputs still invalid" in why
+    assert "sea_joint/joint_dynamics: inputs still invalid" in why
+
+
+def test_leading_invalid_samples_defer_the_start(monitor_config):
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    n = 10
+    j = monitor_config.joints[0]
+    x = {"theta_m": np.full(n, 1.2 * j.gear_ratio), "theta_l": np.full(n, 1.2),
+         "tau_sea": np.zeros(n), "i_m": np.zeros(n), "v_m": np.zeros(n)}
+    x["tau_sea"][:3] = np.nan
+    out = jm.process(np.arange(n) / 1000.0, x)["torsional_spring"]
+    assert np.isnan(out.r[:3]).all()
+    np.testing.assert_allclose(out.r[3:], 0.0, atol=1e-9)
+    assert out.fault[:3].all()
+
+
+def test_restart_clears_faults_and_warms_up_again(monitor_config, simulator_config):
+    sim = Simulation(simulator_config)
+    js = sim.joints["sea_joint"]
+    js.set_fault(FaultSpec("tau_sea", "bias", 1.0, 15.0))
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    rec = js.advance(2000)
+    jm.process(rec.t, rec.measured)
+    assert jm.fault
+    jm.restart()
+    assert not jm.fault
+    rec = js.advance(10)
+    out = jm.process(rec.t, rec.measured)
+    assert (out["torsional_spring"].level == Level.WARMUP).all()
+
+
+def test_inputs_are_the_union_of_the_enabled_constraints(monitor_config):
+    j = dataclasses.replace(monitor_config.joints[0], constraints=("electrical_motor",))
+    assert JointMonitor(j, monitor_config.settings).inputs == ("theta_m", "i_m", "v_m")

@@ -1,0 +1,163 @@
+"""Parameter validation: every bad value is refused with a message naming it."""
+import copy
+import math
+
+import pytest
+
+from sea_diagnostics.params import (CONSTRAINTS, JointParams, MonitorConfig, MonitorSettings,
+                                    ParameterError, flatten)
+
+
+def joint_section(monitor_params):
+    return copy.deepcopy(monitor_params["sea_joint"])
+
+
+def test_paper_config_loads(monitor_config):
+    j = monitor_config.joints[0]
+    assert j.name == "sea_joint"
+    # DESIGN section 6: K_eq = 80 N·m/deg, G_r = 105, threshold 12 N·m, 5 Hz.
+    assert j.k_eq == pytest.approx(80.0 * 180.0 / math.pi, rel=1e-9)
+    assert j.gear_ratio == 105.0
+    assert j.thresholds["torsional_spring"] == 12.0
+    assert monitor_config.settings.filter_cutoff_hz == 5.0
+    assert j.constraints == CONSTRAINTS
+
+
+def test_params_are_immutable(monitor_config):
+    j = monitor_config.joints[0]
+    with pytest.raises(AttributeError):
+        j.k_eq = 1.0
+    with pytest.raises(TypeError):
+        j.thresholds["torsional_spring"] = 1.0
+
+
+def test_dotted_and_nested_keys_are_the_same(monitor_params):
+    nested = MonitorConfig.from_mapping(monitor_params)
+    dotted = MonitorConfig.from_mapping(flatten(monitor_params))
+    assert nested == dotted
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("k_eq", -3.0, r"sea_joint\.k_eq must be > 0 N·m/rad, got -3\.0"),
+    ("k_eq", 0.0, r"sea_joint\.k_eq must be > 0 N·m/rad, got 0\.0"),
+    ("k_sea", 0, r"sea_joint\.k_sea must be > 0 N·m/rad, got 0"),
+    ("gear_ratio", 0.0, r"sea_joint\.gear_ratio must be > 0, got 0\.0"),
+    ("inertia", -1.0, r"sea_joint\.inertia must be > 0 kg·m², got -1\.0"),
+    ("damping", -0.1, r"sea_joint\.damping must be >= 0 N·m·s/rad, got -0\.1"),
+    ("k_t", math.nan, r"sea_joint\.k_t must be a finite number > 0 N·m/A, got nan"),
+    ("resistance", math.inf, r"sea_joint\.resistance must be a finite number > 0 Ω, got inf"),
+    ("inductance", -1e-3, r"sea_joint\.inductance must be >= 0 H, got -0\.001"),
+    ("k_e", "0.07", r"sea_joint\.k_e must be a finite number > 0 V·s/rad, got '0\.07'"),
+    ("k_e", True, r"sea_joint\.k_e must be a finite number > 0 V·s/rad, got True"),
+    ("velocity_source", "encoder",
+     r"sea_joint\.velocity_source must be one of differentiate, measured; got 'encoder'"),
+    ("k_eqq", 1.0, r"sea_joint\.k_eqq is not a joint parameter; allowed: "),
+])
+def test_bad_joint_value_is_refused(monitor_params, key, value, match):
+    section = joint_section(monitor_params)
+    section[key] = value
+    with pytest.raises(ParameterError, match=match):
+        JointParams.from_mapping("sea_joint", section)
+
+
+@pytest.mark.parametrize("key", ["gear_ratio", "k_eq", "k_sea", "inertia", "damping", "k_t",
+                                 "resistance", "k_e"])
+def test_missing_joint_value_is_refused(monitor_params, key):
+    section = joint_section(monitor_params)
+    del section[key]
+    with pytest.raises(ParameterError, match=rf"sea_joint\.{key} is missing; it must be"):
+        JointParams.from_mapping("sea_joint", section)
+
+
+def test_inductance_defaults_to_zero(monitor_params):
+    section = joint_section(monitor_params)
+    del section["inductance"]
+    assert JointParams.from_mapping("sea_joint", section).inductance == 0.0
+
+
+@pytest.mark.parametrize("constraint, unit", [("torsional_spring", "N·m"),
+                                              ("joint_dynamics", "N·m"),
+                                              ("electrical_motor", "V")])
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_threshold_must_be_positive(monitor_params, constraint, unit, value):
+    section = joint_section(monitor_params)
+    section["threshold"][constraint] = value
+    with pytest.raises(ParameterError,
+                       match=rf"sea_joint\.threshold\.{constraint} must be > 0 {unit}, got"):
+        JointParams.from_mapping("sea_joint", section)
+
+
+def test_missing_threshold_of_enabled_constraint(monitor_params):
+    section = joint_section(monitor_params)
+    del section["threshold"]["joint_dynamics"]
+    with pytest.raises(ParameterError,
+                       match=r"sea_joint\.threshold\.joint_dynamics is missing; it must be a "
+                             r"number > 0 N·m"):
+        JointParams.from_mapping("sea_joint", section)
+    # Not needed when that constraint is disabled.
+    section["constraints"] = ["torsional_spring", "electrical_motor"]
+    j = JointParams.from_mapping("sea_joint", section)
+    assert j.constraints == ("torsional_spring", "electrical_motor")
+
+
+@pytest.mark.parametrize("value, match", [
+    (["torsional"], r"sea_joint\.constraints must be one of torsional_spring, joint_dynamics, "
+                    r"electrical_motor; got 'torsional'"),
+    ([], r"sea_joint\.constraints must be a non-empty list"),
+    ("torsional_spring", r"sea_joint\.constraints must be a non-empty list"),
+])
+def test_bad_constraint_list(monitor_params, value, match):
+    section = joint_section(monitor_params)
+    section["constraints"] = value
+    with pytest.raises(ParameterError, match=match):
+        JointParams.from_mapping("sea_joint", section)
+
+
+def test_joint_name_must_be_a_string():
+    with pytest.raises(ParameterError, match=r"joint names must be non-empty strings, got ''"):
+        JointParams.from_mapping("", {})
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("sample_rate_hz", 0.0, r"sample_rate_hz must be > 0 Hz, got 0\.0"),
+    ("filter.cutoff_hz", 500.0, r"filter\.cutoff_hz must be > 0 Hz and < 500 Hz, got 500\.0"),
+    ("filter.cutoff_hz", -5.0, r"filter\.cutoff_hz must be > 0 Hz and < 500 Hz, got -5\.0"),
+    ("filter.mode", "moving_average",
+     r"filter\.mode must be one of abs_then_filter, filter_then_abs; got 'moving_average'"),
+    ("differentiator.cutoff_hz", 600.0, r"differentiator\.cutoff_hz must be > 0 Hz and < 500"),
+    ("warn_fraction", 1.5, r"warn_fraction must be > 0 and <= 1, got 1\.5"),
+    ("warn_fraction", 0.0, r"warn_fraction must be > 0 and <= 1, got 0\.0"),
+    ("latch_faults", "yes", r"latch_faults must be true or false, got 'yes'"),
+    ("min_violation_s", -0.01, r"min_violation_s must be >= 0 s, got -0\.01"),
+    ("stale_timeout_s", 0.0, r"stale_timeout_s must be > 0 s, got 0\.0"),
+    ("stale_is_fault", 1, r"stale_is_fault must be true or false, got 1"),
+    ("sync_tolerance_s", -1.0, r"sync_tolerance_s must be >= 0 s, got -1\.0"),
+    ("diagnostic_period_s", 0.0, r"diagnostic_period_s must be > 0 s, got 0\.0"),
+    ("qos_depth", 0, r"qos_depth must be an integer >= 1, got 0"),
+    ("qos_depth", 1.5, r"qos_depth must be an integer >= 1, got 1\.5"),
+])
+def test_bad_setting_is_refused(key, value, match):
+    with pytest.raises(ParameterError, match=match):
+        MonitorSettings.from_mapping({key: value})
+
+
+def test_default_settings_are_the_contract():
+    s = MonitorSettings.from_mapping({})
+    assert (s.sample_rate_hz, s.filter_cutoff_hz, s.filter_mode, s.warn_fraction,
+            s.latch_faults, s.stale_timeout_s, s.stale_is_fault, s.sync_tolerance_s,
+            s.diagnostic_period_s) == (1000.0, 5.0, "abs_then_filter", 0.8, True, 0.5, True,
+                                       0.0005, 0.5)
+
+
+@pytest.mark.parametrize("joints, match", [
+    (None, r"joints must be a non-empty list of joint names, got None"),
+    ([], r"joints must be a non-empty list of joint names, got \[\]"),
+    ("sea_joint", r"joints must be a non-empty list of joint names, got 'sea_joint'"),
+    (["sea_joint", "sea_joint"], r"joints must not repeat a name"),
+    (["sea_joint", "elbow"], r"elbow\.gear_ratio is missing"),
+])
+def test_bad_joint_list(monitor_params, joints, match):
+    params = copy.deepcopy(monitor_params)
+    params["joints"] = joints
+    with pytest.raises(ParameterError, match=match):
+        MonitorConfig.from_mapping(params)

@@ -1,0 +1,147 @@
+"""The simulated joint: physics, trajectory, seeding and chunk invariance."""
+import math
+
+import numpy as np
+import pytest
+
+from sea_diagnostics.params import ParameterError
+from sea_diagnostics.plant import PlantParams, SeaPlant, Trajectory
+from sea_diagnostics.simulation import (JointSimConfig, SimChunk, Simulation, SimulationConfig)
+
+
+def test_paper_spring_in_si_units():
+    p = PlantParams()
+    # DESIGN section 6: K1 = 100 N·m/deg, K2 = 0.02 N·m/deg², G1 = 105.05, G_r = 105.
+    deg = math.pi / 180.0
+    assert p.k1 == pytest.approx(100.0 / deg, rel=1e-9)
+    assert p.k2 == pytest.approx(0.02 / deg ** 2, rel=1e-9)
+    # One degree of deflection at theta_l = 0: 100 N·m plus K2 (G_r/G1 deg)^2.
+    theta_m = p.gear_ratio * deg
+    expected = 100.0 + 0.02 * (p.gear_ratio / p.g1) ** 2
+    assert p.spring_torque(theta_m, 0.0) == pytest.approx(expected, rel=1e-9)
+
+
+def test_reflected_inertia_and_damping():
+    p = PlantParams()
+    assert p.inertia == pytest.approx(1.5e-5 * 105 ** 2 + 0.01)
+    assert p.damping == pytest.approx(2.0e-5 * 105 ** 2 + 0.8)
+
+
+def test_joint_starts_at_rest_in_equilibrium_and_stays():
+    p = PlantParams()
+    hold = Trajectory(start=1.2, center=1.2, amplitudes=(), frequencies_hz=(), phases=())
+    out = SeaPlant(p, hold).advance(3000)
+    tau_g = p.gravity_torque * math.sin(1.2)
+    # The controller's deflection feed-forward is linear in K1 while eq. (15) adds K2 q^2
+    # (1e-3 N·m here), so the joint settles 1e-6 rad away from the exact equilibrium.
+    np.testing.assert_allclose(out["theta_l"], 1.2, atol=1e-6)
+    np.testing.assert_allclose(out["tau_sea"], tau_g, rtol=1e-4)
+    np.testing.assert_allclose(out["i_m"], tau_g / (p.k_t * p.gear_ratio), rtol=1e-4)
+    np.testing.assert_allclose(out["dtheta_m"], 0.0, atol=1e-3)  # motor side, rad/s
+    np.testing.assert_allclose(p.spring_torque(out["theta_m"], out["theta_l"]), out["tau_sea"],
+                               rtol=1e-12)
+
+
+def test_trajectory_starts_at_rest_and_derivatives_are_consistent():
+    tr = Trajectory()
+    t = np.arange(0.0, 4.0, 1e-4)
+    th, dth, ddth = tr.evaluate(t)
+    assert th[0] == tr.start and dth[0] == 0.0 and ddth[0] == 0.0
+    np.testing.assert_allclose(np.gradient(th, t)[1:-1], dth[1:-1], atol=1e-5)
+    # The jerk steps at the end of the ramp: one central difference there is off by h * jerk.
+    np.testing.assert_allclose(np.gradient(dth, t)[1:-1], ddth[1:-1], atol=2e-3)
+
+
+def test_controller_tracks_the_trajectory():
+    out = SeaPlant(PlantParams(), Trajectory()).advance(10000)
+    assert np.max(np.abs(out["theta_l"] - out["theta_d"])) < 0.005
+    assert np.max(np.abs(out["i_m"])) < PlantParams().current_limit
+
+
+def test_finer_integration_changes_little():
+    p, tr = PlantParams(), Trajectory()
+    coarse = SeaPlant(p, tr, internal_rate_hz=5000.0).advance(5000)
+    fine = SeaPlant(p, tr, internal_rate_hz=20000.0).advance(5000)
+    assert np.max(np.abs(coarse["tau_sea"] - fine["tau_sea"])) < 0.01
+    assert np.max(np.abs(coarse["v_m"] - fine["v_m"])) < 0.01
+
+
+def test_internal_rate_must_be_a_multiple_of_the_sample_rate():
+    with pytest.raises(ParameterError, match=r"internal_rate_hz must be an integer multiple of "
+                                             r"the sample rate 1000 Hz, got 2500\.0"):
+        SeaPlant(PlantParams(), Trajectory(), 1000.0, 2500.0)
+
+
+def test_simulation_is_seeded_and_chunk_invariant(simulator_config):
+    whole = Simulation(simulator_config).advance(3000)["sea_joint"]
+    sim = Simulation(simulator_config)
+    rng = np.random.default_rng(11)
+    parts, done = [], 0
+    while done < 3000:
+        n = int(min(rng.integers(1, 400), 3000 - done))
+        parts.append(sim.advance(n)["sea_joint"])
+        done += n
+    chunked = SimChunk.concatenate(parts)
+    for k in whole.measured:
+        np.testing.assert_allclose(chunked.measured[k], whole.measured[k], rtol=1e-12, atol=0)
+    other = Simulation(SimulationConfig(joints=simulator_config.joints, seed=99)).advance(3000)
+    assert not np.array_equal(other["sea_joint"].measured["tau_sea"], whole.measured["tau_sea"])
+    np.testing.assert_array_equal(other["sea_joint"].true["tau_sea"], whole.true["tau_sea"])
+
+
+def test_sensor_noise_and_quantisation(simulator_config):
+    rec = Simulation(simulator_config).advance(5000)["sea_joint"]
+    spec = simulator_config.joints[0].sensors
+    for name in ("theta_l", "i_m"):
+        q = spec[name].quantum
+        y = rec.measured[name]
+        np.testing.assert_allclose(y / q, np.round(y / q), atol=1e-6)
+    err = rec.measured["tau_sea"] - rec.true["tau_sea"]
+    assert np.std(err) == pytest.approx(spec["tau_sea"].noise_std, rel=0.05)
+    assert abs(np.mean(err)) < 4 * spec["tau_sea"].noise_std / math.sqrt(err.size)
+
+
+@pytest.mark.parametrize("section, match", [
+    ({"plant": {"k1": -1.0}}, r"j\.plant\.k1 must be > 0 N·m/rad, got -1\.0"),
+    ({"plant": {"inductance": 0.0}}, r"j\.plant\.inductance must be > 0 H, got 0\.0"),
+    ({"plant": {"k3": 1.0}}, r"j\.plant\.k3 is not a parameter here; allowed: "),
+    ({"trajectory": {"amplitudes": [0.1, 0.2, 0.3]}},
+     r"j\.trajectory\.amplitudes, j\.trajectory\.frequencies_hz and j\.trajectory\.phases must "
+     r"have the same length, got 3, 2 and 2"),
+    ({"trajectory": {"frequencies_hz": [-1.0, 0.5]}},
+     r"j\.trajectory\.frequencies_hz must be > 0 Hz, got -1\.0"),
+    ({"trajectory": {"phases": 0.0}}, r"j\.trajectory\.phases must be a list of numbers"),
+    ({"trajectory": {"ramp_s": 0.0}}, r"j\.trajectory\.ramp_s must be > 0 s, got 0\.0"),
+    ({"noise": {"theta_l": -1e-3}}, r"j\.noise\.theta_l must be >= 0 rad, got -0\.001"),
+    ({"noise": {"torque": 0.1}}, r"j\.noise\.torque is not a sensor parameter"),
+    ({"fault": {"sensor": "gyro"}},
+     r"j\.fault\.sensor must be one of none, theta_m, theta_l, tau_sea, i_m, v_m; got 'gyro'"),
+    ({"fault": {"kind": "spike"}},
+     r"j\.fault\.kind must be one of bias, stuck, drift, gain, noise, dropout; got 'spike'"),
+    ({"fault": {"start_s": -1.0}}, r"j\.fault\.start_s must be >= 0 s, got -1\.0"),
+    ({"fault": {"sensor": "i_m", "kind": "noise", "magnitude": -0.1}},
+     r"j\.fault\.magnitude must be >= 0 A, got -0\.1"),
+    ({"fault": {"duration_s": 1.0}}, r"j\.fault\.duration_s is not a fault parameter"),
+    ({"sensors": {"theta_l": 1.0}}, r"j\.sensors\.theta_l is not a simulator joint parameter; allowed groups: "),
+])
+def test_bad_simulator_parameter_is_refused(section, match):
+    with pytest.raises(ParameterError, match=match):
+        JointSimConfig.from_mapping("j", section)
+
+
+@pytest.mark.parametrize("params, match", [
+    ({"joints": []}, r"joints must be a non-empty list"),
+    ({"joints": ["a", "a"]}, r"joints must not repeat a name"),
+    ({"joints": ["a"], "rate_hz": 0.0}, r"rate_hz must be > 0 Hz, got 0\.0"),
+    ({"joints": ["a"], "seed": -1}, r"seed must be an integer >= 0, got -1"),
+])
+def test_bad_simulator_settings_are_refused(params, match):
+    with pytest.raises(ParameterError, match=match):
+        SimulationConfig.from_mapping(params)
+
+
+def test_paper_simulator_config_matches_the_documented_defaults(simulator_config):
+    # config/paper_simulator.yaml spells out every value; they are the code's defaults.
+    j = simulator_config.joints[0]
+    assert j.plant == PlantParams()
+    assert j.trajectory == Trajectory()
