@@ -1,8 +1,8 @@
 """Reading ROS 2 parameter files (``--ros-args --params-file``) without rclpy.
 
-A parameter file maps node names (``sea_monitor``, ``/ns/sea_monitor`` or the wildcard ``/**``)
-to ``{ros__parameters: {...}}``. :func:`load_node_parameters` returns the merged
-``ros__parameters`` of one node, wildcard sections first, as rcl does.
+A parameter file maps node names (``sea_monitor``, ``/sea_monitor`` or the wildcard ``/**``) to
+``{ros__parameters: {...}}``. :func:`load_node_parameters` returns the ``ros__parameters`` of one
+node, merged parameter by parameter with the wildcard section first, as rcl does.
 """
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ from pathlib import Path
 
 import yaml
 
-from .params import ParameterError
+from .params import ParameterError, flatten
 
 
 def load_node_parameters(path, node_name: str) -> dict:
-    """Return the ``ros__parameters`` that the file gives node ``node_name``.
+    """Return the ``ros__parameters`` that the file gives node ``node_name``, with dotted keys.
 
     Parameters
     ----------
@@ -46,7 +46,7 @@ def load_node_parameters(path, node_name: str) -> dict:
         found = True
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
             raise ParameterError(f"{path}: section {key!r} has no ros__parameters mapping")
-        merged.update(section["ros__parameters"])
+        merged.update(flatten(section["ros__parameters"]))
     if not found:
         raise ParameterError(f"{path}: no section for node {node_name!r} "
                              f"(have: {', '.join(map(str, document))})")

@@ -6,7 +6,9 @@ give the same decisions.
 
 Rules, for each sample ``k`` with stamp ``t[k]`` [s] and filtered residual ``e[k]``:
 
-- before ``warmup_end = t_first + warmup_s`` the sample is in warm-up: no threshold decision;
+- before ``warmup_end = t_start + warmup_s`` the sample is in warm-up: no threshold decision.
+  ``t_start`` is the first sample with valid inputs, or the stamp given to
+  :meth:`Detector.start_warmup` (when the filters restart after invalid readings);
 - the sample is *over* when it is past warm-up and ``e > threshold`` (the paper prints ``<=`` in
   eqs. (12)-(14); it means a violation when the filtered residual exceeds the threshold), or when
   its inputs were invalid (non-finite readings count at once, even during warm-up);
@@ -111,9 +113,9 @@ class Detector:
         n = t.size
         if n == 0:
             return Decisions(np.zeros(0, dtype=np.int8), np.zeros(0, dtype=bool))
-        if math.isnan(st.warmup_end_s):
-            st.warmup_end_s = float(t[0]) + self.warmup_s
-        warm = t >= st.warmup_end_s
+        if math.isnan(st.warmup_end_s) and not invalid.all():
+            self.start_warmup(float(t[np.argmax(~invalid)]))
+        warm = t >= st.warmup_end_s  # all False while warmup_end_s is NaN
         with np.errstate(invalid="ignore"):
             above = e > self.threshold
             warn = e > self.warn_level
@@ -139,9 +141,10 @@ class Detector:
             st.detection_s = float(t[k])
             st.first_violation_s = float(run_start[k])
 
-        level = np.where(fault, Level.FAULT,
-                         np.where(~warm, Level.WARMUP,
-                                  np.where(warn & ~invalid, Level.WARN, Level.OK))).astype(np.int8)
+        # An invalid reading is never OK, even while min_violation_s has not yet elapsed.
+        level = np.select([fault, invalid, ~warm, warn],
+                          [Level.FAULT, Level.WARN, Level.WARMUP, Level.WARN],
+                          Level.OK).astype(np.int8)
 
         counted = warm & ~invalid
         if counted.any():
@@ -154,10 +157,9 @@ class Detector:
         st.last_invalid = bool(invalid[-1])
         return Decisions(level=level, fault=fault)
 
-    @property
-    def violated(self) -> bool:
-        """Whether the last sample was over threshold or invalid."""
-        return self.state.last_over
+    def start_warmup(self, t_s: float) -> None:
+        """Begin a warm-up at stamp ``t_s`` [s], keeping any latched fault."""
+        self.state.warmup_end_s = t_s + self.warmup_s
 
     def reset(self) -> tuple[bool, str]:
         """Clear a latched fault if the last sample is no longer over threshold.

@@ -3,8 +3,8 @@
 :class:`JointMonitor` is the one algorithm that both the ROS node (one sample at a time) and the
 offline tools (whole recordings) run. Invalid readings (NaN or inf) are a failed sensor: every
 enabled constraint that reads that signal is *over* on that sample and raises its fault (latched
-when ``latch_faults``); its filters are fed the last valid reading so their state stays finite, and
-its residual is reported as NaN there.
+when ``latch_faults``), and its residual is NaN there. Its filters skip invalid samples and
+restart in steady state at the next valid one, with a new warm-up, so a gap never rings them.
 """
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ class ConstraintChannel:
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
                                  settings.latch_faults, self.warmup_s)
-        self._last_valid = None  # last valid reading of each input, shape (len(inputs),)
+        self._last_sample_valid = False  # so that the first valid sample starts the filters
 
     @property
     def state(self) -> DetectorState:
@@ -74,35 +74,41 @@ class ConstraintChannel:
         self.generator.reset()
         self.evaluator.reset()
         self.detector.restart()
-        self._last_valid = None
+        self._last_sample_valid = False
 
     def process(self, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> ChannelOutput:
         """Process a chunk: ``t`` shape (n,) stamps [s], ``signals`` name -> shape (n,)."""
-        x = np.stack([np.asarray(signals[k], dtype=float) for k in self.inputs])
+        x = np.stack([np.atleast_1d(np.asarray(signals[k], dtype=float)) for k in self.inputs])
         n = t.size
         valid = np.isfinite(x).all(axis=0)
         r = np.full(n, np.nan)
         e = np.full(n, np.nan)
-        start = 0
-        if self._last_valid is None:
-            start = int(np.argmax(valid)) if valid.any() else n
-        if start < n:
-            xs, vs = x[:, start:], valid[start:]
-            if not vs.all():
-                # Hold the last valid reading through invalid samples.
-                # Before the first valid one of this chunk, that is the previous chunk's last; on
-                # the first chunk, xs[:, 0] is valid and idx >= 0 throughout.
-                idx = np.maximum.accumulate(np.where(vs, np.arange(vs.size), -1))
-                before = xs[:, 0] if self._last_valid is None else self._last_valid
-                xs = np.where(idx >= 0, xs[:, np.maximum(idx, 0)], before[:, None])
-            self._last_valid = xs[:, -1].copy()
-            rs = self.generator.residual(dict(zip(self.inputs, xs)))
-            es = self.evaluator.process(rs)
-            r[start:] = np.where(vs, rs, np.nan)
-            e[start:] = np.where(vs, es, np.nan)
-        decisions = self.detector.process(t, e, ~valid)
-        return ChannelOutput(r=r, e=e, level=decisions.level, fault=decisions.fault,
-                             invalid=~valid)
+        # The filters restart in steady state at each valid sample that follows invalid ones
+        # (or starts the stream), so a gap never feeds them a step; a new warm-up begins there.
+        prev_valid = np.empty(n, dtype=bool)
+        prev_valid[:1] = self._last_sample_valid
+        prev_valid[1:] = valid[:-1]
+        restarts = np.flatnonzero(valid & ~prev_valid)
+        bounds = np.concatenate([[0], restarts, [n]])
+        level = np.empty(n, dtype=np.int8)
+        fault = np.empty(n, dtype=bool)
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if a == b:
+                continue
+            if valid[a] and not (prev_valid[a]):
+                self.generator.reset()
+                self.evaluator.reset()
+                self.detector.start_warmup(float(t[a]))
+            # Within [a, b): valid samples, then perhaps invalid ones until the next restart.
+            stop = a + int(np.argmin(valid[a:b])) if not valid[a:b].all() else b
+            if stop > a:
+                r[a:stop] = self.generator.residual(dict(zip(self.inputs, x[:, a:stop])))
+                e[a:stop] = self.evaluator.process(r[a:stop])
+            d = self.detector.process(t[a:b], e[a:b], ~valid[a:b])
+            level[a:b], fault[a:b] = d.level, d.fault
+        if n:
+            self._last_sample_valid = bool(valid[-1])
+        return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
 
 
 class JointMonitor:

@@ -74,7 +74,7 @@ def _describe_range(unit, low, low_inclusive, high, high_inclusive) -> str:
         parts.append(f"{'>=' if low_inclusive else '>'} {low:g}{suffix}")
     if high is not None:
         parts.append(f"{'<=' if high_inclusive else '<'} {high:g}{suffix}")
-    return " and ".join(parts) if parts else f"(in{suffix or ' any unit'})"
+    return " and ".join(parts) if parts else (f"in{suffix}" if suffix else "")
 
 
 def require_bool(name: str, value) -> bool:
@@ -96,6 +96,31 @@ def require_choice(name: str, value, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise ParameterError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
     return value
+
+
+def require_joint_names(value) -> tuple:
+    """Return ``value`` as a tuple of distinct non-empty strings, or raise ParameterError."""
+    if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value \
+            or not all(isinstance(n, str) and n for n in value):
+        raise ParameterError(f"joints must be a non-empty list of joint names, got {value!r}")
+    if len(set(value)) != len(value):
+        raise ParameterError(f"joints must not repeat a name, got {list(value)!r}")
+    return tuple(value)
+
+
+# Parameters every rclpy node may carry; a parameter file may set them beside the node's own.
+ROS_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service")
+
+
+def refuse_unknown(flat: Mapping, known, joints, what: str) -> None:
+    """Raise ParameterError for a key of ``flat`` that is neither known nor under a joint."""
+    for key in flat:
+        head = key.split(".", 1)[0]
+        if key in known or key in ROS_NODE_PARAMETERS or head in joints \
+                or head == "qos_overrides":
+            continue
+        raise ParameterError(f"{key} is not a {what} parameter; allowed: "
+                             f"{', '.join(sorted(known))} and <joint>.*")
 
 
 def flatten(mapping: Mapping, prefix: str = "") -> dict:
@@ -231,6 +256,9 @@ class JointParams:
                 f"got {constraints!r}")
         for c in constraints:
             require_choice(f"{name}.constraints", c, CONSTRAINTS)
+        if len(set(constraints)) != len(constraints):
+            raise ParameterError(f"{name}.constraints must not repeat a constraint, "
+                                 f"got {list(constraints)!r}")
         enabled = tuple(c for c in CONSTRAINTS if c in constraints)
         thresholds = {}
         for c in enabled:
@@ -355,11 +383,8 @@ class MonitorConfig:
             For any bad value, the first one found.
         """
         flat = flatten(mapping)
-        names = flat.get("joints")
-        if isinstance(names, str) or not isinstance(names, (list, tuple)) or not names:
-            raise ParameterError(f"joints must be a non-empty list of joint names, got {names!r}")
-        if len(set(names)) != len(names):
-            raise ParameterError(f"joints must not repeat a name, got {list(names)!r}")
+        names = require_joint_names(flat.get("joints"))
+        refuse_unknown(flat, set(_SETTINGS_SPEC) | {"joints"}, names, "monitor")
         settings = MonitorSettings.from_mapping(
             {k: v for k, v in flat.items() if k in _SETTINGS_SPEC})
         joints = tuple(JointParams.from_mapping(n, split_prefix(flat, n)) for n in names)

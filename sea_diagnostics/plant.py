@@ -215,6 +215,16 @@ class _TrajectoryScalars:
     ramp_s: float = Trajectory.ramp_s
 
 
+def substeps(rate_hz, internal_rate_hz) -> int:
+    """Internal steps per sample; raises ParameterError unless a whole number >= 1."""
+    fs = require_float("rate_hz", rate_hz, "Hz", low=0.0)
+    ratio = require_float("internal_rate_hz", internal_rate_hz, "Hz", low=0.0) / fs
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParameterError(f"internal_rate_hz must be an integer multiple of the sample "
+                             f"rate {fs:g} Hz, got {internal_rate_hz!r}")
+    return int(round(ratio))
+
+
 class SeaPlant:
     """The closed-loop joint, advanced sample by sample.
 
@@ -236,15 +246,10 @@ class SeaPlant:
 
     def __init__(self, params: PlantParams, trajectory: Trajectory,
                  sample_rate_hz: float = 1000.0, internal_rate_hz: float = 5000.0):
-        fs = require_float("rate_hz", sample_rate_hz, "Hz", low=0.0)
-        ratio = require_float("internal_rate_hz", internal_rate_hz, "Hz", low=0.0) / fs
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ParameterError(f"internal_rate_hz must be an integer multiple of the sample "
-                                 f"rate {fs:g} Hz, got {internal_rate_hz!r}")
         self.params = params
         self.trajectory = trajectory
-        self.sample_rate_hz = fs
-        self.substeps = int(round(ratio))
+        self.substeps = substeps(sample_rate_hz, internal_rate_hz)
+        self.sample_rate_hz = fs = float(sample_rate_hz)
         self._h = 1.0 / (fs * self.substeps)
         self._ad, self._bd = self._discretise(params, self._h)
         self._k = 0

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .faults import FaultInjector, FaultSpec
-from .params import ParameterError, flatten, require_float, require_int, split_prefix
-from .plant import PlantParams, SeaPlant, Trajectory
+from .params import (ParameterError, flatten, refuse_unknown, require_float, require_int,
+                     require_joint_names, split_prefix)
+from .plant import PlantParams, SeaPlant, Trajectory, substeps
 from .sensors import SensorBank
 
 _JOINT_GROUPS = ("plant", "trajectory", "noise", "quantum", "fault")
@@ -74,17 +75,15 @@ class SimulationConfig:
             For any bad value, the first one found.
         """
         flat = flatten(mapping)
-        names = flat.get("joints")
-        if isinstance(names, str) or not isinstance(names, (list, tuple)) or not names:
-            raise ParameterError(f"joints must be a non-empty list of joint names, got {names!r}")
-        if len(set(names)) != len(names):
-            raise ParameterError(f"joints must not repeat a name, got {list(names)!r}")
+        names = require_joint_names(flat.get("joints"))
+        refuse_unknown(flat, {"joints", "rate_hz", "internal_rate_hz", "seed"}, names,
+                       "simulator")
+        rate = flat.get("rate_hz", cls.rate_hz)
+        internal = flat.get("internal_rate_hz", cls.internal_rate_hz)
+        substeps(rate, internal)  # validates both rates
         return cls(
             joints=tuple(JointSimConfig.from_mapping(n, split_prefix(flat, n)) for n in names),
-            rate_hz=require_float("rate_hz", flat.get("rate_hz", cls.rate_hz), "Hz", low=0.0),
-            internal_rate_hz=require_float("internal_rate_hz",
-                                           flat.get("internal_rate_hz", cls.internal_rate_hz),
-                                           "Hz", low=0.0),
+            rate_hz=float(rate), internal_rate_hz=float(internal),
             seed=require_int("seed", flat.get("seed", cls.seed), low=0),
         )
 

@@ -5,11 +5,14 @@ from sea_diagnostics.config import load_node_parameters
 from sea_diagnostics.params import ParameterError
 
 
-def test_wildcard_then_node_section(tmp_path):
+def test_wildcard_then_node_section_merged_per_parameter(tmp_path):
     f = tmp_path / "p.yaml"
     f.write_text("/**:\n  ros__parameters:\n    a: 1\n    b: 1\n"
-                 "sea_monitor:\n  ros__parameters:\n    b: 2\n")
-    assert load_node_parameters(f, "sea_monitor") == {"a": 1, "b": 2}
+                 "    filter: {cutoff_hz: 10.0}\n"
+                 "sea_monitor:\n  ros__parameters:\n    b: 2\n"
+                 "    filter: {mode: filter_then_abs}\n")
+    assert load_node_parameters(f, "sea_monitor") == {
+        "a": 1, "b": 2, "filter.cutoff_hz": 10.0, "filter.mode": "filter_then_abs"}
 
 
 def test_missing_file(tmp_path):

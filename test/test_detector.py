@@ -100,3 +100,19 @@ def test_empty_chunk_changes_nothing():
     d = det.process(np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool))
     assert d.level.size == 0 and d.fault.size == 0
     assert math.isnan(det.state.warmup_end_s)
+
+
+def test_invalid_samples_are_never_ok_while_debounced():
+    det = Detector(10.0, 0.8, min_violation_s=0.003, latch=True, warmup_s=0.0)
+    d = run(det, [1.0, np.nan, np.nan, np.nan, np.nan, np.nan],
+            invalid=[False, True, True, True, True, True])
+    assert list(d.level) == [Level.OK, Level.WARN, Level.WARN, Level.WARN, Level.FAULT,
+                             Level.FAULT]
+
+
+def test_warmup_waits_for_a_valid_sample():
+    det = Detector(10.0, 0.8, 0.0, latch=False, warmup_s=0.002)
+    run(det, [np.nan] * 3, invalid=[True] * 3)
+    assert math.isnan(det.state.warmup_end_s)
+    run(det, [1.0], t0=0.003)
+    assert det.state.warmup_end_s == pytest.approx(0.005)

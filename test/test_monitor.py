@@ -36,11 +36,16 @@ def run_chunks(monitor_config, rec, sizes):
     return {c: ChannelOutput.concatenate([o[c] for o in outs]) for c in outs[0]}
 
 
-@pytest.mark.parametrize("mode", ["abs_then_filter", "filter_then_abs"])
-def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recording, mode):
+@pytest.mark.parametrize("mode, latch", [("abs_then_filter", True), ("filter_then_abs", True),
+                                         ("abs_then_filter", False)])
+def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recording, mode,
+                                                           latch):
     cfg = dataclasses.replace(
         monitor_config, settings=dataclasses.replace(monitor_config.settings, filter_mode=mode,
-                                                     min_violation_s=0.01))
+                                                     min_violation_s=0.01, latch_faults=latch))
+    recording = dataclasses.replace(recording, measured=dict(recording.measured))
+    recording.measured["i_m"] = recording.measured["i_m"].copy()
+    recording.measured["i_m"][:3] = np.nan  # invalid from the very first sample
     n = recording.t.size
     whole = run_chunks(cfg, recording, [n])
     single = run_chunks(cfg, recording, [1] * n)
@@ -110,3 +115,36 @@ def test_restart_clears_faults_and_warms_up_again(monitor_config, simulator_conf
 def test_inputs_are_the_union_of_the_enabled_constraints(monitor_config):
     j = dataclasses.replace(monitor_config.joints[0], constraints=("electrical_motor",))
     assert JointMonitor(j, monitor_config.settings).inputs == ("theta_m", "i_m", "v_m")
+
+
+def test_filters_restart_after_a_gap_so_its_end_raises_nothing(monitor_config, simulator_config):
+    # Unlatched, so that what happens after the gap is visible: once readings are back the
+    # filters restart in steady state with a new warm-up, instead of being fed a step.
+    settings = dataclasses.replace(monitor_config.settings, latch_faults=False)
+    sim = Simulation(simulator_config)
+    js = sim.joints["sea_joint"]
+    js.set_fault(FaultSpec("theta_l", "dropout", 4.0, 0.0))
+    first = js.advance(4100)
+    js.set_fault(FaultSpec("none"))
+    rest = js.advance(4000)
+    jm = JointMonitor(monitor_config.joints[0], settings)
+    a = jm.process(first.t, first.measured)
+    b = jm.process(rest.t, rest.measured)
+    for c in ("torsional_spring", "joint_dynamics"):
+        assert a[c].fault[first.t >= 4.0].all()
+        assert not b[c].fault.any(), c
+        warm = rest.t < rest.t[0] + jm.channels[c].warmup_s
+        assert (b[c].level[warm] == Level.WARMUP).all()
+
+
+def test_warmup_starts_at_the_first_valid_sample(monitor_config, simulator_config):
+    settings = dataclasses.replace(monitor_config.settings, latch_faults=False)
+    rec = Simulation(simulator_config).joints["sea_joint"].advance(6000)
+    measured = dict(rec.measured)
+    measured["tau_sea"] = np.where(rec.t < 2.5, np.nan, measured["tau_sea"])
+    jm = JointMonitor(monitor_config.joints[0], settings)
+    out = jm.process(rec.t, measured)
+    ch = jm.channels["joint_dynamics"]
+    assert ch.state.warmup_end_s == pytest.approx(2.5 + ch.warmup_s)
+    valid = rec.t >= 2.5
+    assert not out["joint_dynamics"].fault[valid].any()

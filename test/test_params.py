@@ -5,11 +5,12 @@ import math
 import pytest
 
 from sea_diagnostics.params import (CONSTRAINTS, JointParams, MonitorConfig, MonitorSettings,
-                                    ParameterError, flatten)
+                                    ParameterError, split_prefix)
 
 
 def joint_section(monitor_params):
-    return copy.deepcopy(monitor_params["sea_joint"])
+    """The joint's parameters with dotted keys, as load_node_parameters returns them."""
+    return split_prefix(monitor_params, "sea_joint")
 
 
 def test_paper_config_loads(monitor_config):
@@ -32,9 +33,16 @@ def test_params_are_immutable(monitor_config):
 
 
 def test_dotted_and_nested_keys_are_the_same(monitor_params):
-    nested = MonitorConfig.from_mapping(monitor_params)
-    dotted = MonitorConfig.from_mapping(flatten(monitor_params))
-    assert nested == dotted
+    nested = {"joints": ["sea_joint"], "sea_joint": {}}
+    for key, value in joint_section(monitor_params).items():
+        group, _, leaf = key.partition(".")
+        if leaf:
+            nested["sea_joint"].setdefault(group, {})[leaf] = value
+        else:
+            nested["sea_joint"][key] = value
+    dotted = {"joints": ["sea_joint"],
+              **{f"sea_joint.{k}": v for k, v in joint_section(monitor_params).items()}}
+    assert MonitorConfig.from_mapping(nested) == MonitorConfig.from_mapping(dotted)
 
 
 @pytest.mark.parametrize("key, value, match", [
@@ -81,7 +89,7 @@ def test_inductance_defaults_to_zero(monitor_params):
 @pytest.mark.parametrize("value", [0.0, -1.0])
 def test_threshold_must_be_positive(monitor_params, constraint, unit, value):
     section = joint_section(monitor_params)
-    section["threshold"][constraint] = value
+    section[f"threshold.{constraint}"] = value
     with pytest.raises(ParameterError,
                        match=rf"sea_joint\.threshold\.{constraint} must be > 0 {unit}, got"):
         JointParams.from_mapping("sea_joint", section)
@@ -89,7 +97,7 @@ def test_threshold_must_be_positive(monitor_params, constraint, unit, value):
 
 def test_missing_threshold_of_enabled_constraint(monitor_params):
     section = joint_section(monitor_params)
-    del section["threshold"]["joint_dynamics"]
+    del section["threshold.joint_dynamics"]
     with pytest.raises(ParameterError,
                        match=r"sea_joint\.threshold\.joint_dynamics is missing; it must be a "
                              r"number > 0 N·m"):
@@ -105,6 +113,8 @@ def test_missing_threshold_of_enabled_constraint(monitor_params):
                     r"electrical_motor; got 'torsional'"),
     ([], r"sea_joint\.constraints must be a non-empty list"),
     ("torsional_spring", r"sea_joint\.constraints must be a non-empty list"),
+    (["torsional_spring", "torsional_spring"],
+     r"sea_joint\.constraints must not repeat a constraint"),
 ])
 def test_bad_constraint_list(monitor_params, value, match):
     section = joint_section(monitor_params)
@@ -155,9 +165,23 @@ def test_default_settings_are_the_contract():
     ("sea_joint", r"joints must be a non-empty list of joint names, got 'sea_joint'"),
     (["sea_joint", "sea_joint"], r"joints must not repeat a name"),
     (["sea_joint", "elbow"], r"elbow\.gear_ratio is missing"),
+    ([1], r"joints must be a non-empty list of joint names, got \[1\]"),
+    ([""], r"joints must be a non-empty list of joint names, got \[''\]"),
 ])
 def test_bad_joint_list(monitor_params, joints, match):
     params = copy.deepcopy(monitor_params)
     params["joints"] = joints
     with pytest.raises(ParameterError, match=match):
         MonitorConfig.from_mapping(params)
+
+
+def test_unknown_node_parameter_is_refused(monitor_params):
+    params = dict(monitor_params)
+    params["filter.cutof_hz"] = 50.0
+    with pytest.raises(ParameterError, match=r"filter\.cutof_hz is not a monitor parameter; "
+                                             r"allowed: .*filter\.cutoff_hz"):
+        MonitorConfig.from_mapping(params)
+    # What every rclpy node may carry is accepted.
+    params = dict(monitor_params, use_sim_time=False)
+    params["qos_overrides./diagnostics.publisher.depth"] = 10
+    MonitorConfig.from_mapping(params)

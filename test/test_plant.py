@@ -134,6 +134,10 @@ def test_bad_simulator_parameter_is_refused(section, match):
     ({"joints": ["a", "a"]}, r"joints must not repeat a name"),
     ({"joints": ["a"], "rate_hz": 0.0}, r"rate_hz must be > 0 Hz, got 0\.0"),
     ({"joints": ["a"], "seed": -1}, r"seed must be an integer >= 0, got -1"),
+    ({"joints": ["a"], "rate_hz": 3000.0},
+     r"internal_rate_hz must be an integer multiple of the sample rate 3000 Hz, got 5000\.0"),
+    ({"joints": ["a"], "rate_hzz": 1.0}, r"rate_hzz is not a simulator parameter"),
+    ({"joints": [""]}, r"joints must be a non-empty list of joint names"),
 ])
 def test_bad_simulator_settings_are_refused(params, match):
     with pytest.raises(ParameterError, match=match):

@@ -69,7 +69,6 @@ def test_each_sensor_fault_is_raised_by_the_constraints_that_contain_it(results,
 def test_expectations_follow_which_constraint_reads_which_sensor(scenarios, monitor_config):
     reads = {c: set(JointMonitor(monitor_config.joints[0], monitor_config.settings)
                     .channels[c].inputs) for c in CONSTRAINTS}
-    reads["electrical_motor"].add("theta_m")  # via dtheta_m, differentiated
     for s in scenarios[1].values():
         if s.fault.active:
             assert set(s.expect) == {c for c in CONSTRAINTS if s.fault.sensor in reads[c]}
