@@ -1,0 +1,128 @@
+"""Joining one joint's readings from several topics by header stamp.
+
+Each topic brings some of a joint's signals for a stamp (``motor_states`` brings ``theta_m`` and
+perhaps ``dtheta_m``, ``sea_torque`` brings ``tau_sea``, ...). :class:`StampJoiner` collects them
+into frames of one stamp, within a tolerance, and hands frames on in stamp order: a frame as soon
+as it holds every signal the joint needs, together with any older frame still waiting (which will
+never complete: its missing signals are reported as such). The number of waiting frames is
+bounded, so memory stays flat whatever inputs go missing.
+
+Readings that cannot be placed are refused with a reason, never silently:
+
+- ``zero_stamp``: a stamp of 0 (a driver that does not stamp its messages);
+- ``repeated_stamp``: a signal already received for that stamp;
+- ``late``: older than the last frame handed on (within ``restart_jump_s``);
+- ``stamp_backwards``: more than ``restart_jump_s`` older than the last frame handed on, as when
+  a simulator or a driver restarts; the joiner starts afresh and the caller should too.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Frame:
+    """The readings of one joint at one stamp [s]; ``values`` maps signal name to float."""
+
+    stamp_s: float
+    values: dict = field(default_factory=dict)
+
+
+@dataclass
+class JoinResult:
+    """What one call of :meth:`StampJoiner.add` produced."""
+
+    frames: list = field(default_factory=list)
+    refused: str | None = None
+    repeated: tuple = ()
+
+
+class StampJoiner:
+    """Joins readings of one joint by stamp.
+
+    Parameters
+    ----------
+    signals : tuple of str
+        The signals a frame needs to be complete.
+    tolerance_s : float
+        Readings whose stamps differ by at most this much belong to one frame [s].
+    max_pending : int
+        Frames waiting for their other signals at most; the oldest is handed on beyond that.
+    restart_jump_s : float
+        A stamp this much older than the last frame handed on is a restart [s].
+    """
+
+    def __init__(self, signals, tolerance_s: float, max_pending: int,
+                 restart_jump_s: float = 1.0):
+        self.signals = frozenset(signals)
+        self.tolerance_s = float(tolerance_s)
+        self.max_pending = int(max_pending)
+        self.restart_jump_s = float(restart_jump_s)
+        self._pending: list[Frame] = []  # sorted by stamp
+        self.last_stamp_s: float | None = None
+
+    @property
+    def pending(self) -> int:
+        """Number of frames waiting for signals."""
+        return len(self._pending)
+
+    def clear(self) -> None:
+        """Forget waiting frames and the last stamp."""
+        self._pending.clear()
+        self.last_stamp_s = None
+
+    def add(self, stamp_s: float, readings: dict) -> JoinResult:
+        """Add the readings of one message for this joint.
+
+        Parameters
+        ----------
+        stamp_s : float
+            Header stamp [s].
+        readings : dict
+            Signal name -> value.
+
+        Returns
+        -------
+        JoinResult
+            The frames handed on (oldest first), or why the readings were refused.
+        """
+        if stamp_s <= 0.0:
+            return JoinResult(refused="zero_stamp")
+        tol = self.tolerance_s
+        last = self.last_stamp_s
+        if last is not None and stamp_s <= last + tol:
+            if stamp_s < last - self.restart_jump_s:
+                self.clear()
+                return JoinResult(refused="stamp_backwards")
+            return JoinResult(refused="repeated_stamp" if stamp_s >= last - tol else "late")
+        frame = self._find(stamp_s)
+        if frame is None:
+            frame = Frame(stamp_s)
+            self._insert(frame)
+        repeated = tuple(k for k in readings if k in frame.values)
+        for k, v in readings.items():
+            frame.values.setdefault(k, v)
+        result = JoinResult(repeated=repeated)
+        if self.signals <= frame.values.keys():
+            idx = self._pending.index(frame)
+            result.frames = self._pending[:idx + 1]
+            del self._pending[:idx + 1]
+            self.last_stamp_s = frame.stamp_s
+        while len(self._pending) > self.max_pending:
+            oldest = self._pending.pop(0)
+            result.frames.append(oldest)
+            self.last_stamp_s = oldest.stamp_s
+        return result
+
+    def _find(self, stamp_s: float) -> Frame | None:
+        # Newest first: readings nearly always belong to one of the latest frames.
+        for frame in reversed(self._pending):
+            if abs(frame.stamp_s - stamp_s) <= self.tolerance_s:
+                return frame
+        return None
+
+    def _insert(self, frame: Frame) -> None:
+        k = len(self._pending)
+        while k > 0 and self._pending[k - 1].stamp_s > frame.stamp_s:
+            k -= 1
+        self._pending.insert(k, frame)
