@@ -26,6 +26,7 @@ setup(
     entry_points={
         "console_scripts": [
             "sea-diagnostics = sea_diagnostics.cli:main",
+            "simulator = sea_diagnostics.nodes.simulator_node:main",
         ],
     },
 )

@@ -15,8 +15,10 @@ import numpy as np
 from .faults import FaultInjector, FaultSpec
 from .params import (ParameterError, flatten, refuse_unknown, require_float, require_int,
                      require_joint_names, split_prefix)
-from .plant import PlantParams, SeaPlant, Trajectory, substeps
+from .faults import FAULT_KINDS, FAULT_SENSORS
+from .plant import _PLANT_SPEC, PlantParams, SeaPlant, Trajectory, substeps
 from .sensors import SensorBank
+from .signals import SIGNALS, UNITS
 
 _JOINT_GROUPS = ("plant", "trajectory", "noise", "quantum", "fault")
 
@@ -86,6 +88,40 @@ class SimulationConfig:
             rate_hz=float(rate), internal_rate_hz=float(internal),
             seed=require_int("seed", flat.get("seed", cls.seed), low=0),
         )
+
+
+def parameter_table(joints) -> dict:
+    """Every simulator parameter for ``joints``: flat name -> (default, description).
+
+    The defaults are those of :class:`PlantParams`, :class:`Trajectory` and :class:`FaultSpec`
+    and ideal sensors; the node declares exactly these.
+    """
+    table = {
+        "joints": (list(joints), "names of the simulated joints"),
+        "rate_hz": (SimulationConfig.rate_hz, "publishing and control rate [Hz]"),
+        "internal_rate_hz": (SimulationConfig.internal_rate_hz,
+                             "integration rate [Hz], a multiple of rate_hz"),
+        "seed": (SimulationConfig.seed, "seed of every random stream, >= 0"),
+    }
+    plant, traj, fault = PlantParams(), Trajectory(), FaultSpec()
+    for j in joints:
+        for key, (unit, *_rest) in _PLANT_SPEC.items():
+            table[f"{j}.plant.{key}"] = (getattr(plant, key), f"plant {key} [{unit or '-'}]")
+        for key, unit in (("start", "rad"), ("center", "rad"), ("ramp_s", "s")):
+            table[f"{j}.trajectory.{key}"] = (getattr(traj, key), f"trajectory {key} [{unit}]")
+        for key, unit in (("amplitudes", "rad"), ("frequencies_hz", "Hz"), ("phases", "rad")):
+            table[f"{j}.trajectory.{key}"] = (list(getattr(traj, key)),
+                                              f"trajectory sinusoid {key} [{unit}]")
+        for sig in SIGNALS:
+            table[f"{j}.noise.{sig}"] = (0.0, f"white noise std of {sig} [{UNITS[sig]}]")
+            table[f"{j}.quantum.{sig}"] = (0.0, f"quantisation step of {sig} [{UNITS[sig]}]")
+        table[f"{j}.fault.sensor"] = (fault.sensor, f"faulty sensor: {', '.join(FAULT_SENSORS)}")
+        table[f"{j}.fault.kind"] = (fault.kind, f"fault kind: {', '.join(FAULT_KINDS)}")
+        table[f"{j}.fault.start_s"] = (fault.start_s, "fault start, seconds after start [s]")
+        table[f"{j}.fault.magnitude"] = (
+            fault.magnitude, "fault size: sensor unit (bias), unit/s (drift), factor (gain), "
+                             "standard deviation (noise)")
+    return table
 
 
 class JointSimulation:

@@ -1,0 +1,1 @@
+"""The ROS 2 shell: rclpy nodes that translate between ROS messages and the core."""

@@ -1,0 +1,110 @@
+"""``sea_simulator``: the faultable SEA joints of the core, published as JointState topics.
+
+Publishes ``joint_states``, ``motor_states``, ``sea_torque``, ``motor_current`` and
+``motor_voltage`` at ``rate_hz`` with one stamp per cycle for all joints (DESIGN section 5).
+A timer catches the simulation up with the node's clock, so the stamps advance in steps of
+exactly ``1 / rate_hz`` however the timer jitters. Fault parameters (``<joint>.fault.*``) can be
+changed at runtime; the others are read-only.
+"""
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from ..params import ParameterError
+from ..simulation import Simulation, SimulationConfig, parameter_table
+from .conversions import TOPICS, joint_state_messages, ns_to_stamp
+from .parameters import declare_flat, values
+
+TIMER_PERIOD_S = 0.01
+MAX_SAMPLES_PER_TICK = 100  # after a stall, catch up over several ticks instead of one burst
+
+
+class SimulatorNode(Node):
+    """The simulator node.
+
+    Raises
+    ------
+    ParameterError
+        When the parameters given at start-up are invalid.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__("sea_simulator", **kwargs)
+        self.declare_parameter("joints", ["sea_joint"])
+        joints = list(self.get_parameter("joints").value)
+        self._table = parameter_table(joints)
+        del self._table["joints"]
+        declare_flat(self, self._table,
+                     read_only={k for k in self._table if ".fault." not in k})
+        self._names = ["joints", *self._table]
+        self.config = SimulationConfig.from_mapping(values(self, self._names))
+        self.sim = Simulation(self.config)
+        self.add_on_set_parameters_callback(self._on_set)
+        qos = QoSProfile(depth=MAX_SAMPLES_PER_TICK, reliability=ReliabilityPolicy.RELIABLE)
+        self._pubs = {t: self.create_publisher(JointState, t, qos) for t in TOPICS}
+        # Stamps in integer nanoseconds: float seconds since 1970 resolve only 0.2 µs.
+        self._origin_ns = self.get_clock().now().nanoseconds
+        self._produced = 0
+        self._timer = self.create_timer(TIMER_PERIOD_S, self._tick)
+
+    def _on_set(self, params) -> SetParametersResult:
+        if any(p.name == "joints" for p in params):
+            return SetParametersResult(successful=False,
+                                       reason="joints is read-only; restart the simulator")
+        try:
+            config = SimulationConfig.from_mapping(values(self, self._names, params))
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        for new, old in zip(config.joints, self.config.joints):
+            if new.fault != old.fault:
+                self.sim.joints[new.name].set_fault(new.fault)
+                self.get_logger().info(f"{new.name}: fault set to {new.fault}")
+        self.config = config
+        return SetParametersResult(successful=True)
+
+    def _tick(self) -> None:
+        elapsed_s = (self.get_clock().now().nanoseconds - self._origin_ns) * 1e-9
+        due = int(elapsed_s * self.config.rate_hz) + 1 - self._produced
+        n = min(max(due, 0), MAX_SAMPLES_PER_TICK)
+        if n == 0:
+            return
+        chunks = self.sim.advance(n)
+        names = list(chunks)
+        for k in range(n):
+            index = self._produced + k
+            stamp = ns_to_stamp(self._origin_ns + round(index * 1e9 / self.config.rate_hz))
+            readings = {s: [chunks[j].measured[s][k] for j in names]
+                        for s in chunks[names[0]].measured}
+            for topic, msg in joint_state_messages(names, stamp, readings).items():
+                self._pubs[topic].publish(msg)
+        self._produced += n
+
+
+def main(args=None) -> int:
+    """``ros2 run sea_diagnostics simulator``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimulatorNode()
+        rclpy.spin(node)
+    except ParameterError as exc:
+        print(f"sea_simulator: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
