@@ -5,8 +5,8 @@ Sign convention (DESIGN section 2): ``tau_sea > 0`` acts on the load towards inc
 write the deflection the other way round; with this convention every residual is zero when the
 model holds and the sensors are right.
 
-Each generator is stateful (its filters) and processes chunks of samples; chunking does not change
-the output. ``inputs`` names the signals it reads, ``settling_time_s`` how long its filters take to
+Each generator is stateful (its filters) and processes a chunk of samples (arrays) or one sample
+(floats) with the same code; chunking does not change the output. ``inputs`` names the signals it reads, ``settling_time_s`` how long its filters take to
 forget a start that was not in steady state.
 """
 from __future__ import annotations
@@ -38,7 +38,7 @@ class TorsionalSpring:
         """Nothing to forget: the constraint is algebraic."""
 
     def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Residual for a chunk; ``x`` maps each of :attr:`inputs` to an array of shape (n,)."""
+        """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
         return self._k_eq * (x["theta_m"] / self._g_r - x["theta_l"]) - x["tau_sea"]
 
 
@@ -68,8 +68,8 @@ class JointDynamics:
         self._h_l.reset()
 
     def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Residual for a chunk; ``x`` maps each of :attr:`inputs` to an array of shape (n,)."""
-        return x["tau_sea"] - self._h_i.process(x["i_m"]) + self._h_l.process(x["theta_l"])
+        """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
+        return x["tau_sea"] - self._h_i(x["i_m"]) + self._h_l(x["theta_l"])
 
 
 class ElectricalMotor:
@@ -104,7 +104,7 @@ class ElectricalMotor:
         self._derivative.reset()
 
     def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Residual for a chunk; ``x`` maps each of :attr:`inputs` to an array of shape (n,)."""
+        """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
         i_m = x["i_m"]
         if self._measured:
             static = x["v_m"] - self._r * i_m - self._k_e * x["dtheta_m"]
@@ -113,7 +113,7 @@ class ElectricalMotor:
             static = x["v_m"] - self._r * i_m
             # d/dt (L i_m + K_e theta_m): one differentiator serves both terms.
             flux = self._l * i_m + self._k_e * x["theta_m"]
-        return self._lowpass.process(static) - self._derivative.process(flux)
+        return self._lowpass(static) - self._derivative(flux)
 
 
 GENERATORS = {c.name: c for c in (TorsionalSpring, JointDynamics, ElectricalMotor)}

@@ -157,6 +157,49 @@ class Detector:
         st.last_invalid = bool(invalid[-1])
         return Decisions(level=level, fault=fault)
 
+    def step(self, t: float, e: float, invalid: bool) -> tuple[int, bool]:
+        """Decide one sample: the rules of :meth:`process` in scalar form, for streaming.
+
+        Returns
+        -------
+        level : int
+            A :class:`Level`.
+        fault : bool
+        """
+        st = self.state
+        if not invalid and math.isnan(st.warmup_end_s):
+            self.start_warmup(t)
+        warm = t >= st.warmup_end_s
+        over = (warm and e > self.threshold) or invalid
+        if over:
+            if not st.last_over:
+                st.run_start_s = t
+            fault_now = t - st.run_start_s >= self.min_violation_s - _TIME_EPS_S
+        else:
+            st.run_start_s = math.nan
+            fault_now = False
+        fault = (fault_now or st.latched) if self.latch else fault_now
+        if fault_now and math.isnan(st.detection_s):
+            st.detection_s = t
+            st.first_violation_s = st.run_start_s
+        if fault:
+            level = Level.FAULT
+        elif invalid:
+            level = Level.WARN
+        elif not warm:
+            level = Level.WARMUP
+        elif e > self.warn_level:
+            level = Level.WARN
+        else:
+            level = Level.OK
+        if warm and not invalid and not e <= st.peak:  # also when peak is NaN
+            st.peak = e
+        st.last_over = over
+        st.latched = fault
+        st.last_e = e
+        st.last_invalid = invalid
+        return level, fault
+
     def start_warmup(self, t_s: float) -> None:
         """Begin a warm-up at stamp ``t_s`` [s], keeping any latched fault."""
         self.state.warmup_end_s = t_s + self.warmup_s

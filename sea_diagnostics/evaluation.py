@@ -6,8 +6,6 @@ which averages zero-mean noise away before taking the magnitude and so sees smal
 """
 from __future__ import annotations
 
-import numpy as np
-
 from .filters import SosFilter, butter_lowpass_sos, settling_time_s
 from .params import MonitorSettings
 
@@ -25,8 +23,8 @@ class ResidualEvaluator:
         """Forget the filter state."""
         self._filter.reset()
 
-    def process(self, r: np.ndarray) -> np.ndarray:
-        """Evaluate a chunk of residuals, shape (n,), into filtered magnitudes, shape (n,)."""
+    def process(self, r):
+        """Filtered magnitude of residuals: an array of shape (n,) or one float."""
         if self._abs_first:
-            return self._filter.process(np.abs(r))
-        return np.abs(self._filter.process(r))
+            return self._filter(abs(r))
+        return abs(self._filter(r))

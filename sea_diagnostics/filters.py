@@ -98,16 +98,31 @@ class SosFilter:
     The state is ``None`` until the first sample; it is then set with
     :func:`scipy.signal.sosfilt_zi` scaled by that sample, which is the state the filter would
     have after an infinitely long constant input of that value.
+
+    Calling the filter with an array runs :func:`scipy.signal.sosfilt` over it; calling it with
+    a float runs the same transposed direct form II recursion, in the same order of operations,
+    in plain Python, which costs a microsecond instead of tens. Both share one state, so a
+    stream may mix them freely.
     """
 
     def __init__(self, sos):
         self.sos = np.array(sos, dtype=float, copy=True)
         self._zi_unit = signal.sosfilt_zi(self.sos)
-        self.zi = None
+        self._coef = [tuple(map(float, row)) for row in self.sos]
+        self._z = None  # state as a flat list [z0, z1] per section, or None before the start
+
+    @property
+    def zi(self):
+        """The state, shape (n_sections, 2), or ``None`` before the first sample."""
+        return None if self._z is None else np.array(self._z).reshape(-1, 2)
 
     def reset(self) -> None:
         """Forget the state; the next sample starts the filter in steady state again."""
-        self.zi = None
+        self._z = None
+
+    def __call__(self, x):
+        """Filter a float (one sample) or an array of shape (n,) (a chunk)."""
+        return self.step(x) if isinstance(x, float) else self.process(x)
 
     def process(self, x: np.ndarray) -> np.ndarray:
         """Filter a chunk of samples and keep the final state.
@@ -124,7 +139,21 @@ class SosFilter:
         x = np.asarray(x, dtype=float)
         if x.size == 0:
             return x.copy()
-        if self.zi is None:
-            self.zi = self._zi_unit * x[0]
-        y, self.zi = signal.sosfilt(self.sos, x, zi=self.zi)
+        zi = self._zi_unit * x[0] if self._z is None else self.zi
+        y, zf = signal.sosfilt(self.sos, x, zi=zi)
+        self._z = zf.ravel().tolist()
         return y
+
+    def step(self, x: float) -> float:
+        """Filter one sample [same unit as the input] and keep the state."""
+        z = self._z
+        if z is None:
+            z = self._z = (self._zi_unit * x).ravel().tolist()
+        k = 0
+        for b0, b1, b2, _a0, a1, a2 in self._coef:
+            y = b0 * x + z[k]
+            z[k] = b1 * x - a1 * y + z[k + 1]
+            z[k + 1] = b2 * x - a2 * y
+            x = y
+            k += 2
+        return x

@@ -8,6 +8,7 @@ restart in steady state at the next valid one, with a new warm-up, so a gap neve
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -111,6 +112,38 @@ class ConstraintChannel:
         return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
 
 
+    def step(self, t: float, values: Mapping[str, float]) -> tuple:
+        """Process one sample: the rules of :meth:`process` in scalar form, for streaming.
+
+        Parameters
+        ----------
+        t : float
+            Stamp [s].
+        values : Mapping[str, float]
+            At least :attr:`inputs`.
+
+        Returns
+        -------
+        r, e : float
+            Residual and filtered magnitude, NaN when invalid.
+        level : int
+        fault : bool
+        """
+        valid = all(map(math.isfinite, [values[k] for k in self.inputs]))
+        if valid:
+            if not self._last_sample_valid:
+                self.generator.reset()
+                self.evaluator.reset()
+                self.detector.start_warmup(t)
+            r = float(self.generator.residual(values))
+            e = float(self.evaluator.process(r))
+        else:
+            r = e = math.nan
+        level, fault = self.detector.step(t, e, not valid)
+        self._last_sample_valid = valid
+        return r, e, level, fault
+
+
 class JointMonitor:
     """All enabled constraints of one joint.
 
@@ -143,6 +176,17 @@ class JointMonitor:
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         return {c: ch.process(t, signals) for c, ch in self.channels.items()}
+
+    def step(self, t: float, values: Mapping[str, float]) -> dict:
+        """Process one sample of every constraint whose inputs are all in ``values``.
+
+        Returns
+        -------
+        dict
+            Constraint name -> ``(r, e, level, fault)`` for the constraints evaluated.
+        """
+        return {c: ch.step(t, values) for c, ch in self.channels.items()
+                if all(k in values for k in ch.inputs)}
 
     @property
     def fault(self) -> bool:

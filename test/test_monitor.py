@@ -117,6 +117,41 @@ def test_inputs_are_the_union_of_the_enabled_constraints(monitor_config):
     assert JointMonitor(j, monitor_config.settings).inputs == ("theta_m", "i_m", "v_m")
 
 
+@pytest.mark.parametrize("mode, latch", [("abs_then_filter", True), ("filter_then_abs", False)])
+def test_scalar_step_equals_batch(monitor_config, recording, mode, latch):
+    # The streaming path (floats, plain Python) against the batch path (arrays, scipy).
+    cfg = dataclasses.replace(
+        monitor_config, settings=dataclasses.replace(monitor_config.settings, filter_mode=mode,
+                                                     min_violation_s=0.01, latch_faults=latch))
+    measured = dict(recording.measured)
+    measured["i_m"] = measured["i_m"].copy()
+    measured["i_m"][:3] = np.nan
+    whole = run_chunks(cfg, dataclasses.replace(recording, measured=measured),
+                       [recording.t.size])
+    jm = JointMonitor(cfg.joints[0], cfg.settings)
+    steps = [jm.step(float(t), {k: float(v[i]) for k, v in measured.items()})
+             for i, t in enumerate(recording.t)]
+    for c, ref in whole.items():
+        r, e, level, fault = (np.array(col) for col in zip(*(s[c] for s in steps)))
+        np.testing.assert_allclose(r, ref.r, rtol=1e-9, atol=1e-9 * np.nanmax(abs(ref.r)))
+        np.testing.assert_allclose(e, ref.e, rtol=1e-9, atol=1e-9 * np.nanmax(abs(ref.e)))
+        np.testing.assert_array_equal(level, ref.level)
+        np.testing.assert_array_equal(fault, ref.fault)
+        assert jm.channels[c].state.detection_s == pytest.approx(
+            ref_detection(ref, recording.t), nan_ok=True)
+
+
+def ref_detection(out, t):
+    idx = np.flatnonzero(out.fault)
+    return float(t[idx[0]]) if idx.size else float("nan")
+
+
+def test_step_evaluates_only_constraints_whose_inputs_are_there(monitor_config):
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    out = jm.step(1.0, {"theta_m": 105.0, "theta_l": 1.0, "tau_sea": 0.0, "v_m": 0.0})
+    assert set(out) == {"torsional_spring"}
+
+
 def test_filters_restart_after_a_gap_so_its_end_raises_nothing(monitor_config, simulator_config):
     # Unlatched, so that what happens after the gap is visible: once readings are back the
     # filters restart in steady state with a new warm-up, instead of being fed a step.
