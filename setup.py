@@ -26,6 +26,7 @@ setup(
     entry_points={
         "console_scripts": [
             "sea-diagnostics = sea_diagnostics.cli:main",
+            "monitor = sea_diagnostics.nodes.monitor_node:main",
             "simulator = sea_diagnostics.nodes.simulator_node:main",
         ],
     },

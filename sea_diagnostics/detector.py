@@ -200,6 +200,14 @@ class Detector:
         st.last_invalid = invalid
         return level, fault
 
+    def rewind(self) -> None:
+        """Forget the timeline (current run, warm-up) when stamps restart, keeping a latched
+        fault, its stamps and the peak; the next valid sample starts a warm-up."""
+        st = self.state
+        st.last_over = False
+        st.run_start_s = math.nan
+        st.warmup_end_s = math.nan
+
     def start_warmup(self, t_s: float) -> None:
         """Begin a warm-up at stamp ``t_s`` [s], keeping any latched fault."""
         self.state.warmup_end_s = t_s + self.warmup_s

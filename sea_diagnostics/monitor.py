@@ -72,9 +72,15 @@ class ConstraintChannel:
 
     def restart(self) -> None:
         """Start afresh at the next sample: filters in steady state, warm-up, no fault."""
+        self.restart_filters()
+        self.detector.restart()
+
+    def restart_filters(self) -> None:
+        """Start filters and warm-up afresh at the next sample, keeping a latched fault (for
+        stamps that jump back when a publisher restarts)."""
         self.generator.reset()
         self.evaluator.reset()
-        self.detector.restart()
+        self.detector.rewind()
         self._last_sample_valid = False
 
     def process(self, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> ChannelOutput:
@@ -197,6 +203,11 @@ class JointMonitor:
         """Start every constraint afresh (new warm-up, faults cleared)."""
         for ch in self.channels.values():
             ch.restart()
+
+    def restart_filters(self) -> None:
+        """Start every constraint's filters and warm-up afresh, keeping latched faults."""
+        for ch in self.channels.values():
+            ch.restart_filters()
 
     def reset_faults(self) -> tuple[bool, str]:
         """Clear latched faults of the constraints that are back under threshold.

@@ -289,6 +289,7 @@ _SETTINGS_SPEC = {
     "sync_tolerance_s": 0.0005,
     "diagnostic_period_s": 0.5,
     "qos_depth": 100,
+    "residual_decimation": 10,
 }
 
 
@@ -312,7 +313,8 @@ class MonitorSettings:
         Keep a fault raised until reset, even after the residual is back under threshold.
     min_violation_s : float
         Minimum time the filtered residual must stay above threshold before a fault [s].
-    stale_timeout_s, stale_is_fault, sync_tolerance_s, diagnostic_period_s, qos_depth
+    stale_timeout_s, stale_is_fault, sync_tolerance_s, diagnostic_period_s, qos_depth,
+    residual_decimation
         Used by the ROS node only (see the README).
     """
 
@@ -328,6 +330,7 @@ class MonitorSettings:
     sync_tolerance_s: float = 0.0005
     diagnostic_period_s: float = 0.5
     qos_depth: int = 100
+    residual_decimation: int = 10
 
     @classmethod
     def from_mapping(cls, mapping: Mapping) -> "MonitorSettings":
@@ -363,6 +366,8 @@ class MonitorSettings:
             diagnostic_period_s=require_float("diagnostic_period_s",
                                               get["diagnostic_period_s"], "s", low=0.0),
             qos_depth=require_int("qos_depth", get["qos_depth"], low=1),
+            residual_decimation=require_int("residual_decimation", get["residual_decimation"],
+                                            low=1),
         )
 
 
@@ -389,3 +394,45 @@ class MonitorConfig:
             {k: v for k, v in flat.items() if k in _SETTINGS_SPEC})
         joints = tuple(JointParams.from_mapping(n, split_prefix(flat, n)) for n in names)
         return cls(settings=settings, joints=joints)
+
+
+_SETTING_DOCS = {
+    "sample_rate_hz": ("Hz", "> 0", "nominal sample rate; the filters are discretised at it"),
+    "filter.cutoff_hz": ("Hz", "> 0 and < sample_rate_hz / 2", "residual low-pass cutoff"),
+    "filter.mode": ("", " | ".join(FILTER_MODES), "residual evaluation, eqs. (12)-(14)"),
+    "differentiator.cutoff_hz": ("Hz", "> 0 and < sample_rate_hz / 2",
+                                 "band limit of the differentiator in the electrical constraint"),
+    "warn_fraction": ("", "> 0 and <= 1", "WARN above this fraction of the threshold"),
+    "latch_faults": ("", "true | false", "keep faults until ~/reset_faults"),
+    "min_violation_s": ("s", ">= 0", "how long a violation must last before a fault"),
+    "stale_timeout_s": ("s", "> 0", "no input for this long is STALE"),
+    "stale_is_fault": ("", "true | false", "a stale input raises sensor_fault (fail-safe)"),
+    "sync_tolerance_s": ("s", ">= 0", "stamps this close belong to one sample"),
+    "diagnostic_period_s": ("s", "> 0", "period of /diagnostics and of sensor_fault"),
+    "qos_depth": ("", "integer >= 1", "depth of the input subscriptions"),
+    "residual_decimation": ("", "integer >= 1", "publish every n-th sample on ~/residuals"),
+}
+
+
+def monitor_parameter_table(joints) -> dict:
+    """Every monitor parameter for ``joints``: name -> (default, description, allowed).
+
+    ``default`` is ``None`` where the parameter is required.
+    """
+    table = {"joints": (list(joints), "names of the monitored joints", "non-empty, distinct")}
+    for key, default in _SETTINGS_SPEC.items():
+        unit, allowed, doc = _SETTING_DOCS[key]
+        table[key] = (default, f"{doc}{f' [{unit}]' if unit else ''}", allowed)
+    for j in joints:
+        for key, unit, low, low_inclusive, default in _JOINT_FLOATS:
+            table[f"{j}.{key}"] = (default, f"{key} of {j} [{unit or '-'}]",
+                                   _describe_range(unit, low, low_inclusive, None, True))
+        table[f"{j}.constraints"] = (list(CONSTRAINTS), f"enabled constraints of {j}",
+                                     "non-empty subset of " + ", ".join(CONSTRAINTS))
+        table[f"{j}.velocity_source"] = ("differentiate", f"source of dtheta_m for {j}",
+                                         " | ".join(VELOCITY_SOURCES))
+        for c in CONSTRAINTS:
+            table[f"{j}.threshold.{c}"] = (None, f"threshold of {c} for {j} "
+                                                 f"[{RESIDUAL_UNITS[c]}]",
+                                           f"> 0 {RESIDUAL_UNITS[c]}")
+    return table

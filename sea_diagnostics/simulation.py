@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .faults import FaultInjector, FaultSpec
-from .params import (ParameterError, flatten, refuse_unknown, require_float, require_int,
+from .params import (ParameterError, flatten, refuse_unknown, require_int,
                      require_joint_names, split_prefix)
 from .faults import FAULT_KINDS, FAULT_SENSORS
 from .plant import _PLANT_SPEC, PlantParams, SeaPlant, Trajectory, substeps

@@ -54,3 +54,48 @@ def joint_state_messages(names, stamp: Time, values: dict) -> dict:
             msg.name = list(names)
         setattr(msg, field, [float(v) for v in values[signal]])
     return msgs
+
+
+def split_joint_state(msg, topic: str, wanted: dict) -> tuple:
+    """Readings of each wanted joint in one JointState of ``topic``.
+
+    Parameters
+    ----------
+    msg : sensor_msgs.msg.JointState
+    topic : str
+        One of :data:`TOPICS`.
+    wanted : dict
+        Joint name -> set of signals that joint needs.
+
+    Returns
+    -------
+    readings : dict
+        Joint -> {signal: float} for the wanted signals this message carries.
+    missing : dict
+        Joint -> why a wanted signal of this topic is not there (joint absent, array short).
+    unknown : list of str
+        Names in the message that are not monitored.
+    """
+    fields = [(s, f) for s, (t, f) in SIGNAL_TOPICS.items() if t == topic]
+    index = {n: k for k, n in enumerate(msg.name)}
+    arrays = {f: getattr(msg, f) for _, f in fields}
+    readings, missing = {}, {}
+    for joint, signals in wanted.items():
+        k = index.get(joint)
+        needed = [(s, f) for s, f in fields if s in signals]
+        if not needed:
+            continue
+        if k is None:
+            missing[joint] = f"joint {joint} not in the message"
+            continue
+        got = {}
+        for s, f in needed:
+            if k < len(arrays[f]):
+                got[s] = float(arrays[f][k])
+            else:
+                missing[joint] = (f"{f} has {len(arrays[f])} values for {len(msg.name)} names, "
+                                  f"none for {joint}")
+        if got:
+            readings[joint] = got
+    unknown = [n for n in msg.name if n not in wanted]
+    return readings, missing, unknown

@@ -1,0 +1,268 @@
+"""One joint as the monitor node sees it: readings in, stamp joining, input checks, the pipeline,
+health out. Pure logic: stamps and receive times are inputs, nothing here reads a clock.
+
+Policy for bad input (the README's "Bad input" section says the same):
+
+- a non-finite reading (NaN, inf) or an absurd one (beyond :data:`ABSURD_LIMITS`) is a failed
+  sensor: it is passed on as NaN, so every constraint that reads it raises its fault;
+- a zero stamp, a repeated stamp or a late reading is refused and counted;
+- stamps that jump back by more than ``restart_jump_s`` (a simulator or driver restart) restart the
+  joint: filters, warm-up and joiner start afresh (latched faults are kept);
+- a frame handed on without all its signals (a topic missing this joint, a short array, readings
+  out of sync) evaluates the constraints it can and counts as out of sync (WARN);
+- a signal not received for ``stale_timeout_s`` makes the constraints that read it STALE.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+from .detector import Level
+from .monitor import JointMonitor
+from .params import RESIDUAL_UNITS, JointParams, MonitorSettings
+from .signals import UNITS
+from .sync import StampJoiner
+
+ABSURD_LIMITS = {
+    "theta_m": 1e6,     # rad: 160,000 motor turns
+    "dtheta_m": 1e5,    # rad/s: ~1,000,000 rpm
+    "theta_l": 1e4,     # rad
+    "tau_sea": 1e5,     # N·m
+    "i_m": 1e4,         # A
+    "v_m": 1e4,         # V
+}
+"""A reading whose magnitude exceeds this is not a measurement but a broken sensor or driver."""
+
+RESTART_JUMP_S = 1.0
+"""Stamps going back by more than this are a restart of the publisher [s]."""
+
+RATE_TOLERANCE = 0.05
+"""Relative deviation of the measured sample rate from nominal that gives WARN."""
+
+
+class Health(enum.IntEnum):
+    """Diagnostic level of a constraint, numbered as diagnostic_msgs/DiagnosticStatus."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+    STALE = 3
+
+
+@dataclass
+class Status:
+    """Health of one joint's constraint, ready to become a DiagnosticStatus."""
+
+    joint: str
+    constraint: str
+    level: Health
+    message: str
+    values: list  # (key, string value) pairs; units in the keys
+
+
+def _fmt(x: float) -> str:
+    return "nan" if math.isnan(x) else f"{x:.6g}"
+
+
+class JointSupervisor:
+    """Everything the monitor node does for one joint, between messages and diagnostics.
+
+    Parameters
+    ----------
+    joint : JointParams
+    settings : MonitorSettings
+    created_s : float
+        Receive-clock time of creation [s]; signals never received are stale from then on.
+    """
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings, created_s: float):
+        self.joint = joint
+        self.settings = settings
+        self.monitor = JointMonitor(joint, settings)
+        self.joiner = StampJoiner(self.monitor.inputs, settings.sync_tolerance_s,
+                                  max_pending=settings.qos_depth, restart_jump_s=RESTART_JUMP_S)
+        self.counters = Counter()
+        self.last_problem = ""
+        self._created_s = created_s
+        self._last_received = {}  # signal -> receive time [s]
+        self._latest = {}  # constraint -> (r, e, level, fault)
+        self._window = _RateWindow()
+
+    @property
+    def name(self) -> str:
+        return self.joint.name
+
+    def add(self, stamp_s: float, readings: dict, received_s: float) -> list:
+        """Take the readings of one message for this joint.
+
+        Parameters
+        ----------
+        stamp_s : float
+            Header stamp [s].
+        readings : dict
+            Signal -> value in SI units.
+        received_s : float
+            Receive-clock time [s], for staleness.
+
+        Returns
+        -------
+        list
+            ``(stamp_s, {constraint: (r, e, level, fault)})`` of each sample evaluated.
+        """
+        checked = {}
+        for signal, value in readings.items():
+            self._last_received[signal] = received_s
+            if not math.isfinite(value):
+                self._problem(f"non_finite.{signal}", f"{signal} reading is {value}")
+                value = math.nan
+            elif abs(value) > ABSURD_LIMITS[signal]:
+                self._problem(f"absurd.{signal}",
+                              f"{signal} reading {value:g} {UNITS[signal]} is beyond "
+                              f"+-{ABSURD_LIMITS[signal]:g}")
+                value = math.nan
+            checked[signal] = value
+        last = self.joiner.last_stamp_s
+        result = self.joiner.add(stamp_s, checked)
+        if result.refused == "stamp_backwards":
+            self._problem("stamp_restarts", f"stamp went back from {last:.6f} s to "
+                                            f"{stamp_s:.6f} s: restarted, warming up")
+            self.monitor.restart_filters()
+            result = self.joiner.add(stamp_s, checked)
+        if result.refused:
+            self._problem(f"{result.refused}s", {
+                "zero_stamp": "message with a zero stamp",
+                "repeated_stamp": f"repeated stamp {stamp_s:.6f} s",
+                "late": f"late reading at {stamp_s:.6f} s (after {last:.6f} s)",
+            }[result.refused])
+        for signal in result.repeated:
+            self._problem("repeated_stamps", f"{signal} repeated at stamp {stamp_s:.6f} s")
+        return [self._process(frame) for frame in result.frames]
+
+    def note_missing(self, topic: str, why: str) -> None:
+        """Count a message of ``topic`` that did not carry this joint's reading."""
+        self._problem(f"missing.{topic}", f"{topic}: {why}")
+
+    def _problem(self, counter: str, message: str) -> None:
+        self.counters[counter] += 1
+        self.last_problem = message
+
+    def _process(self, frame) -> None:
+        missing = [s for s in self.monitor.inputs if s not in frame.values]
+        if missing:
+            self.counters["incomplete_frames"] += 1
+            self._window.incomplete += 1
+        out = self.monitor.step(frame.stamp_s, frame.values)
+        self._latest.update(out)
+        self._window.add(frame.stamp_s)
+        return frame.stamp_s, out
+
+    # ---------------------------------------------------------------------------------------
+
+    def stale(self, constraint: str, now_s: float) -> list:
+        """Inputs of ``constraint`` not received within ``stale_timeout_s`` of ``now_s``."""
+        limit = self.settings.stale_timeout_s
+        return [s for s in self.monitor.channels[constraint].inputs
+                if now_s - self._last_received.get(s, self._created_s) > limit]
+
+    def any_stale(self, now_s: float) -> bool:
+        """Whether some enabled constraint has a stale input."""
+        return any(self.stale(c, now_s) for c in self.monitor.channels)
+
+    @property
+    def fault(self) -> bool:
+        """Whether a fault is raised on some constraint of this joint."""
+        return self.monitor.fault
+
+    def inherit(self, old: "JointSupervisor") -> None:
+        """Take over the latched faults, counters and receive times of the supervisor this one
+        replaces after a parameter change, so that a change never clears a fault."""
+        for c, ch in self.monitor.channels.items():
+            prev = old.monitor.channels.get(c)
+            if prev is not None and prev.state.latched:
+                st, ps = ch.state, prev.state
+                st.latched, st.first_violation_s, st.detection_s = True, ps.first_violation_s, \
+                    ps.detection_s
+        self.counters = old.counters
+        self.last_problem = old.last_problem
+        self._last_received = dict(old._last_received)
+
+    def reset_faults(self) -> tuple[bool, str]:
+        """Clear latched faults that are back under threshold (see JointMonitor.reset_faults)."""
+        return self.monitor.reset_faults()
+
+    def statuses(self, now_s: float) -> list:
+        """One :class:`Status` per enabled constraint; closes the rate and sync window."""
+        rate, incomplete = self._window.close()
+        out = []
+        for c, ch in self.monitor.channels.items():
+            unit = RESIDUAL_UNITS[c]
+            st = ch.state
+            r, e, level, fault = self._latest.get(c, (math.nan, math.nan, Level.WARMUP, False))
+            stale = self.stale(c, now_s)
+            warming = level == Level.WARMUP or math.isnan(st.warmup_end_s)
+            rate_off = not math.isnan(rate) and \
+                abs(rate - self.settings.sample_rate_hz) > RATE_TOLERANCE * \
+                self.settings.sample_rate_hz
+            if st.latched:
+                health, msg = Health.ERROR, (
+                    f"fault latched: filtered residual above {ch.threshold:g} {unit} since "
+                    f"{_fmt(st.first_violation_s)} s")
+            elif stale:
+                health, msg = Health.STALE, (f"stale: no {', '.join(stale)} for more than "
+                                             f"{self.settings.stale_timeout_s:g} s")
+            elif level == Level.WARN and not math.isnan(e):
+                health, msg = Health.WARN, (f"filtered residual {_fmt(e)} {unit} above "
+                                            f"{self.settings.warn_fraction:g} x threshold")
+            elif level == Level.WARN:
+                health, msg = Health.WARN, "invalid readings"
+            elif warming:
+                health, msg = Health.WARN, "warming up"
+            elif incomplete:
+                health, msg = Health.WARN, f"inputs out of sync: {incomplete} incomplete frames"
+            elif rate_off:
+                health, msg = Health.WARN, (f"sample rate {rate:.1f} Hz, nominal "
+                                            f"{self.settings.sample_rate_hz:g} Hz")
+            else:
+                health, msg = Health.OK, "ok"
+            if self.last_problem and health != Health.ERROR:
+                msg += f"; last input problem: {self.last_problem}"
+            values = [
+                (f"filtered_residual [{unit}]", _fmt(e)),
+                (f"residual [{unit}]", _fmt(r)),
+                (f"threshold [{unit}]", f"{ch.threshold:g}"),
+                (f"peak_since_reset [{unit}]", _fmt(st.peak)),
+                ("latched", "true" if st.latched else "false"),
+                ("first_violation_stamp [s]", _fmt(st.first_violation_s)),
+                ("detection_stamp [s]", _fmt(st.detection_s)),
+                ("warming_up", "true" if warming else "false"),
+                ("warmup [s]", f"{ch.warmup_s:.3f}"),
+                ("sample_rate [Hz]", _fmt(rate)),
+            ]
+            values += [(f"count.{k}", str(v)) for k, v in sorted(self.counters.items())]
+            out.append(Status(self.name, c, health, msg, values))
+        return out
+
+
+class _RateWindow:
+    """Frames and stamp span since the last diagnostics, for the measured sample rate."""
+
+    def __init__(self):
+        self.first = math.nan
+        self.last = math.nan
+        self.count = 0
+        self.incomplete = 0
+
+    def add(self, stamp_s: float) -> None:
+        if self.count == 0:
+            self.first = stamp_s
+        self.last = stamp_s
+        self.count += 1
+
+    def close(self) -> tuple[float, int]:
+        span = self.last - self.first
+        rate = (self.count - 1) / span if self.count > 1 and span > 0 else math.nan
+        incomplete = self.incomplete
+        self.__init__()
+        return rate, incomplete
