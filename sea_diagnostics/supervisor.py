@@ -62,8 +62,8 @@ class Status:
     values: list  # (key, string value) pairs; units in the keys
 
 
-def _fmt(x: float) -> str:
-    return "nan" if math.isnan(x) else f"{x:.6g}"
+def _fmt(x: float, spec: str = ".6g") -> str:
+    return "nan" if math.isnan(x) else format(x, spec)
 
 
 class JointSupervisor:
@@ -208,7 +208,7 @@ class JointSupervisor:
             if st.latched:
                 health, msg = Health.ERROR, (
                     f"fault latched: filtered residual above {ch.threshold:g} {unit} since "
-                    f"{_fmt(st.first_violation_s)} s")
+                    f"{_fmt(st.first_violation_s, '.6f')} s")
             elif stale:
                 health, msg = Health.STALE, (f"stale: no {', '.join(stale)} for more than "
                                              f"{self.settings.stale_timeout_s:g} s")
@@ -234,8 +234,8 @@ class JointSupervisor:
                 (f"threshold [{unit}]", f"{ch.threshold:g}"),
                 (f"peak_since_reset [{unit}]", _fmt(st.peak)),
                 ("latched", "true" if st.latched else "false"),
-                ("first_violation_stamp [s]", _fmt(st.first_violation_s)),
-                ("detection_stamp [s]", _fmt(st.detection_s)),
+                ("first_violation_stamp [s]", _fmt(st.first_violation_s, ".6f")),
+                ("detection_stamp [s]", _fmt(st.detection_s, ".6f")),
                 ("warming_up", "true" if warming else "false"),
                 ("warmup [s]", f"{ch.warmup_s:.3f}"),
                 ("sample_rate [Hz]", _fmt(rate)),

@@ -1,0 +1,198 @@
+"""The monitor node with the simulator on real rclpy: both nodes in one executor, each test in
+its own Context, the real YAML loaded with --ros-args --params-file."""
+import subprocess
+import sys
+
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.parameter import Parameter
+
+from nodeutil import (MONITOR_YAML, SIMULATOR_YAML, Listener, kv, status_name)
+from rosutil import ros_context, spin_until
+from sea_diagnostics.nodes.monitor_node import MonitorNode
+from sea_diagnostics.nodes.simulator_node import SimulatorNode
+from sea_diagnostics.params import CONSTRAINTS, ParameterError
+
+J = "sea_joint"
+
+
+def start(ctx, executor, sim=True):
+    nodes = [MonitorNode(context=ctx)]
+    if sim:
+        nodes.append(SimulatorNode(context=ctx))
+    for n in nodes:
+        executor.add_node(n)
+    return nodes
+
+
+def test_nominal_run_raises_no_fault():
+    with ros_context("--params-file", SIMULATOR_YAML, "--params-file", MONITOR_YAML) as (
+            ctx, ex):
+        nodes = start(ctx, ex)
+        lis = Listener(ctx, ex)
+        try:
+            st = lis.wait_status(status_name(J, "joint_dynamics"),
+                                 lambda s: kv(s)["warming_up"] == "false", 15.0)
+            assert st.level == DiagnosticStatus.OK, st.message
+            spin_until(ex, lambda: len(lis.diags) >= len(lis.diags) + 2, 1.0)
+            for c in CONSTRAINTS:
+                s = lis.status(status_name(J, c))
+                assert s.level == DiagnosticStatus.OK, (c, s.message)
+                assert s.hardware_id == J
+                values = kv(s)
+                assert values["latched"] == "false"
+                assert float(values["filtered_residual [" + ("V" if c == "electrical_motor"
+                                                             else "N·m") + "]"]) < float(
+                    values["threshold [" + ("V" if c == "electrical_motor" else "N·m") + "]"])
+                assert 950.0 < float(values["sample_rate [Hz]"]) < 1050.0
+            assert lis.flags and lis.flags[-1].data is False
+        finally:
+            for n in nodes + [lis.node]:
+                n.destroy_node()
+
+
+def test_bias_fault_latches_and_reset_waits_for_the_residual():
+    fault = ["-p", f"{J}.fault.sensor:=tau_sea", "-p", f"{J}.fault.kind:=bias",
+             "-p", f"{J}.fault.start_s:=1.0", "-p", f"{J}.fault.magnitude:=15.0"]
+    with ros_context("--params-file", SIMULATOR_YAML, "--params-file", MONITOR_YAML,
+                     *fault) as (ctx, ex):
+        monitor, sim = start(ctx, ex)
+        lis = Listener(ctx, ex)
+        try:
+            name = status_name(J, "torsional_spring")
+            st = lis.wait_status(name, lambda s: s.level == DiagnosticStatus.ERROR, 10.0)
+            assert st.level == DiagnosticStatus.ERROR and st.hardware_id == J
+            assert spin_until(ex, lambda: lis.flags and lis.flags[-1].data is True)
+            origin = sim._origin_ns * 1e-9
+            first = float(kv(st)["first_violation_stamp [s]"]) - origin
+            assert 1.0 <= first < 1.2
+            answer = lis.reset()
+            assert not answer.success
+            assert f"{J}/torsional_spring: filtered residual" in answer.message
+            assert "still above threshold 12" in answer.message
+            # The sensor heals; once the residual is back under threshold a reset is accepted.
+            assert sim.set_parameters([Parameter(f"{J}.fault.sensor", value="none")])[0] \
+                .successful
+            assert spin_until(ex, lambda: not any(
+                ch.detector.state.last_over
+                for ch in monitor.supervisors[J].monitor.channels.values()), 5.0)
+            answer = lis.reset()
+            assert answer.success, answer.message
+            assert spin_until(ex, lambda: lis.flags[-1].data is False)
+            st = lis.wait_status(name, lambda s: s.level != DiagnosticStatus.ERROR)
+            assert kv(st)["latched"] == "false"
+        finally:
+            for n in (monitor, sim, lis.node):
+                n.destroy_node()
+
+
+def test_no_input_is_stale_and_a_fault():
+    with ros_context("--params-file", MONITOR_YAML, "-p", "stale_timeout_s:=0.2",
+                     "-p", "diagnostic_period_s:=0.2") as (ctx, ex):
+        (monitor,) = start(ctx, ex, sim=False)
+        lis = Listener(ctx, ex)
+        try:
+            st = lis.wait_status(status_name(J, "torsional_spring"),
+                                 lambda s: s.level == DiagnosticStatus.STALE)
+            assert st.level == DiagnosticStatus.STALE
+            assert "stale: no theta_m, theta_l, tau_sea" in st.message
+            assert spin_until(ex, lambda: lis.flags and lis.flags[-1].data is True)
+        finally:
+            monitor.destroy_node()
+            lis.node.destroy_node()
+
+
+def test_stale_is_not_a_fault_when_told_so():
+    with ros_context("--params-file", MONITOR_YAML, "-p", "stale_timeout_s:=0.2",
+                     "-p", "stale_is_fault:=false", "-p", "diagnostic_period_s:=0.2") as (ctx, ex):
+        (monitor,) = start(ctx, ex, sim=False)
+        lis = Listener(ctx, ex)
+        try:
+            lis.wait_status(status_name(J, "torsional_spring"),
+                            lambda s: s.level == DiagnosticStatus.STALE)
+            assert lis.flags and not any(f.data for f in lis.flags)
+        finally:
+            monitor.destroy_node()
+            lis.node.destroy_node()
+
+
+def test_bad_parameter_file_is_refused_at_start(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(open(MONITOR_YAML).read().replace("k_eq: 4583.6623610", "k_eq: -3.0"))
+    with ros_context("--params-file", str(bad)) as (ctx, _):
+        with pytest.raises(ParameterError,
+                           match=r"sea_joint\.k_eq must be > 0 N·m/rad, got -3\.0"):
+            MonitorNode(context=ctx)
+    proc = subprocess.run([sys.executable, "-m", "sea_diagnostics.nodes.monitor_node",
+                           "--ros-args", "--params-file", str(bad)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "sea_monitor: error: sea_joint.k_eq must be > 0 N·m/rad, got -3.0" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def two_joint_files(tmp_path, fault_joint=None):
+    mon = yaml.safe_load(open(MONITOR_YAML))
+    sim = yaml.safe_load(open(SIMULATOR_YAML))
+    for doc, node in ((mon, "sea_monitor"), (sim, "sea_simulator")):
+        p = doc[node]["ros__parameters"]
+        section = p.pop(J)
+        p["joints"] = ["shoulder", "elbow"]
+        p["shoulder"] = section
+        p["elbow"] = yaml.safe_load(yaml.safe_dump(section))
+    if fault_joint:
+        sim["sea_simulator"]["ros__parameters"][fault_joint]["fault"] = {
+            "sensor": "tau_sea", "kind": "bias", "start_s": 1.0, "magnitude": 15.0}
+    paths = tmp_path / "mon.yaml", tmp_path / "sim.yaml"
+    paths[0].write_text(yaml.safe_dump(mon))
+    paths[1].write_text(yaml.safe_dump(sim))
+    return [str(p) for p in paths]
+
+
+def test_two_joints_the_hardware_id_tells_which_is_faulty(tmp_path):
+    mon, sim = two_joint_files(tmp_path, fault_joint="elbow")
+    with ros_context("--params-file", sim, "--params-file", mon) as (ctx, ex):
+        nodes = start(ctx, ex)
+        lis = Listener(ctx, ex)
+        try:
+            st = lis.wait_status(status_name("elbow", "torsional_spring"),
+                                 lambda s: s.level == DiagnosticStatus.ERROR, 10.0)
+            assert st.level == DiagnosticStatus.ERROR and st.hardware_id == "elbow"
+            other = lis.status(status_name("shoulder", "torsional_spring"))
+            assert other.hardware_id == "shoulder"
+            assert other.level != DiagnosticStatus.ERROR
+            assert lis.flags[-1].data is True
+        finally:
+            for n in nodes + [lis.node]:
+                n.destroy_node()
+
+
+def test_runtime_change_refused_with_reason_or_applied_to_that_joint_only(tmp_path):
+    mon, _ = two_joint_files(tmp_path)
+    with ros_context("--params-file", mon) as (ctx, ex):
+        (monitor,) = start(ctx, ex, sim=False)
+        try:
+            before = dict(monitor.supervisors)
+            r = monitor.set_parameters([Parameter("elbow.k_eq", value=-3.0)])[0]
+            assert not r.successful
+            assert r.reason == "elbow.k_eq must be > 0 N·m/rad, got -3.0"
+            assert monitor.get_parameter("elbow.k_eq").value == pytest.approx(4583.662361)
+            assert monitor.supervisors == before
+            r = monitor.set_parameters([Parameter("filter.mode", value="median")])[0]
+            assert "filter.mode must be one of abs_then_filter, filter_then_abs" in r.reason
+            r = monitor.set_parameters([Parameter("joints", value=["a"])])[0]
+            assert not r.successful
+            r = monitor.set_parameters([Parameter("elbow.threshold.torsional_spring",
+                                                  value=6.0)])[0]
+            assert r.successful, r.reason
+            assert monitor.supervisors["elbow"] is not before["elbow"]
+            assert monitor.supervisors["shoulder"] is before["shoulder"]
+            assert monitor.supervisors["elbow"].monitor.channels["torsional_spring"] \
+                .threshold == 6.0
+            r = monitor.set_parameters([Parameter("stale_timeout_s", value=2.0)])[0]
+            assert r.successful and monitor.supervisors["shoulder"] is before["shoulder"]
+            r = monitor.set_parameters([Parameter("filter.cutoff_hz", value=8.0)])[0]
+            assert r.successful and monitor.supervisors["shoulder"] is not before["shoulder"]
+        finally:
+            monitor.destroy_node()
