@@ -131,11 +131,13 @@ class JointSupervisor:
             self.monitor.restart_filters()
             result = self.joiner.add(stamp_s, checked)
         if result.refused:
-            self._problem(f"{result.refused}s", {
-                "zero_stamp": "message with a zero stamp",
-                "repeated_stamp": f"repeated stamp {stamp_s:.6f} s",
-                "late": f"late reading at {stamp_s:.6f} s (after {last:.6f} s)",
-            }[result.refused])
+            counter, message = {
+                "zero_stamp": ("zero_stamps", "message with a zero stamp"),
+                "repeated_stamp": ("repeated_stamps", f"repeated stamp {stamp_s:.6f} s"),
+                "late": ("late_readings", f"late reading at {stamp_s:.6f} s (after "
+                                          f"{last:.6f} s)"),
+            }[result.refused]
+            self._problem(counter, message)
         for signal in result.repeated:
             self._problem("repeated_stamps", f"{signal} repeated at stamp {stamp_s:.6f} s")
         return [self._process(frame) for frame in result.frames]
@@ -226,7 +228,7 @@ class JointSupervisor:
                                             f"{self.settings.sample_rate_hz:g} Hz")
             else:
                 health, msg = Health.OK, "ok"
-            if self.last_problem and health != Health.ERROR:
+            if self.last_problem:
                 msg += f"; last input problem: {self.last_problem}"
             values = [
                 (f"filtered_residual [{unit}]", _fmt(e)),
