@@ -63,7 +63,12 @@ class ConstraintChannel:
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
                                  settings.latch_faults, self.warmup_s)
-        self._last_sample_valid = False  # so that the first valid sample starts the filters
+        self._fs = settings.sample_rate_hz
+        self._max_gap = round(settings.max_bridged_gap_s * self._fs)
+        self._last_t = math.nan
+        self._last_x = None  # inputs of the last sample if it was valid, else None
+        self.bridged_samples = 0
+        self.gap_restarts = 0
 
     @property
     def state(self) -> DetectorState:
@@ -81,7 +86,31 @@ class ConstraintChannel:
         self.generator.reset()
         self.evaluator.reset()
         self.detector.rewind()
-        self._last_sample_valid = False
+        self._last_x = None
+
+    def _join(self, t: float, x: np.ndarray) -> None:
+        """Prepare the filters for the valid sample ``x`` (shape (len(inputs),)) at ``t`` [s].
+
+        After an invalid sample, or at the start, the filters restart in steady state and a
+        warm-up begins. After missing samples (stamps more than 1.5 periods apart), up to
+        ``max_bridged_gap_s`` of them are bridged by feeding the filters the linear
+        interpolation between the samples either side, so that a dropped message does not look
+        like a step; a longer gap restarts the filters.
+        """
+        if self._last_x is not None:
+            missing = round((t - self._last_t) * self._fs) - 1
+            if missing < 1:
+                return
+            if missing <= self._max_gap:
+                frac = np.arange(1, missing + 1) / (missing + 1)
+                xs = self._last_x[:, None] + (x - self._last_x)[:, None] * frac
+                self.evaluator.process(self.generator.residual(dict(zip(self.inputs, xs))))
+                self.bridged_samples += missing
+                return
+            self.gap_restarts += 1
+        self.generator.reset()
+        self.evaluator.reset()
+        self.detector.start_warmup(t)
 
     def process(self, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> ChannelOutput:
         """Process a chunk: ``t`` shape (n,) stamps [s], ``signals`` name -> shape (n,)."""
@@ -90,33 +119,27 @@ class ConstraintChannel:
         valid = np.isfinite(x).all(axis=0)
         r = np.full(n, np.nan)
         e = np.full(n, np.nan)
-        # The filters restart in steady state at each valid sample that follows invalid ones
-        # (or starts the stream), so a gap never feeds them a step; a new warm-up begins there.
-        prev_valid = np.empty(n, dtype=bool)
-        prev_valid[:1] = self._last_sample_valid
-        prev_valid[1:] = valid[:-1]
-        restarts = np.flatnonzero(valid & ~prev_valid)
-        bounds = np.concatenate([[0], restarts, [n]])
         level = np.empty(n, dtype=np.int8)
         fault = np.empty(n, dtype=bool)
+        if n == 0:
+            return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
+        # Segments start where _join may act: the chunk's start, a valid sample after an
+        # invalid one, and a valid sample after missing ones.
+        gap = np.rint(np.diff(t) * self._fs) - 1 >= 1
+        starts = valid[1:] & (~valid[:-1] | (gap & valid[:-1]))
+        bounds = np.concatenate([[0], 1 + np.flatnonzero(starts), [n]])
         for a, b in zip(bounds[:-1], bounds[1:]):
-            if a == b:
-                continue
-            if valid[a] and not (prev_valid[a]):
-                self.generator.reset()
-                self.evaluator.reset()
-                self.detector.start_warmup(float(t[a]))
-            # Within [a, b): valid samples, then perhaps invalid ones until the next restart.
-            stop = a + int(np.argmin(valid[a:b])) if not valid[a:b].all() else b
+            stop = b if valid[a:b].all() else a + int(np.argmin(valid[a:b]))
             if stop > a:
+                self._join(float(t[a]), x[:, a])
                 r[a:stop] = self.generator.residual(dict(zip(self.inputs, x[:, a:stop])))
                 e[a:stop] = self.evaluator.process(r[a:stop])
+                self._last_t, self._last_x = float(t[stop - 1]), x[:, stop - 1].copy()
+            if stop < b:
+                self._last_x = None
             d = self.detector.process(t[a:b], e[a:b], ~valid[a:b])
             level[a:b], fault[a:b] = d.level, d.fault
-        if n:
-            self._last_sample_valid = bool(valid[-1])
         return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
-
 
     def step(self, t: float, values: Mapping[str, float]) -> tuple:
         """Process one sample: the rules of :meth:`process` in scalar form, for streaming.
@@ -135,18 +158,19 @@ class ConstraintChannel:
         level : int
         fault : bool
         """
-        valid = all(map(math.isfinite, [values[k] for k in self.inputs]))
+        xs = [values[k] for k in self.inputs]
+        valid = all(map(math.isfinite, xs))
         if valid:
-            if not self._last_sample_valid:
-                self.generator.reset()
-                self.evaluator.reset()
-                self.detector.start_warmup(t)
+            x = np.array(xs)
+            if self._last_x is None or (t - self._last_t) * self._fs >= 1.5:
+                self._join(t, x)
             r = float(self.generator.residual(values))
             e = float(self.evaluator.process(r))
+            self._last_t, self._last_x = t, x
         else:
             r = e = math.nan
+            self._last_x = None
         level, fault = self.detector.step(t, e, not valid)
-        self._last_sample_valid = valid
         return r, e, level, fault
 
 

@@ -284,6 +284,7 @@ _SETTINGS_SPEC = {
     "warn_fraction": 0.8,
     "latch_faults": True,
     "min_violation_s": 0.0,
+    "max_bridged_gap_s": 0.02,
     "stale_timeout_s": 0.5,
     "stale_is_fault": True,
     "sync_tolerance_s": 0.0005,
@@ -313,6 +314,9 @@ class MonitorSettings:
         Keep a fault raised until reset, even after the residual is back under threshold.
     min_violation_s : float
         Minimum time the filtered residual must stay above threshold before a fault [s].
+    max_bridged_gap_s : float
+        Missing samples up to this long are bridged by linear interpolation; a longer gap
+        restarts the filters with a warm-up [s].
     stale_timeout_s, stale_is_fault, sync_tolerance_s, diagnostic_period_s, qos_depth,
     residual_decimation
         Used by the ROS node only (see the README).
@@ -325,6 +329,7 @@ class MonitorSettings:
     warn_fraction: float = 0.8
     latch_faults: bool = True
     min_violation_s: float = 0.0
+    max_bridged_gap_s: float = 0.02
     stale_timeout_s: float = 0.5
     stale_is_fault: bool = True
     sync_tolerance_s: float = 0.0005
@@ -358,6 +363,8 @@ class MonitorSettings:
             latch_faults=require_bool("latch_faults", get["latch_faults"]),
             min_violation_s=require_float("min_violation_s", get["min_violation_s"], "s",
                                           low=0.0, low_inclusive=True),
+            max_bridged_gap_s=require_float("max_bridged_gap_s", get["max_bridged_gap_s"], "s",
+                                            low=0.0, low_inclusive=True),
             stale_timeout_s=require_float("stale_timeout_s", get["stale_timeout_s"], "s",
                                           low=0.0),
             stale_is_fault=require_bool("stale_is_fault", get["stale_is_fault"]),
@@ -405,6 +412,7 @@ _SETTING_DOCS = {
     "warn_fraction": ("", "> 0 and <= 1", "WARN above this fraction of the threshold"),
     "latch_faults": ("", "true | false", "keep faults until ~/reset_faults"),
     "min_violation_s": ("s", ">= 0", "how long a violation must last before a fault"),
+    "max_bridged_gap_s": ("s", ">= 0", "missing samples up to this long are interpolated"),
     "stale_timeout_s": ("s", "> 0", "no input for this long is STALE"),
     "stale_is_fault": ("", "true | false", "a stale input raises sensor_fault (fail-safe)"),
     "sync_tolerance_s": ("s", ">= 0", "stamps this close belong to one sample"),

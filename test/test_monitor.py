@@ -183,3 +183,51 @@ def test_warmup_starts_at_the_first_valid_sample(monitor_config, simulator_confi
     assert ch.state.warmup_end_s == pytest.approx(2.5 + ch.warmup_s)
     valid = rec.t >= 2.5
     assert not out["joint_dynamics"].fault[valid].any()
+
+
+def drop(rec, idx):
+    keep = np.ones(rec.t.size, dtype=bool)
+    keep[idx] = False
+    return rec.t[keep], {k: v[keep] for k, v in rec.measured.items()}, keep
+
+
+def test_dropped_samples_are_bridged_and_raise_nothing(monitor_config, simulator_config):
+    rec = Simulation(simulator_config).joints["sea_joint"].advance(6000)
+    rng = np.random.default_rng(5)
+    # 3 % of the samples lost, singly and in bursts of up to 15 ms, as best-effort DDS does.
+    idx = np.unique(np.concatenate([rng.choice(np.arange(100, 5900), 150, replace=False),
+                                    np.arange(3000, 3015), np.arange(4500, 4503)]))
+    t, measured, keep = drop(rec, idx)
+    full = JointMonitor(monitor_config.joints[0], monitor_config.settings).process(
+        rec.t, rec.measured)
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    gappy = jm.process(t, measured)
+    for c in full:
+        assert not gappy[c].fault.any(), c
+        # Interpolating the lost samples keeps e within 10 % of the threshold of the full run
+        # (interpolated samples carry no noise, which the rectifying |r| otherwise averages).
+        warm = t >= jm.channels[c].warmup_s
+        diff = np.abs(gappy[c].e[warm] - full[c].e[keep][warm])
+        assert diff.max() < 0.1 * jm.channels[c].threshold, c
+        assert jm.channels[c].bridged_samples == idx.size
+        assert jm.channels[c].gap_restarts == 0
+    # The streaming path bridges in the same way.
+    js = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    steps = [js.step(float(tk), {k: float(v[i]) for k, v in measured.items()})
+             for i, tk in enumerate(t)]
+    for c in full:
+        e = np.array([s[c][1] for s in steps])
+        np.testing.assert_allclose(e, gappy[c].e, rtol=1e-9, atol=1e-12)
+
+
+def test_a_long_gap_restarts_the_filters_with_a_warmup(monitor_config, simulator_config):
+    rec = Simulation(simulator_config).joints["sea_joint"].advance(6000)
+    t, measured, _ = drop(rec, np.arange(3000, 3100))  # 100 ms lost
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    out = jm.process(t, measured)
+    for c, ch in jm.channels.items():
+        assert ch.gap_restarts == 1 and ch.bridged_samples == 0
+        assert ch.state.warmup_end_s == pytest.approx(3.1 + ch.warmup_s)
+        after = (t >= 3.1) & (t < 3.1 + ch.warmup_s)
+        assert (out[c].level[after] == Level.WARMUP).all()
+        assert not out[c].fault.any()
