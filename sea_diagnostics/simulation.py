@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .faults import FaultInjector, FaultSpec
-from .params import (ParameterError, flatten, refuse_unknown, require_int,
+from .params import (ParameterError, flatten, refuse_unknown, require_float, require_int,
                      require_joint_names, split_prefix)
 from .faults import FAULT_KINDS, FAULT_SENSORS
 from .plant import _PLANT_SPEC, PlantParams, SeaPlant, Trajectory, substeps
@@ -78,8 +78,10 @@ class SimulationConfig:
         """
         flat = flatten(mapping)
         names = require_joint_names(flat.get("joints"))
-        refuse_unknown(flat, {"joints", "rate_hz", "internal_rate_hz", "seed"}, names,
-                       "simulator")
+        refuse_unknown(flat, {"joints", "rate_hz", "internal_rate_hz", "seed",
+                              "stamp_origin_s"}, names, "simulator")
+        require_float("stamp_origin_s", flat.get("stamp_origin_s", 0.0), "s", low=0.0,
+                      low_inclusive=True)
         rate = flat.get("rate_hz", cls.rate_hz)
         internal = flat.get("internal_rate_hz", cls.internal_rate_hz)
         substeps(rate, internal)  # validates both rates
@@ -102,6 +104,7 @@ def parameter_table(joints) -> dict:
         "internal_rate_hz": (SimulationConfig.internal_rate_hz,
                              "integration rate [Hz], a multiple of rate_hz"),
         "seed": (SimulationConfig.seed, "seed of every random stream, >= 0"),
+        "stamp_origin_s": (0.0, "stamp of the first sample [s]; 0: the node's clock at start"),
     }
     plant, traj, fault = PlantParams(), Trajectory(), FaultSpec()
     for j in joints:

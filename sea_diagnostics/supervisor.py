@@ -242,6 +242,8 @@ class JointSupervisor:
                 ("warmup [s]", f"{ch.warmup_s:.3f}"),
                 ("sample_rate [Hz]", _fmt(rate)),
             ]
+            values += [("count.bridged_samples", str(ch.bridged_samples)),
+                       ("count.gap_restarts", str(ch.gap_restarts))]
             values += [(f"count.{k}", str(v)) for k, v in sorted(self.counters.items())]
             out.append(Status(self.name, c, health, msg, values))
         return out

@@ -1,4 +1,9 @@
-"""Shared fixtures: the paper's configuration as shipped in config/."""
+"""Shared fixtures: the paper's configuration as shipped in config/.
+
+DDS traffic of the tests stays on this machine (loopback discovery) and in a domain of its own,
+so that two test runs, or a test run and the main job, do not hear each other.
+"""
+import os
 from pathlib import Path
 
 import pytest
@@ -9,6 +14,9 @@ from sea_diagnostics.scenarios import load_scenarios
 from sea_diagnostics.simulation import SimulationConfig
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ from contextlib import contextmanager
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 
 
 @contextmanager
@@ -12,7 +12,9 @@ def ros_context(*args):
     """An initialised Context with ``--ros-args`` ``args``, shut down afterwards."""
     ctx = Context()
     rclpy.init(args=["test", "--ros-args", *args] if args else None, context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
+    # The executor the nodes' main() uses: with SingleThreadedExecutor both nodes in one
+    # process lose best-effort samples under load (measured: up to 14 % here).
+    executor = EventsExecutor(context=ctx)
     try:
         yield ctx, executor
     finally:

@@ -16,6 +16,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -208,7 +209,9 @@ def main(args=None) -> int:
     node = None
     try:
         node = MonitorNode()
-        rclpy.spin(node)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        executor.spin()
     except ParameterError as exc:
         print(f"sea_monitor: error: {exc}", file=sys.stderr)
         return 2

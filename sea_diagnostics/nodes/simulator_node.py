@@ -13,6 +13,7 @@ import sys
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -50,7 +51,10 @@ class SimulatorNode(Node):
         qos = QoSProfile(depth=MAX_SAMPLES_PER_TICK, reliability=ReliabilityPolicy.RELIABLE)
         self._pubs = {t: self.create_publisher(JointState, t, qos) for t in TOPICS}
         # Stamps in integer nanoseconds: float seconds since 1970 resolve only 0.2 µs.
-        self._origin_ns = self.get_clock().now().nanoseconds
+        origin_s = self.get_parameter("stamp_origin_s").value
+        self._origin_ns = round(origin_s * 1e9) if origin_s else \
+            self.get_clock().now().nanoseconds
+        self._start_ns = self.get_clock().now().nanoseconds
         self._produced = 0
         self._timer = self.create_timer(TIMER_PERIOD_S, self._tick)
 
@@ -70,7 +74,7 @@ class SimulatorNode(Node):
         return SetParametersResult(successful=True)
 
     def _tick(self) -> None:
-        elapsed_s = (self.get_clock().now().nanoseconds - self._origin_ns) * 1e-9
+        elapsed_s = (self.get_clock().now().nanoseconds - self._start_ns) * 1e-9
         due = int(elapsed_s * self.config.rate_hz) + 1 - self._produced
         n = min(max(due, 0), MAX_SAMPLES_PER_TICK)
         if n == 0:
@@ -93,7 +97,9 @@ def main(args=None) -> int:
     node = None
     try:
         node = SimulatorNode()
-        rclpy.spin(node)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        executor.spin()
     except ParameterError as exc:
         print(f"sea_simulator: error: {exc}", file=sys.stderr)
         return 2
