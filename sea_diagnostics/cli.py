@@ -3,8 +3,9 @@
 Subcommands:
 
 ``demo``
-    Runs the paper's scenarios (``config/paper_scenarios.yaml``) on the simulated joint through
-    the monitor's core, prints a table of detections and writes one figure per scenario.
+    Runs the paper's scenarios (``config/paper_scenarios.yaml``): the ``simulator`` and
+    ``monitor`` nodes as two processes, as ``ros2 run`` starts them (``--offline``: through the
+    core in this process), prints a table of detections and writes one figure per scenario.
 
 A user's mistake (a bad parameter, a missing file) prints ``error: ...`` and exits with 2.
 """
@@ -42,7 +43,13 @@ def _demo(args) -> int:
     simulator = SimulationConfig.from_mapping(
         load_node_parameters(cfg / "paper_simulator.yaml", "sea_simulator"))
     duration, scenarios = load_scenarios(cfg / "paper_scenarios.yaml")
-    results = [run_scenario(s, simulator, monitor, duration) for s in scenarios]
+    if args.offline:
+        results = [run_scenario(s, simulator, monitor, duration) for s in scenarios]
+    else:
+        from .nodes.demo import run_all  # imports rclpy
+        print(f"running {len(scenarios)} scenarios of {duration:g} s through the monitor and "
+              f"simulator nodes, two at a time ...", flush=True)
+        results = run_all(scenarios, cfg, duration)
     print(format_table(results))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -65,11 +72,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser(
         "demo", help="run the paper's scenarios on the simulated joint and plot them",
-        description="Simulate the paper's SEA joint (config/paper_simulator.yaml) with each "
-                    "fault of config/paper_scenarios.yaml, run the monitor's core "
-                    "(config/paper_monitor.yaml) over it, print when each constraint raised "
-                    "the fault, and write one figure per scenario. Exits 1 if a constraint "
-                    "missed a fault it should see or raised one in the nominal run.")
+        description="For each fault of config/paper_scenarios.yaml, start the simulator "
+                    "(config/paper_simulator.yaml) and the monitor (config/paper_monitor.yaml) "
+                    "as two processes, record what the monitor publishes, print when each "
+                    "constraint raised the fault, and write one figure per scenario. Exits 1 "
+                    "if a constraint missed a fault it should see or raised one it should not.")
+    demo.add_argument("--offline", action="store_true",
+                      help="run the scenarios through the core in this process instead of "
+                           "through the monitor and simulator nodes")
     demo.add_argument("--out", default="results", help="folder for figures and the table "
                                                        "(default: results)")
     demo.add_argument("--config-dir", default=None,

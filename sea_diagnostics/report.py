@@ -38,8 +38,8 @@ def format_table(results) -> str:
 
 def write_figures(results, out_dir) -> list:
     """One PNG per scenario: each constraint's filtered residual against its threshold, with
-    the fault time and first detection marked, and the faulty sensor's reading against the
-    truth (``tau_sea`` for the nominal run). Returns the paths written."""
+    the fault time and first detection marked, and the faulty sensor's reading (``tau_sea`` for
+    the nominal run), against the truth where it is known. Returns the paths written."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -50,7 +50,7 @@ def write_figures(results, out_dir) -> list:
         f = r.scenario.fault
         n = len(r.outputs) + 1
         fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n), sharex=True)
-        t = r.samples.t
+        t = r.output_t
         for ax, (c, out) in zip(axes, r.outputs.items()):
             s = r.summary[c]
             ax.plot(t, out.e, lw=1.0, label=f"filtered residual e ({c})")
@@ -65,8 +65,9 @@ def write_figures(results, out_dir) -> list:
             ax.legend(loc="upper left", fontsize=7)
         sensor = f.sensor if f.active else "tau_sea"
         ax = axes[-1]
-        ax.plot(t, r.samples.measured[sensor], lw=0.8, label=f"{sensor} reading")
-        ax.plot(t, r.samples.true[sensor], lw=0.8, ls="--", label=f"{sensor} true")
+        ax.plot(r.samples.t, r.samples.measured[sensor], lw=0.8, label=f"{sensor} reading")
+        if sensor in r.samples.true:
+            ax.plot(r.samples.t, r.samples.true[sensor], lw=0.8, ls="--", label=f"{sensor} true")
         if f.active:
             ax.axvline(f.start_s, color="k", ls=":", lw=1.0)
         ax.set_ylabel(f"{sensor} [{UNITS[sensor]}]")

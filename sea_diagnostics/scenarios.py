@@ -100,6 +100,12 @@ class ScenarioResult:
     samples: SimChunk
     outputs: Mapping[str, ChannelOutput]
     summary: Mapping[str, ConstraintSummary] = field(default_factory=dict)
+    residual_t: np.ndarray | None = None  # stamps of ``outputs`` when not ``samples.t`` [s]
+
+    @property
+    def output_t(self) -> np.ndarray:
+        """Stamps of the entries of ``outputs`` [s]."""
+        return self.samples.t if self.residual_t is None else self.residual_t
 
 
 def run_scenario(scenario: Scenario, simulator: SimulationConfig, monitor: MonitorConfig,

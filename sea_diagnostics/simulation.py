@@ -79,7 +79,8 @@ class SimulationConfig:
         flat = flatten(mapping)
         names = require_joint_names(flat.get("joints"))
         refuse_unknown(flat, {"joints", "rate_hz", "internal_rate_hz", "seed",
-                              "stamp_origin_s"}, names, "simulator")
+                              "stamp_origin_s", "wait_for_subscribers"}, names, "simulator")
+        require_int("wait_for_subscribers", flat.get("wait_for_subscribers", 0), low=0)
         require_float("stamp_origin_s", flat.get("stamp_origin_s", 0.0), "s", low=0.0,
                       low_inclusive=True)
         rate = flat.get("rate_hz", cls.rate_hz)
@@ -105,6 +106,7 @@ def parameter_table(joints) -> dict:
                              "integration rate [Hz], a multiple of rate_hz"),
         "seed": (SimulationConfig.seed, "seed of every random stream, >= 0"),
         "stamp_origin_s": (0.0, "stamp of the first sample [s]; 0: the node's clock at start"),
+        "wait_for_subscribers": (0, "start only when every topic has this many subscribers"),
     }
     plant, traj, fault = PlantParams(), Trajectory(), FaultSpec()
     for j in joints:

@@ -14,7 +14,7 @@ CONFIG = Path(__file__).resolve().parent.parent / "config"
 
 
 def test_demo_prints_the_table_and_writes_figures(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--offline", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| tau_sea_bias | tau_sea bias | 5.0 | torsional_spring | yes |" in out
     names = {p.name for p in tmp_path.iterdir()}
@@ -27,7 +27,8 @@ def test_bad_config_is_a_clear_message_and_exit_2(tmp_path, capsys):
         shutil.copy(CONFIG / name, tmp_path / name)
     path = tmp_path / "paper_monitor.yaml"
     path.write_text(path.read_text().replace("k_eq: 4583.6623610", "k_eq: -3.0"))
-    assert main(["demo", "--config-dir", str(tmp_path), "--out", str(tmp_path / "r")]) == 2
+    assert main(["demo", "--offline", "--config-dir", str(tmp_path), "--out",
+                 str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert err.strip() == "error: sea_joint.k_eq must be > 0 N·m/rad, got -3.0"
     assert not (tmp_path / "r").exists()

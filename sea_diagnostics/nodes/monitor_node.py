@@ -16,7 +16,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -27,6 +26,7 @@ from ..params import MonitorConfig, ParameterError, monitor_parameter_table, req
 from ..supervisor import Health, JointSupervisor
 from .conversions import TOPICS, ns_to_stamp, split_joint_state, stamp_to_s
 from .parameters import declare_flat, values
+from .spinning import spin_until_shutdown
 
 LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
           Health.ERROR: DiagnosticStatus.ERROR, Health.STALE: DiagnosticStatus.STALE}
@@ -209,9 +209,7 @@ def main(args=None) -> int:
     node = None
     try:
         node = MonitorNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        executor.spin()
+        spin_until_shutdown(node)
     except ParameterError as exc:
         print(f"sea_monitor: error: {exc}", file=sys.stderr)
         return 2

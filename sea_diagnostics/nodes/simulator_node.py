@@ -13,7 +13,6 @@ import sys
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -22,6 +21,7 @@ from ..params import ParameterError
 from ..simulation import Simulation, SimulationConfig, parameter_table
 from .conversions import TOPICS, joint_state_messages, ns_to_stamp
 from .parameters import declare_flat, values
+from .spinning import spin_until_shutdown
 
 TIMER_PERIOD_S = 0.01
 MAX_SAMPLES_PER_TICK = 100  # after a stall, catch up over several ticks instead of one burst
@@ -55,6 +55,7 @@ class SimulatorNode(Node):
         self._origin_ns = round(origin_s * 1e9) if origin_s else \
             self.get_clock().now().nanoseconds
         self._start_ns = self.get_clock().now().nanoseconds
+        self._wait_for = self.get_parameter("wait_for_subscribers").value
         self._produced = 0
         self._timer = self.create_timer(TIMER_PERIOD_S, self._tick)
 
@@ -74,6 +75,12 @@ class SimulatorNode(Node):
         return SetParametersResult(successful=True)
 
     def _tick(self) -> None:
+        if self._wait_for:
+            # Hold time still until everyone listens, so no one misses the first samples.
+            if any(p.get_subscription_count() < self._wait_for for p in self._pubs.values()):
+                self._start_ns = self.get_clock().now().nanoseconds
+                return
+            self._wait_for = 0
         elapsed_s = (self.get_clock().now().nanoseconds - self._start_ns) * 1e-9
         due = int(elapsed_s * self.config.rate_hz) + 1 - self._produced
         n = min(max(due, 0), MAX_SAMPLES_PER_TICK)
@@ -97,9 +104,7 @@ def main(args=None) -> int:
     node = None
     try:
         node = SimulatorNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        executor.spin()
+        spin_until_shutdown(node)
     except ParameterError as exc:
         print(f"sea_simulator: error: {exc}", file=sys.stderr)
         return 2

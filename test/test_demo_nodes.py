@@ -1,0 +1,25 @@
+"""The main job's machinery: one scenario through the monitor and simulator as two processes."""
+from pathlib import Path
+
+import pytest
+
+from sea_diagnostics.faults import FaultSpec
+from sea_diagnostics.nodes.demo import free_domains, run_scenario_nodes
+from sea_diagnostics.scenarios import Scenario, run_scenario
+
+CONFIG = Path(__file__).resolve().parent.parent / "config"
+
+
+def test_torque_bias_through_two_node_processes(simulator_config, monitor_config):
+    s = Scenario("bias", FaultSpec("tau_sea", "bias", 3.0, 15.0),
+                 expect=("torsional_spring", "joint_dynamics"))
+    r = run_scenario_nodes(s, CONFIG, 4.0, free_domains(1)[0] + 50)
+    core = run_scenario(s, simulator_config, monitor_config, 4.0)
+    # The nodes see what the core sees in one process: the same detection, to a sample.
+    for c in ("torsional_spring", "joint_dynamics"):
+        assert r.summary[c].detection_s == pytest.approx(core.summary[c].detection_s,
+                                                         abs=1.5e-3), c
+    assert not r.summary["electrical_motor"].detected
+    tors = r.summary["torsional_spring"]
+    assert tors.peak_before_fault < tors.threshold
+    assert r.samples.t.size > 1000 and r.output_t.size > 100
