@@ -61,6 +61,7 @@ class MonitorNode(Node):
                             for j in self.config.joints}
         self._wanted = self._signals_by_joint()
         self.unknown_joints = 0
+        self.messages = 0
         self._last_unknown = ""
         self._decimation_count = {}
         self._fault_flag = None
@@ -109,6 +110,7 @@ class MonitorNode(Node):
     # -- callbacks -------------------------------------------------------------------------
 
     def _on_message(self, topic: str, msg: JointState) -> None:
+        self.messages += 1
         now = self._now_s()
         stamp = stamp_to_s(msg.header.stamp)
         readings, missing, unknown = split_joint_state(msg, topic, self._wanted)
@@ -156,7 +158,8 @@ class MonitorNode(Node):
             level=DiagnosticStatus.WARN if self._last_unknown else DiagnosticStatus.OK,
             name=f"{node}: inputs", hardware_id=node,
             message=self._last_unknown or "ok",
-            values=[KeyValue(key="count.unknown_joints", value=str(self.unknown_joints))])
+            values=[KeyValue(key="count.messages", value=str(self.messages)),
+                    KeyValue(key="count.unknown_joints", value=str(self.unknown_joints))])
         self._last_unknown = ""
         arr.status.append(inputs)
         self._diag_pub.publish(arr)

@@ -1,0 +1,35 @@
+"""Bare rclpy subscriber for bench/monitor_throughput.py: the monitor's five subscriptions, the
+same QoS and the same executor loop, and callbacks that only count. Prints the count on Ctrl-C.
+"""
+import sys
+
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from sea_diagnostics.nodes.conversions import TOPICS
+from sea_diagnostics.nodes.spinning import spin_until_shutdown
+
+
+def main():
+    rclpy.init()
+    node = rclpy.create_node("bench_bare")
+    count = [0]
+
+    def on_msg(msg):
+        count[0] += 1
+
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    for t in TOPICS:
+        node.create_subscription(JointState, t, on_msg, qos)
+    try:
+        spin_until_shutdown(node)
+    except KeyboardInterrupt:
+        pass
+    print(count[0], flush=True)
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
