@@ -65,6 +65,7 @@ class MonitorNode(Node):
         self._last_unknown = ""
         self._decimation_count = {}
         self._fault_flag = None
+        self._stale = False
         self.add_on_set_parameters_callback(self._on_set)
 
         s = self.config.settings
@@ -95,14 +96,11 @@ class MonitorNode(Node):
     def _signals_by_joint(self) -> dict:
         return {n: set(sup.monitor.inputs) for n, sup in self.supervisors.items()}
 
-    def fault_active(self, now_s: float) -> bool:
-        """The value of ``sensor_fault``: a latched fault, or a stale input if that counts."""
-        stale_counts = self.config.settings.stale_is_fault
-        return any(sup.fault or (stale_counts and sup.any_stale(now_s))
-                   for sup in self.supervisors.values())
-
     def _publish_fault_if_changed(self, always: bool = False) -> None:
-        flag = self.fault_active(self._now_s())
+        now = self._now_s()
+        self._stale = self.config.settings.stale_is_fault and any(
+            sup.any_stale(now) for sup in self.supervisors.values())
+        flag = self._stale or any(sup.fault for sup in self.supervisors.values())
         if always or flag != self._fault_flag:
             self._fault_flag = flag
             self._fault_pub.publish(Bool(data=flag))
@@ -123,7 +121,9 @@ class MonitorNode(Node):
             evaluated = self.supervisors[joint].add(stamp, r, now)
             if evaluated:
                 self._publish_residuals(joint, evaluated)
-        if readings and self.fault_active(now) != self._fault_flag:
+        # Latched faults change here; staleness is the watchdog's (cheaper per message).
+        if readings and (self._stale or any(s.fault for s in self.supervisors.values())) \
+                != self._fault_flag:
             self._publish_fault_if_changed()
 
     def _publish_residuals(self, joint: str, evaluated: list) -> None:
