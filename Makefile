@@ -22,6 +22,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/plant_speed.py
+	$(PY) bench/monitor_throughput.py
 
 clean:
 	rm -rf $(VENV) results build install log *.egg-info

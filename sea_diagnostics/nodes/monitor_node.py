@@ -12,10 +12,8 @@ from __future__ import annotations
 import sys
 from dataclasses import fields
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -26,7 +24,7 @@ from ..params import MonitorConfig, ParameterError, monitor_parameter_table, req
 from ..supervisor import Health, JointSupervisor
 from .conversions import TOPICS, ns_to_stamp, split_joint_state, stamp_to_s
 from .parameters import declare_flat, values
-from .spinning import spin_until_shutdown
+from .spinning import run
 
 LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
           Health.ERROR: DiagnosticStatus.ERROR, Health.STALE: DiagnosticStatus.STALE}
@@ -45,8 +43,10 @@ class MonitorNode(Node):
         When the parameters given at start-up are invalid.
     """
 
+    NODE_NAME = "sea_monitor"
+
     def __init__(self, **kwargs):
-        super().__init__("sea_monitor", **kwargs)
+        super().__init__(self.NODE_NAME, **kwargs)
         self.declare_parameter("joints", [""], ParameterDescriptor(
             description="names of the monitored joints",
             additional_constraints="non-empty, distinct", read_only=True))
@@ -208,21 +208,7 @@ class MonitorNode(Node):
 
 def main(args=None) -> int:
     """``ros2 run sea_diagnostics monitor``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MonitorNode()
-        spin_until_shutdown(node)
-    except ParameterError as exc:
-        print(f"sea_monitor: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(MonitorNode, args)
 
 
 if __name__ == "__main__":

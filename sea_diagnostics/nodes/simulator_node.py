@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -21,7 +19,7 @@ from ..params import ParameterError
 from ..simulation import Simulation, SimulationConfig, parameter_table
 from .conversions import TOPICS, joint_state_messages, ns_to_stamp
 from .parameters import declare_flat, values
-from .spinning import spin_until_shutdown
+from .spinning import run
 
 TIMER_PERIOD_S = 0.01
 MAX_SAMPLES_PER_TICK = 100  # after a stall, catch up over several ticks instead of one burst
@@ -36,8 +34,10 @@ class SimulatorNode(Node):
         When the parameters given at start-up are invalid.
     """
 
+    NODE_NAME = "sea_simulator"
+
     def __init__(self, **kwargs):
-        super().__init__("sea_simulator", **kwargs)
+        super().__init__(self.NODE_NAME, **kwargs)
         self.declare_parameter("joints", ["sea_joint"])
         joints = list(self.get_parameter("joints").value)
         self._table = parameter_table(joints)
@@ -100,21 +100,7 @@ class SimulatorNode(Node):
 
 def main(args=None) -> int:
     """``ros2 run sea_diagnostics simulator``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        spin_until_shutdown(node)
-    except ParameterError as exc:
-        print(f"sea_simulator: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(SimulatorNode, args)
 
 
 if __name__ == "__main__":

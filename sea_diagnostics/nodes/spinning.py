@@ -1,8 +1,13 @@
 """Running a node until shutdown, with the executor measured to keep up best."""
 from __future__ import annotations
 
+import sys
+
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+
+from ..params import ParameterError
 
 
 def spin_until_shutdown(node) -> None:
@@ -19,3 +24,26 @@ def spin_until_shutdown(node) -> None:
             executor.spin_once(timeout_sec=0.1)
     finally:
         executor.shutdown()
+
+
+def run(node_class, args=None) -> int:
+    """The ``main`` of a node executable: build ``node_class``, spin it, shut down.
+
+    Returns 2, after printing ``<node>: error: <message>``, when the node refuses its
+    parameters at start-up; 0 otherwise.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        spin_until_shutdown(node)
+    except ParameterError as exc:
+        print(f"{node_class.NODE_NAME}: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
