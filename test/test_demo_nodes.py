@@ -13,7 +13,7 @@ CONFIG = Path(__file__).resolve().parent.parent / "config"
 def test_torque_bias_through_two_node_processes(simulator_config, monitor_config):
     s = Scenario("bias", FaultSpec("tau_sea", "bias", 3.0, 15.0),
                  expect=("torsional_spring", "joint_dynamics"))
-    r = run_scenario_nodes(s, CONFIG, 4.0, free_domains(1)[0] + 50)
+    r = run_scenario_nodes(s, CONFIG, 4.0, free_domains(1)[0] + 70)
     core = run_scenario(s, simulator_config, monitor_config, 4.0)
     # The nodes see what the core sees in one process: the same detection, to a sample.
     for c in ("torsional_spring", "joint_dynamics"):

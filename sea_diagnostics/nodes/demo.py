@@ -44,8 +44,8 @@ def _executable(name: str, module: str) -> list:
 
 
 def free_domains(n: int) -> list:
-    """``n`` DDS domain ids for parallel scenarios, away from the default domain 0."""
-    base = 101 + os.getpid() % 50
+    """``n`` DDS domain ids for the scenarios, away from the default domain 0 (at most 60)."""
+    base = 101 + os.getpid() % 60
     return [base + k for k in range(n)]
 
 
@@ -55,10 +55,11 @@ def run_all(scenarios, config_dir: Path, duration_s: float, parallel: int = 2) -
 
     # Every participant of this run discovers over loopback only, this process included.
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    domains = free_domains(parallel)
+    # One domain per scenario: two scenarios sharing one would hear each other's nodes.
+    domains = free_domains(len(scenarios))
     with ThreadPoolExecutor(max_workers=parallel) as pool:
-        futures = [pool.submit(run_scenario_nodes, s, config_dir, duration_s,
-                               domains[k % parallel]) for k, s in enumerate(scenarios)]
+        futures = [pool.submit(run_scenario_nodes, s, config_dir, duration_s, domains[k])
+                   for k, s in enumerate(scenarios)]
         return [f.result() for f in futures]
 
 
@@ -124,6 +125,9 @@ def run_scenario_nodes(scenario, config_dir: Path, duration_s: float, domain_id:
         _spin_until(executor, lambda: rec.diags or procs[0].poll() is not None, 30.0)
         if procs[0].poll() is not None:
             raise RuntimeError(f"monitor exited: {procs[0].stderr.read().strip()}")
+        if not rec.diags:
+            raise RuntimeError(f"{scenario.name}: no /diagnostics from the monitor within 30 s "
+                               f"(domain {domain_id})")
         procs.append(subprocess.Popen(
             _executable("simulator", "sea_diagnostics.nodes.simulator_node")
             + ["--ros-args", "--params-file", str(config_dir / "paper_simulator.yaml")]
