@@ -29,7 +29,7 @@ from ..monitor import ChannelOutput
 from ..params import CONSTRAINTS
 from ..scenarios import ConstraintSummary, ScenarioResult
 from ..simulation import SimChunk
-from .conversions import SIGNAL_TOPICS, stamp_to_s
+from .conversions import SIGNAL_TOPICS, TOPICS, stamp_to_s
 
 STAMP_ORIGIN_S = 1000.0  # the simulator's first stamp, so fault times are known exactly
 
@@ -63,6 +63,10 @@ def run_all(scenarios, config_dir: Path, duration_s: float, parallel: int = 2) -
         return [f.result() for f in futures]
 
 
+def _ignore(msg) -> None:
+    pass
+
+
 class _Recorder:
     def __init__(self, ctx, joint: str, sensor: str):
         self.node = rclpy.create_node(f"sea_demo_recorder_{ctx.get_domain_id()}", context=ctx)
@@ -76,10 +80,14 @@ class _Recorder:
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.node.create_subscription(JointState, "/sea_monitor/residuals", self.res.append,
                                       QoSProfile(depth=500))
+        # All five topics, so that the simulator's wait_for_subscribers (2: this recorder and
+        # the monitor) holds the start until the monitor listens on each; only the faulty
+        # sensor's readings are kept.
         topic, self.field = SIGNAL_TOPICS[sensor]
-        self.node.create_subscription(
-            JointState, topic, self._on_input,
-            QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT))
+        for t in TOPICS:
+            self.node.create_subscription(
+                JointState, t, self._on_input if t == topic else _ignore,
+                QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT))
 
     def _on_input(self, msg: JointState) -> None:
         t = stamp_to_s(msg.header.stamp)
@@ -105,7 +113,7 @@ def run_scenario_nodes(scenario, config_dir: Path, duration_s: float, domain_id:
                        joint: str = "sea_joint") -> ScenarioResult:
     """Run one scenario through the two node processes and summarise what the monitor said."""
     f = scenario.fault
-    overrides = ["-p", f"stamp_origin_s:={STAMP_ORIGIN_S}", "-p", "wait_for_subscribers:=1",
+    overrides = ["-p", f"stamp_origin_s:={STAMP_ORIGIN_S}", "-p", "wait_for_subscribers:=2",
                  "-p", f"{joint}.fault.sensor:={f.sensor}", "-p", f"{joint}.fault.kind:={f.kind}",
                  "-p", f"{joint}.fault.start_s:={float(f.start_s)}",
                  "-p", f"{joint}.fault.magnitude:={float(f.magnitude)}"]
