@@ -53,6 +53,7 @@ class DetectorState:
     peak: float = math.nan
     last_e: float = math.nan
     last_invalid: bool = False
+    last_t: float = math.nan
 
 
 @dataclass
@@ -155,6 +156,7 @@ class Detector:
         st.latched = bool(fault[-1])
         st.last_e = float(e[-1])
         st.last_invalid = bool(invalid[-1])
+        st.last_t = float(t[-1])
         return Decisions(level=level, fault=fault)
 
     def step(self, t: float, e: float, invalid: bool) -> tuple[int, bool]:
@@ -198,6 +200,7 @@ class Detector:
         st.latched = fault
         st.last_e = e
         st.last_invalid = invalid
+        st.last_t = t
         return level, fault
 
     def rewind(self) -> None:
@@ -224,9 +227,12 @@ class Detector:
         st = self.state
         if st.last_invalid:
             return False, "inputs still invalid (non-finite readings)"
-        if st.last_over:
+        if st.last_over or st.last_e > self.threshold:
             return False, (f"filtered residual {st.last_e:.6g} still above threshold "
                            f"{self.threshold:.6g}")
+        if st.latched and not st.last_t >= st.warmup_end_s:
+            # The filters are not settled yet, so "under threshold" means nothing.
+            return False, "still warming up; the fault can be reset once decisions resume"
         was = st.latched
         st.latched = False
         st.first_violation_s = math.nan

@@ -113,7 +113,6 @@ class JointSupervisor:
         """
         checked = {}
         for signal, value in readings.items():
-            self._last_received[signal] = received_s
             if not math.isfinite(value):
                 self._problem(f"non_finite.{signal}", f"{signal} reading is {value}")
                 value = math.nan
@@ -138,6 +137,11 @@ class JointSupervisor:
                                           f"{last:.6f} s)"),
             }[result.refused]
             self._problem(counter, message)
+        if result.refused is None:
+            # Only readings the joiner took count as fresh: a frozen or zero stamp goes stale.
+            for signal in checked:
+                if signal not in result.repeated:
+                    self._last_received[signal] = received_s
         for signal in result.repeated:
             self._problem("repeated_stamps", f"{signal} repeated at stamp {stamp_s:.6f} s")
         return [self._process(frame) for frame in result.frames]
@@ -150,7 +154,7 @@ class JointSupervisor:
         self.counters[counter] += 1
         self.last_problem = message
 
-    def _process(self, frame) -> None:
+    def _process(self, frame) -> tuple:
         missing = [s for s in self.monitor.inputs if s not in frame.values]
         if missing:
             self.counters["incomplete_frames"] += 1
@@ -165,8 +169,9 @@ class JointSupervisor:
     def stale(self, constraint: str, now_s: float) -> list:
         """Inputs of ``constraint`` not received within ``stale_timeout_s`` of ``now_s``."""
         limit = self.settings.stale_timeout_s
+        # A signal never received is stale from the start: fail-safe until data arrives.
         return [s for s in self.monitor.channels[constraint].inputs
-                if now_s - self._last_received.get(s, self._created_s) > limit]
+                if now_s - self._last_received.get(s, -math.inf) > limit]
 
     def any_stale(self, now_s: float) -> bool:
         """Whether some enabled constraint has a stale input."""
@@ -186,6 +191,8 @@ class JointSupervisor:
                 st, ps = ch.state, prev.state
                 st.latched, st.first_violation_s, st.detection_s = True, ps.first_violation_s, \
                     ps.detection_s
+            if prev is not None:
+                ch.state.peak = prev.state.peak
         self.counters = old.counters
         self.last_problem = old.last_problem
         self._last_received = dict(old._last_received)
@@ -214,6 +221,8 @@ class JointSupervisor:
             elif stale:
                 health, msg = Health.STALE, (f"stale: no {', '.join(stale)} for more than "
                                              f"{self.settings.stale_timeout_s:g} s")
+            elif level == Level.FAULT:
+                health, msg = Health.WARN, "fault cleared by reset; waiting for the next sample"
             elif level == Level.WARN and not math.isnan(e):
                 health, msg = Health.WARN, (f"filtered residual {_fmt(e)} {unit} above "
                                             f"{self.settings.warn_fraction:g} x threshold")
@@ -246,6 +255,7 @@ class JointSupervisor:
                        ("count.gap_restarts", str(ch.gap_restarts))]
             values += [(f"count.{k}", str(v)) for k, v in sorted(self.counters.items())]
             out.append(Status(self.name, c, health, msg, values))
+        self.last_problem = ""  # each period's messages tell that period's input problems
         return out
 
 

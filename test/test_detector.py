@@ -116,3 +116,17 @@ def test_warmup_waits_for_a_valid_sample():
     assert math.isnan(det.state.warmup_end_s)
     run(det, [1.0], t0=0.003)
     assert det.state.warmup_end_s == pytest.approx(0.005)
+
+
+def test_reset_is_refused_while_warming_up_or_over_threshold_in_warmup():
+    det = Detector(10.0, 0.8, 0.0, latch=True, warmup_s=0.0)
+    run(det, [1, 20])
+    assert det.state.latched
+    det.rewind()  # e.g. stamps restarted: a new warm-up begins at the next sample
+    det.warmup_s = 1.0
+    run(det, [1.0, 1.0], t0=5.0)
+    assert det.reset() == (False, "still warming up; the fault can be reset once decisions "
+                                  "resume")
+    run(det, [15.0], t0=5.002)
+    ok, why = det.reset()
+    assert not ok and "still above threshold" in why

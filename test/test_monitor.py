@@ -231,3 +231,22 @@ def test_a_long_gap_restarts_the_filters_with_a_warmup(monitor_config, simulator
         after = (t >= 3.1) & (t < 3.1 + ch.warmup_s)
         assert (out[c].level[after] == Level.WARMUP).all()
         assert not out[c].fault.any()
+
+
+def test_stamp_jitter_under_a_quarter_period_is_not_a_gap(monitor_config, simulator_config):
+    # Gaps are found from consecutive stamps 1.5 periods or more apart, so jitter of each stamp
+    # under a quarter period can never look like one (README: Bad input).
+    rec = Simulation(simulator_config).joints["sea_joint"].advance(6000)
+    rng = np.random.default_rng(9)
+    jittered = rec.t + rng.uniform(-0.24e-3, 0.24e-3, rec.t.size)  # +-0.24 ms at 1 kHz
+    t, measured, _ = drop(dataclasses.replace(rec, t=jittered), np.arange(2000, 2003))
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    out = jm.process(t, measured)
+    js = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    steps = [js.step(float(tk), {k: float(v[i]) for k, v in measured.items()})
+             for i, tk in enumerate(t)]
+    for c, ch in jm.channels.items():
+        assert not out[c].fault.any(), c
+        assert ch.bridged_samples == 3 and ch.gap_restarts == 0  # only the real gap
+        e = np.array([s[c][1] for s in steps])
+        np.testing.assert_allclose(e, out[c].e, rtol=1e-9, atol=1e-12)

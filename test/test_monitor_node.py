@@ -74,9 +74,11 @@ def test_bias_fault_latches_and_reset_waits_for_the_residual():
             # The sensor heals; once the residual is back under threshold a reset is accepted.
             assert sim.set_parameters([Parameter(f"{J}.fault.sensor", value="none")])[0] \
                 .successful
-            assert spin_until(ex, lambda: not any(
-                ch.detector.state.last_over
-                for ch in monitor.supervisors[J].monitor.channels.values()), 5.0)
+            def settled():
+                return all(ch.state.last_e <= ch.threshold and not ch.state.last_over
+                           and ch.state.last_t >= ch.state.warmup_end_s
+                           for ch in monitor.supervisors[J].monitor.channels.values())
+            assert spin_until(ex, settled, 8.0)
             answer = lis.reset()
             assert answer.success, answer.message
             assert spin_until(ex, lambda: lis.flags[-1].data is False)
@@ -194,5 +196,20 @@ def test_runtime_change_refused_with_reason_or_applied_to_that_joint_only(tmp_pa
             assert r.successful and monitor.supervisors["shoulder"] is before["shoulder"]
             r = monitor.set_parameters([Parameter("filter.cutoff_hz", value=8.0)])[0]
             assert r.successful and monitor.supervisors["shoulder"] is not before["shoulder"]
+        finally:
+            monitor.destroy_node()
+
+
+def test_disabling_a_constraint_with_a_latched_fault_is_refused(tmp_path):
+    mon, _ = two_joint_files(tmp_path)
+    with ros_context("--params-file", mon) as (ctx, ex):
+        (monitor,) = start(ctx, ex, sim=False)
+        try:
+            monitor.supervisors["elbow"].monitor.channels["torsional_spring"].state.latched = True
+            r = monitor.set_parameters([Parameter(
+                "elbow.constraints", value=["joint_dynamics", "electrical_motor"])])[0]
+            assert not r.successful
+            assert r.reason == ("elbow.constraints: torsional_spring has a latched fault; "
+                                "reset it before disabling the constraint")
         finally:
             monitor.destroy_node()

@@ -14,6 +14,7 @@ from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -47,6 +48,7 @@ class MonitorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.declare_parameter("joints", [""], ParameterDescriptor(
             description="names of the monitored joints",
             additional_constraints="non-empty, distinct", read_only=True))
@@ -83,15 +85,18 @@ class MonitorNode(Node):
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._residual_pub = self.create_publisher(JointState, "~/residuals", depth)
         self._reset_srv = self.create_service(Trigger, "~/reset_faults", self._on_reset)
-        self._diag_timer = self.create_timer(s.diagnostic_period_s, self._on_period)
+        self._diag_timer = self.create_timer(s.diagnostic_period_s, self._on_period,
+                                             clock=self._steady)
         self._watchdog = self.create_timer(min(s.stale_timeout_s / 5.0, 0.1),
-                                           self._publish_fault_if_changed)
+                                           self._publish_fault_if_changed, clock=self._steady)
         self._publish_fault_if_changed()
 
     # -- helpers ---------------------------------------------------------------------------
 
     def _now_s(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        # Steady time for receive times and staleness: with use_sim_time a stopped /clock
+        # must not freeze the watchdog.
+        return self._steady.now().nanoseconds * 1e-9
 
     def _signals_by_joint(self) -> dict:
         return {n: set(sup.monitor.inputs) for n, sup in self.supervisors.items()}
@@ -180,6 +185,12 @@ class MonitorNode(Node):
             config = MonitorConfig.from_mapping(values(self, self._names, params))
         except ParameterError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        for joint in config.joints:
+            for c, ch in self.supervisors[joint.name].monitor.channels.items():
+                if ch.state.latched and c not in joint.constraints:
+                    return SetParametersResult(successful=False, reason=(
+                        f"{joint.name}.constraints: {c} has a latched fault; reset it before "
+                        f"disabling the constraint"))
         self._apply(config)
         return SetParametersResult(successful=True)
 
@@ -203,7 +214,7 @@ class MonitorNode(Node):
         if "diagnostic_period_s" in changed:
             self._diag_timer.cancel()
             self._diag_timer = self.create_timer(config.settings.diagnostic_period_s,
-                                                 self._on_period)
+                                                 self._on_period, clock=self._steady)
 
 
 def main(args=None) -> int:
