@@ -17,6 +17,7 @@ from pathlib import Path
 
 from .config import load_node_parameters
 from .params import MonitorConfig, ParameterError
+from .recording import RecordingError
 from .simulation import SimulationConfig
 
 
@@ -64,6 +65,43 @@ def _demo(args) -> int:
     return 1 if failures else 0
 
 
+def _record(args) -> int:
+    import dataclasses
+    import os
+
+    from .faults import FaultSpec
+    from .recording import Recording, JointRecord, write_csv, write_mcap
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".mcap", ".csv"):
+        raise ParameterError(f"{out}: the output must end in .mcap or .csv")
+    params = load_node_parameters(Path(args.params) if args.params else
+                                  default_config_dir() / "paper_simulator.yaml", "sea_simulator")
+    if args.seed is not None:
+        params["seed"] = args.seed
+    config = SimulationConfig.from_mapping(params)
+    if args.fault_sensor:
+        fault = FaultSpec.from_mapping({"sensor": args.fault_sensor, "kind": args.fault_kind,
+                                        "start_s": args.fault_start_s,
+                                        "magnitude": args.fault_magnitude}, "--fault-")
+        config = dataclasses.replace(config, joints=tuple(
+            dataclasses.replace(j, fault=fault) for j in config.joints))
+    from .simulation import Simulation
+    chunks = Simulation(config).run(args.duration_s)
+    rec = Recording({name: JointRecord(t=args.stamp_origin_s + c.t, signals=c.measured)
+                     for name, c in chunks.items()})
+    tmp = out.with_name(out.name + ".partial")
+    try:
+        (write_mcap if out.suffix.lower() == ".mcap" else write_csv)(tmp, rec)
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    n = next(iter(rec.joints.values())).t.size
+    print(f"wrote {out}: {len(rec.joints)} joints x {n} samples")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sea-diagnostics``."""
     parser = argparse.ArgumentParser(
@@ -86,6 +124,26 @@ def build_parser() -> argparse.ArgumentParser:
                       help="folder holding paper_monitor.yaml, paper_simulator.yaml and "
                            "paper_scenarios.yaml (default: the package's config)")
     demo.set_defaults(func=_demo)
+
+    rec = sub.add_parser(
+        "record", help="write a simulated recording (MCAP or CSV)",
+        description="Simulate the joints of a simulator parameter file (default: the "
+                    "package's paper_simulator.yaml) and write their readings as MCAP, with the "
+                    "five input topics as `ros2 bag record -s mcap` writes them, or as CSV "
+                    "(columns t,joint,theta_m,dtheta_m,theta_l,tau_sea,i_m,v_m), chosen by the "
+                    "output's suffix. A fault given here applies to every joint.")
+    rec.add_argument("out", help="output file, .mcap or .csv")
+    rec.add_argument("--params", help="simulator parameter file")
+    rec.add_argument("--duration-s", type=float, default=60.0, help="simulated time [s]")
+    rec.add_argument("--seed", type=int, help="override the file's seed")
+    rec.add_argument("--stamp-origin-s", type=float, default=1000.0,
+                     help="stamp of the first sample [s] (default 1000)")
+    rec.add_argument("--fault-sensor", help="theta_m, theta_l, tau_sea, i_m or v_m")
+    rec.add_argument("--fault-kind", default="bias",
+                     help="bias, stuck, drift, gain, noise or dropout (default bias)")
+    rec.add_argument("--fault-start-s", type=float, default=0.0, help="fault start [s]")
+    rec.add_argument("--fault-magnitude", type=float, default=0.0, help="fault size")
+    rec.set_defaults(func=_record)
     return parser
 
 
@@ -95,6 +153,9 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except ParameterError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except RecordingError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # a node process that failed in the main job

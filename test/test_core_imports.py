@@ -3,7 +3,8 @@ import subprocess
 import sys
 
 CORE = ["config", "constraints", "detector", "evaluation", "faults", "filters", "monitor",
-        "params", "plant", "report", "scenarios", "sensors", "signals", "simulation", "cli"]
+        "params", "plant", "recording", "report", "scenarios", "sensors", "signals",
+        "simulation", "supervisor", "sync", "cli"]
 
 
 def test_importing_the_core_loads_no_rclpy():

@@ -1,0 +1,111 @@
+"""Recordings: MCAP and CSV round trips, the record command, and bad files."""
+import re
+
+import numpy as np
+import pytest
+
+from sea_diagnostics.cli import main
+from sea_diagnostics.faults import FaultSpec
+from sea_diagnostics.monitor import JointMonitor
+from sea_diagnostics.recording import (JointRecord, Recording, RecordingError, read_csv,
+                                       read_mcap, read_recording, write_csv, write_mcap)
+from sea_diagnostics.simulation import Simulation
+
+
+@pytest.fixture(scope="module")
+def recording(simulator_config):
+    sim = Simulation(simulator_config)
+    js = sim.joints["sea_joint"]
+    js.set_fault(FaultSpec("theta_l", "dropout", 1.5, 0.0))  # NaN readings must survive
+    c = js.advance(2000)
+    return Recording({"sea_joint": JointRecord(t=1000.0 + c.t, signals=c.measured)})
+
+
+@pytest.mark.parametrize("suffix", [".mcap", ".csv"])
+def test_round_trip_keeps_every_reading(tmp_path, recording, suffix):
+    path = tmp_path / f"r{suffix}"
+    (write_mcap if suffix == ".mcap" else write_csv)(path, recording)
+    back = read_recording(path)
+    a, b = recording.joints["sea_joint"], back.joints["sea_joint"]
+    np.testing.assert_allclose(b.t, a.t, rtol=0, atol=1e-9)  # integer-ns stamps in MCAP
+    for s in ("theta_m", "theta_l", "tau_sea", "i_m", "v_m", "dtheta_m"):
+        np.testing.assert_array_equal(b.signals[s], a.signals[s])
+
+
+def test_mcap_and_csv_give_the_monitor_the_same_answers(tmp_path, recording, monitor_config):
+    write_mcap(tmp_path / "r.mcap", recording)
+    write_csv(tmp_path / "r.csv", recording)
+    outs = []
+    for rec in (read_mcap(tmp_path / "r.mcap"), read_csv(tmp_path / "r.csv")):
+        j = rec.joints["sea_joint"]
+        outs.append(JointMonitor(monitor_config.joints[0], monitor_config.settings)
+                    .process(j.t, j.signals))
+    for c in outs[0]:
+        np.testing.assert_allclose(outs[0][c].e, outs[1][c].e, rtol=1e-12, equal_nan=True)
+        np.testing.assert_array_equal(outs[0][c].fault, outs[1][c].fault)
+
+
+def test_truncated_and_corrupt_mcap(tmp_path, recording):
+    good = tmp_path / "r.mcap"
+    write_mcap(good, recording)
+    data = good.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(RecordingError, match=r"cut\.mcap: "):
+        read_mcap(cut)
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(np.random.default_rng(1).bytes(5000))
+    with pytest.raises(RecordingError, match=r"junk\.mcap: not a readable MCAP file"):
+        read_mcap(junk)
+    with pytest.raises(RecordingError, match=r"none\.mcap: no such file"):
+        read_mcap(tmp_path / "none.mcap")
+
+
+def test_missing_topic(tmp_path, recording):
+    j = recording.joints["sea_joint"]
+    partial = Recording({"sea_joint": JointRecord(t=j.t, signals={
+        k: v for k, v in j.signals.items() if k != "v_m"})})
+    write_mcap(tmp_path / "p.mcap", partial)
+    with pytest.raises(RecordingError, match=r"p\.mcap: no messages on /motor_voltage"):
+        read_mcap(tmp_path / "p.mcap")
+
+
+@pytest.mark.parametrize("text, match", [
+    ("a,b\n1,2\n", r"bad\.csv: the header must be t,joint,theta_m"),
+    ("t,joint,theta_m,dtheta_m,theta_l,tau_sea,i_m,v_m\n1,j,x,,1,1,1,1\n",
+     r"bad\.csv:2: not a number"),
+    ("t,joint,theta_m,dtheta_m,theta_l,tau_sea,i_m,v_m\n1,j,1\n", r"bad\.csv:2: 3 columns"),
+    ("t,joint,theta_m,dtheta_m,theta_l,tau_sea,i_m,v_m\n", r"bad\.csv: no samples"),
+])
+def test_bad_csv(tmp_path, text, match):
+    f = tmp_path / "bad.csv"
+    f.write_text(text)
+    with pytest.raises(RecordingError, match=match):
+        read_csv(f)
+
+
+def test_unknown_format(tmp_path):
+    with pytest.raises(RecordingError, match=r"r\.bag: unknown recording format '\.bag'"):
+        read_recording(tmp_path / "r.bag")
+
+
+def test_record_command_writes_either_format(tmp_path, capsys):
+    assert main(["record", str(tmp_path / "r.mcap"), "--duration-s", "0.5", "--seed", "3",
+                 "--fault-sensor", "tau_sea", "--fault-kind", "bias",
+                 "--fault-magnitude", "5.0"]) == 0
+    assert "1 joints x 500 samples" in capsys.readouterr().out
+    rec = read_mcap(tmp_path / "r.mcap")
+    assert rec.joints["sea_joint"].t[0] == pytest.approx(1000.0)
+    assert main(["record", str(tmp_path / "r.csv"), "--duration-s", "0.5"]) == 0
+    assert read_csv(tmp_path / "r.csv").joints["sea_joint"].t.size == 500
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--fault-sensor", "tau_sea", "--fault-kind", "nope"], r"--fault-kind must be one of"),
+    (["--params", "/nonexistent.yaml"], r"cannot read parameter file"),
+])
+def test_record_refuses_bad_options_and_writes_nothing(tmp_path, capsys, args, match):
+    out = tmp_path / "r.mcap"
+    assert main(["record", str(out), "--duration-s", "0.1", *args]) == 2
+    assert re.search(match, capsys.readouterr().err)
+    assert not out.exists() and not (tmp_path / "r.mcap.partial").exists()
