@@ -1,6 +1,7 @@
 """The ``sea-diagnostics`` command line tool.
 
-Subcommands:
+Subcommands: ``demo``, ``record`` (a simulated recording), ``analyze`` (the monitor's pipeline
+over a recording).
 
 ``demo``
     Runs the paper's scenarios (``config/paper_scenarios.yaml``): the ``simulator`` and
@@ -102,6 +103,24 @@ def _record(args) -> int:
     return 0
 
 
+def _analyze(args) -> int:
+    from .analysis.analyze import analyze, format_reports
+    from .recording import read_recording
+
+    config = MonitorConfig.from_mapping(load_node_parameters(args.params, "sea_monitor"))
+    recording = read_recording(args.recording)
+    reports, outputs = analyze(recording, config, source=str(args.recording))
+    print(format_reports(reports))
+    if args.plots:
+        from .report import plot_analysis
+        for path in plot_analysis(outputs, reports, Path(args.plots)):
+            print(f"wrote {path}")
+    faults = [r for r in reports if r.fault]
+    print(f"{len(faults)} of {len(reports)} constraints raised a fault" if faults
+          else "healthy: no constraint raised a fault")
+    return 1 if faults else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sea-diagnostics``."""
     parser = argparse.ArgumentParser(
@@ -144,6 +163,19 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--fault-start-s", type=float, default=0.0, help="fault start [s]")
     rec.add_argument("--fault-magnitude", type=float, default=0.0, help="fault size")
     rec.set_defaults(func=_record)
+
+    ana = sub.add_parser(
+        "analyze", help="run the monitor's pipeline over a recording",
+        description="Run the monitor's pipeline (the same core the monitor node runs) over an "
+                    "MCAP or CSV recording with the monitor parameters of --params, and print "
+                    "per joint and constraint the first violation, the detection, the time "
+                    "over threshold and the peak filtered residual against the threshold. "
+                    "Exits 0 when healthy, 1 when a fault is found, 2 on a bad input, so it "
+                    "can gate a test pipeline.")
+    ana.add_argument("recording", help=".mcap or .csv recording")
+    ana.add_argument("--params", required=True, help="monitor parameter file (joints.yaml)")
+    ana.add_argument("--plots", help="folder for one figure per joint")
+    ana.set_defaults(func=_analyze)
     return parser
 
 

@@ -82,3 +82,34 @@ def write_figures(results, out_dir) -> list:
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_analysis(outputs, reports, out_dir) -> list:
+    """One PNG per joint of an analysis: each constraint's filtered residual and threshold,
+    with the detection marked. Returns the paths written."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for joint, (t, outs) in outputs.items():
+        fig, axes = plt.subplots(len(outs), 1, figsize=(8, 2.2 * len(outs)), sharex=True,
+                                 squeeze=False)
+        for ax, (c, o) in zip(axes[:, 0], outs.items()):
+            rep = next(r for r in reports if r.joint == joint and r.constraint == c)
+            ax.plot(t - t[0], o.e, lw=1.0, label=f"filtered residual e ({c})")
+            ax.axhline(rep.threshold, color="r", ls="--", lw=1.0, label="threshold")
+            if rep.fault:
+                ax.axvline(rep.detection_s - t[0], color="m", lw=1.0, label="detection")
+            ax.set_ylabel(f"e [{RESIDUAL_UNITS[c]}]")
+            ax.legend(loc="upper left", fontsize=7)
+        axes[-1, 0].set_xlabel(f"t - {t[0]:.3f} [s]")
+        fig.suptitle(joint)
+        fig.tight_layout()
+        path = out_dir / f"{joint}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths

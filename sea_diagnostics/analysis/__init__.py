@@ -1,0 +1,1 @@
+"""Offline tools: the monitor's core run over recordings."""

@@ -1,0 +1,106 @@
+"""``analyze``: the monitor's pipeline over a recording, in batch.
+
+The same :class:`~sea_diagnostics.monitor.JointMonitor` the node runs sample by sample processes
+each joint's whole recording at once (streaming and batch are one algorithm, tested equal).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..detector import Level
+from ..monitor import JointMonitor
+from ..params import RESIDUAL_UNITS, MonitorConfig
+from ..recording import Recording, RecordingError
+
+
+@dataclass
+class ConstraintReport:
+    """What one constraint of one joint did over a recording.
+
+    Attributes
+    ----------
+    threshold : float
+        In the residual's unit.
+    detection_s : float
+        Stamp of the first sample with a fault raised [s]; NaN when none.
+    first_violation_s : float
+        Stamp where the violation that raised it began [s]; NaN when none.
+    over_s : float
+        Total time the filtered residual was over threshold or the inputs invalid, after
+        warm-up [s].
+    peak : float
+        Largest filtered residual after warm-up.
+    """
+
+    joint: str
+    constraint: str
+    threshold: float
+    detection_s: float
+    first_violation_s: float
+    over_s: float
+    peak: float
+
+    @property
+    def fault(self) -> bool:
+        return not math.isnan(self.detection_s)
+
+
+def analyze(recording: Recording, config: MonitorConfig, source: str = "recording") -> tuple:
+    """Run every configured joint of ``recording`` through the monitor's pipeline.
+
+    Returns
+    -------
+    reports : list of ConstraintReport
+    outputs : dict
+        joint -> (t, {constraint: ChannelOutput}) for plotting.
+
+    Raises
+    ------
+    RecordingError
+        When a configured joint is not in the recording, or the recording holds joints the
+        parameters do not describe.
+    """
+    names = [j.name for j in config.joints]
+    unknown = [n for n in recording.joints if n not in names]
+    if unknown:
+        raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the parameters "
+                             f"(joints: {', '.join(names)})")
+    reports, outputs = [], {}
+    for joint in config.joints:
+        rec = recording.joints.get(joint.name)
+        if rec is None:
+            raise RecordingError(f"{source}: joint {joint.name} of the parameters is not in the "
+                                 f"recording (has: {', '.join(recording.joints)})")
+        jm = JointMonitor(joint, config.settings)
+        missing = [s for s in jm.inputs if s not in rec.signals]
+        if missing:
+            raise RecordingError(f"{source}: joint {joint.name} has no {', '.join(missing)}")
+        out = jm.process(rec.t, rec.signals)
+        outputs[joint.name] = (rec.t, out)
+        dt = 1.0 / config.settings.sample_rate_hz
+        for c, o in out.items():
+            st = jm.channels[c].state
+            counted = (o.level != Level.WARMUP) & ~o.invalid
+            over = (o.invalid | (counted & (o.e > jm.channels[c].threshold)))
+            reports.append(ConstraintReport(
+                joint=joint.name, constraint=c, threshold=jm.channels[c].threshold,
+                detection_s=st.detection_s, first_violation_s=st.first_violation_s,
+                over_s=float(np.count_nonzero(over)) * dt,
+                peak=float(np.nanmax(o.e[counted])) if counted.any() else math.nan))
+    return reports, outputs
+
+
+def format_reports(reports) -> str:
+    """A markdown table of the reports, one row per joint and constraint."""
+    lines = ["| joint | constraint | fault | first violation [s] | detection [s] | "
+             "time over [s] | peak e | threshold |", "|" + "---|" * 8]
+    for r in reports:
+        unit = RESIDUAL_UNITS[r.constraint]
+        fmt = (lambda x: "-" if math.isnan(x) else f"{x:.3f}")
+        lines.append(f"| {r.joint} | {r.constraint} | {'FAULT' if r.fault else 'ok'} | "
+                     f"{fmt(r.first_violation_s)} | {fmt(r.detection_s)} | {r.over_s:.3f} | "
+                     f"{fmt(r.peak)} {unit} | {r.threshold:g} {unit} |")
+    return "\n".join(lines)

@@ -1,0 +1,85 @@
+"""analyze: the monitor's pipeline over recordings; same answers as streaming; bad input."""
+import copy
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from sea_diagnostics.analysis.analyze import analyze
+from sea_diagnostics.cli import main
+from sea_diagnostics.monitor import JointMonitor
+from sea_diagnostics.recording import RecordingError, read_recording
+
+from conftest import CONFIG
+
+PARAMS = str(CONFIG / "paper_monitor.yaml")
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rec")
+    assert main(["record", str(d / "healthy.mcap"), "--duration-s", "4"]) == 0
+    assert main(["record", str(d / "bias.csv"), "--duration-s", "4", "--fault-sensor",
+                 "tau_sea", "--fault-start-s", "3", "--fault-magnitude", "15"]) == 0
+    return d
+
+
+def test_healthy_recording_exits_0(files, capsys):
+    assert main(["analyze", str(files / "healthy.mcap"), "--params", PARAMS]) == 0
+    assert "healthy: no constraint raised a fault" in capsys.readouterr().out
+
+
+def test_fault_exits_1_with_plots(files, capsys, tmp_path):
+    assert main(["analyze", str(files / "bias.csv"), "--params", PARAMS, "--plots",
+                 str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "| sea_joint | torsional_spring | FAULT | 1003.0" in out
+    assert "2 of 3 constraints raised a fault" in out
+    assert (tmp_path / "sea_joint.png").stat().st_size > 10_000
+
+
+def test_analyze_gives_the_streaming_answers(files, monitor_config):
+    rec = read_recording(files / "bias.csv")
+    reports, outputs = analyze(rec, monitor_config)
+    j = rec.joints["sea_joint"]
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    steps = [jm.step(float(t), {k: float(v[i]) for k, v in j.signals.items()})
+             for i, t in enumerate(j.t)]
+    t, outs = outputs["sea_joint"]
+    for r in reports:
+        e = np.array([s[r.constraint][1] for s in steps])
+        np.testing.assert_allclose(e, outs[r.constraint].e, rtol=1e-9, equal_nan=True)
+        streamed = jm.channels[r.constraint].state.detection_s
+        assert (math.isnan(streamed) and not r.fault) or streamed == r.detection_s
+
+
+def test_unknown_and_missing_joints_are_clear_errors(files, tmp_path, capsys):
+    doc = yaml.safe_load(open(PARAMS))
+    p = doc["sea_monitor"]["ros__parameters"]
+    p["elbow"] = copy.deepcopy(p.pop("sea_joint"))
+    p["joints"] = ["elbow"]
+    other = tmp_path / "elbow.yaml"
+    other.write_text(yaml.safe_dump(doc))
+    assert main(["analyze", str(files / "healthy.mcap"), "--params", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "healthy.mcap: joints sea_joint are not in the parameters (joints: elbow)" in err
+    assert "Traceback" not in err
+
+
+def test_missing_joint_and_signal(monitor_config):
+    from sea_diagnostics.recording import JointRecord, Recording
+    with pytest.raises(RecordingError, match=r"r: joint sea_joint of the parameters is not in "
+                                             r"the recording"):
+        analyze(Recording({}), monitor_config, source="r")
+    rec = Recording({"sea_joint": JointRecord(t=np.arange(3) * 1e-3, signals={
+        "theta_m": np.zeros(3), "theta_l": np.zeros(3)})})
+    with pytest.raises(RecordingError, match=r"r: joint sea_joint has no tau_sea, i_m, v_m"):
+        analyze(rec, monitor_config, source="r")
+
+
+def test_bad_recording_file_is_exit_2(tmp_path, capsys):
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    assert main(["analyze", str(junk), "--params", PARAMS]) == 2
+    assert "junk.mcap: not a readable MCAP file" in capsys.readouterr().err
