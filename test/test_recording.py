@@ -109,3 +109,33 @@ def test_record_refuses_bad_options_and_writes_nothing(tmp_path, capsys, args, m
     assert main(["record", str(out), "--duration-s", "0.1", *args]) == 2
     assert re.search(match, capsys.readouterr().err)
     assert not out.exists() and not (tmp_path / "r.mcap.partial").exists()
+
+
+@pytest.mark.parametrize("frame_id, names, vel", [("", ["a"], []), ("base", ["ab", "joint_7"],
+                                                                       [1.5, -2.0]),
+                                                  ("xyz", ["abc", "d", "efgh"], [0.1, 0.2, 0.3])])
+def test_fast_decoder_agrees_with_the_generic_one(tmp_path, frame_id, names, vel):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from mcap_ros2.writer import Writer
+
+    from sea_diagnostics.recording import (JOINT_STATE, JOINT_STATE_DEFINITION,
+                                           decode_joint_state)
+    path = tmp_path / "m.mcap"
+    n = len(names)
+    with open(path, "wb") as f:
+        w = Writer(f)
+        schema = w.register_msgdef(JOINT_STATE, JOINT_STATE_DEFINITION)
+        w.write_message("/x", schema, {"header": {"stamp": {"sec": 12, "nanosec": 345},
+                                                  "frame_id": frame_id}, "name": names,
+                                       "position": [float(k) for k in range(n)],
+                                       "velocity": vel, "effort": [9.0] * n}, log_time=1)
+        w.finish()
+    with open(path, "rb") as f:
+        (_, _, raw, generic), = make_reader(f, decoder_factories=[DecoderFactory()]) \
+            .iter_decoded_messages()
+    stamp, got_names, pos, v, eff = decode_joint_state(raw.data)
+    assert stamp == 12_000_000_345 and got_names == list(generic.name)
+    np.testing.assert_array_equal(pos, generic.position)
+    np.testing.assert_array_equal(v, generic.velocity)
+    np.testing.assert_array_equal(eff, generic.effort)
