@@ -184,10 +184,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ParameterError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except RecordingError as exc:
+    except (ParameterError, RecordingError) as exc:  # a user's mistake
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # a node process that failed in the main job

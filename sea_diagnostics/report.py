@@ -75,12 +75,7 @@ def write_figures(results, out_dir) -> list:
         ax.legend(loc="upper left", fontsize=7)
         title = f"{r.scenario.name}: " + (f"{f.sensor} {f.kind} from {f.start_s:g} s"
                                           if f.active else "no fault")
-        fig.suptitle(title)
-        fig.tight_layout()
-        path = out_dir / f"{r.scenario.name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, title, out_dir / f"{r.scenario.name}.png"))
     return paths
 
 
@@ -106,10 +101,15 @@ def plot_analysis(outputs, reports, out_dir) -> list:
             ax.set_ylabel(f"e [{RESIDUAL_UNITS[c]}]")
             ax.legend(loc="upper left", fontsize=7)
         axes[-1, 0].set_xlabel(f"t - {t[0]:.3f} [s]")
-        fig.suptitle(joint)
-        fig.tight_layout()
-        path = out_dir / f"{joint}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, joint, out_dir / f"{joint}.png"))
     return paths
+
+
+def _save(fig, title: str, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -73,11 +73,9 @@ class JointSupervisor:
     ----------
     joint : JointParams
     settings : MonitorSettings
-    created_s : float
-        Receive-clock time of creation [s]; signals never received are stale from then on.
     """
 
-    def __init__(self, joint: JointParams, settings: MonitorSettings, created_s: float):
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
         self.joint = joint
         self.settings = settings
         self.monitor = JointMonitor(joint, settings)
@@ -85,7 +83,6 @@ class JointSupervisor:
                                   max_pending=settings.qos_depth, restart_jump_s=RESTART_JUMP_S)
         self.counters = Counter()
         self.last_problem = ""
-        self._created_s = created_s
         self._last_received = {}  # signal -> receive time [s]
         self._latest = {}  # constraint -> (r, e, level, fault)
         self._window = _RateWindow()

@@ -6,7 +6,7 @@ from sea_diagnostics.supervisor import Health, JointSupervisor
 
 @pytest.fixture()
 def sup(monitor_config):
-    return JointSupervisor(monitor_config.joints[0], monitor_config.settings, created_s=0.0)
+    return JointSupervisor(monitor_config.joints[0], monitor_config.settings)
 
 
 def frame(joint):

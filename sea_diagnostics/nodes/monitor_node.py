@@ -58,8 +58,7 @@ class MonitorNode(Node):
         declare_flat(self, table, read_only={"qos_depth"})
         self._names = ["joints", *table]
         self.config = MonitorConfig.from_mapping(values(self, self._names))
-        now = self._now_s()
-        self.supervisors = {j.name: JointSupervisor(j, self.config.settings, now)
+        self.supervisors = {j.name: JointSupervisor(j, self.config.settings)
                             for j in self.config.joints}
         self._wanted = self._signals_by_joint()
         self.unknown_joints = 0
@@ -200,10 +199,9 @@ class MonitorNode(Node):
         changed = {f.name for f in fields(old.settings)
                    if getattr(old.settings, f.name) != getattr(config.settings, f.name)}
         rebuild_all = bool(changed - _LIVE_SETTINGS)
-        now = self._now_s()
         for new_joint, old_joint in zip(config.joints, old.joints):
             if rebuild_all or new_joint != old_joint:
-                sup = JointSupervisor(new_joint, config.settings, now)
+                sup = JointSupervisor(new_joint, config.settings)
                 sup.inherit(self.supervisors[new_joint.name])
                 self.supervisors[new_joint.name] = sup
                 self.get_logger().info(f"{new_joint.name}: re-initialised, warming up")
