@@ -1,7 +1,7 @@
 """The ``sea-diagnostics`` command line tool.
 
 Subcommands: ``demo``, ``record`` (a simulated recording), ``analyze`` (the monitor's pipeline
-over a recording).
+over a recording), ``calibrate`` (model parameters and thresholds from healthy recordings).
 
 ``demo``
     Runs the paper's scenarios (``config/paper_scenarios.yaml``): the ``simulator`` and
@@ -16,6 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from .analysis.identify import IdentificationError
 from .config import load_node_parameters
 from .params import MonitorConfig, ParameterError
 from .recording import RecordingError
@@ -66,9 +67,22 @@ def _demo(args) -> int:
     return 1 if failures else 0
 
 
+def _write_atomically(out: Path, write) -> None:
+    """``write(path)`` to a temporary file next to ``out``, then rename it to ``out``: a
+    failure leaves no output file."""
+    import os
+
+    tmp = out.with_name(out.name + ".partial")
+    try:
+        write(tmp)
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def _record(args) -> int:
     import dataclasses
-    import os
 
     from .faults import FaultSpec
     from .recording import Recording, JointRecord, write_csv, write_mcap
@@ -91,13 +105,8 @@ def _record(args) -> int:
     chunks = Simulation(config).run(args.duration_s)
     rec = Recording({name: JointRecord(t=args.stamp_origin_s + c.t, signals=c.measured)
                      for name, c in chunks.items()})
-    tmp = out.with_name(out.name + ".partial")
-    try:
-        (write_mcap if out.suffix.lower() == ".mcap" else write_csv)(tmp, rec)
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    _write_atomically(out, lambda path: (write_mcap if out.suffix.lower() == ".mcap"
+                                          else write_csv)(path, rec))
     n = next(iter(rec.joints.values())).t.size
     print(f"wrote {out}: {len(rec.joints)} joints x {n} samples")
     return 0
@@ -119,6 +128,36 @@ def _analyze(args) -> int:
     print(f"{len(faults)} of {len(reports)} constraints raised a fault" if faults
           else "healthy: no constraint raised a fault")
     return 1 if faults else 0
+
+
+def _calibrate(args) -> int:
+    from .analysis.calibrate import (CalibrationOptions, calibrate, calibrated_parameters,
+                                     format_calibration)
+    from .config import dump_node_parameters
+    from .recording import read_recording
+
+    out = Path(args.out)
+    params_path = Path(args.params) if args.params else default_config_dir() / "paper_monitor.yaml"
+    flat = load_node_parameters(params_path, "sea_monitor")
+    config = MonitorConfig.from_mapping(flat)
+    fixed = tuple(p.strip() for group in args.fix or [] for p in group.split(",") if p.strip())
+    options = CalibrationOptions(
+        identification_cutoff_hz=args.identification_cutoff_hz,
+        holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
+        margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed)
+    recordings = [(str(p), read_recording(p)) for p in args.recordings]
+    results = calibrate(recordings, config, options)
+    table = format_calibration(results, options)
+    print(table)
+    new = calibrated_parameters(flat, results)
+    MonitorConfig.from_mapping(new)  # what monitor will check at start
+    header = (f"Monitor parameters calibrated by `sea-diagnostics calibrate` from "
+              f"{', '.join(args.recordings)}\nstarting from {params_path}.\n\n{table}\n\n"
+              f"Load with: ros2 run sea_diagnostics monitor --ros-args --params-file {out.name}")
+    text = dump_node_parameters("sea_monitor", new, header)
+    _write_atomically(out, lambda path: path.write_text(text, encoding="utf-8"))
+    print(f"wrote {out}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -176,6 +215,41 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--params", required=True, help="monitor parameter file (joints.yaml)")
     ana.add_argument("--plots", help="folder for one figure per joint")
     ana.set_defaults(func=_analyze)
+
+    cal = sub.add_parser(
+        "calibrate", help="fit model parameters and thresholds to healthy recordings",
+        description="Identify each joint's model parameters by least squares from healthy "
+                    "recordings (K_eq and G_r from the torsional spring, J, B and K_T from the "
+                    "joint dynamics with K_SEA as given, R, L and K_e from the electrical "
+                    "motor), each with a 95 %% confidence interval, and set each threshold "
+                    "from the filtered residuals of held-out healthy data (the end of each "
+                    "recording) for a target false-alarm rate. Writes a parameter file that "
+                    "the monitor loads unchanged; writes nothing if a parameter is not "
+                    "identifiable or the data are too short. Exits 0 on success, 2 on a bad "
+                    "input.")
+    cal.add_argument("recordings", nargs="+", help="healthy .mcap or .csv recordings")
+    cal.add_argument("--out", required=True, help="parameter file to write (joints.yaml)")
+    cal.add_argument("--params", help="monitor parameters to start from: joints, settings, "
+                                      "constraints, fixed values (default: the package's "
+                                      "paper_monitor.yaml)")
+    cal.add_argument("--false-alarms-per-hour", type=float, default=1e-3,
+                     help="target false-alarm rate per constraint [1/h] (default 0.001)")
+    cal.add_argument("--margin", type=float, default=0.2,
+                     help="keep thresholds at least (1 + margin) x the held-out peak "
+                          "(default 0.2)")
+    cal.add_argument("--holdout-fraction", type=float, default=0.5,
+                     help="share of each recording, at its end, held out for the thresholds "
+                          "(default 0.5)")
+    cal.add_argument("--fix", action="append", metavar="PARAM[,PARAM...]",
+                     help="keep these parameters from --params instead of identifying them "
+                          "(k_eq, gear_ratio, inertia, damping, k_t, resistance, inductance, "
+                          "k_e)")
+    cal.add_argument("--identification-cutoff-hz", type=float, default=10.0,
+                     help="band of the identification filter [Hz] (default 10)")
+    cal.add_argument("--max-relative-ci", type=float, default=0.1,
+                     help="largest 95 %% interval, relative to the estimate, of an "
+                          "identifiable parameter (default 0.1)")
+    cal.set_defaults(func=_calibrate)
     return parser
 
 
@@ -184,7 +258,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ParameterError, RecordingError) as exc:  # a user's mistake
+    except (ParameterError, RecordingError, IdentificationError) as exc:  # a user's mistake
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # a node process that failed in the main job

@@ -51,3 +51,26 @@ def load_node_parameters(path, node_name: str) -> dict:
         raise ParameterError(f"{path}: no section for node {node_name!r} "
                              f"(have: {', '.join(map(str, document))})")
     return merged
+
+
+def nest(flat: dict) -> dict:
+    """Dotted keys back into nested mappings, keeping the order of ``flat``."""
+    out = {}
+    for key, value in flat.items():
+        node = out
+        *heads, last = key.split(".")
+        for h in heads:
+            node = node.setdefault(h, {})
+        node[last] = value
+    return out
+
+
+def dump_node_parameters(node_name: str, flat: dict, header: str = "") -> str:
+    """A parameter file giving node ``node_name`` the parameters ``flat`` (dotted keys).
+
+    ``header`` lines are written as YAML comments above it.
+    """
+    body = yaml.safe_dump({node_name: {"ros__parameters": nest(flat)}}, sort_keys=False,
+                          default_flow_style=None, allow_unicode=True, width=100)
+    comments = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
+    return comments + body

@@ -48,6 +48,38 @@ class ConstraintReport:
         return not math.isnan(self.detection_s)
 
 
+def joint_records(recording: Recording, config: MonitorConfig, source: str):
+    """Each configured joint with its record and a fresh :class:`JointMonitor`, checked.
+
+    Yields
+    ------
+    joint : JointParams
+    record : JointRecord
+    monitor : JointMonitor
+
+    Raises
+    ------
+    RecordingError
+        When a configured joint is not in the recording, the recording holds joints the
+        parameters do not describe, or a joint lacks a signal its constraints read.
+    """
+    names = [j.name for j in config.joints]
+    unknown = [n for n in recording.joints if n not in names]
+    if unknown:
+        raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the parameters "
+                             f"(joints: {', '.join(names)})")
+    for joint in config.joints:
+        rec = recording.joints.get(joint.name)
+        if rec is None:
+            raise RecordingError(f"{source}: joint {joint.name} of the parameters is not in the "
+                                 f"recording (has: {', '.join(recording.joints)})")
+        jm = JointMonitor(joint, config.settings)
+        missing = [s for s in jm.inputs if s not in rec.signals]
+        if missing:
+            raise RecordingError(f"{source}: joint {joint.name} has no {', '.join(missing)}")
+        yield joint, rec, jm
+
+
 def analyze(recording: Recording, config: MonitorConfig, source: str = "recording") -> tuple:
     """Run every configured joint of ``recording`` through the monitor's pipeline.
 
@@ -63,21 +95,8 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
         When a configured joint is not in the recording, or the recording holds joints the
         parameters do not describe.
     """
-    names = [j.name for j in config.joints]
-    unknown = [n for n in recording.joints if n not in names]
-    if unknown:
-        raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the parameters "
-                             f"(joints: {', '.join(names)})")
     reports, outputs = [], {}
-    for joint in config.joints:
-        rec = recording.joints.get(joint.name)
-        if rec is None:
-            raise RecordingError(f"{source}: joint {joint.name} of the parameters is not in the "
-                                 f"recording (has: {', '.join(recording.joints)})")
-        jm = JointMonitor(joint, config.settings)
-        missing = [s for s in jm.inputs if s not in rec.signals]
-        if missing:
-            raise RecordingError(f"{source}: joint {joint.name} has no {', '.join(missing)}")
+    for joint, rec, jm in joint_records(recording, config, source):
         out = jm.process(rec.t, rec.signals)
         outputs[joint.name] = (rec.t, out)
         dt = 1.0 / config.settings.sample_rate_hz

@@ -1,0 +1,297 @@
+"""``calibrate``: model parameters and thresholds of each joint from healthy recordings.
+
+Each recording of each joint is split in time: the first ``1 - holdout_fraction`` identifies
+the model (:mod:`.identify`), the rest is held out; the monitor's own pipeline, with the
+identified model, runs over the held-out part, and each threshold comes from those filtered
+residuals (:mod:`.thresholds`). Parameters are identified in the order the relations need
+them: the torsional spring first (``G_r`` enters the dynamics), then the joint dynamics
+(with ``K_SEA`` as given), then the electrical motor.
+
+A parameter counts as identifiable when its estimate is finite and allowed (``> 0``;
+``>= 0`` for damping and inductance) and its 95 % confidence interval is within
+``max_relative_ci`` of it. If one is not, nothing is written: the error names it and says
+how to go on (more varied motion, or ``fixed`` to keep its value from the parameters).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from ..detector import Level
+from ..monitor import JointMonitor
+from ..params import CONSTRAINTS, RESIDUAL_UNITS, JointParams, MonitorConfig, ParameterError
+from .analyze import joint_records
+from .identify import (RELATION_PARAMETERS, UNITS, IdentificationError, RelationFit,
+                       StateVariableFilter, finite_stretches, identify_dynamics,
+                       identify_electrical, identify_torsional)
+from .thresholds import ThresholdChoice, choose_threshold
+
+ALLOWED_ZERO = ("damping", "inductance")
+"""Parameters that may be 0; the others must be > 0."""
+
+
+@dataclass(frozen=True)
+class CalibrationOptions:
+    """How to calibrate.
+
+    Attributes
+    ----------
+    identification_cutoff_hz : float
+        Band of the state-variable filter [Hz].
+    holdout_fraction : float
+        Share of each recording (its end) held out for the thresholds, in (0, 1).
+    false_alarms_per_hour : float
+        Target false-alarm rate of each constraint [1/h].
+    margin : float
+        Thresholds stay at least ``1 + margin`` times the held-out peak.
+    max_relative_ci : float
+        Largest 95 % interval, relative to the estimate, of an identifiable parameter.
+    fixed : tuple of str
+        Parameters kept from the given parameters instead of identified.
+    min_fit_s, min_heldout_s : float
+        Least usable healthy data for identification and for thresholds, per joint [s].
+    """
+
+    identification_cutoff_hz: float = 10.0
+    holdout_fraction: float = 0.5
+    false_alarms_per_hour: float = 1e-3
+    margin: float = 0.2
+    max_relative_ci: float = 0.1
+    fixed: tuple = ()
+    min_fit_s: float = 10.0
+    min_heldout_s: float = 10.0
+
+    def validate(self, fs: float) -> None:
+        """Raise :class:`ParameterError` for an option out of range."""
+        if not 0.0 < self.identification_cutoff_hz < fs / 2.0:
+            raise ParameterError(f"the identification cutoff must be > 0 and < {fs / 2:g} Hz "
+                                 f"(half the sample rate), got {self.identification_cutoff_hz}")
+        if not 0.0 < self.holdout_fraction < 1.0:
+            raise ParameterError(f"the held-out fraction must be > 0 and < 1, got "
+                                 f"{self.holdout_fraction}")
+        for name in ("false_alarms_per_hour", "max_relative_ci"):
+            if not getattr(self, name) > 0.0:
+                raise ParameterError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not self.margin >= 0.0:
+            raise ParameterError(f"the margin must be >= 0, got {self.margin}")
+        unknown = [p for p in self.fixed if p not in UNITS]
+        if unknown:
+            raise ParameterError(f"cannot fix {', '.join(unknown)}; fixable: "
+                                 f"{', '.join(UNITS)}")
+
+
+@dataclass(frozen=True)
+class JointCalibration:
+    """The result for one joint.
+
+    Attributes
+    ----------
+    prior : JointParams
+        The parameters given.
+    joint : JointParams
+        Identified parameters and new thresholds.
+    fits : dict
+        Constraint name -> :class:`~.identify.RelationFit`.
+    thresholds : dict
+        Constraint name -> :class:`~.thresholds.ThresholdChoice`.
+    """
+
+    prior: JointParams
+    joint: JointParams
+    fits: dict
+    thresholds: dict
+
+
+def _split(record, fraction: float) -> tuple:
+    n = record.t.size
+    cut = int(round(n * (1.0 - fraction)))
+    head = {k: v[:cut] for k, v in record.signals.items()}
+    tail = {k: v[cut:] for k, v in record.signals.items()}
+    return (record.t[:cut], head), (record.t[cut:], tail)
+
+
+def _stretches(parts, inputs, fs: float, min_samples: int) -> list:
+    out = []
+    for t, signals in parts:
+        x = np.stack([signals[k] for k in inputs])
+        out += [{k: signals[k][s] for k in inputs} for s in finite_stretches(t, x, fs,
+                                                                             min_samples)]
+    return out
+
+
+def _check_identifiable(joint: str, fit: RelationFit, options, sources: str) -> None:
+    bad = []
+    for e in fit.estimates.values():
+        if e.fixed:
+            continue
+        low_ok = e.value >= 0.0 if e.name in ALLOWED_ZERO else e.value > 0.0
+        if not (math.isfinite(e.value) and low_ok and e.relative_ci <= options.max_relative_ci):
+            bad.append(f"{joint}.{e.name} = {e.value:.6g} ± {e.ci95:.3g} {UNITS[e.name]} "
+                       f"(95 %)")
+    if bad:
+        raise IdentificationError(
+            f"{sources}: not identifiable from this data: {'; '.join(bad)}. An identifiable "
+            f"parameter needs an allowed value and a 95 % interval within "
+            f"{options.max_relative_ci:.0%} of it. Record longer or more varied motion, or "
+            f"keep the value from --params with --fix "
+            f"{','.join(b.split(' =')[0].split('.', 1)[1] for b in bad)}")
+
+
+def _identify(joint: JointParams, fit_parts, fs, options, sources) -> tuple:
+    """Identify the relations of the enabled constraints; returns (values, fits)."""
+    svf = StateVariableFilter(options.identification_cutoff_hz, fs)
+    min_samples = svf.settle_samples + int(fs)  # at least 1 s left after settling
+    values, fits = {}, {}
+    for c in CONSTRAINTS:
+        if c not in joint.constraints:
+            continue
+        fixed = {p: getattr(joint, p) for p in RELATION_PARAMETERS[c] if p in options.fixed}
+        if c == "torsional_spring":
+            inputs = ("theta_m", "theta_l", "tau_sea")
+        elif c == "joint_dynamics":
+            inputs = ("theta_l", "tau_sea", "i_m")
+        else:
+            inputs = ("dtheta_m" if joint.velocity_source == "measured" else "theta_m",
+                      "i_m", "v_m")
+        stretches = _stretches(fit_parts, inputs, fs, min_samples)
+        usable_s = sum(next(iter(s.values())).size - svf.settle_samples for s in stretches) / fs
+        if usable_s < options.min_fit_s:
+            raise IdentificationError(
+                f"{sources}: joint {joint.name} has {usable_s:.1f} s of finite, gap-free data "
+                f"for the {c} model (stretches of at least {min_samples / fs:.2f} s count), at "
+                f"least {options.min_fit_s:g} s needed; record more healthy operation")
+        if c == "torsional_spring":
+            fit = identify_torsional(stretches, svf, fixed)
+        elif c == "joint_dynamics":
+            fit = identify_dynamics(stretches, svf, fixed,
+                                    values.get("gear_ratio", joint.gear_ratio), joint.k_sea)
+        else:
+            fit = identify_electrical(stretches, svf, fixed,
+                                      joint.velocity_source == "measured")
+        _check_identifiable(joint.name, fit, options, sources)
+        values.update({p: e.value for p, e in fit.estimates.items()})
+        fits[c] = fit
+    return values, fits
+
+
+def _heldout_residuals(joint: JointParams, settings, parts) -> dict:
+    """Constraint -> (r stretches, e stretches) after warm-up, over the held-out parts."""
+    out = {c: ([], []) for c in joint.constraints}
+    for t, signals in parts:
+        outputs = JointMonitor(joint, settings).process(t, signals)
+        for c, o in outputs.items():
+            ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+            for a, b in zip(edges[::2], edges[1::2]):
+                if b - a > 1:
+                    out[c][0].append(o.r[a:b])
+                    out[c][1].append(o.e[a:b])
+    return out
+
+
+def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) -> list:
+    """Calibrate every joint of ``config`` from healthy ``recordings``.
+
+    Parameters
+    ----------
+    recordings : list of (str, Recording)
+        Source name (for messages) and recording; every one must hold every joint.
+    config : MonitorConfig
+        The parameters to start from: structure, settings, fixed values.
+    options : CalibrationOptions
+
+    Returns
+    -------
+    list of JointCalibration
+        One per joint, in the order of ``config``.
+
+    Raises
+    ------
+    RecordingError, IdentificationError, ParameterError
+        For a recording that does not fit the parameters, too little data, a parameter that
+        is not identifiable, or an option out of range.
+    """
+    fs = config.settings.sample_rate_hz
+    options.validate(fs)
+    sources = ", ".join(s for s, _ in recordings)
+    per_joint = {j.name: [] for j in config.joints}
+    for source, rec in recordings:
+        for joint, record, _ in joint_records(rec, config, source):
+            per_joint[joint.name].append(_split(record, options.holdout_fraction))
+    results = []
+    for prior in config.joints:
+        fit_parts = [f for f, _ in per_joint[prior.name]]
+        heldout = [h for _, h in per_joint[prior.name]]
+        values, fits = _identify(prior, fit_parts, fs, options, sources)
+        joint = dataclasses.replace(prior, **values)
+        residuals = _heldout_residuals(joint, config.settings, heldout)
+        choices = {}
+        for c, (r_seg, e_seg) in residuals.items():
+            usable_s = sum(e.size for e in e_seg) / fs
+            if usable_s < options.min_heldout_s:
+                raise IdentificationError(
+                    f"{sources}: joint {prior.name} has {usable_s:.1f} s of held-out data "
+                    f"after warm-up for the {c} threshold, at least {options.min_heldout_s:g} "
+                    f"s needed; record more healthy operation or hold out a larger share")
+            choices[c] = choose_threshold(r_seg, e_seg, fs, config.settings.filter_cutoff_hz,
+                                          config.settings.filter_mode,
+                                          options.false_alarms_per_hour, options.margin)
+        thresholds = {c: _round_up(ch.threshold) for c, ch in choices.items()}
+        joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds))
+        results.append(JointCalibration(prior=prior, joint=joint, fits=fits,
+                                        thresholds=choices))
+    return results
+
+
+def _round_up(x: float, digits: int = 4) -> float:
+    """``x`` rounded up to ``digits`` significant digits, so a threshold is never lowered."""
+    if x <= 0.0:
+        return x
+    q = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.ceil(x / q) * q
+
+
+def calibrated_parameters(flat: dict, results) -> dict:
+    """The monitor's flat parameters ``flat`` with each joint's calibrated values put in."""
+    out = dict(flat)
+    for res in results:
+        j = res.joint
+        for p in UNITS:
+            out[f"{j.name}.{p}"] = float(getattr(j, p))
+        for c, v in j.thresholds.items():
+            out[f"{j.name}.threshold.{c}"] = float(f"{v:.6g}")
+    return out
+
+
+def format_calibration(results, options: CalibrationOptions) -> str:
+    """Markdown tables: parameters given and identified, then thresholds."""
+    lines = ["| joint | parameter | given | identified | 95 % interval | status |",
+             "|---|---|---|---|---|---|"]
+    for res in results:
+        for c, fit in res.fits.items():
+            for e in fit.estimates.values():
+                unit = UNITS[e.name]
+                lines.append(
+                    f"| {res.joint.name} | {e.name} [{unit or '-'}] | "
+                    f"{getattr(res.prior, e.name):.6g} | {e.value:.6g} | "
+                    + ("- | fixed |" if e.fixed else
+                       f"± {e.ci95:.3g} ({e.relative_ci:.2%}) | identified |"))
+    lines += ["", "| joint | constraint | fit RMS | R² | threshold given | held-out peak | "
+                  "Rice level | new threshold |", "|---|---|---|---|---|---|---|---|"]
+    for res in results:
+        for c, ch in res.thresholds.items():
+            unit = RESIDUAL_UNITS[c]
+            fit = res.fits.get(c)
+            lines.append(
+                f"| {res.joint.name} | {c} | {fit.rms:.4g} {unit} | {fit.r2:.6f} | "
+                f"{res.prior.thresholds[c]:g} {unit} | {ch.peak:.4g} {unit} | "
+                f"{ch.rice:.4g} {unit} | {res.joint.thresholds[c]:.4g} {unit} |")
+    lines.append("")
+    lines.append(f"Thresholds for {options.false_alarms_per_hour:g} false alarms per hour per "
+                 f"constraint (Rice's formula on the held-out filtered residual), and at least "
+                 f"{1 + options.margin:g} x the held-out peak.")
+    return "\n".join(lines)

@@ -1,0 +1,339 @@
+"""Least-squares identification of the monitor's model parameters from healthy data.
+
+Each constraint's model is linear in its parameters (or in a reparametrisation of them):
+
+* torsional spring, eq. (3): ``tau_sea = c1 theta_m - K_eq theta_l`` with ``c1 = K_eq / G_r``;
+* joint dynamics, eqs. (4)-(8): ``tau_sea = (K_T G_r) i_m - J theta_g'' - B theta_g'`` with the
+  gearbox output angle ``theta_g = theta_l + tau_sea / K_SEA`` (``K_SEA`` and ``G_r`` given);
+* electrical motor, eq. (10): ``v_m = R i_m + L i_m' + K_e theta_m'``.
+
+Derivatives are not taken from the noisy signals directly. Every term of a relation passes
+through the same 4th-order Butterworth low-pass ``F`` (``sF`` and ``s²F`` where a derivative is
+needed; the *state-variable filter* method), which leaves a linear relation intact and
+removes the noise above the identification band. Each stretch of finite, gap-free samples is
+filtered on its own, and its first settling time is dropped.
+
+The confidence interval of each coefficient is from the Newey-West (Bartlett kernel)
+heteroscedasticity- and autocorrelation-consistent covariance, because the filtered fit
+residual is strongly correlated from sample to sample; derived parameters (``G_r``, ``K_T``)
+get theirs by the delta method. The intervals measure what the noise leaves uncertain; they
+do not cover a model that is wrong (Coulomb friction, say), which shows in the fit residual.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from ..filters import SosFilter, settling_time_s, tustin_sos
+
+Z95 = 1.959963984540054
+"""Two-sided 95 % quantile of the standard normal distribution."""
+
+UNITS = {"k_eq": "N·m/rad", "gear_ratio": "", "inertia": "kg·m²", "damping": "N·m·s/rad",
+         "k_t": "N·m/A", "resistance": "Ω", "inductance": "H", "k_e": "V·s/rad"}
+"""Unit of each identifiable joint parameter."""
+
+RELATION_PARAMETERS = {
+    "torsional_spring": ("k_eq", "gear_ratio"),
+    "joint_dynamics": ("inertia", "damping", "k_t"),
+    "electrical_motor": ("resistance", "inductance", "k_e"),
+}
+"""The parameters each constraint's relation identifies."""
+
+
+class IdentificationError(ValueError):
+    """The data cannot identify what was asked; the message says what and why."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One identified (or fixed) parameter.
+
+    Attributes
+    ----------
+    name : str
+        Joint parameter key (``k_eq``, ``gear_ratio``, ...).
+    value : float
+        Estimate, or the given value when ``fixed``.
+    ci95 : float
+        Half-width of the 95 % confidence interval, same unit; 0 when fixed.
+    fixed : bool
+        Taken as given instead of estimated.
+    """
+
+    name: str
+    value: float
+    ci95: float = 0.0
+    fixed: bool = False
+
+    @property
+    def relative_ci(self) -> float:
+        """``ci95 / |value|``; inf for a zero estimate."""
+        return self.ci95 / abs(self.value) if self.value else math.inf
+
+
+@dataclass(frozen=True)
+class RelationFit:
+    """Identification of one relation.
+
+    Attributes
+    ----------
+    estimates : dict
+        Parameter name -> :class:`Estimate`.
+    rms : float
+        RMS of the filtered fit residual, in the relation's unit (N·m or V).
+    r2 : float
+        Fraction of the filtered left-hand side's variance the fit explains.
+    samples : int
+        Samples used.
+    lag : int
+        Newey-West truncation lag [samples].
+    """
+
+    estimates: dict
+    rms: float
+    r2: float
+    samples: int
+    lag: int
+
+
+class StateVariableFilter:
+    """``F``, ``sF`` and ``s²F`` for a 4th-order Butterworth ``F`` at ``cutoff_hz``.
+
+    Parameters
+    ----------
+    cutoff_hz : float
+        Identification band [Hz], below ``fs / 2``.
+    fs : float
+        Sample rate [Hz].
+    """
+
+    ORDER = 4  # leaves s²F strictly proper, so noise above the band still rolls off
+
+    def __init__(self, cutoff_hz: float, fs: float):
+        b, a = signal.butter(self.ORDER, 2.0 * math.pi * cutoff_hz, analog=True)
+        self._sos = [tustin_sos(np.concatenate([b, np.zeros(k)])[-a.size:], a, fs)
+                     for k in range(3)]
+        self.settle_samples = int(math.ceil(settling_time_s(self._sos[0], fs) * fs))
+
+    def __call__(self, x: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """``s^derivative F`` applied to ``x`` (shape (n,)), started in steady state."""
+        return SosFilter(self._sos[derivative]).process(x)
+
+
+def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) -> list:
+    """Slices of stretches with every row of ``x`` finite and no missing sample.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Stamps [s].
+    x : ndarray, shape (k, n)
+        Signals needed.
+    fs : float
+        Nominal sample rate [Hz]; stamps more than 1.5 periods apart break a stretch.
+    min_samples : int
+        Shorter stretches are left out.
+    """
+    ok = np.isfinite(x).all(axis=0)
+    gap = np.rint(np.diff(t) * fs) > 1  # between sample k and k + 1
+    first = ok & np.concatenate([[True], ~ok[:-1] | gap])
+    last = ok & np.concatenate([~ok[1:] | gap, [True]])
+    return [slice(int(a), int(b)) for a, b in zip(np.flatnonzero(first),
+                                                  np.flatnonzero(last) + 1)
+            if b - a >= min_samples]
+
+
+def _long_run_covariance(u: np.ndarray, lag: int) -> np.ndarray:
+    """Newey-West ``S = G(0) + sum_l (1 - l/(lag+1)) (G(l) + G(l)^T)``, ``G(l) = sum u_{t+l} u_t^T``.
+
+    ``u`` has shape (n, p); the cross-correlations come from one FFT per column.
+    """
+    n, p = u.shape
+    nfft = 1 << int(math.ceil(math.log2(n + lag + 1)))
+    spectra = np.fft.rfft(u, nfft, axis=0)
+    weights = 1.0 - np.arange(lag + 1) / (lag + 1.0)
+    s = np.empty((p, p))
+    for i in range(p):
+        for j in range(i, p):
+            g = np.fft.irfft(spectra[:, i] * np.conj(spectra[:, j]), nfft)
+            # g[l] = sum_t u_i(t+l) u_j(t); g[-l] = sum_t u_j(t+l) u_i(t)
+            s[i, j] = g[0] + np.dot(weights[1:], g[1:lag + 1] + g[nfft - lag:][::-1])
+            s[j, i] = s[i, j]
+    return s
+
+
+def _correlation_lag(e: np.ndarray, limit: int) -> int:
+    """Twice the lag where the autocorrelation of ``e`` first falls below 0.05 [samples]."""
+    n = e.size
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    f = np.fft.rfft(e - e.mean(), nfft)
+    acf = np.fft.irfft(f * np.conj(f), nfft)[:limit + 1]
+    if acf[0] <= 0.0:
+        return 1
+    below = np.flatnonzero(acf / acf[0] < 0.05)
+    return int(min(limit, max(1, 2 * below[0]) if below.size else limit))
+
+
+def linear_fit(y: np.ndarray, columns: dict) -> tuple:
+    """Least squares ``y ~ sum_k c_k columns[k]`` with Newey-West covariance.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n,)
+    columns : dict
+        Name -> regressor, shape (n,).
+
+    Returns
+    -------
+    coef : dict
+        Name -> coefficient.
+    cov : ndarray, shape (p, p)
+        Covariance of the coefficients, in the order of ``columns``.
+    residual : ndarray, shape (n,)
+    lag : int
+    """
+    names = list(columns)
+    a = np.column_stack([columns[k] for k in names])
+    scale = np.sqrt(np.mean(a * a, axis=0))
+    scale[scale == 0.0] = 1.0  # an all-zero column: rank deficient, caught below
+    a_s = a / scale
+    coef_s, *_ = np.linalg.lstsq(a_s, y, rcond=None)
+    residual = y - a_s @ coef_s
+    gram = a_s.T @ a_s
+    if np.linalg.matrix_rank(gram) < len(names):
+        cov_s = np.full((len(names), len(names)), np.inf)
+        lag = 0
+    else:
+        lag = _correlation_lag(residual, limit=max(1, y.size // 4))
+        inv = np.linalg.inv(gram)
+        cov_s = inv @ _long_run_covariance(a_s * residual[:, None], lag) @ inv
+    coef = dict(zip(names, coef_s / scale))
+    return coef, cov_s / np.outer(scale, scale), residual, lag
+
+
+def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
+    """Apply the state-variable filter to each stretch and concatenate.
+
+    Parameters
+    ----------
+    stretches : list of dict
+        Each maps signal names to arrays of one finite, gap-free stretch.
+    svf : StateVariableFilter
+    terms : dict
+        Term name -> (function of a stretch giving the signal, derivative order).
+
+    Returns
+    -------
+    dict
+        Term name -> filtered samples, shape (n,), the first ``svf.settle_samples`` of each
+        stretch left out.
+    """
+    out = {k: [] for k in terms}
+    for s in stretches:
+        for k, (make, order) in terms.items():
+            out[k].append(svf(make(s), order)[svf.settle_samples:])
+    return {k: np.concatenate(v) if v else np.empty(0) for k, v in out.items()}
+
+
+def _summarise(y, residual) -> tuple:
+    rms = float(np.sqrt(np.mean(residual ** 2)))
+    var = float(np.var(y))
+    return rms, (1.0 - rms ** 2 / var) if var > 0 else math.nan
+
+
+def _derived(name, coef_names, coef, cov, func):
+    """Estimate ``func(coef)`` with a delta-method interval; ``func`` takes a dict."""
+    values = np.array([coef[k] for k in coef_names])
+    value = func(dict(zip(coef_names, values)))
+    grad = np.empty(values.size)
+    for k in range(values.size):
+        h = 1e-6 * max(abs(values[k]), 1e-12)
+        v = values.copy()
+        v[k] += h
+        grad[k] = (func(dict(zip(coef_names, v))) - value) / h
+    var = float(grad @ cov @ grad)
+    return Estimate(name, float(value), Z95 * math.sqrt(var) if math.isfinite(var) else math.inf)
+
+
+def fit_relation(y: np.ndarray, columns: dict, params: dict) -> RelationFit:
+    """Fit ``y`` on ``columns`` and map coefficients to parameters.
+
+    Parameters
+    ----------
+    y, columns
+        As for :func:`linear_fit`; an empty ``columns`` fits nothing.
+    params : dict
+        Parameter name -> function of the coefficient dict giving its value.
+    """
+    if not columns:
+        rms, r2 = _summarise(y, y)
+        return RelationFit({}, rms, r2, y.size, 0)
+    coef, cov, residual, lag = linear_fit(y, columns)
+    names = list(columns)
+    estimates = {p: _derived(p, names, coef, cov, f) for p, f in params.items()}
+    rms, r2 = _summarise(y, residual)
+    return RelationFit(estimates, rms, r2, y.size, lag)
+
+
+def identify_torsional(stretches, svf, fixed: dict) -> RelationFit:
+    """Eq. (3) as ``tau_sea = c1 theta_m - K_eq theta_l``; ``fixed`` may hold k_eq, gear_ratio."""
+    f = filtered_terms(stretches, svf, {k: (lambda s, k=k: s[k], 0)
+                                        for k in ("theta_m", "theta_l", "tau_sea")})
+    y, th_m, th_l = f["tau_sea"], f["theta_m"], f["theta_l"]
+    if "k_eq" in fixed and "gear_ratio" in fixed:
+        fit = fit_relation(y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}, {})
+    elif "gear_ratio" in fixed:
+        fit = fit_relation(y, {"k_eq": th_m / fixed["gear_ratio"] - th_l},
+                           {"k_eq": lambda c: c["k_eq"]})
+    elif "k_eq" in fixed:
+        fit = fit_relation(y + fixed["k_eq"] * th_l, {"c1": th_m},
+                           {"gear_ratio": lambda c: fixed["k_eq"] / c["c1"]})
+    else:
+        fit = fit_relation(y, {"c1": th_m, "k_eq": -th_l},
+                           {"k_eq": lambda c: c["k_eq"],
+                            "gear_ratio": lambda c: c["k_eq"] / c["c1"]})
+    return _with_fixed(fit, fixed, RELATION_PARAMETERS["torsional_spring"])
+
+
+def _linear_relation(y, columns: dict, fixed: dict, scale: dict, names) -> RelationFit:
+    """A relation linear in its parameters: ``y = sum_p (p * scale_p) columns[p]``."""
+    for p in list(columns):
+        if p in fixed:
+            y = y - fixed[p] * scale.get(p, 1.0) * columns.pop(p)
+    fit = fit_relation(y, columns, {p: (lambda c, p=p: c[p] / scale.get(p, 1.0))
+                                    for p in columns})
+    return _with_fixed(fit, fixed, names)
+
+
+def identify_dynamics(stretches, svf, fixed: dict, gear_ratio: float,
+                      k_sea: float) -> RelationFit:
+    """Eqs. (4)-(8) as ``tau_sea = (K_T G_r) i_m - J theta_g'' - B theta_g'``."""
+    def theta_g(s):
+        return s["theta_l"] + s["tau_sea"] / k_sea
+    f = filtered_terms(stretches, svf, {"tau_sea": (lambda s: s["tau_sea"], 0),
+                                        "i_m": (lambda s: s["i_m"], 0),
+                                        "d1": (theta_g, 1), "d2": (theta_g, 2)})
+    columns = {"k_t": f["i_m"], "inertia": -f["d2"], "damping": -f["d1"]}
+    return _linear_relation(f["tau_sea"], columns, fixed, {"k_t": gear_ratio},
+                            RELATION_PARAMETERS["joint_dynamics"])
+
+
+def identify_electrical(stretches, svf, fixed: dict, measured_velocity: bool) -> RelationFit:
+    """Eq. (10) as ``v_m = R i_m + L i_m' + K_e theta_m'``."""
+    velocity = (lambda s: s["dtheta_m"], 0) if measured_velocity else (lambda s: s["theta_m"], 1)
+    f = filtered_terms(stretches, svf, {"v_m": (lambda s: s["v_m"], 0),
+                                        "i": (lambda s: s["i_m"], 0),
+                                        "di": (lambda s: s["i_m"], 1), "w": velocity})
+    columns = {"resistance": f["i"], "inductance": f["di"], "k_e": f["w"]}
+    return _linear_relation(f["v_m"], columns, fixed, {},
+                            RELATION_PARAMETERS["electrical_motor"])
+
+
+def _with_fixed(fit: RelationFit, fixed: dict, names) -> RelationFit:
+    estimates = {p: fit.estimates[p] if p in fit.estimates else Estimate(p, fixed[p], fixed=True)
+                 for p in names}
+    return RelationFit(estimates, fit.rms, fit.r2, fit.samples, fit.lag)
