@@ -86,6 +86,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0, help="healthy time for false alarms")
     ap.add_argument("--run-s", type=float, default=600.0, help="length of each healthy run [s]")
+    ap.add_argument("--margin", type=float, default=None,
+                    help="calibrate's --margin (default: calibrate's default)")
     ap.add_argument("--quick", action="store_true", help="2 runs of 30 s, for the tests")
     args = ap.parse_args()
     if args.quick:
@@ -99,7 +101,8 @@ def main() -> int:
         rec, out = Path(tmp) / "healthy.mcap", Path(tmp) / "joints.yaml"
         if cli(["record", str(rec), "--duration-s", "60", "--seed", "1"]) != 0:
             return 1
-        if cli(["calibrate", str(rec), "--out", str(out), "--fix", "inductance"]) != 0:
+        margin = [] if args.margin is None else ["--margin", str(args.margin)]
+        if cli(["calibrate", str(rec), "--out", str(out), "--fix", "inductance", *margin]) != 0:
             return 1
         calibrated = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor"))
     plant = sim.joints[0].plant

@@ -234,9 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
                                       "paper_monitor.yaml)")
     cal.add_argument("--false-alarms-per-hour", type=float, default=1e-3,
                      help="target false-alarm rate per constraint [1/h] (default 0.001)")
-    cal.add_argument("--margin", type=float, default=0.2,
-                     help="keep thresholds at least (1 + margin) x the held-out peak "
-                          "(default 0.2)")
+    cal.add_argument("--margin", type=float, default=0.5,
+                     help="keep thresholds at least (1 + margin) x the held-out peak, for "
+                          "motions the recordings do not show (default 0.5)")
     cal.add_argument("--holdout-fraction", type=float, default=0.5,
                      help="share of each recording, at its end, held out for the thresholds "
                           "(default 0.5)")

@@ -128,47 +128,104 @@ def read_csv(path) -> Recording:
 def write_mcap(path, recording: Recording) -> None:
     """Write ``recording`` as MCAP: one JointState per topic per stamp, for all joints.
 
-    Every joint must have the same stamps (one message per cycle for all joints).
+    Every joint must have the same stamps (one message per cycle for all joints). The file is
+    what ``ros2 bag record -s mcap`` writes: profile ``ros2``, schema ``ros2msg``, CDR messages,
+    zstd chunks with message indexes and a summary.
     """
-    from mcap_ros2.writer import Writer
+    from mcap.writer import CompressionType, Writer
 
     names = list(recording.joints)
     first = recording.joints[names[0]]
     for n in names[1:]:
         if not np.array_equal(recording.joints[n].t, first.t):
             raise ValueError(f"joint {n} has other stamps than {names[0]}")
+    stamps = np.rint(np.asarray(first.t, dtype=float) * 1e9).astype(np.int64)
+    payloads = {}
+    for topic in MCAP_TOPICS:
+        fields = {fld: np.column_stack([recording.joints[n].signals[sig] for n in names])
+                  for tp, fld, sig in MCAP_FIELDS if tp == topic and sig in first.signals}
+        if fields:  # no signal of this topic recorded: no messages on it
+            payloads[topic] = encode_joint_states(stamps, names, fields)
     with open(path, "wb") as f:
-        writer = Writer(f)
-        schema = writer.register_msgdef(JOINT_STATE, JOINT_STATE_DEFINITION)
-        for k, t in enumerate(first.t):
-            ns = int(round(float(t) * 1e9))
-            stamp = {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
-            for topic in MCAP_TOPICS:
-                if not any(tp == topic and sig in first.signals for tp, _, sig in MCAP_FIELDS):
-                    continue  # no signal of this topic recorded: no messages on it
-                msg = {"header": {"stamp": stamp, "frame_id": ""}, "name": names,
-                       "position": [], "velocity": [], "effort": []}
-                for tp, fld, sig in MCAP_FIELDS:
-                    if tp == topic and sig in first.signals:
-                        msg[fld] = [float(recording.joints[n].signals[sig][k]) for n in names]
-                writer.write_message(topic, schema, msg, log_time=ns, publish_time=ns)
+        writer = Writer(f, compression=CompressionType.ZSTD)
+        writer.start(profile="ros2", library="sea_diagnostics")
+        schema = writer.register_schema(JOINT_STATE, "ros2msg",
+                                        JOINT_STATE_DEFINITION.encode("utf-8"))
+        channels = {t: writer.register_channel(t, "cdr", schema) for t in payloads}
+        times = stamps.tolist()
+        for k, ns in enumerate(times):
+            for topic, data in payloads.items():
+                writer.add_message(channels[topic], ns, data[k].tobytes(), ns, k)
         writer.finish()
 
 
-def decode_joint_state(data: bytes):
-    """Decode a CDR-encoded ``sensor_msgs/msg/JointState`` without a generated type.
+def encode_joint_state(stamp_ns: int, names, fields: dict) -> bytes:
+    """CDR (little endian) bytes of a ``sensor_msgs/msg/JointState`` with an empty frame_id.
 
-    A fixed-layout decoder: about 20x faster than a generic dynamic decoder, which matters for
-    hours of 1 kHz data.
+    ``fields`` maps ``position``, ``velocity``, ``effort`` to sequences of floats; absent ones
+    are empty.
+    """
+    body = bytearray(struct.pack("<iII", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+                                 1) + b"\0")
+
+    def align(n):
+        body.extend(bytes(-len(body) % n))
+    align(4)
+    body += struct.pack("<I", len(names))
+    for name in names:
+        raw = name.encode("utf-8") + b"\0"
+        align(4)
+        body += struct.pack("<I", len(raw)) + raw
+    for fld in JOINT_STATE_FIELDS:
+        values = list(fields.get(fld, ()))
+        align(4)
+        body += struct.pack("<I", len(values))
+        if values:
+            align(8)
+            body += struct.pack(f"<{len(values)}d", *values)
+    return b"\0\1\0\0" + bytes(body)
+
+
+def encode_joint_states(stamps_ns: np.ndarray, names, fields: dict) -> np.ndarray:
+    """Many JointStates with the same names at once: shape (k, message bytes), uint8.
+
+    ``fields`` maps field names to arrays of shape (k, len(names)).
+    """
+    k = stamps_ns.size
+    template = encode_joint_state(0, names, {f: v[0] for f, v in fields.items()})
+    _, _, arrays, _ = joint_state_layout(template)
+    out = np.tile(np.frombuffer(template, dtype=np.uint8), (k, 1))
+    out[:, 4:8] = (stamps_ns // 1_000_000_000).astype("<i4")[:, None].view(np.uint8)
+    out[:, 8:12] = (stamps_ns % 1_000_000_000).astype("<u4")[:, None].view(np.uint8)
+    for fld, (off, n) in zip(JOINT_STATE_FIELDS, arrays):
+        if fld in fields:
+            out[:, off:off + 8 * n] = np.ascontiguousarray(fields[fld], dtype="<f8").view(
+                np.uint8)
+    return out
+
+
+JOINT_STATE_FIELDS = ("position", "velocity", "effort")
+
+
+def joint_state_layout(data: bytes) -> tuple:
+    """Where the parts of a CDR-encoded ``sensor_msgs/msg/JointState`` are.
 
     Returns
     -------
     stamp_ns : int
     names : list of str
-    position, velocity, effort : ndarray
+    arrays : list of (offset, count)
+        Byte offset in ``data`` and length of ``position``, ``velocity``, ``effort``.
+    little_endian : bool
+
+    Raises
+    ------
+    ValueError, struct.error, UnicodeDecodeError
+        For bytes that are not such a message.
     """
-    if data[1] not in (0, 1):  # encapsulation: 0x0000 CDR_BE, 0x0001 CDR_LE
-        raise ValueError(f"unsupported CDR encapsulation {data[:2]!r}")
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        # encapsulation: 0x0000 CDR_BE, 0x0001 CDR_LE
+        raise ValueError(f"unsupported CDR encapsulation {bytes(data[:2])!r}")
     end = "<" if data[1] == 1 else ">"
     body = memoryview(data)[4:]
     sec, nanosec, n = struct.unpack_from(end + "iII", body, 0)
@@ -183,19 +240,117 @@ def decode_joint_state(data: bytes):
         off += 4 + n
         off += -off % 4
     arrays = []
-    for _ in range(3):
+    for _ in JOINT_STATE_FIELDS:
         off += -off % 4
         (n,) = struct.unpack_from(end + "I", body, off)
         off += 4
         if n:
-            off += -off % 8
-        arrays.append(np.frombuffer(body, dtype=end + "f8", count=n, offset=off))
+            off += -off % 8  # CDR aligns doubles to 8 from the body's start
+        if off + 8 * n > len(body):
+            raise ValueError("JointState message shorter than its arrays")
+        arrays.append((4 + off, n))
         off += 8 * n
-    return sec * 1_000_000_000 + nanosec, names, *arrays
+    return sec * 1_000_000_000 + nanosec, names, arrays, end == "<"
+
+
+def decode_joint_state(data: bytes):
+    """Decode a CDR-encoded ``sensor_msgs/msg/JointState`` without a generated type.
+
+    A fixed-layout decoder: about 20x faster than a generic dynamic decoder, which matters for
+    hours of 1 kHz data.
+
+    Returns
+    -------
+    stamp_ns : int
+    names : list of str
+    position, velocity, effort : ndarray
+    """
+    stamp, names, arrays, little = joint_state_layout(data)
+    dtype = "<f8" if little else ">f8"
+    return (stamp, names, *(np.frombuffer(data, dtype=dtype, count=n, offset=off)
+                            for off, n in arrays))
+
+
+@dataclass
+class MessageBlock:
+    """JointState messages of one topic with the same names: stamps (k,), fields (k, names)."""
+
+    topic: str
+    stamps_ns: np.ndarray
+    names: tuple
+    fields: dict
+
+
+def _streamed_blocks(f, path):
+    """Every message through the ``mcap`` reader, one block each (any MCAP, slower)."""
+    from mcap.reader import make_reader
+
+    for schema, channel, message in make_reader(f).iter_messages(topics=list(MCAP_TOPICS)):
+        _check_type(path, channel.topic, schema.name if schema else None)
+        ns, names, *arrays = decode_joint_state(message.data)
+        yield MessageBlock(channel.topic, np.array([ns], dtype=np.int64), tuple(names),
+                           {k: a[None, :] for k, a in zip(JOINT_STATE_FIELDS, arrays)})
+
+
+def _check_type(path, topic, type_name) -> None:
+    if type_name != JOINT_STATE:
+        raise RecordingError(f"{path}: topic {topic} has type {type_name}, expected "
+                             f"{JOINT_STATE}")
+
+
+def _join_blocks(blocks, path) -> Recording:
+    """Join message blocks per joint by header stamp; a stamp a topic lacks gives NaN."""
+    parts = {}  # (joint, signal) -> list of (stamps, values)
+    joints = {}
+    seen = set()
+    for blk in blocks:
+        seen.add(blk.topic)
+        for tp, fld, sig in MCAP_FIELDS:
+            if tp != blk.topic:
+                continue
+            values = blk.fields[fld]
+            for k, name in enumerate(blk.names[:values.shape[1]]):
+                joints.setdefault(name, None)
+                parts.setdefault((name, sig), []).append((blk.stamps_ns, values[:, k]))
+    missing = [t for t in MCAP_TOPICS if t not in seen]
+    if missing:
+        raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
+    rec = Recording()
+    for name in joints:
+        per_signal = {}
+        for s in SIGNALS:
+            if (name, s) not in parts:
+                continue
+            stamps = np.concatenate([p[0] for p in parts[(name, s)]])
+            values = np.concatenate([p[1] for p in parts[(name, s)]])
+            if not (stamps[1:] > stamps[:-1]).all():  # as recorded, they mostly are
+                order = np.argsort(stamps, kind="stable")
+                stamps, values = stamps[order], values[order]
+                last = np.concatenate([stamps[1:] != stamps[:-1], [True]])  # repeat: last wins
+                stamps, values = stamps[last], values[last]
+            per_signal[s] = (stamps, values)
+        union = per_signal[next(iter(per_signal))][0]
+        for stamps, _ in per_signal.values():
+            if not np.array_equal(stamps, union):
+                union = np.union1d(union, stamps)
+        signals = {}
+        for s, (stamps, values) in per_signal.items():
+            if stamps.size == union.size:
+                signals[s] = values
+            else:
+                out = np.full(union.size, math.nan)
+                out[np.searchsorted(union, stamps)] = values
+                signals[s] = out
+        rec.joints[name] = JointRecord(t=union * 1e-9, signals=signals)
+    return rec
 
 
 def read_mcap(path) -> Recording:
     """Read the five input topics of an MCAP recording, joined per joint by header stamp.
+
+    An indexed file (a summary with chunk and message indexes, as ``ros2 bag record`` and
+    ``mcap`` write them) is read chunk by chunk with :mod:`.mcap_chunks`, which decodes the
+    messages of a chunk in bulk; any other is read message by message with ``mcap``.
 
     Raises
     ------
@@ -204,55 +359,25 @@ def read_mcap(path) -> Recording:
         messages are not JointState.
     """
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+
+    from .mcap_chunks import indexed_blocks
 
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: no such file")
-    per_signal = {}  # (joint, signal) -> {stamp_ns: value}
-    joints = {}
-    seen = set()
     try:
         with open(path, "rb") as f:
-            for schema, channel, message in make_reader(f).iter_messages(
-                    topics=list(MCAP_TOPICS)):
-                topic = channel.topic
-                if schema is None or schema.name != JOINT_STATE:
-                    raise RecordingError(f"{path}: topic {topic} has type "
-                                         f"{schema.name if schema else None}, expected "
-                                         f"{JOINT_STATE}")
-                seen.add(topic)
-                ns, names, *fields = decode_joint_state(message.data)
-                arrays = dict(zip(("position", "velocity", "effort"), fields))
-                for tp, fld, sig in MCAP_FIELDS:
-                    if tp != topic:
-                        continue
-                    arr = arrays[fld]
-                    for k, name in enumerate(names):
-                        if k < len(arr):
-                            joints.setdefault(name, None)
-                            per_signal.setdefault((name, sig), {})[ns] = float(arr[k])
+            blocks = indexed_blocks(f, path, JOINT_STATE, MCAP_TOPICS, _check_type)
+            if blocks is None:
+                f.seek(0)
+                blocks = list(_streamed_blocks(f, path))
+        return _join_blocks(blocks, path)
     except RecordingError:
         raise
     except (McapError, EOFError, ValueError, KeyError, IndexError, struct.error,
             UnicodeDecodeError) as exc:
         raise RecordingError(f"{path}: not a readable MCAP file ({type(exc).__name__}: "
                              f"{exc})") from None
-    missing = [t for t in MCAP_TOPICS if t not in seen]
-    if missing:
-        raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
-    rec = Recording()
-    for name in joints:
-        stamps = sorted(set().union(*(per_signal.get((name, s), {}) for s in SIGNALS)))
-        t_ns = np.array(stamps, dtype=np.int64)
-        signals = {}
-        for s in SIGNALS:
-            d = per_signal.get((name, s))
-            if d is None:
-                continue
-            signals[s] = np.array([d.get(ns, math.nan) for ns in stamps])
-        rec.joints[name] = JointRecord(t=t_ns * 1e-9, signals=signals)
-    return rec
 
 
 def read_recording(path) -> Recording:

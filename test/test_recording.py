@@ -139,3 +139,118 @@ def test_fast_decoder_agrees_with_the_generic_one(tmp_path, frame_id, names, vel
     np.testing.assert_array_equal(pos, generic.position)
     np.testing.assert_array_equal(v, generic.velocity)
     np.testing.assert_array_equal(eff, generic.effort)
+
+
+# ------------------------------------------------------------- bulk chunk reader vs mcap reader
+
+
+def _streamed(path):
+    from sea_diagnostics.recording import _join_blocks, _streamed_blocks
+    with open(path, "rb") as f:
+        return _join_blocks(list(_streamed_blocks(f, path)), path)
+
+
+def _assert_same(a, b):
+    assert list(a.joints) == list(b.joints)
+    for n in a.joints:
+        np.testing.assert_array_equal(a.joints[n].t, b.joints[n].t)
+        assert a.joints[n].signals.keys() == b.joints[n].signals.keys()
+        for s in a.joints[n].signals:
+            np.testing.assert_array_equal(a.joints[n].signals[s], b.joints[n].signals[s])
+
+
+def test_bulk_reader_equals_the_mcap_reader_and_the_file_decodes_generically(tmp_path,
+                                                                           recording):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path = tmp_path / "r.mcap"
+    write_mcap(path, recording)
+    _assert_same(read_mcap(path), _streamed(path))
+    # what ros2 bag / mcap-ros2-support make of the file: the same values
+    j = recording.joints["sea_joint"]
+    with open(path, "rb") as f:
+        msgs = [(c.topic, m) for _, c, _, m in make_reader(
+            f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/sea_torque"])]
+    assert len(msgs) == j.t.size
+    assert [m.name for _, m in msgs[:1]] == [["sea_joint"]]
+    np.testing.assert_array_equal([m.effort[0] for _, m in msgs], j.signals["tau_sea"])
+
+
+def _write_ros2(path, frames, compression):
+    """An MCAP written by mcap-ros2-support's own writer (small chunks), or, for compression
+    None, an unchunked one without a chunk index written by mcap's: frames of
+    (topic, stamp_ns, names, position, velocity, effort)."""
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+    from mcap_ros2.writer import Writer
+
+    from sea_diagnostics.recording import (JOINT_STATE, JOINT_STATE_DEFINITION,
+                                           encode_joint_state)
+    with open(path, "wb") as f:
+        if compression is None:
+            w = McapWriter(f, use_chunking=False)
+            w.start("ros2", "test")
+            sid = w.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
+            cids = {}
+            for topic, ns, names, pos, vel, eff in frames:
+                cid = cids.setdefault(topic, w.register_channel(topic, "cdr", sid))
+                w.add_message(cid, ns, encode_joint_state(ns, names, {
+                    "position": pos, "velocity": vel, "effort": eff}), ns)
+            w.finish()
+            return
+        w = Writer(f, chunk_size=4096, compression=getattr(CompressionType, compression))
+        schema = w.register_msgdef(JOINT_STATE, JOINT_STATE_DEFINITION)
+        for topic, ns, names, pos, vel, eff in frames:
+            w.write_message(topic, schema, {
+                "header": {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9},
+                           "frame_id": "base"}, "name": names, "position": pos,
+                "velocity": vel, "effort": eff}, log_time=ns, publish_time=ns)
+        w.finish()
+
+
+def _frames(n=300):
+    """Two joints; names change order at k = 100 and a third joint joins at k = 200; the
+    torque topic skips every 7th stamp."""
+    out = []
+    for k in range(n):
+        ns = 5 * 10**9 + k * 10**6
+        names = ["a", "b"] if k < 100 else (["b", "a"] if k < 200 else ["b", "a", "c"])
+        vals = {"a": k * 1.0, "b": -k * 1.0, "c": 0.5 * k}
+        v = [vals[x] for x in names]
+        out += [("/joint_states", ns, names, v, [], []),
+                ("/motor_states", ns, names, [x * 100 for x in v], [x * 2 for x in v], []),
+                ("/motor_current", ns, names, [], [], [x + 1 for x in v]),
+                ("/motor_voltage", ns, names, [], [], [x + 2 for x in v])]
+        if k % 7:
+            out.append(("/sea_torque", ns, names, [], [], [x + 3 for x in v]))
+    return out
+
+
+@pytest.mark.parametrize("compression", ["ZSTD", "LZ4", "NONE", None])
+def test_bulk_reader_on_files_of_the_ros2_writer(tmp_path, compression):
+    path = tmp_path / "w.mcap"
+    _write_ros2(path, _frames(), compression)
+    rec = read_mcap(path)
+    _assert_same(rec, _streamed(path))
+    a = rec.joints["a"]
+    assert a.t.size == 300
+    np.testing.assert_array_equal(a.signals["theta_l"], np.arange(300.0))
+    np.testing.assert_array_equal(a.signals["dtheta_m"], 2.0 * np.arange(300.0))
+    tau = a.signals["tau_sea"]
+    assert np.isnan(tau[::7]).all() and (tau[1::7] == np.arange(1, 300, 7) + 3.0).all()
+    c = rec.joints["c"]
+    assert c.t.size == 100 and c.t[0] == pytest.approx(5.2)
+
+
+def test_corrupt_chunk_with_intact_index(tmp_path, recording):
+    path = tmp_path / "r.mcap"
+    write_mcap(path, recording)
+    data = bytearray(path.read_bytes())
+    mid = len(data) // 3
+    data[mid:mid + 64] = bytes(64)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match=r"bad\.mcap: not a readable MCAP file"):
+        read_mcap(bad)

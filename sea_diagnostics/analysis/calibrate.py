@@ -59,7 +59,7 @@ class CalibrationOptions:
     identification_cutoff_hz: float = 10.0
     holdout_fraction: float = 0.5
     false_alarms_per_hour: float = 1e-3
-    margin: float = 0.2
+    margin: float = 0.5
     max_relative_ci: float = 0.1
     fixed: tuple = ()
     min_fit_s: float = 10.0

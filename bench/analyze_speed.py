@@ -1,0 +1,108 @@
+"""How long `sea-diagnostics analyze` takes for an hour of 1 kHz data of 7 joints (issue 4: <= 30 s).
+
+Builds the recording once: 80 s of each of 7 simulated joints (config/paper_simulator.yaml,
+seeds 1..7), of which the periodic part from 20 s to 80 s (three periods of the 20 s
+trajectory) is repeated to fill ``--minutes``, written as MCAP the way ``ros2 bag`` does
+(5 topics, one message per topic per millisecond with all 7 joints: 18 million messages per
+hour). Then runs the whole command ``sea-diagnostics analyze`` on it ``--repeats`` times, each
+in a fresh process, and prints the median wall-clock time, with the time to read the file
+and the time to analyse it measured in this process.
+Run: .venv/bin/python bench/analyze_speed.py [--minutes 60] [--keep DIR]
+"""
+import argparse
+import copy
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sea_diagnostics.analysis.analyze import analyze  # noqa: E402
+from sea_diagnostics.config import load_node_parameters  # noqa: E402
+from sea_diagnostics.params import MonitorConfig  # noqa: E402
+from sea_diagnostics.recording import JointRecord, Recording, read_mcap, write_mcap  # noqa: E402
+from sea_diagnostics.simulation import Simulation, SimulationConfig  # noqa: E402
+
+JOINTS = [f"joint{k}" for k in range(1, 8)]
+
+
+def build(folder: Path, minutes: float) -> tuple:
+    """Write ``recording.mcap`` and ``joints.yaml`` for 7 joints into ``folder``."""
+    sim_params = load_node_parameters(ROOT / "config" / "paper_simulator.yaml", "sea_simulator")
+    n = int(round(minutes * 60_000))
+    joints = {}
+    for k, name in enumerate(JOINTS):
+        cfg = SimulationConfig.from_mapping(dict(sim_params, seed=k + 1))
+        chunk = Simulation(cfg).run(80.0)[cfg.joints[0].name]
+        period = {s: v[20_000:80_000] for s, v in chunk.measured.items()}
+        joints[name] = {s: np.resize(v, n) for s, v in period.items()}
+    t = 1000.0 + np.arange(n) / 1000.0
+    rec = Recording({name: JointRecord(t=t, signals=sig) for name, sig in joints.items()})
+    t0 = time.perf_counter()
+    write_mcap(folder / "recording.mcap", rec)
+    write_s = time.perf_counter() - t0
+    doc = yaml.safe_load((ROOT / "config" / "paper_monitor.yaml").read_text(encoding="utf-8"))
+    params = doc["sea_monitor"]["ros__parameters"]
+    joint = params.pop("sea_joint")
+    params["joints"] = JOINTS
+    for name in JOINTS:
+        params[name] = copy.deepcopy(joint)  # rcl refuses YAML aliases
+    (folder / "joints.yaml").write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return n, write_s
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=60.0, help="recorded time [min]")
+    ap.add_argument("--repeats", type=int, default=3, help="runs of the whole command")
+    ap.add_argument("--keep", help="folder to build in and keep (default: a temporary one)")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(args.keep or tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        mcap, params = folder / "recording.mcap", folder / "joints.yaml"
+        n, write_s = build(folder, args.minutes)
+        size_mb = mcap.stat().st_size / 1e6
+        print(f"built {mcap}: 7 joints x {n} samples, {5 * n} messages, {size_mb:.0f} MB, "
+              f"written in {write_s:.0f} s", flush=True)
+        cmd = [sys.executable, "-m", "sea_diagnostics.cli", "analyze", str(mcap),
+               "--params", str(params)]
+        walls = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            done = subprocess.run(cmd, capture_output=True, text=True)
+            walls.append(time.perf_counter() - t0)
+            if done.returncode not in (0, 1):
+                print(done.stderr, file=sys.stderr)
+                return 1
+        t0 = time.perf_counter()
+        rec = read_mcap(mcap)
+        read_s = time.perf_counter() - t0
+        config = MonitorConfig.from_mapping(load_node_parameters(params, "sea_monitor"))
+        t0 = time.perf_counter()
+        analyze(rec, config)
+        core_s = time.perf_counter() - t0
+    hours = args.minutes / 60.0
+    print("\n## Offline analysis speed (bench/analyze_speed.py)\n")
+    print("| quantity | value |")
+    print("|---|---|")
+    print(f"| recording | {args.minutes:g} min x 7 joints at 1 kHz, {5 * n / 1e6:.1f} M messages, "
+          f"{size_mb:.0f} MB MCAP |")
+    print(f"| `sea-diagnostics analyze`, whole command, median of {args.repeats} | "
+          f"{statistics.median(walls):.1f} s (min {min(walls):.1f}, max {max(walls):.1f}) |")
+    print(f"| of which reading the MCAP | {read_s:.1f} s ({read_s / (5 * n) * 1e6:.2f} µs per "
+          f"message) |")
+    print(f"| of which the monitor's pipeline | {core_s:.1f} s ({core_s / hours:.1f} s per hour "
+          f"of 7 joints) |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,166 @@
+"""Bulk reading of JointState messages from an indexed MCAP file, a chunk at a time.
+
+Reading an hour of 1 kHz data for 7 joints means 18 million messages. The ``mcap`` reader
+yields them one Python object at a time (about 8 µs each here), so this module uses ``mcap``
+only for the file's summary (channels, schemas, chunk indexes) and reads the chunks itself,
+by the MCAP specification (https://mcap.dev/spec):
+
+* a Chunk record is ``opcode 0x06, u64 length, u64 start, u64 end, u64 uncompressed size,
+  u32 crc, u32-prefixed compression, u64-prefixed records``;
+* after each chunk, one MessageIndex record per channel, ``opcode 0x07, u64 length,
+  u16 channel, u32 byte count, (u64 log time, u64 offset)*``, gives where each message of
+  that channel starts in the uncompressed records;
+* a Message record is ``opcode 0x05, u64 length, u16 channel, u32 sequence, u64 log time,
+  u64 publish time, data``.
+
+A channel's messages in one chunk that have the same length and the same bytes outside their
+stamp and arrays (same frame_id, names and array sizes: the normal case, one publisher) share
+one layout, so their stamps and arrays are gathered with numpy in one go. Any other message
+is decoded on its own.
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+
+import numpy as np
+
+from .recording import JOINT_STATE_FIELDS, MessageBlock, joint_state_layout
+
+_CHUNK, _MESSAGE_INDEX, _MESSAGE = 0x06, 0x07, 0x05
+_MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, two times
+
+
+def indexed_blocks(f, path, schema_name: str, topics, check_type):
+    """Message blocks of ``topics`` from the open MCAP file ``f``, or ``None`` when it has no
+    chunk index (then read it with the ``mcap`` reader instead).
+
+    Parameters
+    ----------
+    f : binary file
+    path : Path
+        For messages.
+    schema_name : str
+        The message type expected on every topic.
+    topics : sequence of str
+    check_type : callable
+        ``check_type(path, topic, type_name)`` raises for a topic of the wrong type.
+
+    Raises
+    ------
+    ValueError
+        For a chunk that is corrupt (bad opcode, CRC, compression or message).
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    try:
+        summary = make_reader(f).get_summary()
+    except (McapError, EOFError, ValueError, struct.error, OSError):
+        return None  # truncated or no footer: the stream reader reports what is wrong
+    if summary is None or not summary.chunk_indexes:
+        return None
+    wanted = {}
+    for cid, ch in summary.channels.items():
+        if ch.topic in topics:
+            schema = summary.schemas.get(ch.schema_id)
+            check_type(path, ch.topic, schema.name if schema else None)
+            wanted[cid] = ch.topic
+    blocks = []
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        offsets = {cid: off for cid, off in ci.message_index_offsets.items() if cid in wanted}
+        if not offsets:
+            continue
+        f.seek(ci.chunk_start_offset)
+        records = _chunk_records(f.read(ci.chunk_length))
+        f.seek(ci.chunk_start_offset + ci.chunk_length)
+        index = f.read(ci.message_index_length)
+        base = ci.chunk_start_offset + ci.chunk_length
+        for cid, off in offsets.items():
+            starts = _message_offsets(index, off - base)
+            if starts.size:
+                blocks += _decode(records, starts, wanted[cid])
+    return blocks
+
+
+def _chunk_records(raw: bytes) -> np.ndarray:
+    """The uncompressed records of a Chunk record, as uint8."""
+    if len(raw) < 9 or raw[0] != _CHUNK:
+        raise ValueError("chunk index points at no chunk")
+    size, crc, clen = struct.unpack_from("<QII", raw, 25)
+    compression = raw[41:41 + clen].decode("utf-8")
+    (dlen,) = struct.unpack_from("<Q", raw, 41 + clen)
+    data = raw[49 + clen:49 + clen + dlen]
+    if compression not in ("", "zstd", "lz4"):
+        raise ValueError(f"unsupported chunk compression {compression!r}")
+    try:
+        if compression == "zstd":
+            import zstandard
+            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        elif compression == "lz4":
+            import lz4.frame
+            data = lz4.frame.decompress(data)
+    except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError: both a corrupt chunk
+        raise ValueError(f"a {compression} chunk does not decompress: {exc}") from None
+    if len(data) != size or (crc and zlib.crc32(data) != crc):
+        raise ValueError("chunk fails its size or CRC check")
+    return np.frombuffer(data, dtype=np.uint8)
+
+
+def _message_offsets(index: bytes, at: int) -> np.ndarray:
+    """Offsets, in time order, from the MessageIndex record at byte ``at`` of ``index``."""
+    if index[at] != _MESSAGE_INDEX:
+        raise ValueError("message index offset points at no message index")
+    (n,) = struct.unpack_from("<I", index, at + 11)
+    pairs = np.frombuffer(index, dtype="<u8", count=n // 16 * 2, offset=at + 15).reshape(-1, 2)
+    return pairs[:, 1].astype(np.int64)
+
+
+def _take(records: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """Bytes ``[s, s + width)`` of ``records`` for every start ``s``: shape (k, width).
+
+    Evenly spaced starts (one publisher's messages between the same others, the usual case)
+    give a strided view without copying; others are gathered.
+    """
+    step = np.diff(starts)
+    if starts.size > 1 and (step == step[0]).all() and step[0] > 0:
+        return np.lib.stride_tricks.as_strided(records[starts[0]:], shape=(starts.size, width),
+                                               strides=(int(step[0]), 1), writeable=False)
+    if starts.size == 1:
+        return records[starts[0]:starts[0] + width][None, :]
+    return records[starts[:, None] + np.arange(width)]
+
+
+def _decode(records: np.ndarray, starts: np.ndarray, topic: str) -> list:
+    if (records[starts] != _MESSAGE).any():
+        raise ValueError("message index points at no message")
+    lengths = _take(records, starts + 1, 8).view("<u8")[:, 0].astype(np.int64)
+    payload_len = lengths - (_MESSAGE_HEADER - 9)
+    if (payload_len <= 0).any() or (starts + _MESSAGE_HEADER + payload_len > records.size).any():
+        raise ValueError("message runs past its chunk")
+    first = starts[0] + _MESSAGE_HEADER
+    width = int(payload_len[0])
+    _, names, arrays, little = joint_state_layout(records[first:first + width].tobytes())
+    same = little and (payload_len == width).all()
+    if same:
+        data = _take(records, starts + _MESSAGE_HEADER, width)
+        # bytes outside the stamp [4, 12) and the arrays must be the first message's
+        edges = [(0, 4), (12, arrays[0][0])] + [
+            (a + 8 * n, b) for (a, n), (b, _) in zip(arrays, arrays[1:] + [(width, 0)])]
+        same = all((data[:, a:b] == data[0, a:b]).all() for a, b in edges if b > a)
+    if not same:
+        return [_single(records, s, n, topic) for s, n in zip(starts, payload_len)]
+    sec = np.ascontiguousarray(data[:, 4:8]).view("<i4")[:, 0].astype(np.int64)
+    nanosec = np.ascontiguousarray(data[:, 8:12]).view("<u4")[:, 0].astype(np.int64)
+    fields = {k: np.ascontiguousarray(data[:, off:off + 8 * n]).view("<f8")
+              for k, (off, n) in zip(JOINT_STATE_FIELDS, arrays)}
+    return [MessageBlock(topic, sec * 1_000_000_000 + nanosec, tuple(names), fields)]
+
+
+def _single(records, start, n, topic) -> MessageBlock:
+    from .recording import decode_joint_state
+
+    a = int(start) + _MESSAGE_HEADER
+    stamp, names, *arrays = decode_joint_state(records[a:a + int(n)].tobytes())
+    return MessageBlock(topic, np.array([stamp], dtype=np.int64), tuple(names),
+                        {k: v[None, :] for k, v in zip(JOINT_STATE_FIELDS, arrays)})

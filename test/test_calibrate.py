@@ -1,0 +1,304 @@
+"""calibrate: identification, thresholds, the parameter file it writes, and its bad inputs."""
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from conftest import CONFIG
+from nodeutil import SIMULATOR_YAML, Listener, kv, status_name
+from rosutil import ros_context, spin_until
+from sea_diagnostics.analysis import identify as ident
+from sea_diagnostics.analysis.thresholds import choose_threshold, rice_level
+from sea_diagnostics.cli import main
+from sea_diagnostics.config import load_node_parameters
+from sea_diagnostics.filters import SosFilter, butter_lowpass_sos
+from sea_diagnostics.params import CONSTRAINTS, MonitorConfig
+from sea_diagnostics.recording import JointRecord, Recording, read_recording, write_csv
+
+PARAMS = str(CONFIG / "paper_monitor.yaml")
+FIX_L = ["--fix", "inductance"]  # 60 s of slow motion cannot identify L (tested below)
+
+
+@pytest.fixture(scope="module")
+def healthy(tmp_path_factory):
+    """60 s of the paper's healthy joint as CSV, and a second, shorter one with another seed."""
+    d = tmp_path_factory.mktemp("cal")
+    assert main(["record", str(d / "healthy.csv"), "--duration-s", "60"]) == 0
+    assert main(["record", str(d / "other.csv"), "--duration-s", "30", "--seed", "7"]) == 0
+    return d
+
+
+@pytest.fixture(scope="module")
+def calibrated(healthy):
+    out = healthy / "joints.yaml"
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L]) == 0
+    return out
+
+
+# ----------------------------------------------------------------------------- identification
+
+
+def test_least_squares_recovers_coefficients_with_an_interval_of_the_right_size():
+    # y = 2 a - 3 b + w, w white with sd 0.5: the classical standard error of each
+    # coefficient is 0.5 / sqrt(sum(x^2)) for orthogonal unit-variance regressors.
+    rng = np.random.default_rng(3)
+    n = 20_000
+    a, b = rng.standard_normal(n), rng.standard_normal(n)
+    y = 2.0 * a - 3.0 * b + 0.5 * rng.standard_normal(n)
+    coef, cov, residual, lag = ident.linear_fit(y, {"a": a, "b": b})
+    assert coef["a"] == pytest.approx(2.0, abs=0.02)
+    assert coef["b"] == pytest.approx(-3.0, abs=0.02)
+    expected_se = 0.5 / math.sqrt(n)
+    assert np.sqrt(np.diag(cov)) == pytest.approx([expected_se] * 2, rel=0.2)
+    assert residual.std() == pytest.approx(0.5, rel=0.05)
+
+
+def test_newey_west_sum_equals_the_direct_sum():
+    # S = G(0) + sum_{l=1..L} (1 - l/(L+1)) (G(l) + G(l)^T), G(l) = sum_t u_{t+l} u_t^T
+    rng = np.random.default_rng(5)
+    u = rng.standard_normal((300, 3))
+    lag = 7
+    direct = u.T @ u
+    for l in range(1, lag + 1):
+        g = u[l:].T @ u[:-l]
+        direct += (1.0 - l / (lag + 1.0)) * (g + g.T)
+    assert ident._long_run_covariance(u, lag) == pytest.approx(direct, rel=1e-9, abs=1e-9)
+
+
+def test_correlated_residuals_widen_the_interval():
+    # The same fit with noise low-passed to 5 Hz at 1 kHz: the samples are far from independent,
+    # so the interval must be several times the white-noise one.
+    rng = np.random.default_rng(11)
+    n = 20_000
+    a = np.sin(np.linspace(0.0, 40.0, n))
+    w = SosFilter(butter_lowpass_sos(5.0, 1000.0)).process(rng.standard_normal(n))
+    naive = w.std() / math.sqrt(np.sum(a * a))
+    _, cov, _, lag = ident.linear_fit(2.0 * a + w, {"a": a})
+    assert lag > 10
+    assert math.sqrt(cov[0, 0]) > 3.0 * naive
+
+
+def test_state_variable_filter_differentiates_ramps_and_parabolas():
+    fs = 1000.0
+    svf = ident.StateVariableFilter(10.0, fs)
+    t = np.arange(3000) / fs
+    n = svf.settle_samples
+    # after the settling time the start transient is under 1e-3 of its size; later, gone
+    assert svf(2.0 * t + 1.0, 1)[n:] == pytest.approx(2.0, abs=2e-3)
+    assert svf(2.0 * t + 1.0, 1)[-500:] == pytest.approx(2.0, abs=1e-6)
+    assert svf(t * t, 2)[-500:] == pytest.approx(2.0, abs=1e-6)
+    assert svf(np.full(3000, 4.0), 0) == pytest.approx(4.0)
+
+
+def test_finite_stretches_split_at_nan_and_missing_samples():
+    fs = 1000.0
+    t = np.arange(100) / fs
+    t = np.concatenate([t[:60], t[63:]])  # 2 samples lost after index 59
+    x = np.ones((2, t.size))
+    x[1, 20:25] = np.nan
+    got = ident.finite_stretches(t, x, fs, min_samples=10)
+    assert got == [slice(0, 20), slice(25, 60), slice(60, 97)]
+    assert ident.finite_stretches(t, x, fs, min_samples=30) == [slice(25, 60), slice(60, 97)]
+
+
+def test_torsional_identification_is_exact_on_noise_free_data_and_honours_fixed_values():
+    rng = np.random.default_rng(2)
+    n = 5000
+    th_l = np.cumsum(rng.standard_normal(n)) * 1e-3
+    tau = 20.0 + 5.0 * np.sin(np.arange(n) / 300.0)
+    th_m = 100.0 * (th_l + tau / 6000.0)
+    svf = ident.StateVariableFilter(10.0, 1000.0)
+    s = [{"theta_m": th_m, "theta_l": th_l, "tau_sea": tau}]
+    est = ident.identify_torsional(s, svf, {}).estimates
+    assert est["k_eq"].value == pytest.approx(6000.0, rel=1e-6)
+    assert est["gear_ratio"].value == pytest.approx(100.0, rel=1e-8)
+    est = ident.identify_torsional(s, svf, {"gear_ratio": 100.0}).estimates
+    assert est["k_eq"].value == pytest.approx(6000.0, rel=1e-6)
+    assert est["gear_ratio"].fixed and est["gear_ratio"].value == 100.0
+    est = ident.identify_torsional(s, svf, {"k_eq": 6000.0}).estimates
+    assert est["gear_ratio"].value == pytest.approx(100.0, rel=1e-8)
+
+
+# ----------------------------------------------------------------------------- thresholds
+
+
+def test_rice_rate_matches_counted_crossings_of_gaussian_filtered_noise():
+    # Rice: upward crossings of m + 2 s happen at nu0 exp(-2); count them in 2000 s of data.
+    fs = 1000.0
+    rng = np.random.default_rng(8)
+    z = 1.0 + SosFilter(butter_lowpass_sos(5.0, fs)).process(rng.standard_normal(2_000_000))
+    u, m, s, nu0 = rice_level([z], fs, rate_per_hour=1.0, two_sided=False)
+    level = m + 2.0 * s
+    counted = np.count_nonzero((z[1:] > level) & (z[:-1] <= level)) / (z.size / fs) * 3600.0
+    assert counted == pytest.approx(nu0 * math.exp(-2.0), rel=0.1)
+    assert u == pytest.approx(m + s * math.sqrt(2.0 * math.log(nu0 / 1.0)))
+
+
+def test_threshold_is_at_least_the_margin_over_the_peak():
+    fs = 1000.0
+    e = np.full(20_000, 0.5)
+    e[10_000] = 0.9  # a spike Rice cannot explain
+    ch = choose_threshold([e], [e], fs, 5.0, "abs_then_filter", 1e-3, margin=0.25)
+    assert ch.peak == 0.9 and ch.threshold == pytest.approx(1.125)
+
+
+def test_two_sided_threshold_uses_the_signed_filtered_residual():
+    fs = 1000.0
+    rng = np.random.default_rng(4)
+    r = rng.standard_normal(100_000)
+    y = SosFilter(butter_lowpass_sos(5.0, fs)).process(r)
+    ch = choose_threshold([r], [np.abs(y)], fs, 5.0, "filter_then_abs", 1e-3, margin=0.0)
+    u, m, s, nu0 = rice_level([y], fs, 1e-3, two_sided=True)
+    assert ch.rice == pytest.approx(u, rel=1e-3)
+    assert u == pytest.approx(abs(m) + s * math.sqrt(2.0 * math.log(2.0 * nu0 / 1e-3)))
+
+
+# ----------------------------------------------------------------------------- the subcommand
+
+
+def test_calibration_recovers_the_plant_and_writes_a_file_the_monitor_checks(calibrated):
+    cfg = MonitorConfig.from_mapping(load_node_parameters(calibrated, "sea_monitor"))
+    j = cfg.joints[0]
+    # True plant (config/paper_simulator.yaml): K1 = 5729.578, G_r = 105, K_T = K_e = 0.07,
+    # R = 0.35, J = 0.175375. B absorbs the unmodelled Coulomb friction, so only its sign.
+    assert j.k_eq == pytest.approx(5729.5779513, rel=0.02)
+    assert j.gear_ratio == pytest.approx(105.0, rel=1e-4)
+    assert j.k_t == pytest.approx(0.07, rel=0.01)
+    assert j.resistance == pytest.approx(0.35, rel=0.01)
+    assert j.k_e == pytest.approx(0.07, rel=0.01)
+    assert j.inertia == pytest.approx(0.175375, rel=0.05)
+    assert j.damping > 0.0
+    assert j.inductance == 0.00025  # fixed
+    assert j.thresholds["torsional_spring"] < 12.0 / 10.0
+    assert set(j.thresholds) == set(CONSTRAINTS)
+    text = calibrated.read_text(encoding="utf-8")
+    assert "# | sea_joint | k_eq [N·m/rad] | 4583.66 |" in text
+    assert "inductance [H] | 0.00025 | 0.00025 | - | fixed |" in text
+
+
+def test_calibrated_monitor_sees_a_bias_the_paper_threshold_misses(healthy, calibrated):
+    rec = healthy / "bias.csv"
+    assert main(["record", str(rec), "--duration-s", "12", "--fault-sensor", "tau_sea",
+                 "--fault-start-s", "8", "--fault-magnitude", "1.0", "--seed", "3"]) == 0
+    assert main(["analyze", str(rec), "--params", PARAMS]) == 0  # 1 N·m: paper misses it
+    assert main(["analyze", str(rec), "--params", str(calibrated)]) == 1
+
+
+def test_calibrated_file_is_healthy_on_fresh_data(healthy, calibrated, capsys):
+    rec = healthy / "fresh.csv"
+    assert main(["record", str(rec), "--duration-s", "20", "--seed", "99"]) == 0
+    assert main(["analyze", str(rec), "--params", str(calibrated)]) == 0, capsys.readouterr()
+
+
+def test_monitor_node_loads_the_calibrated_file_and_runs_healthy(calibrated):
+    from sea_diagnostics.nodes.monitor_node import MonitorNode
+    from sea_diagnostics.nodes.simulator_node import SimulatorNode
+
+    with ros_context("--params-file", SIMULATOR_YAML, "--params-file", str(calibrated)) as (
+            ctx, ex):
+        nodes = [MonitorNode(context=ctx), SimulatorNode(context=ctx)]
+        for n in nodes:
+            ex.add_node(n)
+        lis = Listener(ctx, ex)
+        try:
+            st = lis.wait_status(status_name("sea_joint", "joint_dynamics"),
+                                 lambda s: kv(s)["warming_up"] == "false", 15.0)
+            assert st is not None
+            assert nodes[0].get_parameter("sea_joint.k_eq").value == pytest.approx(5729.6,
+                                                                                    rel=0.02)
+            spin_until(ex, lambda: False, 1.0)
+            for c in CONSTRAINTS:
+                assert lis.status(status_name("sea_joint", c)).level == DiagnosticStatus.OK
+        finally:
+            for n in nodes + [lis.node]:
+                n.destroy_node()
+
+
+def test_several_recordings_and_mcap(healthy, tmp_path):
+    mcap = tmp_path / "h.mcap"
+    assert main(["record", str(mcap), "--duration-s", "30", "--seed", "5"]) == 0
+    out = tmp_path / "j.yaml"
+    assert main(["calibrate", str(healthy / "other.csv"), str(mcap), "--out", str(out),
+                 *FIX_L]) == 0
+    j = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    assert j.k_eq == pytest.approx(5729.5779513, rel=0.02)
+
+
+def test_a_nan_stretch_is_left_out(healthy, tmp_path):
+    rec = read_recording(healthy / "healthy.csv")
+    j = rec.joints["sea_joint"]
+    signals = {k: v.copy() for k, v in j.signals.items()}
+    signals["tau_sea"][10_000:12_000] = np.nan  # 2 s in the fit part
+    signals["i_m"][45_000:46_000] = np.nan  # 1 s in the held-out part
+    path = tmp_path / "nan.csv"
+    write_csv(path, Recording({"sea_joint": JointRecord(t=j.t, signals=signals)}))
+    out = tmp_path / "j.yaml"
+    assert main(["calibrate", str(path), "--out", str(out), *FIX_L]) == 0
+    k = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    assert k.k_eq == pytest.approx(5729.5779513, rel=0.02)
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+def _fails(capsys, args, out, *needles):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    for n in needles:
+        assert n in err, err
+    assert "Traceback" not in err
+    assert not out.exists()
+    assert not list(out.parent.glob(out.name + "*"))
+
+
+def test_unidentifiable_inductance_is_refused_and_nothing_written(healthy, tmp_path, capsys):
+    out = tmp_path / "j.yaml"
+    _fails(capsys, ["calibrate", str(healthy / "healthy.csv"), "--out", str(out)], out,
+           "healthy.csv", "sea_joint.inductance", "not identifiable", "--fix inductance")
+
+
+def test_too_little_data(tmp_path, capsys):
+    short = tmp_path / "short.csv"
+    assert main(["record", str(short), "--duration-s", "12"]) == 0
+    out = tmp_path / "j.yaml"
+    _fails(capsys, ["calibrate", str(short), "--out", str(out), *FIX_L], out,
+           "short.csv", "torsional_spring", "at least 10 s needed")
+    # enough to fit when nearly all is used for it, but then too little is held out
+    _fails(capsys, ["calibrate", str(short), "--out", str(out), *FIX_L,
+                    "--holdout-fraction", "0.05"], out, "held-out", "at least 10 s needed")
+
+
+def test_a_signal_that_is_all_nan(healthy, tmp_path, capsys):
+    rec = read_recording(healthy / "other.csv")
+    j = rec.joints["sea_joint"]
+    signals = dict(j.signals, v_m=np.full(j.t.size, np.nan))
+    path = tmp_path / "dead.csv"
+    write_csv(path, Recording({"sea_joint": JointRecord(t=j.t, signals=signals)}))
+    out = tmp_path / "j.yaml"
+    _fails(capsys, ["calibrate", str(path), "--out", str(out), *FIX_L], out,
+           "dead.csv", "0.0 s of finite, gap-free data for the electrical_motor model")
+
+
+def test_unknown_joint_missing_file_and_bad_options(healthy, tmp_path, capsys):
+    rec = read_recording(healthy / "other.csv")
+    path = tmp_path / "renamed.csv"
+    write_csv(path, Recording({"elbow": rec.joints["sea_joint"]}))
+    out = tmp_path / "j.yaml"
+    _fails(capsys, ["calibrate", str(path), "--out", str(out)], out,
+           "renamed.csv", "joints elbow are not in the parameters")
+    _fails(capsys, ["calibrate", str(tmp_path / "none.mcap"), "--out", str(out)], out,
+           "none.mcap", "no such file")
+    good = str(healthy / "other.csv")
+    _fails(capsys, ["calibrate", good, "--out", str(out), "--holdout-fraction", "1.5"], out,
+           "held-out fraction must be > 0 and < 1, got 1.5")
+    _fails(capsys, ["calibrate", good, "--out", str(out), "--fix", "inductance,k_sea"], out,
+           "cannot fix k_sea")
+    _fails(capsys, ["calibrate", good, "--out", str(out), "--false-alarms-per-hour", "0"], out,
+           "false_alarms_per_hour must be > 0, got 0.0")
+    _fails(capsys, ["calibrate", good, "--out", str(out), "--margin", "-1"], out,
+           "margin must be >= 0, got -1.0")
+    _fails(capsys, ["calibrate", good, "--out", str(out), "--identification-cutoff-hz",
+                    "600"], out, "identification cutoff must be > 0 and < 500 Hz")
+    _fails(capsys, ["calibrate", good, "--out", str(out), "--max-relative-ci", "0"], out,
+           "max_relative_ci must be > 0, got 0.0")
