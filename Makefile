@@ -23,6 +23,8 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/plant_speed.py
 	$(PY) bench/monitor_throughput.py
+	$(PY) bench/analyze_speed.py
+	$(PY) bench/calibration_payoff.py
 
 clean:
 	rm -rf $(VENV) results build install log *.egg-info

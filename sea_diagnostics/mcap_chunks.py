@@ -67,12 +67,13 @@ def indexed_blocks(f, path, schema_name: str, topics, check_type):
             check_type(path, ch.topic, schema.name if schema else None)
             wanted[cid] = ch.topic
     blocks = []
+    chunks = _ChunkReader()
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         offsets = {cid: off for cid, off in ci.message_index_offsets.items() if cid in wanted}
         if not offsets:
             continue
         f.seek(ci.chunk_start_offset)
-        records = _chunk_records(f.read(ci.chunk_length))
+        records = chunks.records(f.read(ci.chunk_length))
         f.seek(ci.chunk_start_offset + ci.chunk_length)
         index = f.read(ci.message_index_length)
         base = ci.chunk_start_offset + ci.chunk_length
@@ -83,28 +84,56 @@ def indexed_blocks(f, path, schema_name: str, topics, check_type):
     return blocks
 
 
-def _chunk_records(raw: bytes) -> np.ndarray:
-    """The uncompressed records of a Chunk record, as uint8."""
-    if len(raw) < 9 or raw[0] != _CHUNK:
-        raise ValueError("chunk index points at no chunk")
-    size, crc, clen = struct.unpack_from("<QII", raw, 25)
-    compression = raw[41:41 + clen].decode("utf-8")
-    (dlen,) = struct.unpack_from("<Q", raw, 41 + clen)
-    data = raw[49 + clen:49 + clen + dlen]
-    if compression not in ("", "zstd", "lz4"):
-        raise ValueError(f"unsupported chunk compression {compression!r}")
-    try:
-        if compression == "zstd":
-            import zstandard
-            data = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        elif compression == "lz4":
-            import lz4.frame
-            data = lz4.frame.decompress(data)
-    except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError: both a corrupt chunk
-        raise ValueError(f"a {compression} chunk does not decompress: {exc}") from None
-    if len(data) != size or (crc and zlib.crc32(data) != crc):
-        raise ValueError("chunk fails its size or CRC check")
-    return np.frombuffer(data, dtype=np.uint8)
+class _ChunkReader:
+    """Decompresses chunks into one reused buffer.
+
+    A fresh megabyte per chunk costs more than the decompression itself (measured 7.6 s
+    against 1.8 s for an hour of 7 joints), so every array kept from a chunk is a copy.
+    """
+
+    def __init__(self):
+        self._buffer = bytearray()
+        self._zstd = None
+
+    def records(self, raw: bytes) -> np.ndarray:
+        """The uncompressed records of the Chunk record ``raw``, as uint8; valid until the
+        next call."""
+        if len(raw) < 49 or raw[0] != _CHUNK:
+            raise ValueError("chunk index points at no chunk")
+        size, crc, clen = struct.unpack_from("<QII", raw, 25)
+        compression = bytes(raw[41:41 + clen]).decode("utf-8")
+        (dlen,) = struct.unpack_from("<Q", raw, 41 + clen)
+        data = memoryview(raw)[49 + clen:49 + clen + dlen]
+        if compression not in ("", "zstd", "lz4"):
+            raise ValueError(f"unsupported chunk compression {compression!r}")
+        try:
+            if compression == "zstd":
+                data = self._unzstd(data, size)
+            elif compression == "lz4":
+                import lz4.frame
+                data = memoryview(lz4.frame.decompress(data))
+        except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError: a corrupt chunk
+            raise ValueError(f"a {compression} chunk does not decompress: {exc}") from None
+        if len(data) != size or (crc and zlib.crc32(data) != crc):
+            raise ValueError("chunk fails its size or CRC check")
+        return np.frombuffer(data, dtype=np.uint8)
+
+    def _unzstd(self, data, size: int) -> memoryview:
+        import zstandard
+
+        if self._zstd is None:
+            self._zstd = zstandard.ZstdDecompressor()
+        if len(self._buffer) < size:
+            self._buffer = bytearray(size)
+        out = memoryview(self._buffer)[:size]
+        reader = self._zstd.stream_reader(data)
+        got = 0
+        while got < size:
+            n = reader.readinto(out[got:])
+            if not n:
+                break
+            got += n
+        return out[:got]
 
 
 def _message_offsets(index: bytes, at: int) -> np.ndarray:
@@ -152,7 +181,8 @@ def _decode(records: np.ndarray, starts: np.ndarray, topic: str) -> list:
         return [_single(records, s, n, topic) for s, n in zip(starts, payload_len)]
     sec = np.ascontiguousarray(data[:, 4:8]).view("<i4")[:, 0].astype(np.int64)
     nanosec = np.ascontiguousarray(data[:, 8:12]).view("<u4")[:, 0].astype(np.int64)
-    fields = {k: np.ascontiguousarray(data[:, off:off + 8 * n]).view("<f8")
+    # copies: the chunk's buffer is reused
+    fields = {k: np.array(data[:, off:off + 8 * n], copy=True).view("<f8")
               for k, (off, n) in zip(JOINT_STATE_FIELDS, arrays)}
     return [MessageBlock(topic, sec * 1_000_000_000 + nanosec, tuple(names), fields)]
 

@@ -298,20 +298,36 @@ def _check_type(path, topic, type_name) -> None:
                              f"{JOINT_STATE}")
 
 
+def _sorted_unique(stamps: np.ndarray, columns: list) -> tuple:
+    """Stamps increasing and unique (a repeated stamp: the last reading wins), with the
+    matching entries of each of ``columns`` (arrays whose first axis is the stamp)."""
+    if (stamps[1:] > stamps[:-1]).all():  # as recorded, they nearly always are
+        return stamps, columns
+    order = np.argsort(stamps, kind="stable")
+    ordered = stamps[order]
+    last = np.concatenate([ordered[1:] != ordered[:-1], [True]])
+    return ordered[last], [c[order[last]] for c in columns]
+
+
 def _join_blocks(blocks, path) -> Recording:
     """Join message blocks per joint by header stamp; a stamp a topic lacks gives NaN."""
+    groups = {}  # (topic, names) -> blocks, in file order
+    for blk in blocks:
+        groups.setdefault((blk.topic, blk.names), []).append(blk)
     parts = {}  # (joint, signal) -> list of (stamps, values)
     joints = {}
     seen = set()
-    for blk in blocks:
-        seen.add(blk.topic)
-        for tp, fld, sig in MCAP_FIELDS:
-            if tp != blk.topic:
-                continue
-            values = blk.fields[fld]
-            for k, name in enumerate(blk.names[:values.shape[1]]):
+    for (topic, names), group in groups.items():
+        seen.add(topic)
+        fields = [(fld, sig) for tp, fld, sig in MCAP_FIELDS if tp == topic]
+        stamps, columns = _sorted_unique(
+            np.concatenate([b.stamps_ns for b in group]),
+            [np.concatenate([b.fields[fld] for b in group]) for fld, _ in fields])
+        for (fld, sig), values in zip(fields, columns):
+            for k, name in enumerate(names[:values.shape[1]]):
                 joints.setdefault(name, None)
-                parts.setdefault((name, sig), []).append((blk.stamps_ns, values[:, k]))
+                parts.setdefault((name, sig), []).append(
+                    (stamps, np.ascontiguousarray(values[:, k])))
     missing = [t for t in MCAP_TOPICS if t not in seen]
     if missing:
         raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
@@ -319,23 +335,24 @@ def _join_blocks(blocks, path) -> Recording:
     for name in joints:
         per_signal = {}
         for s in SIGNALS:
-            if (name, s) not in parts:
+            got = parts.get((name, s))
+            if got is None:
                 continue
-            stamps = np.concatenate([p[0] for p in parts[(name, s)]])
-            values = np.concatenate([p[1] for p in parts[(name, s)]])
-            if not (stamps[1:] > stamps[:-1]).all():  # as recorded, they mostly are
-                order = np.argsort(stamps, kind="stable")
-                stamps, values = stamps[order], values[order]
-                last = np.concatenate([stamps[1:] != stamps[:-1], [True]])  # repeat: last wins
-                stamps, values = stamps[last], values[last]
-            per_signal[s] = (stamps, values)
-        union = per_signal[next(iter(per_signal))][0]
+            if len(got) == 1:
+                per_signal[s] = got[0]
+            else:  # the joint in several name lists: join them
+                stamps, (values,) = _sorted_unique(np.concatenate([p[0] for p in got]),
+                                                   [np.concatenate([p[1] for p in got])])
+                per_signal[s] = (stamps, values)
+        union = None
         for stamps, _ in per_signal.values():
-            if not np.array_equal(stamps, union):
+            if union is None:
+                union = stamps
+            elif stamps is not union and not np.array_equal(stamps, union):
                 union = np.union1d(union, stamps)
         signals = {}
         for s, (stamps, values) in per_signal.items():
-            if stamps.size == union.size:
+            if stamps.size == union.size:  # a subset of the same size: the same stamps
                 signals[s] = values
             else:
                 out = np.full(union.size, math.nan)

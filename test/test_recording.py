@@ -254,3 +254,20 @@ def test_corrupt_chunk_with_intact_index(tmp_path, recording):
     bad.write_bytes(bytes(data))
     with pytest.raises(RecordingError, match=r"bad\.mcap: not a readable MCAP file"):
         read_mcap(bad)
+
+
+@pytest.mark.parametrize("compression", ["ZSTD", None])
+def test_repeated_and_out_of_order_stamps(tmp_path, compression):
+    # /joint_states: stamp 3 comes twice (the second reading wins) and stamp 1 comes last
+    frames = _frames(6)
+    js = [f for f in frames if f[0] == "/joint_states"]
+    rest = [f for f in frames if f[0] != "/joint_states"]
+    t3 = js[3]
+    again = (t3[0], t3[1], t3[2], [99.0, -99.0], [], [])
+    reordered = [js[0], js[2], js[3], again, js[4], js[5], js[1]]
+    path = tmp_path / "o.mcap"
+    _write_ros2(path, rest + reordered, compression)
+    rec = read_mcap(path)
+    _assert_same(rec, _streamed(path))
+    np.testing.assert_array_equal(rec.joints["a"].signals["theta_l"], [0, 1, 2, 99, 4, 5])
+    assert (np.diff(rec.joints["a"].t) > 0).all()
