@@ -130,19 +130,21 @@ def _check_identifiable(joint: str, fit: RelationFit, options, sources: str) -> 
             continue
         low_ok = e.value >= 0.0 if e.name in ALLOWED_ZERO else e.value > 0.0
         if not (math.isfinite(e.value) and low_ok and e.relative_ci <= options.max_relative_ci):
-            bad.append(f"{joint}.{e.name} = {e.value:.6g} ± {e.ci95:.3g} {UNITS[e.name]} "
-                       f"(95 %)")
+            bad.append(e)
     if bad:
+        described = "; ".join(f"{joint}.{e.name} = {e.value:.6g} ± {e.ci95:.3g} "
+                              f"{UNITS[e.name]} (95 %)" for e in bad)
         raise IdentificationError(
-            f"{sources}: not identifiable from this data: {'; '.join(bad)}. An identifiable "
+            f"{sources}: not identifiable from this data: {described}. An identifiable "
             f"parameter needs an allowed value and a 95 % interval within "
             f"{options.max_relative_ci:.0%} of it. Record longer or more varied motion, or "
-            f"keep the value from --params with --fix "
-            f"{','.join(b.split(' =')[0].split('.', 1)[1] for b in bad)}")
+            f"keep the value from --params with --fix {','.join(e.name for e in bad)}")
 
 
-def _identify(joint: JointParams, fit_parts, fs, options, sources) -> tuple:
+def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tuple:
     """Identify the relations of the enabled constraints; returns (values, fits)."""
+    fs = settings.sample_rate_hz
+    channels = JointMonitor(joint, settings).channels  # for the signals each constraint reads
     svf = StateVariableFilter(options.identification_cutoff_hz, fs)
     min_samples = svf.settle_samples + int(fs)  # at least 1 s left after settling
     values, fits = {}, {}
@@ -150,14 +152,7 @@ def _identify(joint: JointParams, fit_parts, fs, options, sources) -> tuple:
         if c not in joint.constraints:
             continue
         fixed = {p: getattr(joint, p) for p in RELATION_PARAMETERS[c] if p in options.fixed}
-        if c == "torsional_spring":
-            inputs = ("theta_m", "theta_l", "tau_sea")
-        elif c == "joint_dynamics":
-            inputs = ("theta_l", "tau_sea", "i_m")
-        else:
-            inputs = ("dtheta_m" if joint.velocity_source == "measured" else "theta_m",
-                      "i_m", "v_m")
-        stretches = _stretches(fit_parts, inputs, fs, min_samples)
+        stretches = _stretches(fit_parts, channels[c].inputs, fs, min_samples)
         usable_s = sum(next(iter(s.values())).size - svf.settle_samples for s in stretches) / fs
         if usable_s < options.min_fit_s:
             raise IdentificationError(
@@ -226,7 +221,7 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
     for prior in config.joints:
         fit_parts = [f for f, _ in per_joint[prior.name]]
         heldout = [h for _, h in per_joint[prior.name]]
-        values, fits = _identify(prior, fit_parts, fs, options, sources)
+        values, fits = _identify(prior, config.settings, fit_parts, options, sources)
         joint = dataclasses.replace(prior, **values)
         residuals = _heldout_residuals(joint, config.settings, heldout)
         choices = {}
