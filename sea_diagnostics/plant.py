@@ -82,7 +82,7 @@ class PlantParams:
     """Physical parameters of the simulated joint and its controller, SI units.
 
     Defaults are the paper's spring (DESIGN section 6) with the motor, gearbox and load values of
-    ``config/paper_plant.yaml``, where each value's reason is given.
+    ``config/paper_simulator.yaml``, where each value's reason is given.
     """
 
     gear_ratio: float = 105.0
@@ -225,6 +225,145 @@ def substeps(rate_hz, internal_rate_hz) -> int:
     return int(round(ratio))
 
 
+def _discretise(p: PlantParams, h: float) -> tuple:
+    """Exact ZOH step of the linear part: ``(A_d, B_d)`` flattened row by row, 25 + 15 floats.
+
+    State ``[i, theta_g, dtheta_g, theta_l, dtheta_l]``; inputs ``[v, torque on rotor,
+    torque on load]``.
+    """
+    j, b, jl, gr = p.inertia, p.damping, p.load_inertia, p.gear_ratio
+    a = np.array([
+        [-p.resistance / p.inductance, 0.0, -p.k_e * gr / p.inductance, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0],
+        [p.k_t * gr / j, -p.k1 / j, -b / j, p.k1 / j, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.0],
+        [0.0, p.k1 / jl, 0.0, -p.k1 / jl, -p.load_damping / jl],
+    ])
+    bm = np.array([
+        [1.0 / p.inductance, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 1.0 / j, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0 / jl],
+    ])
+    aug = np.zeros((8, 8))
+    aug[:5, :5] = a
+    aug[:5, 5:] = bm
+    phi = expm(aug * h)
+    return tuple(map(float, phi[:5, :5].ravel())) + tuple(map(float, phi[:5, 5:].ravel()))
+
+
+def _coefficients(p: PlantParams, h: float) -> tuple:
+    """Everything the integration loop reads of one plant, as floats (see :func:`_integrate`)."""
+    w_ci = 2.0 * math.pi * p.current_bandwidth_hz
+    return _discretise(p, h) + (
+        p.gear_ratio, p.k1, p.k2, p.g1, p.position_kp, p.position_kd, p.k_t * p.gear_ratio,
+        p.resistance, p.k_e, p.inductance * w_ci, p.resistance * w_ci * h, p.voltage_limit,
+        p.current_limit, p.coulomb_friction, p.coulomb_velocity_rad_s, p.gravity_torque)
+
+
+def _equilibrium(p: PlantParams, theta_l: float) -> list:
+    """State [i, theta_g, dtheta_g, theta_l, dtheta_l] at rest holding gravity."""
+    tau = p.gravity_torque * math.sin(theta_l)
+    theta_g = theta_l + tau / p.k1
+    for _ in range(20):  # Newton on eq. (15); its quadratic term is tiny
+        q = p.gear_ratio * theta_g / p.g1 - theta_l
+        f = p.k1 * (theta_g - theta_l) + p.k2 * q * q - tau
+        theta_g -= f / (p.k1 + 2.0 * p.k2 * q * p.gear_ratio / p.g1)
+    return [tau / (p.k_t * p.gear_ratio), theta_g, 0.0, theta_l, 0.0]
+
+
+def _feedforward(p: PlantParams, trajectory: Trajectory, t: np.ndarray) -> tuple:
+    """Desired angle and the controller's references at stamps ``t``, each shape (n,)."""
+    theta_d, dtheta_d, ddtheta_d = trajectory.evaluate(t)
+    # Load torque the trajectory needs, and the gearbox angle that produces it.
+    tau_ff = p.load_inertia * ddtheta_d + p.load_damping * dtheta_d \
+        + p.gravity_torque * np.sin(theta_d)
+    theta_g_d = theta_d + tau_ff / p.k1
+    u_ff = p.inertia * ddtheta_d + p.damping * dtheta_d + tau_ff
+    return theta_d, u_ff, theta_g_d, dtheta_d
+
+
+_SCALAR_OPS = (math.sin, math.tanh, min, max)
+_ARRAY_OPS = (np.sin, np.tanh, np.minimum, np.maximum)
+
+
+def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops: tuple,
+               out: np.ndarray) -> list:
+    """Advance the closed loop by ``n`` samples of ``substeps`` internal steps each.
+
+    One loop serves a single plant (``coef`` and ``state`` floats, ``ops`` the ``math``
+    functions: fastest for one joint in real time) and a batch of plants (arrays of shape
+    (m,), numpy functions: one pass for many Monte Carlo runs). Both do the same operations
+    in the same order.
+
+    Parameters
+    ----------
+    coef : tuple
+        :func:`_coefficients`.
+    state : list
+        ``[i, theta_g, dtheta_g, theta_l, dtheta_l, current-loop integrator]``.
+    refs : tuple
+        ``u_ff, theta_g_d, dtheta_d``, each indexed by sample.
+    ops : tuple
+        ``sin, tanh, minimum, maximum``.
+    out : ndarray, shape (6, n) or (6, n, m)
+        Filled with ``theta_m, dtheta_m, theta_l, tau_sea, i_m, v_m``.
+
+    Returns
+    -------
+    list
+        The new state.
+    """
+    # Coefficients as locals: subscripting in the inner loop costs a third of its time.
+    (a00, a01, a02, a03, a04, a10, a11, a12, a13, a14, a20, a21, a22, a23, a24,
+     a30, a31, a32, a33, a34, a40, a41, a42, a43, a44,
+     b00, b01, b02, b10, b11, b12, b20, b21, b22, b30, b31, b32, b40, b41, b42,
+     gr, k1, k2, g1, kp, kd, kti, r, ke, kpi, kii_h, vmax, imax, fc, wc, grav) = coef
+    sin, tanh, minimum, maximum = ops
+    u_ff, theta_g_d, dtheta_d = refs
+    i, thg, wg, thl, wl, z = state
+    for k in range(n):
+        u = u_ff[k] + kp * (theta_g_d[k] - thg) + kd * (dtheta_d[k] - wg)
+        i_cmd = maximum(minimum(u / kti, imax), -imax)
+        q = gr * thg / g1 - thl
+        tau_nl = k2 * q * q
+        out[0, k] = gr * thg
+        out[1, k] = gr * wg
+        out[2, k] = thl
+        out[3, k] = k1 * (thg - thl) + tau_nl
+        out[4, k] = i
+        for s in range(substeps):
+            if s:
+                q = gr * thg / g1 - thl
+                tau_nl = k2 * q * q
+            err = i_cmd - i
+            v_pi = r * i_cmd + ke * gr * wg + kpi * err + z
+            v = maximum(minimum(v_pi, vmax), -vmax)
+            z = z + kii_h * err * (v == v_pi)  # integrate only when not saturated (anti-windup)
+            if s == 0:
+                out[5, k] = v
+            dm = -tau_nl - fc * tanh(wg / wc)
+            dl = tau_nl - grav * sin(thl)
+            i, thg, wg, thl, wl = (
+                a00 * i + a01 * thg + a02 * wg + a03 * thl + a04 * wl
+                + b00 * v + b01 * dm + b02 * dl,
+                a10 * i + a11 * thg + a12 * wg + a13 * thl + a14 * wl
+                + b10 * v + b11 * dm + b12 * dl,
+                a20 * i + a21 * thg + a22 * wg + a23 * thl + a24 * wl
+                + b20 * v + b21 * dm + b22 * dl,
+                a30 * i + a31 * thg + a32 * wg + a33 * thl + a34 * wl
+                + b30 * v + b31 * dm + b32 * dl,
+                a40 * i + a41 * thg + a42 * wg + a43 * thl + a44 * wl
+                + b40 * v + b41 * dm + b42 * dl,
+            )
+    return [i, thg, wg, thl, wl, z]
+
+
+TRUE_SIGNALS = ("theta_m", "dtheta_m", "theta_l", "tau_sea", "i_m", "v_m")
+"""What :meth:`SeaPlant.advance` returns besides ``t`` and ``theta_d``, in this order."""
+
+
 class SeaPlant:
     """The closed-loop joint, advanced sample by sample.
 
@@ -250,46 +389,9 @@ class SeaPlant:
         self.trajectory = trajectory
         self.substeps = substeps(sample_rate_hz, internal_rate_hz)
         self.sample_rate_hz = fs = float(sample_rate_hz)
-        self._h = 1.0 / (fs * self.substeps)
-        self._ad, self._bd = self._discretise(params, self._h)
+        self._coef = _coefficients(params, 1.0 / (fs * self.substeps))
         self._k = 0
-        self._x = self._equilibrium(params, trajectory.start)
-        self._pi = 0.0  # current-loop integrator [V]
-
-    @staticmethod
-    def _discretise(p: PlantParams, h: float):
-        """Exact ZOH step of the linear part; inputs [v, torque on rotor, torque on load]."""
-        j, b, jl, gr = p.inertia, p.damping, p.load_inertia, p.gear_ratio
-        a = np.array([
-            [-p.resistance / p.inductance, 0.0, -p.k_e * gr / p.inductance, 0.0, 0.0],
-            [0.0, 0.0, 1.0, 0.0, 0.0],
-            [p.k_t * gr / j, -p.k1 / j, -b / j, p.k1 / j, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 1.0],
-            [0.0, p.k1 / jl, 0.0, -p.k1 / jl, -p.load_damping / jl],
-        ])
-        bm = np.array([
-            [1.0 / p.inductance, 0.0, 0.0],
-            [0.0, 0.0, 0.0],
-            [0.0, 1.0 / j, 0.0],
-            [0.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0 / jl],
-        ])
-        aug = np.zeros((8, 8))
-        aug[:5, :5] = a
-        aug[:5, 5:] = bm
-        phi = expm(aug * h)
-        return tuple(map(tuple, phi[:5, :5])), tuple(map(tuple, phi[:5, 5:]))
-
-    @staticmethod
-    def _equilibrium(p: PlantParams, theta_l: float) -> list:
-        """State [i, theta_g, dtheta_g, theta_l, dtheta_l] at rest holding gravity."""
-        tau = p.gravity_torque * math.sin(theta_l)
-        theta_g = theta_l + tau / p.k1
-        for _ in range(20):  # Newton on eq. (15); its quadratic term is tiny
-            q = p.gear_ratio * theta_g / p.g1 - theta_l
-            f = p.k1 * (theta_g - theta_l) + p.k2 * q * q - tau
-            theta_g -= f / (p.k1 + 2.0 * p.k2 * q * p.gear_ratio / p.g1)
-        return [tau / (p.k_t * p.gear_ratio), theta_g, 0.0, theta_l, 0.0]
+        self._state = _equilibrium(params, trajectory.start) + [0.0]
 
     @property
     def time_s(self) -> float:
@@ -305,72 +407,58 @@ class SeaPlant:
             ``t`` [s] and the true ``theta_m``, ``dtheta_m``, ``theta_l``, ``tau_sea``, ``i_m``,
             ``v_m``, and the desired ``theta_d`` [rad]; each an array of shape (n,).
         """
-        p = self.params
         t = (self._k + np.arange(n)) / self.sample_rate_hz
-        theta_d, dtheta_d, ddtheta_d = self.trajectory.evaluate(t)
-        # Load torque the trajectory needs, and the gearbox angle that produces it.
-        tau_ff = p.load_inertia * ddtheta_d + p.load_damping * dtheta_d \
-            + p.gravity_torque * np.sin(theta_d)
-        theta_g_d = theta_d + tau_ff / p.k1
-        u_ff = p.inertia * ddtheta_d + p.damping * dtheta_d + tau_ff
+        theta_d, *refs = _feedforward(self.params, self.trajectory, t)
         out = np.empty((6, n))
-        # Coefficients as local floats: subscripting in the inner loop costs a third of its time.
-        ((a00, a01, a02, a03, a04), (a10, a11, a12, a13, a14), (a20, a21, a22, a23, a24),
-         (a30, a31, a32, a33, a34), (a40, a41, a42, a43, a44)) = self._ad
-        ((b00, b01, b02), (b10, b11, b12), (b20, b21, b22), (b30, b31, b32),
-         (b40, b41, b42)) = self._bd
-        gr, k1, k2, g1 = p.gear_ratio, p.k1, p.k2, p.g1
-        kp, kd, kti = p.position_kp, p.position_kd, p.k_t * gr
-        r, ke = p.resistance, p.k_e
-        w_ci = 2.0 * math.pi * p.current_bandwidth_hz
-        kpi, kii_h = p.inductance * w_ci, p.resistance * w_ci * self._h
-        vmax, imax = p.voltage_limit, p.current_limit
-        fc, wc, grav = p.coulomb_friction, p.coulomb_velocity_rad_s, p.gravity_torque
-        sin, tanh = math.sin, math.tanh
-        i, thg, wg, thl, wl = self._x
-        z = self._pi
-        for k in range(n):
-            u = u_ff[k] + kp * (theta_g_d[k] - thg) + kd * (dtheta_d[k] - wg)
-            i_cmd = min(max(u / kti, -imax), imax)
-            q = gr * thg / g1 - thl
-            tau_nl = k2 * q * q
-            out[0, k] = gr * thg
-            out[1, k] = gr * wg
-            out[2, k] = thl
-            out[3, k] = k1 * (thg - thl) + tau_nl
-            out[4, k] = i
-            for s in range(self.substeps):
-                if s:
-                    q = gr * thg / g1 - thl
-                    tau_nl = k2 * q * q
-                err = i_cmd - i
-                v = r * i_cmd + ke * gr * wg + kpi * err + z
-                if v > vmax:
-                    v = vmax
-                elif v < -vmax:
-                    v = -vmax
-                else:
-                    z += kii_h * err  # integrate only when not saturated (anti-windup)
-                if s == 0:
-                    out[5, k] = v
-                dm = -tau_nl - fc * tanh(wg / wc)
-                dl = tau_nl - grav * sin(thl)
-                i, thg, wg, thl, wl = (
-                    a00 * i + a01 * thg + a02 * wg + a03 * thl + a04 * wl
-                    + b00 * v + b01 * dm + b02 * dl,
-                    a10 * i + a11 * thg + a12 * wg + a13 * thl + a14 * wl
-                    + b10 * v + b11 * dm + b12 * dl,
-                    a20 * i + a21 * thg + a22 * wg + a23 * thl + a24 * wl
-                    + b20 * v + b21 * dm + b22 * dl,
-                    a30 * i + a31 * thg + a32 * wg + a33 * thl + a34 * wl
-                    + b30 * v + b31 * dm + b32 * dl,
-                    a40 * i + a41 * thg + a42 * wg + a43 * thl + a44 * wl
-                    + b40 * v + b41 * dm + b42 * dl,
-                )
-        self._x = [i, thg, wg, thl, wl]
-        self._pi = z
+        self._state = _integrate(n, self.substeps, self._coef, self._state, tuple(refs),
+                                 _SCALAR_OPS, out)
         self._k += n
-        names = ("theta_m", "dtheta_m", "theta_l", "tau_sea", "i_m", "v_m")
         result = {"t": t, "theta_d": theta_d}
-        result.update(zip(names, out))
+        result.update(zip(TRUE_SIGNALS, out))
+        return result
+
+
+class SeaPlantBatch:
+    """Many independent plants advanced together, for Monte Carlo runs.
+
+    Member ``j`` gives the same samples as ``SeaPlant(*members[j])`` (tested to 1e-9; numpy's
+    ``sin`` and ``tanh`` may differ from ``math``'s in the last bit).
+
+    Parameters
+    ----------
+    members : sequence of (PlantParams, Trajectory)
+    sample_rate_hz, internal_rate_hz : float
+        As for :class:`SeaPlant`, shared by all members.
+    """
+
+    def __init__(self, members, sample_rate_hz: float = 1000.0,
+                 internal_rate_hz: float = 5000.0):
+        self.members = tuple(members)
+        self.substeps = substeps(sample_rate_hz, internal_rate_hz)
+        self.sample_rate_hz = fs = float(sample_rate_hz)
+        h = 1.0 / (fs * self.substeps)
+        self._coef = tuple(np.array(c) for c in zip(*(_coefficients(p, h)
+                                                       for p, _ in self.members)))
+        self._k = 0
+        self._state = [np.array(x) for x in zip(*(_equilibrium(p, tr.start) + [0.0]
+                                                   for p, tr in self.members))]
+
+    def advance(self, n: int) -> dict:
+        """Simulate the next ``n`` samples of every member.
+
+        Returns
+        -------
+        dict
+            ``t`` [s], shape (n,), and ``theta_d`` and the true signals of
+            :data:`TRUE_SIGNALS`, each shape (n, m).
+        """
+        t = (self._k + np.arange(n)) / self.sample_rate_hz
+        per_member = [_feedforward(p, tr, t) for p, tr in self.members]
+        theta_d, *refs = (np.stack(x, axis=1) for x in zip(*per_member))
+        out = np.empty((6, n, len(self.members)))
+        self._state = _integrate(n, self.substeps, self._coef, self._state, tuple(refs),
+                                 _ARRAY_OPS, out)
+        self._k += n
+        result = {"t": t, "theta_d": theta_d}
+        result.update(zip(TRUE_SIGNALS, out))
         return result

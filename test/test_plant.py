@@ -149,3 +149,55 @@ def test_paper_simulator_config_matches_the_documented_defaults(simulator_config
     j = simulator_config.joints[0]
     assert j.plant == PlantParams()
     assert j.trajectory == Trajectory()
+
+
+def test_batch_members_equal_single_plants():
+    # Three members with different loads, gains and trajectories, one saturating the voltage
+    # (a 2 V limit) so that the anti-windup branch is exercised in both forms of the loop.
+    import dataclasses
+
+    from sea_diagnostics.plant import SeaPlantBatch
+    members = [
+        (PlantParams(), Trajectory()),
+        (dataclasses.replace(PlantParams(), gravity_torque=25.0, load_inertia=0.9),
+         dataclasses.replace(Trajectory(), center=0.5, frequencies_hz=(0.4, 0.9))),
+        (dataclasses.replace(PlantParams(), voltage_limit=2.0),
+         dataclasses.replace(Trajectory(), amplitudes=(0.8, 0.2))),
+    ]
+    batch = SeaPlantBatch(members)
+    singles = [SeaPlant(p, tr) for p, tr in members]
+    for n in (700, 1300):  # two chunks: the state carries over
+        got = batch.advance(n)
+        for j, plant in enumerate(singles):
+            want = plant.advance(n)
+            np.testing.assert_array_equal(got["t"], want["t"])
+            for key in ("theta_d", "theta_m", "dtheta_m", "theta_l", "tau_sea", "i_m", "v_m"):
+                np.testing.assert_allclose(got[key][:, j], want[key], rtol=1e-9, atol=1e-12,
+                                           err_msg=key)
+    assert np.ptp(got["v_m"][:, 2]) <= 4.0 + 1e-12  # the saturating member stayed at +-2 V
+
+
+def test_batch_simulation_members_equal_joint_simulations(simulator_config):
+    import dataclasses
+
+    from sea_diagnostics.faults import FaultSpec
+    from sea_diagnostics.simulation import BatchSimulation, JointSimulation
+    base = simulator_config.joints[0]
+    configs = [base,
+               dataclasses.replace(base, fault=FaultSpec("tau_sea", "noise", 0.3, 2.0)),
+               dataclasses.replace(base, fault=FaultSpec("theta_m", "stuck", 0.5, 0.0),
+                                   plant=dataclasses.replace(base.plant, gravity_torque=30.0))]
+    # SeedSequence.spawn counts its children, so each side gets its own, equal, sequences
+    batch = BatchSimulation(configs, np.random.SeedSequence(42).spawn(3))
+    singles = [JointSimulation(c, 1000.0, 5000.0, s)
+               for c, s in zip(configs, np.random.SeedSequence(42).spawn(3))]
+    seqs = np.random.SeedSequence(42).spawn(3)
+    for n in (400, 600):
+        got = batch.advance(n)
+        for chunk, sim in zip(got, singles):
+            want = sim.advance(n)
+            for k in want.measured:
+                np.testing.assert_allclose(chunk.measured[k], want.measured[k], rtol=1e-9,
+                                           atol=1e-12, err_msg=k)
+    with pytest.raises(ValueError, match="3 members need as many seed sequences, got 2"):
+        BatchSimulation(configs, seqs[:2])
