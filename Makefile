@@ -21,10 +21,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q test
 
 bench: $(STAMP)
-	$(PY) bench/plant_speed.py
-	$(PY) bench/monitor_throughput.py
-	$(PY) bench/analyze_speed.py
-	$(PY) bench/calibration_payoff.py
+	$(PY) bench/run_all.py
 
 clean:
 	rm -rf $(VENV) results build install log *.egg-info

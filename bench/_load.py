@@ -3,8 +3,12 @@
 Publishes one JointState per topic per cycle for all joints, joints at rest satisfying every
 constraint, at ``--rate`` cycles per second paced by the wall clock in 10 ms bursts (as the
 simulator node does), for ``--seconds``. ``--drop-topic`` leaves one topic out every other
-second, to exercise the stamp-join buffers with missing inputs.
+second, to exercise the stamp-join buffers with missing inputs. ``--fault-every-s P`` adds
+a +100 N·m bias to joint 0's ``tau_sea`` for the first ``--fault-len-s`` of every period P
+(from 4 s on, after the warm-up); the publication times of those samples are printed as JSON after the count,
+for the latency measurement.
 """
+import json
 import argparse
 import time
 
@@ -21,6 +25,9 @@ def main():
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--drop-topic", default="")
+    ap.add_argument("--burst-s", type=float, default=0.01, help="pacing period [s]")
+    ap.add_argument("--fault-every-s", type=float, default=0.0)
+    ap.add_argument("--fault-len-s", type=float, default=0.03)
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("bench_load")
@@ -40,20 +47,32 @@ def main():
     start = time.monotonic()
     sent = 0
     period_ns = round(1e9 / args.rate)
+    faulty = {}  # stamp ns -> publication time ns, of the faulty samples
+    healthy_tau = values["tau_sea"]
     while True:
         elapsed = time.monotonic() - start
         if elapsed >= args.seconds:
             break
         due = int(elapsed * args.rate) + 1
         while sent < due:
-            stamp = ns_to_stamp(origin_ns + sent * period_ns)
+            stamp_ns = origin_ns + sent * period_ns
+            stamp = ns_to_stamp(stamp_ns)
             drop = args.drop_topic if int(elapsed) % 2 else ""
+            t_s = sent / args.rate
+            fault = args.fault_every_s > 0 and t_s >= 4.0 and \
+                (t_s - 1.0) % args.fault_every_s < args.fault_len_s
+            values["tau_sea"] = [healthy_tau[0] + 100.0] + healthy_tau[1:] if fault \
+                else healthy_tau
+            if fault:
+                faulty[stamp_ns] = time.time_ns()
             for topic, msg in joint_state_messages(names, stamp, values).items():
                 if topic != drop:
                     pubs[topic].publish(msg)
             sent += 1
-        time.sleep(0.01)
+        time.sleep(args.burst_s)
     print(sent, flush=True)
+    if args.fault_every_s > 0:
+        print(json.dumps(faulty), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 

@@ -1,7 +1,7 @@
 """How long `sea-diagnostics analyze` takes for an hour of 1 kHz data of 7 joints (issue 4: <= 30 s).
 
 Builds the recording once: 80 s of each of 7 simulated joints (config/paper_simulator.yaml,
-seeds 1..7), of which the periodic part from 20 s to 80 s (three periods of the 20 s
+seeds 1..7, simulated together), of which the periodic part from 20 s to 80 s (three periods of the 20 s
 trajectory) is repeated to fill ``--minutes``, written as MCAP the way ``ros2 bag`` does
 (5 topics, one message per topic per millisecond with all 7 joints: 18 million messages per
 hour). Then runs the whole command ``sea-diagnostics analyze`` on it ``--repeats`` times, each
@@ -28,19 +28,21 @@ from sea_diagnostics.analysis.analyze import analyze  # noqa: E402
 from sea_diagnostics.config import load_node_parameters  # noqa: E402
 from sea_diagnostics.params import MonitorConfig  # noqa: E402
 from sea_diagnostics.recording import JointRecord, Recording, read_mcap, write_mcap  # noqa: E402
-from sea_diagnostics.simulation import Simulation, SimulationConfig  # noqa: E402
+from sea_diagnostics.simulation import BatchSimulation, SimulationConfig  # noqa: E402
 
 JOINTS = [f"joint{k}" for k in range(1, 8)]
 
 
 def build(folder: Path, minutes: float) -> tuple:
     """Write ``recording.mcap`` and ``joints.yaml`` for 7 joints into ``folder``."""
-    sim_params = load_node_parameters(ROOT / "config" / "paper_simulator.yaml", "sea_simulator")
+    sim = SimulationConfig.from_mapping(
+        load_node_parameters(ROOT / "config" / "paper_simulator.yaml", "sea_simulator"))
     n = int(round(minutes * 60_000))
+    # seed k + 1 for joint k, derived as Simulation derives its joints' streams
+    seqs = [np.random.SeedSequence(k + 1).spawn(1)[0] for k in range(len(JOINTS))]
+    chunks = BatchSimulation([sim.joints[0]] * len(JOINTS), seqs).advance(80_000)
     joints = {}
-    for k, name in enumerate(JOINTS):
-        cfg = SimulationConfig.from_mapping(dict(sim_params, seed=k + 1))
-        chunk = Simulation(cfg).run(80.0)[cfg.joints[0].name]
+    for name, chunk in zip(JOINTS, chunks):
         period = {s: v[20_000:80_000] for s, v in chunk.measured.items()}
         joints[name] = {s: np.resize(v, n) for s, v in period.items()}
     t = 1000.0 + np.arange(n) / 1000.0
@@ -71,9 +73,10 @@ def main() -> int:
         n, write_s = build(folder, args.minutes)
         size_mb = mcap.stat().st_size / 1e6
         print(f"built {mcap}: 7 joints x {n} samples, {5 * n} messages, {size_mb:.0f} MB, "
-              f"written in {write_s:.0f} s", flush=True)
+              f"written in {write_s:.0f} s", file=sys.stderr, flush=True)
         cmd = [sys.executable, "-m", "sea_diagnostics.cli", "analyze", str(mcap),
                "--params", str(params)]
+        import resource
         walls = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
@@ -82,6 +85,7 @@ def main() -> int:
             if done.returncode not in (0, 1):
                 print(done.stderr, file=sys.stderr)
                 return 1
+        peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
         t0 = time.perf_counter()
         rec = read_mcap(mcap)
         read_s = time.perf_counter() - t0
@@ -90,13 +94,13 @@ def main() -> int:
         analyze(rec, config)
         core_s = time.perf_counter() - t0
     hours = args.minutes / 60.0
-    print("\n## Offline analysis speed (bench/analyze_speed.py)\n")
     print("| quantity | value |")
     print("|---|---|")
     print(f"| recording | {args.minutes:g} min x 7 joints at 1 kHz, {5 * n / 1e6:.1f} M messages, "
           f"{size_mb:.0f} MB MCAP |")
     print(f"| `sea-diagnostics analyze`, whole command, median of {args.repeats} | "
           f"{statistics.median(walls):.1f} s (min {min(walls):.1f}, max {max(walls):.1f}) |")
+    print(f"| peak resident memory of the command | {peak_mb:,.0f} MB |")
     print(f"| of which reading the MCAP | {read_s:.1f} s ({read_s / (5 * n) * 1e6:.2f} µs per "
           f"message) |")
     print(f"| of which the monitor's pipeline | {core_s:.1f} s ({core_s / hours:.1f} s per hour "

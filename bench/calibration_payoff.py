@@ -7,33 +7,21 @@
 2. The smallest tau_sea bias that the torsional constraint detects, by bisection over the size
    of a bias from 5 s to 10 s in the paper's scenario, with the paper's monitor parameters and
    with the calibrated ones, for either sign.
-3. False alarms of every constraint over ``--hours`` of fresh healthy simulation: runs of
-   ``--run-s`` seconds, each with its own seed and a random trajectory (centre, amplitudes,
-   frequencies and phases drawn around the paper's), latching off, counting each rise of a
-   fault. Run: .venv/bin/python bench/calibration_payoff.py [--quick]
+3. False alarms of every constraint over ``--hours`` of fresh healthy simulation after
+   warm-up: runs of ``--run-s`` seconds, simulated together, each with its own seed and a
+   random trajectory (bench/_common.py), latching off, counting each rise of a fault.
+Run: .venv/bin/python bench/calibration_payoff.py [--quick]
 """
 import argparse
-import dataclasses
 import math
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from sea_diagnostics.cli import main as cli  # noqa: E402
-from sea_diagnostics.config import load_node_parameters  # noqa: E402
-from sea_diagnostics.faults import FaultSpec  # noqa: E402
-from sea_diagnostics.params import MonitorConfig  # noqa: E402
-from sea_diagnostics.scenarios import Scenario, run_scenario  # noqa: E402
-from sea_diagnostics.simulation import SimulationConfig  # noqa: E402
-
-CONFIG = ROOT / "config"
-TRUE = {"k_eq": ("k1", "N·m/rad"), "gear_ratio": ("gear_ratio", "")}
+from _common import calibrated_monitor, paper_configs, random_joint, run_batch
+from sea_diagnostics.faults import FaultSpec
+from sea_diagnostics.scenarios import Scenario, run_scenario
 
 
 def smallest_bias(sim, monitor, sign, constraint="torsional_spring", start_s=5.0,
@@ -52,40 +40,24 @@ def smallest_bias(sim, monitor, sign, constraint="torsional_spring", start_s=5.0
     return high
 
 
-def random_trajectory(base, rng):
-    """The paper's trajectory with its centre, amplitudes, frequencies and phases redrawn."""
-    return dataclasses.replace(
-        base, center=float(rng.uniform(0.6, 1.0)),
-        amplitudes=(float(rng.uniform(0.3, 0.6)), float(rng.uniform(0.05, 0.15))),
-        frequencies_hz=(float(rng.uniform(0.15, 0.35)), float(rng.uniform(0.5, 0.8))),
-        phases=tuple(float(p) for p in rng.uniform(0.0, 2.0 * math.pi, 2)))
-
-
 def false_alarms(sim, monitor, hours, run_s, seed=2026):
-    """Rises of a fault per constraint over ``hours`` of healthy runs; latching off."""
-    monitor = dataclasses.replace(monitor, settings=dataclasses.replace(
-        monitor.settings, latch_faults=False))
+    """Rises of a fault per constraint over ``hours`` of healthy runs of ``run_s`` each,
+    latching off, after warm-up; each run with its own seed and a random trajectory."""
     rng = np.random.default_rng(seed)
-    runs = max(1, int(math.ceil(hours * 3600.0 / run_s)))
-    counts = {c: 0 for c in monitor.joints[0].constraints}
-    peaks = {c: 0.0 for c in counts}
-    for k in range(runs):
-        joint = dataclasses.replace(sim.joints[0],
-                                    trajectory=random_trajectory(sim.joints[0].trajectory, rng))
-        cfg = dataclasses.replace(sim, joints=(joint,), seed=int(rng.integers(1 << 31)))
-        res = run_scenario(Scenario("healthy", FaultSpec()), cfg, monitor, run_s,
-                           chunk_size=60_000)
-        for c, out in res.outputs.items():
-            f = out.fault.astype(np.int8)
-            counts[c] += int(np.count_nonzero(np.diff(f) == 1) + f[0])
-            peaks[c] = max(peaks[c], res.summary[c].peak / res.summary[c].threshold)
-    return runs * run_s / 3600.0, counts, peaks
+    runs = max(1, int(math.ceil(hours * 3600.0 / (run_s - 3.0))))  # 3 s: over the warm-up
+    joints = [random_joint(sim.joints[0], rng, FaultSpec(), loads=False, noise=False)
+              for _ in range(runs)]
+    _, counts, _, counted_s = run_batch(joints, np.random.SeedSequence(seed).spawn(runs),
+                                     [monitor], run_s, [math.inf] * runs)
+    names = monitor.joints[0].constraints
+    return runs * counted_s / 3600.0, {c: int(counts[0, :, k].sum())
+                                       for k, c in enumerate(names)}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0, help="healthy time for false alarms")
-    ap.add_argument("--run-s", type=float, default=600.0, help="length of each healthy run [s]")
+    ap.add_argument("--run-s", type=float, default=60.0, help="length of each healthy run [s]")
     ap.add_argument("--margin", type=float, default=None,
                     help="calibrate's --margin (default: calibrate's default)")
     ap.add_argument("--quick", action="store_true", help="2 runs of 30 s, for the tests")
@@ -93,21 +65,10 @@ def main() -> int:
     if args.quick:
         args.hours, args.run_s = 60.0 / 3600.0, 30.0
     t0 = time.perf_counter()
-    sim = SimulationConfig.from_mapping(
-        load_node_parameters(CONFIG / "paper_simulator.yaml", "sea_simulator"))
-    paper = MonitorConfig.from_mapping(
-        load_node_parameters(CONFIG / "paper_monitor.yaml", "sea_monitor"))
-    with tempfile.TemporaryDirectory() as tmp:
-        rec, out = Path(tmp) / "healthy.mcap", Path(tmp) / "joints.yaml"
-        if cli(["record", str(rec), "--duration-s", "60", "--seed", "1"]) != 0:
-            return 1
-        margin = [] if args.margin is None else ["--margin", str(args.margin)]
-        if cli(["calibrate", str(rec), "--out", str(out), "--fix", "inductance", *margin]) != 0:
-            return 1
-        calibrated = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor"))
+    sim, paper = paper_configs()
+    calibrated = calibrated_monitor(args.margin)
     plant = sim.joints[0].plant
     j0, j1 = paper.joints[0], calibrated.joints[0]
-    print("\n## Calibration payoff (bench/calibration_payoff.py)\n")
     print("| quantity | true (plant) | paper's model | calibrated |")
     print("|---|---|---|---|")
     print(f"| torsional stiffness K_eq [N·m/rad] | {plant.k1:.2f} | {j0.k_eq:.2f} | "
@@ -121,12 +82,13 @@ def main() -> int:
         b1 = smallest_bias(sim, calibrated, sign)
         print(f"| smallest tau_sea bias ({label}) the torsional constraint detects [N·m] | - | "
               f"{b0:.3g} | {b1:.3g} ({b0 / b1:.1f}x smaller) |")
-    hours, counts, peaks = false_alarms(sim, calibrated, args.hours, args.run_s)
-    _, counts0, peaks0 = false_alarms(sim, paper, args.hours, args.run_s)
+    hours, counts = false_alarms(sim, calibrated, args.hours, args.run_s)
+    _, counts0 = false_alarms(sim, paper, args.hours, args.run_s)
     for c in j1.constraints:
-        print(f"| false alarms of {c} in {hours:g} h (peak e / threshold) | - | "
-              f"{counts0[c]} ({peaks0[c]:.2f}) | {counts[c]} ({peaks[c]:.2f}) |")
-    print(f"\n{time.perf_counter() - t0:.0f} s")
+        print(f"| false alarms of {c} in {hours:.2f} h after warm-up | - | {counts0[c]} | "
+              f"{counts[c]} |")
+    print(f"\n{hours:.2f} h of healthy runs of {args.run_s:g} s; "
+          f"{time.perf_counter() - t0:.0f} s in all.")
     return 0
 
 

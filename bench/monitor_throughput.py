@@ -13,6 +13,7 @@ Run: .venv/bin/python bench/monitor_throughput.py [--quick] [--soak 600]
 import argparse
 import copy
 import json
+import math
 import os
 import signal
 import subprocess
@@ -21,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,7 +43,7 @@ def rss_mb(pid):
     return float("nan")
 
 
-def monitor_yaml(joints, path):
+def monitor_yaml(joints, path, diagnostic_period_s=None, rate_hz=1000.0):
     doc = yaml.safe_load((ROOT / "config" / "paper_monitor.yaml").read_text())
     p = doc["sea_monitor"]["ros__parameters"]
     section = p.pop("sea_joint")
@@ -49,6 +51,12 @@ def monitor_yaml(joints, path):
     for k in range(joints):
         p[f"j{k}"] = copy.deepcopy(section)  # rcl refuses YAML aliases
     p["stale_timeout_s"] = 5.0
+    # configured for the offered rate, as a user would: the filters' rate, and half a period
+    # to tell two samples apart (at 2 kHz, the 1 kHz tolerance would merge neighbours)
+    p["sample_rate_hz"] = rate_hz
+    p["sync_tolerance_s"] = 0.5 / rate_hz
+    if diagnostic_period_s:
+        p["diagnostic_period_s"] = diagnostic_period_s
     path.write_text(yaml.safe_dump(doc))
 
 
@@ -78,16 +86,55 @@ def losses(diags):
     return total
 
 
-def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=None):
+def detection_stamps(arr, joint="j0"):
+    """Detection stamps [ns] of the latched constraints of ``joint`` in a DiagnosticArray."""
+    out = []
+    for st in arr.status:
+        if st.hardware_id != joint:
+            continue
+        kv = {v.key: v.value for v in st.values}
+        if kv.get("latched") == "true" and kv.get("detection_stamp [s]", "nan") != "nan":
+            out.append(round(float(kv["detection_stamp [s]"]) * 1e9))
+    return out
+
+
+def latencies(rises, diag_log, published):
+    """Per fault-flag rise: (flag receive - stamp, flag receive - publication) [ms].
+
+    ``rises``: receive times [ns] of sensor_fault turning true; ``diag_log``: (receive ns,
+    DiagnosticArray); ``published``: stamp ns -> publication ns of the faulty samples.
+    """
+    stamps = np.array(sorted(published))
+    out = []
+    for k, rise in enumerate(rises):
+        until = rises[k + 1] if k + 1 < len(rises) else math.inf
+        dets = [d for t, arr in diag_log if rise <= t < until for d in detection_stamps(arr)]
+        if not dets or not stamps.size:
+            continue
+        det = min(dets)
+        near = stamps[np.argmin(np.abs(stamps - det))]
+        if abs(near - det) > 2_000:  # 2 us: the stamp is printed with 6 decimals
+            continue
+        out.append(((rise - near) / 1e6, (rise - published[int(near)]) / 1e6))
+    return out
+
+
+def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=None,
+            latency=False):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+
     from sea_diagnostics.nodes.spinning import EventsExecutor
 
     with tempfile.TemporaryDirectory() as tmp:
         if subject == "monitor":
             cfg = Path(tmp) / "m.yaml"
-            monitor_yaml(joints, cfg)
+            monitor_yaml(joints, cfg, diagnostic_period_s=0.1 if latency else None,
+                         rate_hz=rate)
             cmd = [PY, "-m", "sea_diagnostics.nodes.monitor_node", "--ros-args",
                    "--params-file", str(cfg)]
         else:
@@ -97,16 +144,34 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
         ctx = Context()
         rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
         node = rclpy.create_node("bench_rec", context=ctx)
-        diags = []
-        node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 20)
+        diags, diag_log, rises, flag = [], [], [], [False]
+        pending_reset = []
+
+        def on_diag(msg):
+            diags.append(msg)
+            diag_log.append((time.time_ns(), msg))
+
+        def on_flag(msg):
+            if msg.data and not flag[0]:
+                rises.append(time.time_ns())
+                pending_reset.append(time.monotonic() + 0.3)
+            flag[0] = msg.data
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
+        reset = None
+        if latency:
+            node.create_subscription(Bool, "sensor_fault", on_flag, QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            reset = node.create_client(Trigger, "/sea_monitor/reset_faults")
         ex = EventsExecutor(context=ctx)
         ex.add_node(node)
         try:
             time.sleep(2.0)  # imports and discovery
             rss = []
+            extra = ["--fault-every-s", "0.5", "--burst-s", "0.001"] if latency else []
             load = subprocess.Popen([PY, str(ROOT / "bench" / "_load.py"), "--joints",
                                      str(joints), "--rate", str(rate), "--seconds",
-                                     str(seconds), "--drop-topic", drop_topic],
+                                     str(seconds), "--drop-topic", drop_topic, *extra],
                                     env=env, stdout=subprocess.PIPE, text=True)
             c0 = cpu_s(proc.pid)
             t0 = time.monotonic()
@@ -115,11 +180,17 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
                 if proc.poll() is not None:
                     load.kill()
                     raise RuntimeError(f"{subject} exited: {proc.stderr.read()}")
-                ex.spin_once(timeout_sec=0.05)
+                ex.spin_once(timeout_sec=0.01 if latency else 0.05)
+                if pending_reset and time.monotonic() >= pending_reset[0]:
+                    pending_reset.pop(0)
+                    reset.call_async(Trigger.Request())
                 if soak_sample_s and time.monotonic() >= next_sample:
                     rss.append((round(time.monotonic() - t0), rss_mb(proc.pid)))
                     next_sample += soak_sample_s
-            sent = int(load.stdout.read().strip() or 0)
+            printed = load.stdout.read().strip().splitlines()
+            sent = int(printed[0]) if printed else 0
+            published = {int(k): v for k, v in json.loads(printed[1]).items()} \
+                if latency and len(printed) > 1 else {}
             end = time.monotonic() + 1.5
             while time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.05)
@@ -141,43 +212,118 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
     return {"subject": subject, "joints": joints, "rate_hz": rate, "offered": offered,
             "received": got, "delivered": got / offered if offered else 0.0,
             "monitor_losses": lost, "cpu_us_per_msg": 1e6 * (c1 - c0) / max(got, 1),
-            "cpu_fraction": (c1 - c0) / seconds, "rss_mb": mem, "rss_series": rss}
+            "cpu_fraction": (c1 - c0) / seconds, "rss_mb": mem, "rss_series": rss,
+            "latency_ms": latencies(rises, diag_log, published) if latency else []}
+
+
+LEVELS = {1: (1000.0, 2000.0, 3000.0), 7: (1000.0, 1500.0, 2000.0, 3000.0),
+          14: (500.0, 1000.0, 1500.0, 2000.0)}
+
+
+def sustained(results, subject, joints, seconds):
+    """Highest offered msg/s at which ``subject`` lost nothing, and whether a higher level
+    lost something (else the figure is a lower bound)."""
+    rows = [r for r in results if r["subject"] == subject and r["joints"] == joints
+            and not r["latency_ms"]]
+    ok = [r["offered"] / seconds for r in rows if r["delivered"] >= 0.9999
+          and r["monitor_losses"] == 0]
+    if not rows:
+        return None, False
+    best = max(ok) if ok else 0.0
+    saturated = any(r["offered"] / seconds > best for r in rows)
+    return best, saturated
+
+
+def _log(text):
+    print(text, file=sys.stderr, flush=True)
+
+
+def measure(env, seconds, quick=False, trials=30, log=_log):
+    """Every load level of :data:`LEVELS` for the bare subscriber and the monitor (the
+    monitor's levels stop at its first loss), then the latency runs at 1 kHz."""
+    results = []
+    levels = {7: (1000.0,)} if quick else LEVELS
+    for joints, rates in levels.items():
+        lost = {"bare": False, "monitor": False}
+        for rate in rates:
+            for subject in ("bare", "monitor"):
+                if lost[subject]:
+                    continue
+                r = run_one(subject, joints, rate, seconds, env)
+                results.append(r)
+                lost[subject] = r["delivered"] < 0.9999 or r["monitor_losses"] > 0
+                log(f"{subject:8s} {joints:2d} joints {rate:6.0f} Hz: offered {r['offered']:6d} "
+                    f"received {r['received']:6d} ({100 * r['delivered']:.2f} %), losses "
+                    f"{r['monitor_losses']}, CPU {r['cpu_us_per_msg']:.1f} us/msg "
+                    f"({100 * r['cpu_fraction']:.0f} % of a core), RSS {r['rss_mb']:.0f} MB")
+    for joints in ((1,) if quick else (1, 7, 14)):
+        n = 2 if quick else trials
+        r = run_one("monitor", joints, 1000.0, 4.5 + 0.5 * n, env, latency=True)
+        results.append(r)
+        lat = np.array(r["latency_ms"])
+        log(f"latency {joints:2d} joints: {len(lat)} faults, stamp->flag median "
+            f"{np.median(lat[:, 0]) if lat.size else math.nan:.2f} ms")
+    return results
+
+
+def _rate(v, saturated):
+    if v is None:
+        return "-"
+    return f"{v:,.0f}" if saturated else f">= {v:,.0f}"
+
+
+def table(results, seconds) -> str:
+    """The markdown table of :func:`measure`'s results."""
+    lines = ["| joints at 1 kHz | bare: sustained msg/s | monitor: sustained msg/s | ratio | "
+             "monitor at 1 kHz: delivered, CPU per message, share of a core, RSS | "
+             "bare at 1 kHz: CPU per message | latency stamp -> flag: median / p99 [ms] | "
+             "publication -> flag: median / p99 [ms] |", "|" + "---|" * 8]
+    for joints in sorted({r["joints"] for r in results}):
+        bare, bare_sat = sustained(results, "bare", joints, seconds)
+        mon, mon_sat = sustained(results, "monitor", joints, seconds)
+        at1 = {r["subject"]: r for r in results if r["joints"] == joints
+               and r["rate_hz"] == 1000.0 and not r["latency_ms"]}
+        lat = [r["latency_ms"] for r in results if r["joints"] == joints and r["latency_ms"]]
+        lat = np.array(lat[0]) if lat else np.empty((0, 2))
+        if bare and mon is not None and mon_sat:  # unknown while the monitor keeps up
+            ratio = f"{'<= ' if not bare_sat else ''}{mon / bare:.2f}"
+        else:
+            ratio = "-"
+        m, b = at1.get("monitor"), at1.get("bare")
+        cells = [str(joints), _rate(bare, bare_sat), _rate(mon, mon_sat), ratio,
+                 f"{100 * m['delivered']:.1f} %, {m['cpu_us_per_msg']:.0f} µs, "
+                 f"{100 * m['cpu_fraction']:.0f} %, {m['rss_mb']:.0f} MB" if m else "-",
+                 f"{b['cpu_us_per_msg']:.0f} µs" if b else "-"]
+        for col in (0, 1):
+            cells.append(f"{np.median(lat[:, col]):.2f} / {np.percentile(lat[:, col], 99):.2f}"
+                         + (f" ({len(lat)} faults)" if col == 0 else "") if len(lat) else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def bench_env():
+    """Environment of the bench processes: loopback only, a DDS domain of this run's own."""
+    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                ROS_DOMAIN_ID=str(160 + os.getpid() % 50),
+                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one short load level")
-    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--seconds", type=float, default=4.0, help="time per load level [s]")
     ap.add_argument("--soak", type=float, default=0.0, help="memory soak duration [s]")
     ap.add_argument("--json", help="write the results here")
     args = ap.parse_args()
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=str(160 + os.getpid() % 50),
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    results = []
+    env = bench_env()
     if args.soak:
-        r = run_one("monitor", 7, 1000.0, args.soak, env, drop_topic="motor_current",
-                    soak_sample_s=30.0)
-        results.append(r)
-        print(json.dumps(r))
+        results = [run_one("monitor", 7, 1000.0, args.soak, env, drop_topic="motor_current",
+                           soak_sample_s=30.0)]
+        print(json.dumps(results[0]))
     else:
-        levels = [(7, 1000.0)] if args.quick else [(7, 1000.0), (7, 1500.0), (7, 2000.0),
-                                                   (7, 3000.0)]
-        seconds = 3.0 if args.quick else args.seconds
-        for joints, rate in levels:
-            for subject in ("bare", "monitor"):
-                r = run_one(subject, joints, rate, seconds, env)
-                results.append(r)
-                print(f"{subject:8s} {joints} joints {rate:6.0f} Hz: offered {r['offered']:6d} "
-                      f"received {r['received']:6d} ({100 * r['delivered']:.2f} %), "
-                      f"monitor losses {r['monitor_losses']}, "
-                      f"CPU {r['cpu_us_per_msg']:.1f} us/msg ({100 * r['cpu_fraction']:.0f} %"
-                      f" of a core), RSS {r['rss_mb']:.0f} MB", flush=True)
-        for subject in ("bare", "monitor"):
-            ok = [r["offered"] / seconds for r in results if r["subject"] == subject
-                  and r["delivered"] >= 0.9999 and r["monitor_losses"] == 0]
-            print(f"{subject}: highest sustained rate with nothing lost: "
-                  f"{max(ok) if ok else 0:.0f} msg/s", flush=True)
+        seconds = 2.0 if args.quick else args.seconds
+        results = measure(env, seconds, args.quick)
+        print(table(results, seconds))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
     return 0

@@ -38,10 +38,11 @@ def main() -> int:
             sim.advance(chunk)
         wall = time.perf_counter() - t0
         factors.append(args.seconds / wall)
-    print(f"plant+sensors+fault, 1 joint at {cfg.rate_hz:g} Hz, internal "
-          f"{cfg.internal_rate_hz:g} Hz, {args.seconds:g} s simulated x {args.repeats}: "
-          f"real-time factor median {statistics.median(factors):.1f}x "
-          f"(min {min(factors):.1f}x, max {max(factors):.1f}x)")
+    print("| quantity | median | min | max |\n|---|---|---|---|\n"
+          f"| real-time factor: 1 joint, sensors and a fault, {cfg.rate_hz:g} Hz samples, "
+          f"{cfg.internal_rate_hz:g} Hz internal | {statistics.median(factors):.1f}x | "
+          f"{min(factors):.1f}x | {max(factors):.1f}x |\n\n"
+          f"{args.seconds:g} s simulated per run, {args.repeats} runs, in 10 ms chunks.")
     return 0
 
 

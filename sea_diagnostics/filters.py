@@ -85,6 +85,10 @@ def settling_time_s(sos: np.ndarray, fs: float, fraction: float = 1e-3) -> float
     return math.log(fraction) / math.log(radius) / fs
 
 
+_SHORT_CHUNK = 32
+"""Chunks up to this long are filtered by :meth:`SosFilter.step`, sample by sample."""
+
+
 class SosFilter:
     """A stateful filter in second-order sections.
 
@@ -139,6 +143,8 @@ class SosFilter:
         x = np.asarray(x, dtype=float)
         if x.size == 0:
             return x.copy()
+        if x.size <= _SHORT_CHUNK:  # scipy's call overhead is tens of µs; a step is one
+            return np.array([self.step(v) for v in x.tolist()])
         zi = self._zi_unit * x[0] if self._z is None else self.zi
         y, zf = signal.sosfilt(self.sos, x, zi=zi)
         self._z = zf.ravel().tolist()

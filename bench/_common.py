@@ -1,0 +1,125 @@
+"""Shared by the benches: the package's configuration, a calibrated one, random joints, and
+Monte Carlo batches monitored with several configurations."""
+import dataclasses
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from sea_diagnostics.cli import main as cli  # noqa: E402
+from sea_diagnostics.config import load_node_parameters  # noqa: E402
+from sea_diagnostics.monitor import JointMonitor  # noqa: E402
+from sea_diagnostics.params import MonitorConfig  # noqa: E402
+from sea_diagnostics.sensors import SensorSpec  # noqa: E402
+from sea_diagnostics.simulation import BatchSimulation, SimulationConfig  # noqa: E402
+
+CONFIG = ROOT / "config"
+
+
+def paper_configs():
+    """(simulator, monitor) configurations of config/paper_*.yaml."""
+    sim = SimulationConfig.from_mapping(
+        load_node_parameters(CONFIG / "paper_simulator.yaml", "sea_simulator"))
+    monitor = MonitorConfig.from_mapping(
+        load_node_parameters(CONFIG / "paper_monitor.yaml", "sea_monitor"))
+    return sim, monitor
+
+
+def calibrated_monitor(margin=None, quiet=True):
+    """The monitor that ``sea-diagnostics calibrate`` fits to 60 s of healthy simulated data
+    (``record`` with seed 1, then ``calibrate --fix inductance``), as a MonitorConfig."""
+    import contextlib
+    import io
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rec, out = Path(tmp) / "healthy.mcap", Path(tmp) / "joints.yaml"
+        extra = [] if margin is None else ["--margin", str(margin)]
+        sink = io.StringIO()
+        with contextlib.redirect_stdout(sink) if quiet else contextlib.nullcontext():
+            if cli(["record", str(rec), "--duration-s", "60", "--seed", "1"]) != 0:
+                raise RuntimeError("record failed")
+            if cli(["calibrate", str(rec), "--out", str(out), "--fix", "inductance",
+                    *extra]) != 0:
+                raise RuntimeError("calibrate failed")
+        return MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor"))
+
+
+def random_trajectory(base, rng):
+    """``base`` with its centre, amplitudes, frequencies and phases drawn around the paper's:
+    centre 0.6-1.0 rad, amplitudes 0.3-0.6 and 0.05-0.15 rad, frequencies 0.15-0.35 and
+    0.5-0.8 Hz, phases uniform."""
+    return dataclasses.replace(
+        base, center=float(rng.uniform(0.6, 1.0)),
+        amplitudes=(float(rng.uniform(0.3, 0.6)), float(rng.uniform(0.05, 0.15))),
+        frequencies_hz=(float(rng.uniform(0.15, 0.35)), float(rng.uniform(0.5, 0.8))),
+        phases=tuple(float(p) for p in rng.uniform(0.0, 2.0 * math.pi, 2)))
+
+
+def random_joint(base, rng, fault, loads=True, noise=True):
+    """``base`` with a random trajectory, and ``fault``; with ``loads`` a random gravity torque
+    (25-45 N·m) and load inertia (0.4-0.9 kg·m²); with ``noise`` each sensor's noise standard
+    deviation times 0.8-1.25."""
+    plant = dataclasses.replace(base.plant, gravity_torque=float(rng.uniform(25.0, 45.0)),
+                                load_inertia=float(rng.uniform(0.4, 0.9))) if loads \
+        else base.plant
+    sensors = {k: SensorSpec(v.noise_std * float(rng.uniform(0.8, 1.25)), v.quantum)
+               for k, v in base.sensors.items()} if noise else base.sensors
+    return dataclasses.replace(base, plant=plant, sensors=sensors, fault=fault,
+                               trajectory=random_trajectory(base.trajectory, rng))
+
+
+def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
+    """Simulate ``joints`` and monitor each with every config of ``monitors`` (latching off),
+    ``chunk`` samples at a time.
+
+    Returns
+    -------
+    first : ndarray, shape (configs, members, constraints)
+        First fault stamp at or after ``starts`` [s]; NaN when none.
+    early : ndarray, same shape
+        Number of fault rises before ``starts`` (all of them for a healthy trial with
+        ``starts`` = inf).
+    peak : ndarray, same shape
+        Largest filtered residual over threshold before ``starts``, after warm-up.
+    counted_s : float
+        Time per member after the longest warm-up [s].
+    """
+    from sea_diagnostics.detector import Level
+
+    unlatched = [dataclasses.replace(m, settings=dataclasses.replace(m.settings,
+                                                                     latch_faults=False))
+                 for m in monitors]
+    sim = BatchSimulation(joints, seeds)
+    mons = [[JointMonitor(cfg.joints[0], cfg.settings) for _ in joints] for cfg in unlatched]
+    names = monitors[0].joints[0].constraints
+    first = np.full((len(monitors), len(joints), len(names)), np.nan)
+    early = np.zeros(first.shape, dtype=int)
+    peak = np.zeros(first.shape)
+    prev = np.zeros(first.shape, dtype=bool)
+    n = int(round(duration_s * 1000.0))
+    for done in range(0, n, chunk):
+        pieces = sim.advance(min(chunk, n - done))
+        for c, row in enumerate(mons):
+            for j, (jm, piece) in enumerate(zip(row, pieces)):
+                out = jm.process(piece.t, piece.measured)
+                before = piece.t < starts[j]
+                for k, name in enumerate(names):
+                    o = out[name]
+                    f = o.fault
+                    rises = f & ~np.concatenate([[prev[c, j, k]], f[:-1]])
+                    early[c, j, k] += int(np.count_nonzero(rises & before))
+                    after = np.flatnonzero(f & ~before)
+                    if after.size and math.isnan(first[c, j, k]):
+                        first[c, j, k] = piece.t[after[0]]
+                    prev[c, j, k] = bool(f[-1])
+                    e = o.e[before & (o.level != Level.WARMUP) & np.isfinite(o.e)]
+                    if e.size:
+                        peak[c, j, k] = max(peak[c, j, k],
+                                            float(e.max()) / jm.channels[name].threshold)
+    warmup = max(ch.warmup_s for ch in mons[0][0].channels.values())
+    return first, early, peak, duration_s - warmup

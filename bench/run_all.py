@@ -1,0 +1,122 @@
+"""Every benchmark in one command: a markdown report, the machine and the software noted.
+
+Runs each script of bench/ in a process of its own, one after the other (they would disturb
+each other's timings), and writes their tables to ``--out`` (default
+``results/benchmarks.md``). A full run also replaces the README's benchmark results, between
+the markers ``<!-- bench:begin -->`` and ``<!-- bench:end -->``. ``--quick`` runs every
+script in its short form, for the tests: the harness, not the numbers. Each script's log (its
+standard error) goes next to the report, as ``<script>.log``.
+
+Run: .venv/bin/python bench/run_all.py [--quick] [--out FILE]   (or: make bench)
+"""
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
+
+SECTIONS = (
+    # title, script, full arguments, quick arguments, how to read it
+    ("Numeric core", "core_cost.py", [], ["--quick"],
+     "Streaming is the node's path (one sample of each joint at a time); batch is "
+     "`analyze`'s. Both are the same algorithm, tested equal."),
+    ("Simulated joint", "plant_speed.py", ["--repeats", "5"], ["--seconds", "2", "--repeats", "1"],
+     "Simulated time over wall-clock time for one joint with sensors and a fault; the target "
+     "is at least 20x."),
+    ("Monitor throughput and latency", "monitor_throughput.py", [], ["--quick"],
+     "Sustained: the highest offered load (five messages per cycle, all joints in each) at "
+     "which nothing was lost, the monitor and a bare rclpy subscriber with the same "
+     "subscriptions, QoS and executor loop measured side by side in one run; `>=` means the "
+     "highest load offered, not saturated. Latency: a +100 N·m torque bias on one joint every "
+     "0.5 s, from the stamp (or the publication) of the sample on which the monitor detected "
+     "it to the arrival of `sensor_fault` = true in another process."),
+    ("Detection statistics", "detection.py", [], ["--quick"],
+     "A row is one sensor, fault kind and size over seeded trials with random trajectories, "
+     "loads and noise: how many trials a constraint reading that sensor detected, and how long "
+     "after the fault's start. False alarms count every rise of a fault in healthy runs."),
+    ("Offline analysis", "analyze_speed.py", ["--minutes", "15"],
+     ["--minutes", "0.5", "--repeats", "1"],
+     "The whole `sea-diagnostics analyze` command on an MCAP recording of 7 joints at 1 kHz; "
+     "an hour takes four times the 15 min figure (the 1 h run is in the README)."),
+    ("Calibration payoff", "calibration_payoff.py", [], ["--quick"],
+     "What `calibrate` on 60 s of healthy data changes on the paper's plant."),
+)
+
+
+def machine() -> str:
+    """Markdown lines: CPU, cores, memory, OS, Python and the key packages."""
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+        mem_kb = next(int(line.split()[1]) for line in
+                      Path("/proc/meminfo").read_text().splitlines()
+                      if line.startswith("MemTotal"))
+        mem = f"{mem_kb / 2 ** 20:.1f} GiB"
+    except (OSError, StopIteration):
+        mem = "unknown"
+    versions = []
+    for pkg in ("ros-jazzy-rclpy", "ros-jazzy-rmw-fastrtps-cpp", "numpy", "scipy", "mcap",
+                "mcap-ros2-support", "zstandard"):
+        try:
+            versions.append(f"{pkg} {metadata.version(pkg)}")
+        except metadata.PackageNotFoundError:
+            pass
+    rmw = os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp (default)")
+    return "\n".join([
+        f"- machine: {cpu}, {os.cpu_count()} cores, {mem}; {platform.platform()}",
+        f"- Python {platform.python_version()}; {', '.join(versions)}; RMW {rmw}",
+    ])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="every bench in its short form")
+    ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks.md"))
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    out_dir = Path(args.out).parent
+    out_dir.mkdir(parents=True, exist_ok=True)
+    parts = [f"Measured by `bench/run_all.py{' --quick' if args.quick else ''}`.", "",
+             machine()]
+    for title, script, full, quick, reading in SECTIONS:
+        print(f"== {title} ({script}) ...", file=sys.stderr, flush=True)
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, str(ROOT / "bench" / script),
+                               *(quick if args.quick else full)],
+                              capture_output=True, text=True, cwd=ROOT)
+        log = out_dir / f"{Path(script).stem}.log"
+        log.write_text(done.stderr, encoding="utf-8")
+        if done.returncode != 0:
+            print(done.stdout + done.stderr, file=sys.stderr)
+            print(f"error: bench/{script} failed with exit {done.returncode}", file=sys.stderr)
+            return 1
+        parts += ["", f"### {title}", "", reading, "", done.stdout.strip(), "",
+                  f"({script}: {time.perf_counter() - start:.0f} s)"]
+    parts += ["", f"All benchmarks: {time.perf_counter() - t0:.0f} s."]
+    report = "\n".join(parts) + "\n"
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(report, encoding="utf-8")
+    print(f"wrote {out}", file=sys.stderr)
+    if not args.quick:
+        readme = ROOT / "README.md"
+        text = readme.read_text(encoding="utf-8")
+        if BEGIN in text and END in text:
+            head, rest = text.split(BEGIN, 1)
+            _, tail = rest.split(END, 1)
+            readme.write_text(f"{head}{BEGIN}\n{report}{END}{tail}", encoding="utf-8")
+            print(f"updated {readme}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,24 @@
+"""The benchmark harness runs end to end in its short form (the numbers are not checked)."""
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_run_all_quick_writes_every_section(tmp_path):
+    out = tmp_path / "bench.md"
+    done = subprocess.run([sys.executable, str(ROOT / "bench" / "run_all.py"), "--quick",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    text = out.read_text(encoding="utf-8")
+    assert "- machine: " in text and "ros-jazzy-rclpy" in text
+    for heading, row in (
+            ("### Numeric core", "| streaming: one 7-joint frame"),
+            ("### Simulated joint", "| real-time factor"),
+            ("### Monitor throughput and latency", "| 7 | "),
+            ("### Detection statistics", "| tau_sea | bias | 5 N·m |"),
+            ("### Offline analysis", "| `sea-diagnostics analyze`, whole command"),
+            ("### Calibration payoff", "| torsional stiffness K_eq")):
+        assert heading in text and row in text, (heading, row)
+    assert "faults) |" in text  # a latency was measured
