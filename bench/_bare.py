@@ -4,6 +4,7 @@ same QoS and the same executor loop, and callbacks that only count. Prints the c
 import sys
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -24,9 +25,10 @@ def main():
         node.create_subscription(JointState, t, on_msg, qos)
     try:
         spin_until_shutdown(node)
-    except KeyboardInterrupt:
-        pass
-    print(count[0], flush=True)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # which of the two a SIGINT gives depends on who installed its handler first
+    finally:
+        print(count[0], flush=True)
     rclpy.try_shutdown()
     return 0
 

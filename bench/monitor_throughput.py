@@ -16,6 +16,7 @@ import json
 import math
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -217,7 +218,7 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
 
 
 LEVELS = {1: (1000.0, 2000.0, 3000.0), 7: (1000.0, 1500.0, 2000.0, 3000.0),
-          14: (500.0, 1000.0, 1500.0, 2000.0)}
+          14: (500.0, 1000.0, 1500.0, 2000.0, 3000.0)}
 
 
 def sustained(results, subject, joints, seconds):
@@ -225,10 +226,14 @@ def sustained(results, subject, joints, seconds):
     lost something (else the figure is a lower bound)."""
     rows = [r for r in results if r["subject"] == subject and r["joints"] == joints
             and not r["latency_ms"]]
-    ok = [r["offered"] / seconds for r in rows if r["delivered"] >= 0.9999
-          and r["monitor_losses"] == 0]
     if not rows:
         return None, False
+    levels = {}
+    for r in rows:  # a level counts only if every run of it lost nothing
+        ok = r["delivered"] >= 0.9999 and r["monitor_losses"] == 0
+        levels[r["rate_hz"]] = levels.get(r["rate_hz"], True) and ok
+    ok = [statistics.median(r["offered"] / seconds for r in rows if r["rate_hz"] == rate)
+          for rate, good in levels.items() if good]
     best = max(ok) if ok else 0.0
     saturated = any(r["offered"] / seconds > best for r in rows)
     return best, saturated
@@ -249,13 +254,15 @@ def measure(env, seconds, quick=False, trials=30, log=_log):
             for subject in ("bare", "monitor"):
                 if lost[subject]:
                     continue
-                r = run_one(subject, joints, rate, seconds, env)
-                results.append(r)
-                lost[subject] = r["delivered"] < 0.9999 or r["monitor_losses"] > 0
-                log(f"{subject:8s} {joints:2d} joints {rate:6.0f} Hz: offered {r['offered']:6d} "
-                    f"received {r['received']:6d} ({100 * r['delivered']:.2f} %), losses "
-                    f"{r['monitor_losses']}, CPU {r['cpu_us_per_msg']:.1f} us/msg "
-                    f"({100 * r['cpu_fraction']:.0f} % of a core), RSS {r['rss_mb']:.0f} MB")
+                # the 1 kHz level, whose costs the table reports, runs three times
+                for _ in range(3 if rate == 1000.0 and not quick else 1):
+                    r = run_one(subject, joints, rate, seconds, env)
+                    results.append(r)
+                    lost[subject] |= r["delivered"] < 0.9999 or r["monitor_losses"] > 0
+                    log(f"{subject:8s} {joints:2d} joints {rate:6.0f} Hz: offered "
+                        f"{r['offered']:6d} received {r['received']:6d} ({100 * r['delivered']:.2f} %), losses "
+                        f"{r['monitor_losses']}, CPU {r['cpu_us_per_msg']:.1f} us/msg "
+                        f"({100 * r['cpu_fraction']:.0f} % of a core), RSS {r['rss_mb']:.0f} MB")
     for joints in ((1,) if quick else (1, 7, 14)):
         n = 2 if quick else trials
         r = run_one("monitor", joints, 1000.0, 4.5 + 0.5 * n, env, latency=True)
@@ -275,14 +282,21 @@ def _rate(v, saturated):
 def table(results, seconds) -> str:
     """The markdown table of :func:`measure`'s results."""
     lines = ["| joints at 1 kHz | bare: sustained msg/s | monitor: sustained msg/s | ratio | "
-             "monitor at 1 kHz: delivered, CPU per message, share of a core, RSS | "
+             "monitor at 1 kHz (median of 3 runs): delivered, CPU per message, share of a "
+             "core, RSS | "
              "bare at 1 kHz: CPU per message | latency stamp -> flag: median / p99 [ms] | "
              "publication -> flag: median / p99 [ms] |", "|" + "---|" * 8]
     for joints in sorted({r["joints"] for r in results}):
         bare, bare_sat = sustained(results, "bare", joints, seconds)
         mon, mon_sat = sustained(results, "monitor", joints, seconds)
-        at1 = {r["subject"]: r for r in results if r["joints"] == joints
-               and r["rate_hz"] == 1000.0 and not r["latency_ms"]}
+        at1 = {}
+        for subject in ("bare", "monitor"):
+            runs = [r for r in results if r["subject"] == subject and r["joints"] == joints
+                    and r["rate_hz"] == 1000.0 and not r["latency_ms"]]
+            if runs:  # medians over the runs of the level; the worst delivery
+                at1[subject] = {k: statistics.median(r[k] for r in runs)
+                                for k in ("cpu_us_per_msg", "cpu_fraction", "rss_mb")}
+                at1[subject]["delivered"] = min(r["delivered"] for r in runs)
         lat = [r["latency_ms"] for r in results if r["joints"] == joints and r["latency_ms"]]
         lat = np.array(lat[0]) if lat else np.empty((0, 2))
         if bare and mon is not None and mon_sat:  # unknown while the monitor keeps up
