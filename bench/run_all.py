@@ -42,8 +42,9 @@ SECTIONS = (
      "after the fault's start. False alarms count every rise of a fault in healthy runs."),
     ("Offline analysis", "analyze_speed.py", ["--minutes", "15"],
      ["--minutes", "0.5", "--repeats", "1"],
-     "The whole `sea-diagnostics analyze` command on an MCAP recording of 7 joints at 1 kHz; "
-     "an hour takes four times the 15 min figure (the 1 h run is in the README)."),
+     "The whole `sea-diagnostics analyze` command on an MCAP recording of 7 joints at 1 kHz, "
+     "15 min of it; the README gives the measured full hour (under four times this, as the "
+     "start-up is paid once)."),
     ("Calibration payoff", "calibration_payoff.py", [], ["--quick"],
      "What `calibrate` on 60 s of healthy data changes on the paper's plant."),
 )

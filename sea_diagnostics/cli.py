@@ -76,8 +76,10 @@ def _write_atomically(out: Path, write) -> None:
     try:
         write(tmp)
         os.replace(tmp, out)
+    except OSError as exc:
+        raise ParameterError(f"{out}: cannot write: {exc.strerror}") from None
     finally:
-        if tmp.exists():
+        if tmp.is_file():
             tmp.unlink()
 
 

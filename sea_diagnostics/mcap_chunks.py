@@ -7,7 +7,8 @@ by the MCAP specification (https://mcap.dev/spec):
 
 * a Chunk record is ``opcode 0x06, u64 length, u64 start, u64 end, u64 uncompressed size,
   u32 crc, u32-prefixed compression, u64-prefixed records``;
-* after each chunk, one MessageIndex record per channel, ``opcode 0x07, u64 length,
+* after each chunk, one MessageIndex record per channel (a file without them, or without
+  chunk indexes, is read with the ``mcap`` reader instead), ``opcode 0x07, u64 length,
   u16 channel, u32 byte count, (u64 log time, u64 offset)*``, gives where each message of
   that channel starts in the uncompressed records;
 * a Message record is ``opcode 0x05, u64 length, u16 channel, u32 sequence, u64 log time,
@@ -58,8 +59,9 @@ def indexed_blocks(f, path, schema_name: str, topics, check_type):
         summary = make_reader(f).get_summary()
     except (McapError, EOFError, ValueError, struct.error, OSError):
         return None  # truncated or no footer: the stream reader reports what is wrong
-    if summary is None or not summary.chunk_indexes:
-        return None
+    if summary is None or not summary.chunk_indexes \
+            or any(not ci.message_index_offsets for ci in summary.chunk_indexes):
+        return None  # no chunk index, or chunks without message indexes
     wanted = {}
     for cid, ch in summary.channels.items():
         if ch.topic in topics:
@@ -133,6 +135,8 @@ class _ChunkReader:
             if not n:
                 break
             got += n
+        if got == size and reader.read(1):
+            raise ValueError(f"chunk decompresses to more than its {size} bytes")
         return out[:got]
 
 
@@ -161,6 +165,8 @@ def _take(records: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
 
 
 def _decode(records: np.ndarray, starts: np.ndarray, topic: str) -> list:
+    if starts.min() < 0 or starts.max() + _MESSAGE_HEADER > records.size:
+        raise ValueError("message index points outside its chunk")
     if (records[starts] != _MESSAGE).any():
         raise ValueError("message index points at no message")
     lengths = _take(records, starts + 1, 8).view("<u8")[:, 0].astype(np.int64)

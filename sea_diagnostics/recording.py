@@ -192,6 +192,8 @@ def encode_joint_states(stamps_ns: np.ndarray, names, fields: dict) -> np.ndarra
     ``fields`` maps field names to arrays of shape (k, len(names)).
     """
     k = stamps_ns.size
+    if k == 0:
+        return np.empty((0, 0), dtype=np.uint8)
     template = encode_joint_state(0, names, {f: v[0] for f, v in fields.items()})
     _, _, arrays, _ = joint_state_layout(template)
     out = np.tile(np.frombuffer(template, dtype=np.uint8), (k, 1))
@@ -311,13 +313,14 @@ def _sorted_unique(stamps: np.ndarray, columns: list) -> tuple:
 
 def _join_blocks(blocks, path) -> Recording:
     """Join message blocks per joint by header stamp; a stamp a topic lacks gives NaN."""
-    groups = {}  # (topic, names) -> blocks, in file order
+    groups = {}  # (topic, names, array sizes) -> blocks, in file order
     for blk in blocks:
-        groups.setdefault((blk.topic, blk.names), []).append(blk)
+        sizes = tuple(blk.fields[f].shape[1] for f in JOINT_STATE_FIELDS)
+        groups.setdefault((blk.topic, blk.names, sizes), []).append(blk)
     parts = {}  # (joint, signal) -> list of (stamps, values)
     joints = {}
     seen = set()
-    for (topic, names), group in groups.items():
+    for (topic, names, _), group in groups.items():
         seen.add(topic)
         fields = [(fld, sig) for tp, fld, sig in MCAP_FIELDS if tp == topic]
         stamps, columns = _sorted_unique(

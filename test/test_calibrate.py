@@ -302,3 +302,43 @@ def test_unknown_joint_missing_file_and_bad_options(healthy, tmp_path, capsys):
                     "600"], out, "identification cutoff must be > 0 and < 500 Hz")
     _fails(capsys, ["calibrate", good, "--out", str(out), "--max-relative-ci", "0"], out,
            "max_relative_ci must be > 0, got 0.0")
+
+
+def test_r2_is_relative_to_the_relation_even_with_fixed_parameters(healthy, tmp_path, capsys):
+    out = tmp_path / "j.yaml"
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L,
+                 "--fix", "k_eq,gear_ratio"]) == 0
+    table = capsys.readouterr().out
+    row = next(line for line in table.splitlines() if "| torsional_spring |" in line
+               and "R²" not in line)
+    r2 = float(row.split("|")[4])
+    # The paper's K_eq, 20 % low, leaves r1 = -0.2 tau_sea: a fit explaining part of the
+    # variance. Against the residual itself (the old bug) it came out at -8.9.
+    assert 0.3 < r2 < 0.9, row
+
+
+def test_a_held_out_residual_that_is_zero_throughout(healthy, tmp_path, capsys, monitor_params):
+    import yaml
+
+    rec = read_recording(healthy / "healthy.csv")
+    j = rec.joints["sea_joint"]
+    half = j.t.size // 2
+    signals = {k: v.copy() for k, v in j.signals.items()}
+    for k in ("theta_m", "theta_l", "tau_sea"):
+        signals[k][half:] = 0.0  # a frozen, zeroed bus: r1 = 0 exactly
+    path = tmp_path / "zero.csv"
+    write_csv(path, Recording({"sea_joint": JointRecord(t=j.t, signals=signals)}))
+    params = tmp_path / "torsional.yaml"
+    flat = dict(monitor_params, **{"sea_joint.constraints": ["torsional_spring"]})
+    from sea_diagnostics.config import nest
+    params.write_text(yaml.safe_dump({"sea_monitor": {"ros__parameters": nest(flat)}}))
+    out = tmp_path / "j.yaml"
+    _fails(capsys, ["calibrate", str(path), "--params", str(params), "--out", str(out)], out,
+           "zero.csv", "held-out torsional_spring residual is zero throughout")
+
+
+def test_calibrate_refuses_an_unwritable_output(healthy, tmp_path, capsys):
+    out = tmp_path / "missing" / "j.yaml"
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L]) == 2
+    err = capsys.readouterr().err
+    assert "j.yaml: cannot write: No such file or directory" in err and "Traceback" not in err

@@ -271,3 +271,71 @@ def test_repeated_and_out_of_order_stamps(tmp_path, compression):
     _assert_same(rec, _streamed(path))
     np.testing.assert_array_equal(rec.joints["a"].signals["theta_l"], [0, 1, 2, 99, 4, 5])
     assert (np.diff(rec.joints["a"].t) > 0).all()
+
+
+def test_chunks_without_message_indexes_and_varying_array_sizes(tmp_path):
+    # ros2 bag's noMessageIndex: chunk indexes but no message indexes -> the mcap reader path
+    from mcap.writer import IndexType
+    from mcap.writer import Writer as McapWriter
+
+    from sea_diagnostics.recording import (JOINT_STATE, JOINT_STATE_DEFINITION,
+                                           encode_joint_state)
+    path = tmp_path / "nomi.mcap"
+    with open(path, "wb") as f:
+        w = McapWriter(f, index_types=IndexType.CHUNK)
+        w.start("ros2", "test")
+        sid = w.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
+        cids = {}
+        for topic, ns, names, pos, vel, eff in _frames(50):
+            if topic == "/motor_states" and (ns // 10**6) % 2:
+                vel = []  # every other message without the velocity array
+            cid = cids.setdefault(topic, w.register_channel(topic, "cdr", sid))
+            w.add_message(cid, ns, encode_joint_state(ns, names, {
+                "position": pos, "velocity": vel, "effort": eff}), ns)
+        w.finish()
+    rec = read_mcap(path)
+    _assert_same(rec, _streamed(path))
+    a = rec.joints["a"]
+    assert a.t.size == 50 and np.isfinite(a.signals["dtheta_m"]).sum() == 25
+    # the same file through the bulk path (message indexes on) gives the same
+    path2 = tmp_path / "mi.mcap"
+    with open(path2, "wb") as f:
+        w = McapWriter(f)
+        w.start("ros2", "test")
+        sid = w.register_schema(JOINT_STATE, "ros2msg", JOINT_STATE_DEFINITION.encode())
+        cids = {}
+        for topic, ns, names, pos, vel, eff in _frames(50):
+            if topic == "/motor_states" and (ns // 10**6) % 2:
+                vel = []
+            cid = cids.setdefault(topic, w.register_channel(topic, "cdr", sid))
+            w.add_message(cid, ns, encode_joint_state(ns, names, {
+                "position": pos, "velocity": vel, "effort": eff}), ns)
+        w.finish()
+    _assert_same(read_mcap(path2), rec)
+
+
+def test_record_refuses_an_unwritable_output_and_writes_an_empty_recording(tmp_path, capsys):
+    assert main(["record", str(tmp_path / "no" / "r.mcap"), "--duration-s", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "r.mcap: cannot write: No such file or directory" in err and "Traceback" not in err
+    assert main(["record", str(tmp_path / "empty.mcap"), "--duration-s", "0"]) == 0
+    assert "1 joints x 0 samples" in capsys.readouterr().out
+
+
+def test_a_message_index_pointing_outside_its_chunk(tmp_path, recording):
+    import struct
+
+    from mcap.reader import make_reader
+    path = tmp_path / "r.mcap"
+    write_mcap(path, recording)
+    with open(path, "rb") as f:
+        ci = make_reader(f).get_summary().chunk_indexes[0]
+    at = next(iter(ci.message_index_offsets.values()))
+    data = bytearray(path.read_bytes())
+    # MessageIndex: opcode, u64 length, u16 channel, u32 byte count, then (time, offset) pairs
+    struct.pack_into("<Q", data, at + 15 + 8, 1 << 40)
+    bad = tmp_path / "badindex.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match=r"badindex\.mcap: not a readable MCAP file .*"
+                                             r"outside its chunk"):
+        read_mcap(bad)

@@ -157,8 +157,10 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
         if usable_s < options.min_fit_s:
             raise IdentificationError(
                 f"{sources}: joint {joint.name} has {usable_s:.1f} s of finite, gap-free data "
-                f"for the {c} model (stretches of at least {min_samples / fs:.2f} s count), at "
-                f"least {options.min_fit_s:g} s needed; record more healthy operation")
+                f"for the {c} model (stretches of at least {min_samples / fs:.2f} s count, in "
+                f"the first {1 - options.holdout_fraction:.0%} of each recording), at least "
+                f"{options.min_fit_s:g} s needed; record more healthy operation or hold out a "
+                f"smaller share")
         if c == "torsional_spring":
             fit = identify_torsional(stretches, svf, fixed)
         elif c == "joint_dynamics":
@@ -235,6 +237,10 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
             choices[c] = choose_threshold(r_seg, e_seg, fs, config.settings.filter_cutoff_hz,
                                           config.settings.filter_mode,
                                           options.false_alarms_per_hour, options.margin)
+            if not choices[c].threshold > 0.0:
+                raise IdentificationError(
+                    f"{sources}: joint {prior.name}: the held-out {c} residual is zero "
+                    f"throughout, so no threshold can be set from it; are the readings real?")
         thresholds = {c: _round_up(ch.threshold) for c, ch in choices.items()}
         joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds))
         results.append(JointCalibration(prior=prior, joint=joint, fits=fits,

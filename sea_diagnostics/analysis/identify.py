@@ -16,7 +16,8 @@ filtered on its own, and its first settling time is dropped.
 The confidence interval of each coefficient is from the Newey-West (Bartlett kernel)
 heteroscedasticity- and autocorrelation-consistent covariance, because the filtered fit
 residual is strongly correlated from sample to sample; derived parameters (``G_r``, ``K_T``)
-get theirs by the delta method. The intervals measure what the noise leaves uncertain; they
+get theirs by the delta method (``K_T``'s takes ``G_r`` as exact: its interval is some
+1e-5 relative). The intervals measure what the noise leaves uncertain; they
 do not cover a model that is wrong (Coulomb friction, say), which shows in the fit residual.
 """
 from __future__ import annotations
@@ -134,12 +135,14 @@ def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) 
     x : ndarray, shape (k, n)
         Signals needed.
     fs : float
-        Nominal sample rate [Hz]; stamps more than 1.5 periods apart break a stretch.
+        Nominal sample rate [Hz]; stamps more than 1.5 periods apart, repeated or going
+        backwards break a stretch.
     min_samples : int
         Shorter stretches are left out.
     """
     ok = np.isfinite(x).all(axis=0)
-    gap = np.rint(np.diff(t) * fs) > 1  # between sample k and k + 1
+    step = np.diff(t)
+    gap = (np.rint(step * fs) > 1) | (step <= 0.0)  # between sample k and k + 1; or backwards
     first = ok & np.concatenate([[True], ~ok[:-1] | gap])
     last = ok & np.concatenate([~ok[1:] | gap, [True]])
     return [slice(int(a), int(b)) for a, b in zip(np.flatnonzero(first),
@@ -259,7 +262,7 @@ def _derived(name, coef_names, coef, cov, func):
     return Estimate(name, float(value), Z95 * math.sqrt(var) if math.isfinite(var) else math.inf)
 
 
-def fit_relation(y: np.ndarray, columns: dict, params: dict) -> RelationFit:
+def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> RelationFit:
     """Fit ``y`` on ``columns`` and map coefficients to parameters.
 
     Parameters
@@ -268,14 +271,18 @@ def fit_relation(y: np.ndarray, columns: dict, params: dict) -> RelationFit:
         As for :func:`linear_fit`; an empty ``columns`` fits nothing.
     params : dict
         Parameter name -> function of the coefficient dict giving its value.
+    lhs : ndarray, optional
+        The relation's filtered left-hand side before fixed terms were moved into ``y``; R²
+        is relative to it. Default ``y``.
     """
+    lhs = y if lhs is None else lhs
     if not columns:
-        rms, r2 = _summarise(y, y)
+        rms, r2 = _summarise(lhs, y)
         return RelationFit({}, rms, r2, y.size, 0)
     coef, cov, residual, lag = linear_fit(y, columns)
     names = list(columns)
     estimates = {p: _derived(p, names, coef, cov, f) for p, f in params.items()}
-    rms, r2 = _summarise(y, residual)
+    rms, r2 = _summarise(lhs, residual)
     return RelationFit(estimates, rms, r2, y.size, lag)
 
 
@@ -285,13 +292,14 @@ def identify_torsional(stretches, svf, fixed: dict) -> RelationFit:
                                         for k in ("theta_m", "theta_l", "tau_sea")})
     y, th_m, th_l = f["tau_sea"], f["theta_m"], f["theta_l"]
     if "k_eq" in fixed and "gear_ratio" in fixed:
-        fit = fit_relation(y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}, {})
+        fit = fit_relation(y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}, {},
+                           lhs=y)
     elif "gear_ratio" in fixed:
         fit = fit_relation(y, {"k_eq": th_m / fixed["gear_ratio"] - th_l},
-                           {"k_eq": lambda c: c["k_eq"]})
+                           {"k_eq": lambda c: c["k_eq"]}, lhs=y)
     elif "k_eq" in fixed:
         fit = fit_relation(y + fixed["k_eq"] * th_l, {"c1": th_m},
-                           {"gear_ratio": lambda c: fixed["k_eq"] / c["c1"]})
+                           {"gear_ratio": lambda c: fixed["k_eq"] / c["c1"]}, lhs=y)
     else:
         fit = fit_relation(y, {"c1": th_m, "k_eq": -th_l},
                            {"k_eq": lambda c: c["k_eq"],
@@ -301,11 +309,12 @@ def identify_torsional(stretches, svf, fixed: dict) -> RelationFit:
 
 def _linear_relation(y, columns: dict, fixed: dict, scale: dict, names) -> RelationFit:
     """A relation linear in its parameters: ``y = sum_p (p * scale_p) columns[p]``."""
+    lhs = y
     for p in list(columns):
         if p in fixed:
             y = y - fixed[p] * scale.get(p, 1.0) * columns.pop(p)
     fit = fit_relation(y, columns, {p: (lambda c, p=p: c[p] / scale.get(p, 1.0))
-                                    for p in columns})
+                                    for p in columns}, lhs=lhs)
     return _with_fixed(fit, fixed, names)
 
 

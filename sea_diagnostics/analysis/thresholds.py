@@ -41,8 +41,8 @@ class ThresholdChoice:
         Largest ``e`` in the held-out data.
     mean, std : float
         Of the process ``z``.
-    crossings_per_hour_at_zero : float
-        ``nu0`` (one-sided) in 1/h.
+    crossings_per_hour_at_mean : float
+        ``nu0``, the up-crossing rate of the mean level, in 1/h.
     heldout_s : float
         Held-out time the statistics come from [s].
     """
@@ -52,7 +52,7 @@ class ThresholdChoice:
     peak: float
     mean: float
     std: float
-    crossings_per_hour_at_zero: float
+    crossings_per_hour_at_mean: float
     heldout_s: float
 
 
@@ -109,5 +109,5 @@ def choose_threshold(r_segments, e_segments, fs: float, cutoff_hz: float, filter
     rice, m, s, nu0 = rice_level(z, fs, rate_per_hour, two_sided)
     peak = float(max(np.max(e) for e in e_segments))
     return ThresholdChoice(threshold=max(rice, (1.0 + margin) * peak), rice=rice, peak=peak,
-                           mean=m, std=s, crossings_per_hour_at_zero=nu0,
+                           mean=m, std=s, crossings_per_hour_at_mean=nu0,
                            heldout_s=sum(e.size for e in e_segments) / fs)
