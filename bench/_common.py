@@ -30,7 +30,7 @@ def paper_configs():
     return sim, monitor
 
 
-def calibrated_monitor(margin=None, quiet=True):
+def calibrated_monitor(margin=None):
     """The monitor that ``sea-diagnostics calibrate`` fits to 60 s of healthy simulated data
     (``record`` with seed 1, then ``calibrate --fix inductance``), as a MonitorConfig."""
     import contextlib
@@ -39,8 +39,7 @@ def calibrated_monitor(margin=None, quiet=True):
     with tempfile.TemporaryDirectory() as tmp:
         rec, out = Path(tmp) / "healthy.mcap", Path(tmp) / "joints.yaml"
         extra = [] if margin is None else ["--margin", str(margin)]
-        sink = io.StringIO()
-        with contextlib.redirect_stdout(sink) if quiet else contextlib.nullcontext():
+        with contextlib.redirect_stdout(io.StringIO()):  # the benches print their own tables
             if cli(["record", str(rec), "--duration-s", "60", "--seed", "1"]) != 0:
                 raise RuntimeError("record failed")
             if cli(["calibrate", str(rec), "--out", str(out), "--fix", "inductance",

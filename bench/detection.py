@@ -112,7 +112,7 @@ def run(trials, hours, seed, out_path=None, healthy_s=HEALTHY_S) -> str:
             joints.append(random_joint(base, rng, FaultSpec(sensor, kind, start, mag)))
             starts.append(start)
             index.append(ci)
-    first, early, _, _ = run_batch(joints, root.spawn(len(joints)), monitors, TRIAL_S, starts)
+    first, _, _, _ = run_batch(joints, root.spawn(len(joints)), monitors, TRIAL_S, starts)
     index, starts = np.array(index), np.array(starts)
 
     lines = [f"Monte Carlo: {len(joints)} fault trials ({trials} per case, {TRIAL_S:g} s, "

@@ -28,7 +28,7 @@ from .analyze import joint_records
 from .identify import (RELATION_PARAMETERS, UNITS, IdentificationError, RelationFit,
                        StateVariableFilter, finite_stretches, identify_dynamics,
                        identify_electrical, identify_torsional)
-from .thresholds import ThresholdChoice, choose_threshold
+from .thresholds import choose_threshold
 
 ALLOWED_ZERO = ("damping", "inductance")
 """Parameters that may be 0; the others must be > 0."""
