@@ -15,7 +15,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(PY) -m sea_diagnostics.cli demo --out results
+	$(PY) -m sea_diagnostics demo --out results
 
 test: $(STAMP)
 	$(PY) -m pytest -q test

@@ -25,7 +25,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "sea-diagnostics = sea_diagnostics.cli:main",
+            "sea-diagnostics = sea_diagnostics.app.cli:main",
             "monitor = sea_diagnostics.nodes.monitor_node:main",
             "simulator = sea_diagnostics.nodes.simulator_node:main",
         ],

@@ -8,7 +8,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from sea_diagnostics.nodes.conversions import TOPICS
+from sea_diagnostics.io.topics import TOPICS
 from sea_diagnostics.nodes.spinning import spin_until_shutdown
 
 

@@ -11,12 +11,12 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from sea_diagnostics.cli import main as cli  # noqa: E402
-from sea_diagnostics.config import load_node_parameters  # noqa: E402
-from sea_diagnostics.monitor import JointMonitor  # noqa: E402
-from sea_diagnostics.params import MonitorConfig  # noqa: E402
-from sea_diagnostics.sensors import SensorSpec  # noqa: E402
-from sea_diagnostics.simulation import BatchSimulation, SimulationConfig  # noqa: E402
+from sea_diagnostics.app.cli import main as cli  # noqa: E402
+from sea_diagnostics.io.param_files import load_node_parameters  # noqa: E402
+from sea_diagnostics.core.monitor import JointMonitor  # noqa: E402
+from sea_diagnostics.core.params import MonitorConfig  # noqa: E402
+from sea_diagnostics.sim.sensors import SensorSpec  # noqa: E402
+from sea_diagnostics.sim.simulation import BatchSimulation, SimulationConfig  # noqa: E402
 
 CONFIG = ROOT / "config"
 
@@ -88,7 +88,7 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
     counted_s : float
         Time per member after the longest warm-up [s].
     """
-    from sea_diagnostics.detector import Level
+    from sea_diagnostics.core.detector import Level
 
     unlatched = [dataclasses.replace(m, settings=dataclasses.replace(m.settings,
                                                                      latch_faults=False))

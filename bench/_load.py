@@ -16,7 +16,8 @@ import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from sea_diagnostics.nodes.conversions import TOPICS, joint_state_messages, ns_to_stamp
+from sea_diagnostics.io.topics import TOPICS
+from sea_diagnostics.nodes.conversions import joint_state_messages, ns_to_stamp
 
 
 def main():

@@ -25,10 +25,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from sea_diagnostics.analysis.analyze import analyze  # noqa: E402
-from sea_diagnostics.config import load_node_parameters  # noqa: E402
-from sea_diagnostics.params import MonitorConfig  # noqa: E402
-from sea_diagnostics.recording import JointRecord, Recording, read_mcap, write_mcap  # noqa: E402
-from sea_diagnostics.simulation import BatchSimulation, SimulationConfig  # noqa: E402
+from sea_diagnostics.io.param_files import load_node_parameters  # noqa: E402
+from sea_diagnostics.core.params import MonitorConfig  # noqa: E402
+from sea_diagnostics.io.mcap_files import read_mcap, write_mcap  # noqa: E402
+from sea_diagnostics.io.recording import JointRecord, Recording  # noqa: E402
+from sea_diagnostics.sim.simulation import BatchSimulation, SimulationConfig  # noqa: E402
 
 JOINTS = [f"joint{k}" for k in range(1, 8)]
 
@@ -74,7 +75,7 @@ def main() -> int:
         size_mb = mcap.stat().st_size / 1e6
         print(f"built {mcap}: 7 joints x {n} samples, {5 * n} messages, {size_mb:.0f} MB, "
               f"written in {write_s:.0f} s", file=sys.stderr, flush=True)
-        cmd = [sys.executable, "-m", "sea_diagnostics.cli", "analyze", str(mcap),
+        cmd = [sys.executable, "-m", "sea_diagnostics.app.cli", "analyze", str(mcap),
                "--params", str(params)]
         import resource
         walls = []

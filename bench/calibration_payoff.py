@@ -20,8 +20,8 @@ import time
 import numpy as np
 
 from _common import calibrated_monitor, paper_configs, random_joint, run_batch
-from sea_diagnostics.faults import FaultSpec
-from sea_diagnostics.scenarios import Scenario, run_scenario
+from sea_diagnostics.sim.faults import FaultSpec
+from sea_diagnostics.analysis.scenarios import Scenario, run_scenario
 
 
 def smallest_bias(sim, monitor, sign, constraint="torsional_spring", start_s=5.0,

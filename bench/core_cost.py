@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 from _common import paper_configs
-from sea_diagnostics.monitor import JointMonitor
-from sea_diagnostics.simulation import BatchSimulation
+from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.sim.simulation import BatchSimulation
 
 JOINTS = 7
 

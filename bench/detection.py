@@ -26,9 +26,9 @@ from types import MappingProxyType
 import numpy as np
 
 from _common import calibrated_monitor, paper_configs, random_joint, run_batch
-from sea_diagnostics.faults import FaultSpec
-from sea_diagnostics.monitor import JointMonitor
-from sea_diagnostics.signals import SENSORS, UNITS
+from sea_diagnostics.sim.faults import FaultSpec
+from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.core.signals import SENSORS, UNITS
 
 BIAS = {  # a grid per sensor, from below the calibrated reach to above the paper's
     "theta_m": (0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5),

@@ -14,9 +14,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from sea_diagnostics.config import load_node_parameters  # noqa: E402
-from sea_diagnostics.faults import FaultSpec  # noqa: E402
-from sea_diagnostics.simulation import Simulation, SimulationConfig  # noqa: E402
+from sea_diagnostics.io.param_files import load_node_parameters  # noqa: E402
+from sea_diagnostics.sim.faults import FaultSpec  # noqa: E402
+from sea_diagnostics.sim.simulation import Simulation, SimulationConfig  # noqa: E402
 
 
 def main() -> int:

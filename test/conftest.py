@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from sea_diagnostics.config import load_node_parameters
-from sea_diagnostics.params import MonitorConfig
-from sea_diagnostics.scenarios import load_scenarios
-from sea_diagnostics.simulation import SimulationConfig
+from sea_diagnostics.io.param_files import load_node_parameters
+from sea_diagnostics.core.params import MonitorConfig
+from sea_diagnostics.analysis.scenarios import load_scenarios
+from sea_diagnostics.sim.simulation import SimulationConfig
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 

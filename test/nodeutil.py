@@ -10,7 +10,8 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from rosutil import spin_until
-from sea_diagnostics.nodes.conversions import TOPICS, joint_state_messages, ns_to_stamp
+from sea_diagnostics.io.topics import TOPICS
+from sea_diagnostics.nodes.conversions import joint_state_messages, ns_to_stamp
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 MONITOR_YAML = str(CONFIG / "paper_monitor.yaml")

@@ -7,9 +7,10 @@ import pytest
 import yaml
 
 from sea_diagnostics.analysis.analyze import analyze
-from sea_diagnostics.cli import main
-from sea_diagnostics.monitor import JointMonitor
-from sea_diagnostics.recording import RecordingError, read_recording
+from sea_diagnostics.app.cli import main
+from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.io.formats import read_recording
+from sea_diagnostics.io.recording import RecordingError
 
 from conftest import CONFIG
 
@@ -68,7 +69,7 @@ def test_unknown_and_missing_joints_are_clear_errors(files, tmp_path, capsys):
 
 
 def test_missing_joint_and_signal(monitor_config):
-    from sea_diagnostics.recording import JointRecord, Recording
+    from sea_diagnostics.io.recording import JointRecord, Recording
     with pytest.raises(RecordingError, match=r"r: joint sea_joint of the parameters is not in "
                                              r"the recording"):
         analyze(Recording({}), monitor_config, source="r")

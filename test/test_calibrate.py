@@ -10,11 +10,13 @@ from nodeutil import SIMULATOR_YAML, Listener, kv, status_name
 from rosutil import ros_context, spin_until
 from sea_diagnostics.analysis import identify as ident
 from sea_diagnostics.analysis.thresholds import choose_threshold, rice_level
-from sea_diagnostics.cli import main
-from sea_diagnostics.config import load_node_parameters
-from sea_diagnostics.filters import SosFilter, butter_lowpass_sos
-from sea_diagnostics.params import CONSTRAINTS, MonitorConfig
-from sea_diagnostics.recording import JointRecord, Recording, read_recording, write_csv
+from sea_diagnostics.app.cli import main
+from sea_diagnostics.io.param_files import load_node_parameters
+from sea_diagnostics.core.filters import SosFilter, butter_lowpass_sos
+from sea_diagnostics.core.params import CONSTRAINTS, MonitorConfig
+from sea_diagnostics.io.csv_files import write_csv
+from sea_diagnostics.io.formats import read_recording
+from sea_diagnostics.io.recording import JointRecord, Recording
 
 PARAMS = str(CONFIG / "paper_monitor.yaml")
 FIX_L = ["--fix", "inductance"]  # 60 s of slow motion cannot identify L (tested below)
@@ -330,7 +332,7 @@ def test_a_held_out_residual_that_is_zero_throughout(healthy, tmp_path, capsys, 
     write_csv(path, Recording({"sea_joint": JointRecord(t=j.t, signals=signals)}))
     params = tmp_path / "torsional.yaml"
     flat = dict(monitor_params, **{"sea_joint.constraints": ["torsional_spring"]})
-    from sea_diagnostics.config import nest
+    from sea_diagnostics.io.param_files import nest
     params.write_text(yaml.safe_dump({"sea_monitor": {"ros__parameters": nest(flat)}}))
     out = tmp_path / "j.yaml"
     _fails(capsys, ["calibrate", str(path), "--params", str(params), "--out", str(out)], out,

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from sea_diagnostics.cli import main
-from sea_diagnostics.params import ParameterError
-from sea_diagnostics.scenarios import load_scenarios
+from sea_diagnostics.app.cli import main
+from sea_diagnostics.core.validation import ParameterError
+from sea_diagnostics.analysis.scenarios import load_scenarios
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 
@@ -35,7 +35,7 @@ def test_bad_config_is_a_clear_message_and_exit_2(tmp_path, capsys):
 
 
 def test_missing_config_dir_is_a_clear_message(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "sea_diagnostics.cli", "demo", "--config-dir",
+    proc = subprocess.run([sys.executable, "-m", "sea_diagnostics.app.cli", "demo", "--config-dir",
                            str(tmp_path / "none")], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "paper_monitor.yaml: cannot read parameter file" in proc.stderr
@@ -43,7 +43,7 @@ def test_missing_config_dir_is_a_clear_message(tmp_path):
 
 
 def test_help_explains_the_demo():
-    proc = subprocess.run([sys.executable, "-m", "sea_diagnostics.cli", "demo", "--help"],
+    proc = subprocess.run([sys.executable, "-m", "sea_diagnostics.app.cli", "demo", "--help"],
                           capture_output=True, text=True)
     assert proc.returncode == 0
     assert "paper_scenarios.yaml" in proc.stdout

@@ -48,8 +48,8 @@ def test_ament_index_resolves_the_installed_package(install):
             "get_package_share_directory\n"
             "print(get_package_prefix('sea_diagnostics'))\n"
             "print(get_package_share_directory('sea_diagnostics'))\n"
-            "from sea_diagnostics.cli import default_config_dir\n"
-            "print(default_config_dir())\n")
+            "from sea_diagnostics.io.package_files import config_dir\n"
+            "print(config_dir())\n")
     proc = subprocess.run([sys.executable, "-c", code], env=installed_env(install),
                           capture_output=True, text=True, cwd="/")
     assert proc.returncode == 0, proc.stderr

@@ -1,8 +1,8 @@
 """Reading ROS 2 parameter files."""
 import pytest
 
-from sea_diagnostics.config import load_node_parameters
-from sea_diagnostics.params import ParameterError
+from sea_diagnostics.io.param_files import load_node_parameters
+from sea_diagnostics.core.validation import ParameterError
 
 
 def test_wildcard_then_node_section_merged_per_parameter(tmp_path):

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from sea_diagnostics.constraints import ElectricalMotor, JointDynamics, TorsionalSpring
-from sea_diagnostics.params import MonitorSettings
+from sea_diagnostics.core.constraints import ElectricalMotor, JointDynamics, TorsionalSpring
+from sea_diagnostics.core.params import MonitorSettings
 
 FS = 1000.0
 T = np.arange(0, 6.0, 1 / FS)
@@ -116,7 +116,7 @@ def test_reset_restarts_generators_in_steady_state(joint):
                    (ElectricalMotor, electrical_signals(joint))):
         g = cls(joint, settings)
         g.residual(x)
-        g.reset()
+        g.restart()
         held = {k: np.full(100, v[-1]) for k, v in x.items()}
         r = g.residual(held)
         assert np.ptp(r) < 1e-9  # constant input from a fresh steady state: constant output

@@ -3,9 +3,9 @@ from pathlib import Path
 
 import pytest
 
-from sea_diagnostics.faults import FaultSpec
+from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.nodes.demo import free_domains, run_scenario_nodes
-from sea_diagnostics.scenarios import Scenario, run_scenario
+from sea_diagnostics.analysis.scenarios import Scenario, run_scenario
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from sea_diagnostics.detector import Detector, Level
+from sea_diagnostics.core.detector import Detector, Level
 
 FS = 1000.0
 
@@ -37,16 +37,16 @@ def test_levels_ok_warn_fault_and_warmup():
 def test_latched_fault_stays_and_reset_is_refused_while_violated():
     det = Detector(10.0, 0.8, 0.0, latch=True, warmup_s=0.0)
     run(det, [1, 11, 12])
-    ok, why = det.reset()
+    ok, why = det.clear_fault()
     assert not ok and why == "filtered residual 12 still above threshold 10"
     d = run(det, [1, 1], t0=0.003)
     assert d.fault.all()  # latched
-    ok, why = det.reset()
+    ok, why = det.clear_fault()
     assert ok and why == "fault cleared"
     assert math.isnan(det.state.detection_s) and math.isnan(det.state.peak)
     d = run(det, [1, 1], t0=0.005)
     assert not d.fault.any()
-    assert det.reset() == (True, "no fault latched")
+    assert det.clear_fault() == (True, "no fault latched")
 
 
 def test_unlatched_fault_follows_the_residual():
@@ -83,7 +83,7 @@ def test_invalid_inputs_fault_even_in_warmup_and_block_reset():
     assert list(d.fault) == [False, True, True]
     assert list(d.level) == [Level.WARMUP, Level.FAULT, Level.FAULT]
     run(det, [np.nan], invalid=[True], t0=0.003)
-    assert det.reset() == (False, "inputs still invalid (non-finite readings)")
+    assert det.clear_fault() == (False, "inputs still invalid (non-finite readings)")
 
 
 def test_restart_forgets_latched_fault_and_starts_a_new_warmup():
@@ -122,11 +122,11 @@ def test_reset_is_refused_while_warming_up_or_over_threshold_in_warmup():
     det = Detector(10.0, 0.8, 0.0, latch=True, warmup_s=0.0)
     run(det, [1, 20])
     assert det.state.latched
-    det.rewind()  # e.g. stamps restarted: a new warm-up begins at the next sample
+    det.restart_warmup()  # e.g. stamps restarted: a new warm-up begins at the next sample
     det.warmup_s = 1.0
     run(det, [1.0, 1.0], t0=5.0)
-    assert det.reset() == (False, "still warming up; the fault can be reset once decisions "
+    assert det.clear_fault() == (False, "still warming up; the fault can be reset once decisions "
                                   "resume")
     run(det, [15.0], t0=5.002)
-    ok, why = det.reset()
+    ok, why = det.clear_fault()
     assert not ok and "still above threshold" in why

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from sea_diagnostics.faults import FaultInjector, FaultSpec
+from sea_diagnostics.sim.faults import FaultInjector, FaultSpec
 
 T = np.arange(10) / 10.0  # 0.0 .. 0.9 s
 Y = np.linspace(1.0, 2.0, 10)

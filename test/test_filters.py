@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from sea_diagnostics.filters import (SosFilter, butter_lowpass_sos, differentiator_sos,
+from sea_diagnostics.core.filters import (SosFilter, butter_lowpass_sos, differentiator_sos,
                                      first_order_lowpass_sos, settling_time_s, tustin_sos)
 
 FS = 1000.0
@@ -74,7 +74,7 @@ def test_chunked_filtering_equals_one_pass():
 def test_reset_restarts_in_steady_state():
     f = SosFilter(butter_lowpass_sos(5.0, FS))
     f.process(np.zeros(10))
-    f.reset()
+    f.restart()
     assert f.process(np.array([3.0]))[0] == pytest.approx(3.0, rel=1e-12)
     assert f.process(np.zeros(0)).size == 0
 

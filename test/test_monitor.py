@@ -4,10 +4,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sea_diagnostics.detector import Level
-from sea_diagnostics.faults import FaultSpec
-from sea_diagnostics.monitor import ChannelOutput, JointMonitor
-from sea_diagnostics.simulation import Simulation
+from sea_diagnostics.core.detector import Level
+from sea_diagnostics.sim.faults import FaultSpec
+from sea_diagnostics.core.monitor import ChannelOutput, JointMonitor
+from sea_diagnostics.sim.simulation import Simulation
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def recording(simulator_config):
     gap = js.advance(100)
     js.set_fault(FaultSpec("none"))
     rest = js.advance(1400)
-    from sea_diagnostics.simulation import SimChunk
+    from sea_diagnostics.sim.simulation import SimChunk
     return SimChunk.concatenate([first, gap, rest])
 
 
@@ -78,7 +78,7 @@ def test_nan_reading_faults_the_constraints_that_read_it(monitor_config, simulat
         assert np.isnan(out[c].r[gap]).all() and np.isnan(out[c].e[gap]).all()
         assert jm.channels[c].state.detection_s == pytest.approx(2.0)
     assert not out["electrical_motor"].fault.any()
-    ok, why = jm.reset_faults()
+    ok, why = jm.clear_faults()
     assert not ok
     assert "sea_joint/torsional_spring: inputs still invalid" in why
     assert "sea_joint/joint_dynamics: inputs still invalid" in why

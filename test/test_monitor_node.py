@@ -12,7 +12,8 @@ from nodeutil import (MONITOR_YAML, SIMULATOR_YAML, Listener, kv, status_name)
 from rosutil import ros_context, spin_until
 from sea_diagnostics.nodes.monitor_node import MonitorNode
 from sea_diagnostics.nodes.simulator_node import SimulatorNode
-from sea_diagnostics.params import CONSTRAINTS, ParameterError
+from sea_diagnostics.core.params import CONSTRAINTS
+from sea_diagnostics.core.validation import ParameterError
 
 J = "sea_joint"
 
@@ -176,9 +177,14 @@ def test_runtime_change_refused_with_reason_or_applied_to_that_joint_only(tmp_pa
         (monitor,) = start(ctx, ex, sim=False)
         try:
             before = dict(monitor.supervisors)
+            # Outside the descriptor's range: rclpy refuses it before the node's validation.
             r = monitor.set_parameters([Parameter("elbow.k_eq", value=-3.0)])[0]
             assert not r.successful
-            assert r.reason == "elbow.k_eq must be > 0 N·m/rad, got -3.0"
+            assert r.reason == "Parameter elbow.k_eq out of range Min: 0.0, Max: inf, value: -3.0"
+            # The range's edge, which "> 0" excludes: the node's validation refuses it.
+            r = monitor.set_parameters([Parameter("elbow.k_eq", value=0.0)])[0]
+            assert not r.successful
+            assert r.reason == "elbow.k_eq must be > 0 N·m/rad, got 0.0"
             assert monitor.get_parameter("elbow.k_eq").value == pytest.approx(4583.662361)
             assert monitor.supervisors == before
             r = monitor.set_parameters([Parameter("filter.mode", value="median")])[0]

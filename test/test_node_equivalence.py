@@ -9,12 +9,12 @@ from sensor_msgs.msg import JointState
 from nodeutil import MONITOR_YAML, Feeder, Listener, kv, status_name
 from rosutil import ros_context, spin_until
 from sea_diagnostics.analysis.analyze import analyze
-from sea_diagnostics.cli import main
-from sea_diagnostics.config import load_node_parameters
+from sea_diagnostics.app.cli import main
+from sea_diagnostics.io.param_files import load_node_parameters
 from sea_diagnostics.nodes.monitor_node import MonitorNode
-from sea_diagnostics.params import MonitorConfig
-from sea_diagnostics.recording import read_recording
-from sea_diagnostics.signals import SIGNALS
+from sea_diagnostics.core.params import MonitorConfig
+from sea_diagnostics.io.formats import read_recording
+from sea_diagnostics.core.signals import SIGNALS
 
 J = "sea_joint"
 

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from sea_diagnostics.params import (CONSTRAINTS, JointParams, MonitorConfig, MonitorSettings,
-                                    ParameterError, split_prefix)
+from sea_diagnostics.core.params import CONSTRAINTS, JointParams, MonitorConfig, MonitorSettings
+from sea_diagnostics.core.validation import ParameterError, split_prefix
 
 
 def joint_section(monitor_params):

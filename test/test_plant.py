@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from sea_diagnostics.params import ParameterError
-from sea_diagnostics.plant import PlantParams, SeaPlant, Trajectory
-from sea_diagnostics.simulation import (JointSimConfig, SimChunk, Simulation, SimulationConfig)
+from sea_diagnostics.core.validation import ParameterError
+from sea_diagnostics.sim.plant import PlantParams, SeaPlant, Trajectory
+from sea_diagnostics.sim.simulation import (JointSimConfig, SimChunk, Simulation, SimulationConfig)
 
 
 def test_paper_spring_in_si_units():
@@ -156,7 +156,7 @@ def test_batch_members_equal_single_plants():
     # (a 2 V limit) so that the anti-windup branch is exercised in both forms of the loop.
     import dataclasses
 
-    from sea_diagnostics.plant import SeaPlantBatch
+    from sea_diagnostics.sim.plant import SeaPlantBatch
     members = [
         (PlantParams(), Trajectory()),
         (dataclasses.replace(PlantParams(), gravity_torque=25.0, load_inertia=0.9),
@@ -180,8 +180,8 @@ def test_batch_members_equal_single_plants():
 def test_batch_simulation_members_equal_joint_simulations(simulator_config):
     import dataclasses
 
-    from sea_diagnostics.faults import FaultSpec
-    from sea_diagnostics.simulation import BatchSimulation, JointSimulation
+    from sea_diagnostics.sim.faults import FaultSpec
+    from sea_diagnostics.sim.simulation import BatchSimulation, JointSimulation
     base = simulator_config.joints[0]
     configs = [base,
                dataclasses.replace(base, fault=FaultSpec("tau_sea", "noise", 0.3, 2.0)),

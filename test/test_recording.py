@@ -4,12 +4,14 @@ import re
 import numpy as np
 import pytest
 
-from sea_diagnostics.cli import main
-from sea_diagnostics.faults import FaultSpec
-from sea_diagnostics.monitor import JointMonitor
-from sea_diagnostics.recording import (JointRecord, Recording, RecordingError, read_csv,
-                                       read_mcap, read_recording, write_csv, write_mcap)
-from sea_diagnostics.simulation import Simulation
+from sea_diagnostics.app.cli import main
+from sea_diagnostics.sim.faults import FaultSpec
+from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.io.csv_files import read_csv, write_csv
+from sea_diagnostics.io.formats import read_recording
+from sea_diagnostics.io.mcap_files import read_mcap, write_mcap
+from sea_diagnostics.io.recording import JointRecord, Recording, RecordingError
+from sea_diagnostics.sim.simulation import Simulation
 
 
 @pytest.fixture(scope="module")
@@ -119,8 +121,7 @@ def test_fast_decoder_agrees_with_the_generic_one(tmp_path, frame_id, names, vel
     from mcap_ros2.decoder import DecoderFactory
     from mcap_ros2.writer import Writer
 
-    from sea_diagnostics.recording import (JOINT_STATE, JOINT_STATE_DEFINITION,
-                                           decode_joint_state)
+    from sea_diagnostics.io.cdr import JOINT_STATE, JOINT_STATE_DEFINITION, decode_joint_state
     path = tmp_path / "m.mcap"
     n = len(names)
     with open(path, "wb") as f:
@@ -145,7 +146,7 @@ def test_fast_decoder_agrees_with_the_generic_one(tmp_path, frame_id, names, vel
 
 
 def _streamed(path):
-    from sea_diagnostics.recording import _join_blocks, _streamed_blocks
+    from sea_diagnostics.io.mcap_files import _join_blocks, _streamed_blocks
     with open(path, "rb") as f:
         return _join_blocks(list(_streamed_blocks(f, path)), path)
 
@@ -186,8 +187,7 @@ def _write_ros2(path, frames, compression):
     from mcap.writer import Writer as McapWriter
     from mcap_ros2.writer import Writer
 
-    from sea_diagnostics.recording import (JOINT_STATE, JOINT_STATE_DEFINITION,
-                                           encode_joint_state)
+    from sea_diagnostics.io.cdr import JOINT_STATE, JOINT_STATE_DEFINITION, encode_joint_state
     with open(path, "wb") as f:
         if compression is None:
             w = McapWriter(f, use_chunking=False)
@@ -278,8 +278,7 @@ def test_chunks_without_message_indexes_and_varying_array_sizes(tmp_path):
     from mcap.writer import IndexType
     from mcap.writer import Writer as McapWriter
 
-    from sea_diagnostics.recording import (JOINT_STATE, JOINT_STATE_DEFINITION,
-                                           encode_joint_state)
+    from sea_diagnostics.io.cdr import JOINT_STATE, JOINT_STATE_DEFINITION, encode_joint_state
     path = tmp_path / "nomi.mcap"
     with open(path, "wb") as f:
         w = McapWriter(f, index_types=IndexType.CHUNK)

@@ -10,13 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from sea_diagnostics.detector import Level
-from sea_diagnostics.faults import FaultSpec
-from sea_diagnostics.monitor import JointMonitor
-from sea_diagnostics.params import CONSTRAINTS
-from sea_diagnostics.plant import Trajectory
-from sea_diagnostics.scenarios import Scenario, run_scenario
-from sea_diagnostics.simulation import Simulation
+from sea_diagnostics.core.detector import Level
+from sea_diagnostics.sim.faults import FaultSpec
+from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.core.params import CONSTRAINTS
+from sea_diagnostics.sim.plant import Trajectory
+from sea_diagnostics.analysis.scenarios import Scenario, run_scenario
+from sea_diagnostics.sim.simulation import Simulation
 
 
 @pytest.fixture(scope="module")

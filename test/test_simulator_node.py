@@ -8,9 +8,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from rosutil import ros_context, spin_until
-from sea_diagnostics.nodes.conversions import TOPICS, stamp_to_s
+from sea_diagnostics.io.topics import TOPICS
+from sea_diagnostics.nodes.conversions import stamp_to_s
 from sea_diagnostics.nodes.simulator_node import SimulatorNode
-from sea_diagnostics.params import ParameterError
+from sea_diagnostics.core.validation import ParameterError
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 PARAMS = str(CONFIG / "paper_simulator.yaml")

@@ -1,7 +1,7 @@
 """JointSupervisor: freshness only from readings the joiner took; never-received is stale."""
 import pytest
 
-from sea_diagnostics.supervisor import Health, JointSupervisor
+from sea_diagnostics.online.supervisor import Health, JointSupervisor
 
 
 @pytest.fixture()

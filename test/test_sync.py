@@ -1,7 +1,7 @@
 """Joining a joint's readings from several topics by stamp."""
 import pytest
 
-from sea_diagnostics.sync import StampJoiner
+from sea_diagnostics.online.sync import StampJoiner
 
 SIGNALS = ("theta_m", "theta_l", "tau_sea")
 

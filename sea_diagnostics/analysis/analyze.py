@@ -1,6 +1,6 @@
 """``analyze``: the monitor's pipeline over a recording, in batch.
 
-The same :class:`~sea_diagnostics.monitor.JointMonitor` the node runs sample by sample processes
+The same :class:`~sea_diagnostics.core.monitor.JointMonitor` the node runs sample by sample processes
 each joint's whole recording at once (streaming and batch are one algorithm, tested equal).
 """
 from __future__ import annotations
@@ -10,10 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..detector import Level
-from ..monitor import JointMonitor
-from ..params import RESIDUAL_UNITS, MonitorConfig
-from ..recording import Recording, RecordingError
+from ..core.detector import Level
+from ..core.monitor import JointMonitor
+from ..core.params import RESIDUAL_UNITS, MonitorConfig
+from ..io.recording import Recording, RecordingError
+
+__all__ = ["ConstraintReport", "analyze", "format_reports", "joint_records"]
 
 
 @dataclass

@@ -21,18 +21,18 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..detector import Level
-from ..monitor import JointMonitor
-from ..params import CONSTRAINTS, RESIDUAL_UNITS, JointParams, MonitorConfig, ParameterError
+from ..core.detector import Level
+from ..core.monitor import JointMonitor
+from ..core.params import CONSTRAINTS, RESIDUAL_UNITS, JointParams, MonitorConfig
+from ..core.validation import ParameterError
 from .analyze import joint_records
-from .identify import (RELATION_PARAMETERS, UNITS, IdentificationError, RelationFit,
-                       StateVariableFilter, finite_stretches, identify_dynamics,
+from .identify import (ALLOWED_ZERO, RELATION_PARAMETERS, UNITS, IdentificationError,
+                       RelationFit, StateVariableFilter, finite_stretches, identify_dynamics,
                        identify_electrical, identify_torsional)
 from .thresholds import choose_threshold
 
-ALLOWED_ZERO = ("damping", "inductance")
-"""Parameters that may be 0; the others must be > 0."""
-
+__all__ = ["CalibrationOptions", "JointCalibration", "calibrate", "calibrated_parameters",
+           "format_calibration"]
 
 @dataclass(frozen=True)
 class CalibrationOptions:

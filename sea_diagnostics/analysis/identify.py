@@ -24,18 +24,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 from scipy import signal
 
-from ..filters import SosFilter, settling_time_s, tustin_sos
+from ..core.filters import SosFilter, settling_time_s, tustin_sos
+from ..core.gaps import is_gap
+from ..core.params import JointParams
+from ..core.spec import params_of
+
+__all__ = ["Estimate", "IdentificationError", "RELATION_PARAMETERS", "RelationFit",
+           "StateVariableFilter", "UNITS", "Z95", "filtered_terms", "finite_stretches",
+           "fit_relation", "identify_dynamics", "identify_electrical", "identify_torsional",
+           "linear_fit"]
 
 Z95 = 1.959963984540054
 """Two-sided 95 % quantile of the standard normal distribution."""
-
-UNITS = {"k_eq": "N·m/rad", "gear_ratio": "", "inertia": "kg·m²", "damping": "N·m·s/rad",
-         "k_t": "N·m/A", "resistance": "Ω", "inductance": "H", "k_e": "V·s/rad"}
-"""Unit of each identifiable joint parameter."""
 
 RELATION_PARAMETERS = {
     "torsional_spring": ("k_eq", "gear_ratio"),
@@ -43,6 +48,12 @@ RELATION_PARAMETERS = {
     "electrical_motor": ("resistance", "inductance", "k_e"),
 }
 """The parameters each constraint's relation identifies."""
+
+_JOINT = {p.key: p for p in params_of(JointParams)}
+UNITS = MappingProxyType({k: _JOINT[k].unit for ps in RELATION_PARAMETERS.values() for k in ps})
+"""Unit of each identifiable joint parameter, from its definition."""
+ALLOWED_ZERO = tuple(k for k in UNITS if _JOINT[k].low_inclusive)
+"""Identifiable parameters that may be 0 (``>= 0``); the others must be > 0."""
 
 
 class IdentificationError(ValueError):
@@ -135,14 +146,14 @@ def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) 
     x : ndarray, shape (k, n)
         Signals needed.
     fs : float
-        Nominal sample rate [Hz]; stamps more than 1.5 periods apart, repeated or going
-        backwards break a stretch.
+        Nominal sample rate [Hz]; a gap (:mod:`~sea_diagnostics.core.gaps`), a repeated stamp
+        or one going backwards breaks a stretch.
     min_samples : int
         Shorter stretches are left out.
     """
     ok = np.isfinite(x).all(axis=0)
     step = np.diff(t)
-    gap = (np.rint(step * fs) > 1) | (step <= 0.0)  # between sample k and k + 1; or backwards
+    gap = is_gap(step, fs) | (step <= 0.0)  # between sample k and k + 1; or backwards
     first = ok & np.concatenate([[True], ~ok[:-1] | gap])
     last = ok & np.concatenate([~ok[1:] | gap, [True]])
     return [slice(int(a), int(b)) for a, b in zip(np.flatnonzero(first),

@@ -24,7 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..filters import SosFilter, butter_lowpass_sos
+from ..core.filters import SosFilter, butter_lowpass_sos
+
+__all__ = ["ThresholdChoice", "choose_threshold", "rice_level"]
 
 
 @dataclass(frozen=True)

@@ -4,16 +4,9 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
-# Topic of each signal and the JointState field that carries it (DESIGN section 5).
-SIGNAL_TOPICS = {
-    "theta_l": ("joint_states", "position"),
-    "theta_m": ("motor_states", "position"),
-    "dtheta_m": ("motor_states", "velocity"),
-    "tau_sea": ("sea_torque", "effort"),
-    "i_m": ("motor_current", "effort"),
-    "v_m": ("motor_voltage", "effort"),
-}
-TOPICS = tuple(dict.fromkeys(topic for topic, _ in SIGNAL_TOPICS.values()))
+from ..io.topics import SIGNAL_TOPICS
+
+__all__ = ["joint_state_messages", "ns_to_stamp", "split_joint_state", "stamp_to_s"]
 
 
 def stamp_to_s(stamp) -> float:

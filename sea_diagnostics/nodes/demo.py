@@ -25,11 +25,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from ..monitor import ChannelOutput
-from ..params import CONSTRAINTS
-from ..scenarios import ConstraintSummary, ScenarioResult
-from ..simulation import SimChunk
-from .conversions import SIGNAL_TOPICS, TOPICS, stamp_to_s
+from ..analysis.scenarios import ConstraintSummary, ScenarioResult
+from ..core.monitor import ChannelOutput
+from ..core.params import CONSTRAINTS
+from ..io.topics import SIGNAL_TOPICS, TOPICS
+from ..sim.simulation import SimChunk
+from .conversions import stamp_to_s
+
+__all__ = ["free_domains", "run_all", "run_scenario_nodes"]
 
 STAMP_ORIGIN_S = 1000.0  # the simulator's first stamp, so fault times are known exactly
 

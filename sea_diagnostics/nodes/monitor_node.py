@@ -1,11 +1,11 @@
-"""``sea_monitor``: the sensor diagnostics of SEA joints, by the contract of DESIGN section 5.
+"""``sea_monitor``: the sensor diagnostics of SEA joints, by the contract of ``docs/design.md``.
 
 Subscribes (best effort, depth ``qos_depth``) to ``joint_states``, ``motor_states``,
 ``sea_torque``, ``motor_current`` and ``motor_voltage``; publishes ``/diagnostics`` every
 ``diagnostic_period_s``, ``sensor_fault`` (reliable, transient local) on every change and every
 period, and ``~/residuals`` (every ``residual_decimation``-th sample); serves
-``~/reset_faults``. All logic lives in :mod:`sea_diagnostics.supervisor` and below; this node
-only translates.
+``~/reset_faults``. All logic lives in :mod:`sea_diagnostics.online.supervisor` and below;
+this node only translates.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import sys
 from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -21,11 +21,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from ..params import MonitorConfig, ParameterError, monitor_parameter_table, require_joint_names
-from ..supervisor import Health, JointSupervisor
-from .conversions import TOPICS, ns_to_stamp, split_joint_state, stamp_to_s
-from .parameters import declare_flat, values
+from ..core.params import JOINTS_PARAM, MonitorConfig, monitor_parameters
+from ..core.validation import ParameterError, require_joint_names
+from ..io.param_files import MONITOR_NODE
+from ..io.topics import TOPICS
+from ..online.supervisor import Health, JointSupervisor
+from .conversions import ns_to_stamp, split_joint_state, stamp_to_s
+from .parameters import declare, values
 from .spinning import run
+
+__all__ = ["LEVELS", "MonitorNode", "main"]
 
 LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
           Health.ERROR: DiagnosticStatus.ERROR, Health.STALE: DiagnosticStatus.STALE}
@@ -44,18 +49,16 @@ class MonitorNode(Node):
         When the parameters given at start-up are invalid.
     """
 
-    NODE_NAME = "sea_monitor"
+    NODE_NAME = MONITOR_NODE
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.declare_parameter("joints", [""], ParameterDescriptor(
-            description="names of the monitored joints",
-            additional_constraints="non-empty, distinct", read_only=True))
+        declare(self, {"joints": JOINTS_PARAM})
         joints = require_joint_names(self.get_parameter("joints").value)
-        table = monitor_parameter_table(joints)
+        table = monitor_parameters(joints)
         del table["joints"]
-        declare_flat(self, table, read_only={"qos_depth"})
+        declare(self, table)
         self._names = ["joints", *table]
         self.config = MonitorConfig.from_mapping(values(self, self._names))
         self.supervisors = {j.name: JointSupervisor(j, self.config.settings)
@@ -170,16 +173,14 @@ class MonitorNode(Node):
         self._publish_fault_if_changed(always=True)
 
     def _on_reset(self, request, response):
-        answers = [sup.reset_faults() for sup in self.supervisors.values()]
+        answers = [sup.clear_faults() for sup in self.supervisors.values()]
         response.success = all(ok for ok, _ in answers)
         response.message = "; ".join(why for ok, why in answers if not ok) or "faults cleared"
         self._publish_fault_if_changed()
         return response
 
     def _on_set(self, params) -> SetParametersResult:
-        if any(p.name == "joints" for p in params):
-            return SetParametersResult(successful=False,
-                                       reason="joints is read-only; restart the monitor")
+        # rclpy has refused changes to read-only parameters (joints, qos_depth) already.
         try:
             config = MonitorConfig.from_mapping(values(self, self._names, params))
         except ParameterError as exc:

@@ -1,7 +1,7 @@
 """``sea_simulator``: the faultable SEA joints of the core, published as JointState topics.
 
 Publishes ``joint_states``, ``motor_states``, ``sea_torque``, ``motor_current`` and
-``motor_voltage`` at ``rate_hz`` with one stamp per cycle for all joints (DESIGN section 5).
+``motor_voltage`` at ``rate_hz`` with one stamp per cycle for all joints (``docs/design.md``).
 A timer catches the simulation up with the node's clock, so the stamps advance in steps of
 exactly ``1 / rate_hz`` however the timer jitters. Fault parameters (``<joint>.fault.*``) can be
 changed at runtime; the others are read-only.
@@ -15,11 +15,15 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ..params import ParameterError
-from ..simulation import Simulation, SimulationConfig, parameter_table
-from .conversions import TOPICS, joint_state_messages, ns_to_stamp
-from .parameters import declare_flat, values
+from ..core.validation import ParameterError
+from ..io.param_files import SIMULATOR_NODE
+from ..io.topics import TOPICS
+from ..sim.simulation import JOINTS_PARAM, Simulation, SimulationConfig, simulator_parameters
+from .conversions import joint_state_messages, ns_to_stamp
+from .parameters import declare, values
 from .spinning import run
+
+__all__ = ["SimulatorNode", "main"]
 
 TIMER_PERIOD_S = 0.01
 MAX_SAMPLES_PER_TICK = 100  # after a stall, catch up over several ticks instead of one burst
@@ -34,17 +38,15 @@ class SimulatorNode(Node):
         When the parameters given at start-up are invalid.
     """
 
-    NODE_NAME = "sea_simulator"
+    NODE_NAME = SIMULATOR_NODE
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        self.declare_parameter("joints", ["sea_joint"])
-        joints = list(self.get_parameter("joints").value)
-        self._table = parameter_table(joints)
-        del self._table["joints"]
-        declare_flat(self, self._table,
-                     read_only={k for k in self._table if ".fault." not in k})
-        self._names = ["joints", *self._table]
+        declare(self, {"joints": JOINTS_PARAM})
+        table = simulator_parameters(list(self.get_parameter("joints").value))
+        del table["joints"]
+        declare(self, table)
+        self._names = ["joints", *table]
         self.config = SimulationConfig.from_mapping(values(self, self._names))
         self.sim = Simulation(self.config)
         self.add_on_set_parameters_callback(self._on_set)
@@ -60,9 +62,7 @@ class SimulatorNode(Node):
         self._timer = self.create_timer(TIMER_PERIOD_S, self._tick)
 
     def _on_set(self, params) -> SetParametersResult:
-        if any(p.name == "joints" for p in params):
-            return SetParametersResult(successful=False,
-                                       reason="joints is read-only; restart the simulator")
+        # rclpy has refused changes to read-only parameters (all but <joint>.fault.*) already.
         try:
             config = SimulationConfig.from_mapping(values(self, self._names, params))
         except ParameterError as exc:

@@ -7,7 +7,9 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
-from ..params import ParameterError
+from ..core.validation import ParameterError
+
+__all__ = ["run", "spin_until_shutdown"]
 
 
 def spin_until_shutdown(node) -> None:

@@ -1,24 +1,27 @@
 """The faultable SEA joints of the simulator: plant, sensors and faults, built from a mapping.
 
-The mapping is shaped like the simulator's ``ros__parameters`` (DESIGN section 5): ``joints``,
-``rate_hz``, ``seed``, ``internal_rate_hz``, and per joint ``plant.*``, ``trajectory.*``,
-``noise.<signal>``, ``quantum.<signal>`` and ``fault.{sensor, kind, start_s, magnitude}``.
+The mapping is shaped like the simulator's ``ros__parameters`` (``docs/parameters.md``):
+``joints``, ``rate_hz``, ``seed``, ``internal_rate_hz``, and per joint ``plant.*``,
+``trajectory.*``, ``noise.<signal>``, ``quantum.<signal>`` and
+``fault.{sensor, kind, start_s, magnitude}``.
 Everything is seeded: the same mapping gives the same readings, in chunks of any size.
 """
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..core.spec import Param, build, keys_of, parameter, params_of
+from ..core.validation import (ParameterError, flatten, refuse_unknown, require_joint_names,
+                               split_prefix)
 from .faults import FaultInjector, FaultSpec
-from .params import (ParameterError, flatten, refuse_unknown, require_float, require_int,
-                     require_joint_names, split_prefix)
-from .faults import FAULT_KINDS, FAULT_SENSORS
-from .plant import _PLANT_SPEC, PlantParams, SeaPlant, SeaPlantBatch, Trajectory, substeps
-from .sensors import SensorBank
-from .signals import SIGNALS, UNITS
+from .plant import PlantParams, SeaPlant, SeaPlantBatch, Trajectory, substeps
+from .sensors import SensorBank, sensor_parameters
+
+__all__ = ["BatchSimulation", "Instruments", "JointSimConfig", "JointSimulation", "SimChunk",
+           "Simulation", "SimulationConfig", "simulator_parameters"]
 
 _JOINT_GROUPS = ("plant", "trajectory", "noise", "quantum", "fault")
 
@@ -58,14 +61,34 @@ class JointSimConfig:
         )
 
 
+JOINTS_PARAM = Param("joints", "name_list", ("sea_joint",), "names of the simulated joints",
+                     read_only=True, attribute="joints")
+"""The ``joints`` parameter of the simulator."""
+
+
 @dataclass(frozen=True)
 class SimulationConfig:
-    """Node-wide simulator settings and the joints in order."""
+    """Node-wide simulator settings and the joints in order.
+
+    ``stamp_origin_s`` and ``wait_for_subscribers`` are used by the ROS node only.
+    """
 
     joints: tuple
-    rate_hz: float = 1000.0
-    internal_rate_hz: float = 5000.0
-    seed: int = 0
+    rate_hz: float = parameter(1000.0, unit="Hz", low=0.0, read_only=True,
+                               description="publishing and position-control rate")
+    internal_rate_hz: float = parameter(5000.0, unit="Hz", low=0.0, read_only=True,
+                                        description="integration rate, an integer multiple "
+                                                    "of rate_hz")
+    seed: int = parameter(0, kind="int", low=0, read_only=True,
+                          description="seed of every random stream (per joint, sensor and "
+                                      "fault)")
+    stamp_origin_s: float = parameter(0.0, unit="s", low=0.0, low_inclusive=True,
+                                      read_only=True,
+                                      description="(node) stamp of the first sample; 0: the "
+                                                  "node's clock at start")
+    wait_for_subscribers: int = parameter(0, kind="int", low=0, read_only=True,
+                                          description="(node) hold the simulation until every "
+                                                      "topic has this many subscribers")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping) -> "SimulationConfig":
@@ -78,55 +101,33 @@ class SimulationConfig:
         """
         flat = flatten(mapping)
         names = require_joint_names(flat.get("joints"))
-        refuse_unknown(flat, {"joints", "rate_hz", "internal_rate_hz", "seed",
-                              "stamp_origin_s", "wait_for_subscribers"}, names, "simulator")
-        require_int("wait_for_subscribers", flat.get("wait_for_subscribers", 0), low=0)
-        require_float("stamp_origin_s", flat.get("stamp_origin_s", 0.0), "s", low=0.0,
-                      low_inclusive=True)
-        rate = flat.get("rate_hz", cls.rate_hz)
-        internal = flat.get("internal_rate_hz", cls.internal_rate_hz)
-        substeps(rate, internal)  # validates both rates
-        return cls(
-            joints=tuple(JointSimConfig.from_mapping(n, split_prefix(flat, n)) for n in names),
-            rate_hz=float(rate), internal_rate_hz=float(internal),
-            seed=require_int("seed", flat.get("seed", cls.seed), low=0),
-        )
+        refuse_unknown(flat, {"joints", *keys_of(cls)}, names, "simulator")
+        values = build(cls, flat)
+        substeps(values["rate_hz"], values["internal_rate_hz"])  # one a multiple of the other
+        return cls(joints=tuple(JointSimConfig.from_mapping(n, split_prefix(flat, n))
+                                for n in names), **values)
 
 
-def parameter_table(joints) -> dict:
-    """Every simulator parameter for ``joints``: flat name -> (default, description).
+def simulator_parameters(joints) -> dict:
+    """Every parameter of a simulator of ``joints``: full name -> :class:`~.spec.Param`.
 
-    The defaults are those of :class:`PlantParams`, :class:`Trajectory` and :class:`FaultSpec`
-    and ideal sensors; the node declares exactly these.
+    ``joints`` may be ``["<joint>"]`` for the reference table. Only ``<joint>.fault.*`` may
+    change at run time.
     """
-    table = {
-        "joints": (list(joints), "names of the simulated joints"),
-        "rate_hz": (SimulationConfig.rate_hz, "publishing and control rate [Hz]"),
-        "internal_rate_hz": (SimulationConfig.internal_rate_hz,
-                             "integration rate [Hz], a multiple of rate_hz"),
-        "seed": (SimulationConfig.seed, "seed of every random stream, >= 0"),
-        "stamp_origin_s": (0.0, "stamp of the first sample [s]; 0: the node's clock at start"),
-        "wait_for_subscribers": (0, "start only when every topic has this many subscribers"),
-    }
-    plant, traj, fault = PlantParams(), Trajectory(), FaultSpec()
+    table = {"joints": JOINTS_PARAM}
+    table.update((p.key, p) for p in params_of(SimulationConfig))
+    groups = (("plant", params_of(PlantParams)), ("trajectory", params_of(Trajectory)),
+              ("", tuple(sensor_parameters().values())), ("fault", params_of(FaultSpec)))
     for j in joints:
-        for key, (unit, *_rest) in _PLANT_SPEC.items():
-            table[f"{j}.plant.{key}"] = (getattr(plant, key), f"plant {key} [{unit or '-'}]")
-        for key, unit in (("start", "rad"), ("center", "rad"), ("ramp_s", "s")):
-            table[f"{j}.trajectory.{key}"] = (getattr(traj, key), f"trajectory {key} [{unit}]")
-        for key, unit in (("amplitudes", "rad"), ("frequencies_hz", "Hz"), ("phases", "rad")):
-            table[f"{j}.trajectory.{key}"] = (list(getattr(traj, key)),
-                                              f"trajectory sinusoid {key} [{unit}]")
-        for sig in SIGNALS:
-            table[f"{j}.noise.{sig}"] = (0.0, f"white noise std of {sig} [{UNITS[sig]}]")
-            table[f"{j}.quantum.{sig}"] = (0.0, f"quantisation step of {sig} [{UNITS[sig]}]")
-        table[f"{j}.fault.sensor"] = (fault.sensor, f"faulty sensor: {', '.join(FAULT_SENSORS)}")
-        table[f"{j}.fault.kind"] = (fault.kind, f"fault kind: {', '.join(FAULT_KINDS)}")
-        table[f"{j}.fault.start_s"] = (fault.start_s, "fault start, seconds after start [s]")
-        table[f"{j}.fault.magnitude"] = (
-            fault.magnitude, "fault size: sensor unit (bias), unit/s (drift), factor (gain), "
-                             "standard deviation (noise)")
+        for group, params in groups:
+            for p in params:
+                key = f"{group}.{p.key}" if group else p.key
+                table[f"{j}.{key}"] = p if group == "fault" else _read_only(p)
     return table
+
+
+def _read_only(p: Param) -> Param:
+    return replace(p, read_only=True)
 
 
 class Instruments:

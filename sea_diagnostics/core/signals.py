@@ -1,5 +1,7 @@
-"""Names and units of the measured signals (DESIGN section 2)."""
+"""Names and units of the measured signals (``docs/method.md``, Signals)."""
 from types import MappingProxyType
+
+__all__ = ["SENSORS", "SIGNALS", "UNITS"]
 
 SENSORS = ("theta_m", "theta_l", "tau_sea", "i_m", "v_m")
 """The five sensors of an SEA joint, in the order used everywhere."""

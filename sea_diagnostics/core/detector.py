@@ -14,8 +14,12 @@ Rules, for each sample ``k`` with stamp ``t[k]`` [s] and filtered residual ``e[k
   its inputs were invalid (non-finite readings count at once, even during warm-up);
 - a fault is raised when the current run of *over* samples has lasted ``min_violation_s``
   (``0`` raises on the first sample over);
-- with ``latch`` the fault stays raised until :meth:`Detector.reset`, otherwise it clears on the
-  first sample that is not over.
+- with ``latch`` the fault stays raised until :meth:`Detector.clear_fault`, otherwise it
+  clears on the first sample that is not over.
+
+Verbs (the same across the package): :meth:`~Detector.restart` forgets everything, latched
+faults included; :meth:`~Detector.restart_warmup` forgets the timeline when the filters
+restart, keeping a latched fault; :meth:`~Detector.clear_fault` clears a latched fault.
 """
 from __future__ import annotations
 
@@ -24,6 +28,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+__all__ = ["Decisions", "Detector", "DetectorState", "Level"]
 
 
 class Level(enum.IntEnum):
@@ -76,7 +82,7 @@ class Detector:
     min_violation_s : float
         Time a violation must last before a fault [s], >= 0.
     latch : bool
-        Keep a raised fault until :meth:`reset`.
+        Keep a raised fault until :meth:`clear_fault`.
     warmup_s : float
         Time after the first sample during which no threshold decision is made [s], >= 0.
     """
@@ -203,9 +209,9 @@ class Detector:
         st.last_t = t
         return level, fault
 
-    def rewind(self) -> None:
-        """Forget the timeline (current run, warm-up) when stamps restart, keeping a latched
-        fault, its stamps and the peak; the next valid sample starts a warm-up."""
+    def restart_warmup(self) -> None:
+        """Forget the timeline (current run, warm-up) because the filters restart, keeping a
+        latched fault, its stamps and the peak; the next valid sample starts a warm-up."""
         st = self.state
         st.last_over = False
         st.run_start_s = math.nan
@@ -215,7 +221,7 @@ class Detector:
         """Begin a warm-up at stamp ``t_s`` [s], keeping any latched fault."""
         self.state.warmup_end_s = t_s + self.warmup_s
 
-    def reset(self) -> tuple[bool, str]:
+    def clear_fault(self) -> tuple[bool, str]:
         """Clear a latched fault if the last sample is no longer over threshold.
 
         Returns

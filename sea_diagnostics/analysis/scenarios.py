@@ -14,10 +14,14 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .faults import FaultSpec
-from .monitor import ChannelOutput, JointMonitor
-from .params import CONSTRAINTS, MonitorConfig, ParameterError, require_choice, require_float
-from .simulation import SimChunk, Simulation, SimulationConfig
+from ..core.monitor import ChannelOutput, JointMonitor
+from ..core.params import CONSTRAINTS, MonitorConfig
+from ..core.validation import ParameterError, require_choice, require_float
+from ..sim.faults import FaultSpec
+from ..sim.simulation import SimChunk, Simulation, SimulationConfig
+
+__all__ = ["ConstraintSummary", "Scenario", "ScenarioResult", "load_scenarios",
+           "run_scenario"]
 
 
 @dataclass(frozen=True)

@@ -1,13 +1,14 @@
 """Residual generators of the three SEA constraints, eqs. (12), (13), (14).
 
-Sign convention (DESIGN section 2): ``tau_sea > 0`` acts on the load towards increasing
+Sign convention (``docs/method.md``): ``tau_sea > 0`` acts on the load towards increasing
 ``theta_l``, and the spring deflects by ``theta_m / G_r - theta_l``. The paper's eqs. (3), (12)
 write the deflection the other way round; with this convention every residual is zero when the
 model holds and the sensors are right.
 
 Each generator is stateful (its filters) and processes a chunk of samples (arrays) or one sample
-(floats) with the same code; chunking does not change the output. ``inputs`` names the signals it reads, ``settling_time_s`` how long its filters take to
-forget a start that was not in steady state.
+(floats) with the same code; chunking does not change the output. ``inputs`` names the
+signals it reads, ``settling_time_s`` how long its filters take to forget a start that was not
+in steady state. :meth:`restart` forgets the filter states.
 """
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ import numpy as np
 from .filters import (SosFilter, differentiator_sos, first_order_lowpass_sos, settling_time_s,
                       tustin_sos)
 from .params import JointParams, MonitorSettings
+
+__all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring"]
 
 
 class TorsionalSpring:
@@ -34,7 +37,7 @@ class TorsionalSpring:
         self._g_r = joint.gear_ratio
         self.settling_time_s = 0.0
 
-    def reset(self) -> None:
+    def restart(self) -> None:
         """Nothing to forget: the constraint is algebraic."""
 
     def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -62,10 +65,10 @@ class JointDynamics:
         self._h_l = SosFilter(tustin_sos([k * j, k * b, 0.0], den, fs))
         self.settling_time_s = max(settling_time_s(f.sos, fs) for f in (self._h_i, self._h_l))
 
-    def reset(self) -> None:
+    def restart(self) -> None:
         """Forget the filter states; the next sample starts them in steady state."""
-        self._h_i.reset()
-        self._h_l.reset()
+        self._h_i.restart()
+        self._h_l.restart()
 
     def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
         """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
@@ -98,10 +101,10 @@ class ElectricalMotor:
         self._derivative = SosFilter(differentiator_sos(fc, fs))
         self.settling_time_s = settling_time_s(self._lowpass.sos, fs)
 
-    def reset(self) -> None:
+    def restart(self) -> None:
         """Forget the filter states; the next sample starts them in steady state."""
-        self._lowpass.reset()
-        self._derivative.reset()
+        self._lowpass.restart()
+        self._derivative.restart()
 
     def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
         """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""

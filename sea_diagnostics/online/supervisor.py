@@ -1,7 +1,7 @@
 """One joint as the monitor node sees it: readings in, stamp joining, input checks, the pipeline,
 health out. Pure logic: stamps and receive times are inputs, nothing here reads a clock.
 
-Policy for bad input (the README's "Bad input" section says the same):
+Policy for bad input (``docs/design.md``, Bad input, says the same):
 
 - a non-finite reading (NaN, inf) or an absurd one (beyond :data:`ABSURD_LIMITS`) is a failed
   sensor: it is passed on as NaN, so every constraint that reads it raises its fault;
@@ -19,11 +19,14 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
-from .detector import Level
-from .monitor import JointMonitor
-from .params import RESIDUAL_UNITS, JointParams, MonitorSettings
-from .signals import UNITS
+from ..core.detector import Level
+from ..core.monitor import JointMonitor
+from ..core.params import RESIDUAL_UNITS, JointParams, MonitorSettings
+from ..core.signals import UNITS
 from .sync import StampJoiner
+
+__all__ = ["ABSURD_LIMITS", "Health", "JointSupervisor", "RATE_TOLERANCE", "RESTART_JUMP_S",
+           "Status"]
 
 ABSURD_LIMITS = {
     "theta_m": 1e6,     # rad: 160,000 motor turns
@@ -194,9 +197,9 @@ class JointSupervisor:
         self.last_problem = old.last_problem
         self._last_received = dict(old._last_received)
 
-    def reset_faults(self) -> tuple[bool, str]:
-        """Clear latched faults that are back under threshold (see JointMonitor.reset_faults)."""
-        return self.monitor.reset_faults()
+    def clear_faults(self) -> tuple[bool, str]:
+        """Clear latched faults that are back under threshold (see JointMonitor.clear_faults)."""
+        return self.monitor.clear_faults()
 
     def statuses(self, now_s: float) -> list:
         """One :class:`Status` per enabled constraint; closes the rate and sync window."""

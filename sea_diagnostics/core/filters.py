@@ -3,7 +3,7 @@
 A filter is a description (its ``sos`` array, shape ``(n_sections, 6)`` as in scipy.signal) and a
 state (``zi``, shape ``(n_sections, 2)``). :class:`SosFilter` holds both and starts in steady state
 for its first input sample, so that a constant signal passes without a start-up transient whatever
-its value (DESIGN section 3). Processing a signal in chunks of any size gives the same output as
+its value (``docs/method.md``, Filters). Processing a signal in chunks of any size gives the same output as
 processing it in one pass, because the state is carried exactly from one call to the next.
 """
 from __future__ import annotations
@@ -12,6 +12,9 @@ import math
 
 import numpy as np
 from scipy import signal
+
+__all__ = ["SosFilter", "butter_lowpass_sos", "differentiator_sos", "first_order_lowpass_sos",
+           "settling_time_s", "tustin_sos"]
 
 
 def tustin_sos(num, den, fs: float) -> np.ndarray:
@@ -120,7 +123,7 @@ class SosFilter:
         """The state, shape (n_sections, 2), or ``None`` before the first sample."""
         return None if self._z is None else np.array(self._z).reshape(-1, 2)
 
-    def reset(self) -> None:
+    def restart(self) -> None:
         """Forget the state; the next sample starts the filter in steady state again."""
         self._z = None
 

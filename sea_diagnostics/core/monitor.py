@@ -17,7 +17,10 @@ import numpy as np
 from .constraints import GENERATORS
 from .detector import Detector, DetectorState
 from .evaluation import ResidualEvaluator
+from .gaps import is_gap, missing_samples
 from .params import JointParams, MonitorSettings
+
+__all__ = ["ChannelOutput", "ConstraintChannel", "JointMonitor"]
 
 
 @dataclass
@@ -83,22 +86,22 @@ class ConstraintChannel:
     def restart_filters(self) -> None:
         """Start filters and warm-up afresh at the next sample, keeping a latched fault (for
         stamps that jump back when a publisher restarts)."""
-        self.generator.reset()
-        self.evaluator.reset()
-        self.detector.rewind()
+        self.generator.restart()
+        self.evaluator.restart()
+        self.detector.restart_warmup()
         self._last_x = None
 
     def _join(self, t: float, x: np.ndarray) -> None:
         """Prepare the filters for the valid sample ``x`` (shape (len(inputs),)) at ``t`` [s].
 
         After an invalid sample, or at the start, the filters restart in steady state and a
-        warm-up begins. After missing samples (stamps more than 1.5 periods apart), up to
+        warm-up begins. After missing samples (:mod:`.gaps`), up to
         ``max_bridged_gap_s`` of them are bridged by feeding the filters the linear
         interpolation between the samples either side, so that a dropped message does not look
         like a step; a longer gap restarts the filters.
         """
         if self._last_x is not None:
-            missing = round((t - self._last_t) * self._fs) - 1
+            missing = missing_samples(t - self._last_t, self._fs)
             if missing < 1:
                 return
             if missing <= self._max_gap:
@@ -108,8 +111,8 @@ class ConstraintChannel:
                 self.bridged_samples += missing
                 return
             self.gap_restarts += 1
-        self.generator.reset()
-        self.evaluator.reset()
+        self.generator.restart()
+        self.evaluator.restart()
         self.detector.start_warmup(t)
 
     def process(self, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> ChannelOutput:
@@ -125,7 +128,7 @@ class ConstraintChannel:
             return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
         # Segments start where _join may act: the chunk's start, a valid sample after an
         # invalid one, and a valid sample after missing ones.
-        gap = np.rint(np.diff(t) * self._fs) - 1 >= 1
+        gap = is_gap(np.diff(t), self._fs)
         starts = valid[1:] & (~valid[:-1] | (gap & valid[:-1]))
         bounds = np.concatenate([[0], 1 + np.flatnonzero(starts), [n]])
         for a, b in zip(bounds[:-1], bounds[1:]):
@@ -162,7 +165,7 @@ class ConstraintChannel:
         valid = all(map(math.isfinite, xs))
         if valid:
             x = np.array(xs)
-            if self._last_x is None or (t - self._last_t) * self._fs >= 1.5:
+            if self._last_x is None or is_gap(t - self._last_t, self._fs):
                 self._join(t, x)
             r = float(self.generator.residual(values))
             e = float(self.evaluator.process(r))
@@ -233,7 +236,7 @@ class JointMonitor:
         for ch in self.channels.values():
             ch.restart_filters()
 
-    def reset_faults(self) -> tuple[bool, str]:
+    def clear_faults(self) -> tuple[bool, str]:
         """Clear latched faults of the constraints that are back under threshold.
 
         Returns
@@ -245,7 +248,7 @@ class JointMonitor:
         """
         refusals = []
         for name, ch in self.channels.items():
-            ok, why = ch.detector.reset()
+            ok, why = ch.detector.clear_fault()
             if not ok:
                 refusals.append(f"{self.joint.name}/{name}: {why}")
         return (not refusals), "; ".join(refusals) if refusals else "faults cleared"

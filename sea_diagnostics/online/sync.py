@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+__all__ = ["Frame", "JoinResult", "StampJoiner"]
+
 
 @dataclass
 class Frame:
@@ -66,7 +68,7 @@ class StampJoiner:
         """Number of frames waiting for signals."""
         return len(self._pending)
 
-    def clear(self) -> None:
+    def restart(self) -> None:
         """Forget waiting frames and the last stamp."""
         self._pending.clear()
         self.last_stamp_s = None
@@ -92,7 +94,7 @@ class StampJoiner:
         last = self.last_stamp_s
         if last is not None and stamp_s <= last + tol:
             if stamp_s < last - self.restart_jump_s:
-                self.clear()
+                self.restart()
                 return JoinResult(refused="stamp_backwards")
             return JoinResult(refused="repeated_stamp" if stamp_s >= last - tol else "late")
         frame = self._find(stamp_s)

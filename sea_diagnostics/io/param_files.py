@@ -3,6 +3,8 @@
 A parameter file maps node names (``sea_monitor``, ``/sea_monitor`` or the wildcard ``/**``) to
 ``{ros__parameters: {...}}``. :func:`load_node_parameters` returns the ``ros__parameters`` of one
 node, merged parameter by parameter with the wildcard section first, as rcl does.
+:func:`load_monitor_config` and :func:`load_simulation_config` read and validate the files of
+the two nodes.
 """
 from __future__ import annotations
 
@@ -10,7 +12,17 @@ from pathlib import Path
 
 import yaml
 
-from .params import ParameterError, flatten
+from ..core.params import MonitorConfig
+from ..core.validation import ParameterError, flatten
+from ..sim.simulation import SimulationConfig
+
+__all__ = ["MONITOR_NODE", "SIMULATOR_NODE", "dump_node_parameters", "load_monitor_config",
+           "load_node_parameters", "load_simulation_config", "nest"]
+
+MONITOR_NODE = "sea_monitor"
+"""Name of the monitor node, the section its parameter files give it."""
+SIMULATOR_NODE = "sea_simulator"
+"""Name of the simulator node."""
 
 
 def load_node_parameters(path, node_name: str) -> dict:
@@ -74,3 +86,32 @@ def dump_node_parameters(node_name: str, flat: dict, header: str = "") -> str:
                           default_flow_style=None, allow_unicode=True, width=100)
     comments = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
     return comments + body
+
+
+def load_monitor_config(path, node_name: str = MONITOR_NODE) -> MonitorConfig:
+    """The validated monitor configuration of a parameter file.
+
+    Raises
+    ------
+    ParameterError
+        For a file that cannot be read, or any bad value in it.
+
+    Examples
+    --------
+    >>> from sea_diagnostics.io.package_files import config_file
+    >>> config = load_monitor_config(config_file("paper_monitor.yaml"))
+    >>> [j.name for j in config.joints], config.settings.sample_rate_hz
+    (['sea_joint'], 1000.0)
+    """
+    return MonitorConfig.from_mapping(load_node_parameters(path, node_name))
+
+
+def load_simulation_config(path, node_name: str = SIMULATOR_NODE) -> SimulationConfig:
+    """The validated simulator configuration of a parameter file.
+
+    Raises
+    ------
+    ParameterError
+        For a file that cannot be read, or any bad value in it.
+    """
+    return SimulationConfig.from_mapping(load_node_parameters(path, node_name))

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import RESIDUAL_UNITS
-from .signals import UNITS
+from ..core.params import RESIDUAL_UNITS
+from ..core.signals import UNITS
+
+__all__ = ["format_table", "plot_analysis", "write_figures"]
 
 
 def _fmt(x: float, spec: str = ".3f") -> str:

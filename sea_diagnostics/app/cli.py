@@ -16,40 +16,30 @@ import argparse
 import sys
 from pathlib import Path
 
-from .analysis.identify import IdentificationError
-from .config import load_node_parameters
-from .params import MonitorConfig, ParameterError
-from .recording import RecordingError
-from .simulation import SimulationConfig
+from ..analysis.identify import IdentificationError
+from ..core.params import MonitorConfig
+from ..core.validation import ParameterError
+from ..io.package_files import config_dir
+from ..io.param_files import (MONITOR_NODE, SIMULATOR_NODE, load_monitor_config,
+                              load_node_parameters, load_simulation_config)
+from ..io.recording import RecordingError
+from ..sim.simulation import SimulationConfig
 
-
-def default_config_dir() -> Path:
-    """The installed ``share/sea_diagnostics/config``, else the source tree's ``config/``."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        installed = Path(get_package_share_directory("sea_diagnostics")) / "config"
-        if installed.is_dir():
-            return installed
-    except (ImportError, LookupError, OSError):
-        # No ament index (no AMENT_PREFIX_PATH, or the package is not installed there).
-        pass
-    return Path(__file__).resolve().parent.parent / "config"
+__all__ = ["build_parser", "main"]
 
 
 def _demo(args) -> int:
+    from ..analysis.scenarios import load_scenarios, run_scenario
     from .report import format_table, write_figures
-    from .scenarios import load_scenarios, run_scenario
 
-    cfg = Path(args.config_dir) if args.config_dir else default_config_dir()
-    monitor = MonitorConfig.from_mapping(
-        load_node_parameters(cfg / "paper_monitor.yaml", "sea_monitor"))
-    simulator = SimulationConfig.from_mapping(
-        load_node_parameters(cfg / "paper_simulator.yaml", "sea_simulator"))
+    cfg = Path(args.config_dir) if args.config_dir else config_dir()
+    monitor = load_monitor_config(cfg / "paper_monitor.yaml")
+    simulator = load_simulation_config(cfg / "paper_simulator.yaml")
     duration, scenarios = load_scenarios(cfg / "paper_scenarios.yaml")
     if args.offline:
         results = [run_scenario(s, simulator, monitor, duration) for s in scenarios]
     else:
-        from .nodes.demo import run_all  # imports rclpy
+        from ..nodes.demo import run_all  # imports rclpy
         print(f"running {len(scenarios)} scenarios of {duration:g} s through the monitor and "
               f"simulator nodes, two at a time ...", flush=True)
         results = run_all(scenarios, cfg, duration)
@@ -86,14 +76,16 @@ def _write_atomically(out: Path, write) -> None:
 def _record(args) -> int:
     import dataclasses
 
-    from .faults import FaultSpec
-    from .recording import Recording, JointRecord, write_csv, write_mcap
+    from ..io.formats import FORMATS, write_recording
+    from ..io.recording import JointRecord, Recording
+    from ..sim.faults import FaultSpec
+    from ..sim.simulation import Simulation
 
     out = Path(args.out)
-    if out.suffix.lower() not in (".mcap", ".csv"):
+    if out.suffix.lower() not in FORMATS:
         raise ParameterError(f"{out}: the output must end in .mcap or .csv")
     params = load_node_parameters(Path(args.params) if args.params else
-                                  default_config_dir() / "paper_simulator.yaml", "sea_simulator")
+                                  config_dir() / "paper_simulator.yaml", SIMULATOR_NODE)
     if args.seed is not None:
         params["seed"] = args.seed
     config = SimulationConfig.from_mapping(params)
@@ -103,22 +95,20 @@ def _record(args) -> int:
                                         "magnitude": args.fault_magnitude}, "--fault-")
         config = dataclasses.replace(config, joints=tuple(
             dataclasses.replace(j, fault=fault) for j in config.joints))
-    from .simulation import Simulation
     chunks = Simulation(config).run(args.duration_s)
     rec = Recording({name: JointRecord(t=args.stamp_origin_s + c.t, signals=c.measured)
                      for name, c in chunks.items()})
-    _write_atomically(out, lambda path: (write_mcap if out.suffix.lower() == ".mcap"
-                                          else write_csv)(path, rec))
+    _write_atomically(out, lambda path: write_recording(path, rec, suffix=out.suffix))
     n = next(iter(rec.joints.values())).t.size
     print(f"wrote {out}: {len(rec.joints)} joints x {n} samples")
     return 0
 
 
 def _analyze(args) -> int:
-    from .analysis.analyze import analyze, format_reports
-    from .recording import read_recording
+    from ..analysis.analyze import analyze, format_reports
+    from ..io.formats import read_recording
 
-    config = MonitorConfig.from_mapping(load_node_parameters(args.params, "sea_monitor"))
+    config = load_monitor_config(args.params)
     recording = read_recording(args.recording)
     reports, outputs = analyze(recording, config, source=str(args.recording))
     print(format_reports(reports))
@@ -133,14 +123,14 @@ def _analyze(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from .analysis.calibrate import (CalibrationOptions, calibrate, calibrated_parameters,
-                                     format_calibration)
-    from .config import dump_node_parameters
-    from .recording import read_recording
+    from ..analysis.calibrate import (CalibrationOptions, calibrate, calibrated_parameters,
+                                      format_calibration)
+    from ..io.formats import read_recording
+    from ..io.param_files import dump_node_parameters
 
     out = Path(args.out)
-    params_path = Path(args.params) if args.params else default_config_dir() / "paper_monitor.yaml"
-    flat = load_node_parameters(params_path, "sea_monitor")
+    params_path = Path(args.params) if args.params else config_dir() / "paper_monitor.yaml"
+    flat = load_node_parameters(params_path, MONITOR_NODE)
     config = MonitorConfig.from_mapping(flat)
     fixed = tuple(p.strip() for group in args.fix or [] for p in group.split(",") if p.strip())
     options = CalibrationOptions(
@@ -156,7 +146,7 @@ def _calibrate(args) -> int:
     header = (f"Monitor parameters calibrated by `sea-diagnostics calibrate` from "
               f"{', '.join(args.recordings)}\nstarting from {params_path}.\n\n{table}\n\n"
               f"Load with: ros2 run sea_diagnostics monitor --ros-args --params-file {out.name}")
-    text = dump_node_parameters("sea_monitor", new, header)
+    text = dump_node_parameters(MONITOR_NODE, new, header)
     _write_atomically(out, lambda path: path.write_text(text, encoding="utf-8"))
     print(f"wrote {out}")
     return 0
@@ -260,7 +250,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ParameterError, RecordingError, IdentificationError) as exc:  # a user's mistake
+    except (ParameterError, RecordingError, IdentificationError,
+            FileNotFoundError) as exc:  # a user's mistake, or the configuration not installed
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # a node process that failed in the main job

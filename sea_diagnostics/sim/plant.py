@@ -28,90 +28,63 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
 
-from .params import ParameterError, flatten, require_float
-
-# (name, unit, lower bound, lower bound allowed)
-_PLANT_SPEC = {
-    "gear_ratio": ("", 0.0, False),
-    "k1": ("N·m/rad", 0.0, False),
-    "k2": ("N·m/rad²", None, True),
-    "g1": ("", 0.0, False),
-    "k_t": ("N·m/A", 0.0, False),
-    "k_e": ("V·s/rad", 0.0, False),
-    "resistance": ("Ω", 0.0, False),
-    "inductance": ("H", 0.0, False),
-    "rotor_inertia": ("kg·m²", 0.0, False),
-    "gear_inertia": ("kg·m²", 0.0, True),
-    "rotor_damping": ("N·m·s/rad", 0.0, True),
-    "gear_damping": ("N·m·s/rad", 0.0, True),
-    "coulomb_friction": ("N·m", 0.0, True),
-    "coulomb_velocity_rad_s": ("rad/s", 0.0, False),
-    "load_inertia": ("kg·m²", 0.0, False),
-    "load_damping": ("N·m·s/rad", 0.0, True),
-    "gravity_torque": ("N·m", 0.0, True),
-    "voltage_limit": ("V", 0.0, False),
-    "current_limit": ("A", 0.0, False),
-    "position_kp": ("N·m/rad", 0.0, False),
-    "position_kd": ("N·m·s/rad", 0.0, True),
-    "current_bandwidth_hz": ("Hz", 0.0, False),
-}
+from ..core.spec import build_exact, parameter
+from ..core.validation import ParameterError, require_float
 
 
-def _build(cls, prefix: str, mapping: Mapping, spec: Mapping):
-    """Validate ``mapping`` against ``spec`` and build ``cls``; absent keys take defaults."""
-    flat = flatten(mapping)
-    unknown = sorted(set(flat) - set(spec))
-    if unknown:
-        raise ParameterError(f"{prefix}{unknown[0]} is not a parameter here; allowed: "
-                             f"{', '.join(sorted(spec))}")
-    defaults = {f.name: f.default for f in fields(cls)}
-    values = {}
-    for key, (unit, low, low_inclusive) in spec.items():
-        values[key] = require_float(f"{prefix}{key}", flat.get(key, defaults[key]), unit,
-                                    low=low, low_inclusive=low_inclusive)
-    return cls(**values)
+def _p(default, unit, description, low=0.0, low_inclusive=False):
+    """A plant parameter: a float with a lower bound (``None``: unbounded)."""
+    return parameter(default, description=description, unit=unit, low=low,
+                     low_inclusive=low_inclusive)
 
 
 @dataclass(frozen=True)
 class PlantParams:
     """Physical parameters of the simulated joint and its controller, SI units.
 
-    Defaults are the paper's spring (DESIGN section 6) with the motor, gearbox and load values of
-    ``config/paper_simulator.yaml``, where each value's reason is given.
+    Defaults are the paper's spring (``docs/method.md``) with the motor, gearbox and load
+    values of ``config/paper_simulator.yaml``, where each value's reason is given.
     """
 
-    gear_ratio: float = 105.0
-    k1: float = 5729.5779513          # 100 N·m/deg
-    k2: float = 65.6561270            # 0.02 N·m/deg²
-    g1: float = 105.05
-    k_t: float = 0.07
-    k_e: float = 0.07
-    resistance: float = 0.35
-    inductance: float = 0.25e-3
-    rotor_inertia: float = 1.5e-5
-    gear_inertia: float = 0.01
-    rotor_damping: float = 2.0e-5
-    gear_damping: float = 0.8
-    coulomb_friction: float = 0.3
-    coulomb_velocity_rad_s: float = 0.01
-    load_inertia: float = 0.6
-    load_damping: float = 0.2
-    gravity_torque: float = 40.0
-    voltage_limit: float = 48.0
-    current_limit: float = 15.0
-    position_kp: float = 800.0
-    position_kd: float = 30.0
-    current_bandwidth_hz: float = 500.0
+    gear_ratio: float = _p(105.0, "", "G_r, motor angle over gearbox output angle")
+    k1: float = _p(5729.5779513, "N·m/rad", "linear spring stiffness of eq. (15), "
+                                            "100 N·m/deg")
+    k2: float = _p(65.6561270, "N·m/rad²", "quadratic spring term of eq. (15), 0.02 N·m/deg²",
+                   low=None, low_inclusive=True)
+    g1: float = _p(105.05, "", "G1, the ratio in eq. (15)'s quadratic term")
+    k_t: float = _p(0.07, "N·m/A", "K_T, motor torque constant")
+    k_e: float = _p(0.07, "V·s/rad", "K_e, back-EMF constant")
+    resistance: float = _p(0.35, "Ω", "R, motor terminal resistance")
+    inductance: float = _p(0.25e-3, "H", "L, motor inductance")
+    rotor_inertia: float = _p(1.5e-5, "kg·m²", "rotor inertia on the motor side")
+    gear_inertia: float = _p(0.01, "kg·m²", "gearbox inertia at its output", low_inclusive=True)
+    rotor_damping: float = _p(2.0e-5, "N·m·s/rad", "rotor viscous damping on the motor side",
+                              low_inclusive=True)
+    gear_damping: float = _p(0.8, "N·m·s/rad", "gearbox viscous damping at its output",
+                             low_inclusive=True)
+    coulomb_friction: float = _p(0.3, "N·m", "F_c, Coulomb friction at the gearbox output "
+                                             "(not in the monitor's model)", low_inclusive=True)
+    coulomb_velocity_rad_s: float = _p(0.01, "rad/s", "w_c, velocity scale of the friction's "
+                                                      "tanh")
+    load_inertia: float = _p(0.6, "kg·m²", "J_l, load inertia")
+    load_damping: float = _p(0.2, "N·m·s/rad", "B_l, load viscous damping", low_inclusive=True)
+    gravity_torque: float = _p(40.0, "N·m", "m g l, gravity torque at the horizontal",
+                               low_inclusive=True)
+    voltage_limit: float = _p(48.0, "V", "supply voltage limit of the current loop")
+    current_limit: float = _p(15.0, "A", "current command limit")
+    position_kp: float = _p(800.0, "N·m/rad", "position controller stiffness")
+    position_kd: float = _p(30.0, "N·m·s/rad", "position controller damping", low_inclusive=True)
+    current_bandwidth_hz: float = _p(500.0, "Hz", "bandwidth of the PI current loop")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, prefix: str = "plant.") -> "PlantParams":
         """Validate and build from a mapping; ``prefix`` is used in error messages."""
-        return _build(cls, prefix, mapping, _PLANT_SPEC)
+        return cls(**build_exact(cls, mapping, prefix))
 
     @property
     def inertia(self) -> float:
@@ -127,13 +100,6 @@ class PlantParams:
         """Eq. (15) in the package's sign convention [N·m]; arrays or floats."""
         return (self.k1 * (theta_m / self.gear_ratio - theta_l)
                 + self.k2 * (theta_m / self.g1 - theta_l) ** 2)
-
-
-_TRAJECTORY_SPEC = {
-    "start": ("rad", None, True),
-    "center": ("rad", None, True),
-    "ramp_s": ("s", 0.0, False),
-}
 
 
 @dataclass(frozen=True)
@@ -158,31 +124,28 @@ class Trajectory:
         Blend time from rest into the motion [s].
     """
 
-    start: float = 0.2
-    center: float = 0.8
-    amplitudes: tuple = (0.5, 0.1)
-    frequencies_hz: tuple = (0.25, 0.65)
-    phases: tuple = (0.0, 0.0)
-    ramp_s: float = 1.0
+    start: float = parameter(0.2, unit="rad", description="initial load angle, at rest")
+    center: float = parameter(0.8, unit="rad", description="mean load angle of the motion")
+    amplitudes: tuple = parameter((0.5, 0.1), kind="float_list", unit="rad",
+                                  description="amplitudes a_k of the sinusoids")
+    frequencies_hz: tuple = parameter((0.25, 0.65), kind="float_list", unit="Hz", low=0.0,
+                                      description="frequencies f_k of the sinusoids")
+    phases: tuple = parameter((0.0, 0.0), kind="float_list", unit="rad",
+                              description="phases phi_k of the sinusoids")
+    ramp_s: float = parameter(1.0, unit="s", low=0.0,
+                              description="blend time from rest into the motion")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, prefix: str = "trajectory.") -> "Trajectory":
         """Validate and build from a mapping; ``prefix`` is used in error messages."""
-        flat = dict(flatten(mapping))
-        lists = {}
-        for key in ("amplitudes", "frequencies_hz", "phases"):
-            value = flat.pop(key, getattr(cls, key))
-            if isinstance(value, str) or not isinstance(value, (list, tuple)):
-                raise ParameterError(f"{prefix}{key} must be a list of numbers, got {value!r}")
-            unit, low = ("Hz", 0.0) if key == "frequencies_hz" else ("rad", None)
-            lists[key] = tuple(require_float(f"{prefix}{key}", v, unit, low=low) for v in value)
-        if not len(lists["amplitudes"]) == len(lists["frequencies_hz"]) == len(lists["phases"]):
+        trajectory = cls(**build_exact(cls, mapping, prefix))
+        n = (len(trajectory.amplitudes), len(trajectory.frequencies_hz),
+             len(trajectory.phases))
+        if not n[0] == n[1] == n[2]:
             raise ParameterError(
                 f"{prefix}amplitudes, {prefix}frequencies_hz and {prefix}phases must have the "
-                f"same length, got {len(lists['amplitudes'])}, "
-                f"{len(lists['frequencies_hz'])} and {len(lists['phases'])}")
-        base = _build(_TrajectoryScalars, prefix, flat, _TRAJECTORY_SPEC)
-        return cls(start=base.start, center=base.center, ramp_s=base.ramp_s, **lists)
+                f"same length, got {n[0]}, {n[1]} and {n[2]}")
+        return trajectory
 
     def evaluate(self, t: np.ndarray):
         """Desired angle [rad], velocity [rad/s] and acceleration [rad/s²] at stamps ``t`` [s]."""
@@ -206,13 +169,6 @@ class Trajectory:
         dtheta = dblend * g + blend * dg
         ddtheta = ddblend * g + 2.0 * dblend * dg + blend * ddg
         return theta, dtheta, ddtheta
-
-
-@dataclass(frozen=True)
-class _TrajectoryScalars:
-    start: float = Trajectory.start
-    center: float = Trajectory.center
-    ramp_s: float = Trajectory.ramp_s
 
 
 def substeps(rate_hz, internal_rate_hz) -> int:

@@ -9,6 +9,8 @@ from __future__ import annotations
 from .filters import SosFilter, butter_lowpass_sos, settling_time_s
 from .params import MonitorSettings
 
+__all__ = ["ResidualEvaluator"]
+
 
 class ResidualEvaluator:
     """Filtered residual magnitude ``e`` of one constraint, with explicit filter state."""
@@ -19,9 +21,9 @@ class ResidualEvaluator:
         self._abs_first = settings.filter_mode == "abs_then_filter"
         self.settling_time_s = settling_time_s(self._filter.sos, fs)
 
-    def reset(self) -> None:
-        """Forget the filter state."""
-        self._filter.reset()
+    def restart(self) -> None:
+        """Forget the filter state; the next sample starts it in steady state."""
+        self._filter.restart()
 
     def process(self, r):
         """Filtered magnitude of residuals: an array of shape (n,) or one float."""

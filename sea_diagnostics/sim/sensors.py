@@ -14,8 +14,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import ParameterError, flatten, require_float
-from .signals import SIGNALS, UNITS
+from ..core.signals import SIGNALS, UNITS
+from ..core.spec import Param
+from ..core.validation import ParameterError, flatten
+
+__all__ = ["SensorBank", "SensorSpec", "sensor_parameters"]
+
+
+def sensor_parameters() -> dict:
+    """The sensor parameters of a simulated joint: ``noise.<signal>`` and
+    ``quantum.<signal>`` for every signal, key -> :class:`~sea_diagnostics.core.spec.Param`."""
+    table = {}
+    for group, what in (("noise", "white-noise standard deviation"),
+                        ("quantum", "quantisation step (0: none)")):
+        for sig in SIGNALS:
+            table[f"{group}.{sig}"] = Param(f"{group}.{sig}", "float", 0.0, f"{what} of {sig}",
+                                            UNITS[sig], low=0.0, low_inclusive=True)
+    return table
 
 
 @dataclass(frozen=True)
@@ -32,7 +47,7 @@ class SensorBank:
     Parameters
     ----------
     specs : Mapping[str, SensorSpec]
-        One entry per signal of :data:`~sea_diagnostics.signals.SIGNALS`; absent ones are ideal.
+        One entry per signal of :data:`~sea_diagnostics.core.signals.SIGNALS`; absent ones are ideal.
     seed_sequence : numpy.random.SeedSequence
         Source of the per-sensor random streams.
     """
@@ -52,15 +67,15 @@ class SensorBank:
             For an unknown sensor or a negative or non-finite value.
         """
         flat = flatten(mapping)
+        table = sensor_parameters()
         specs = {}
         for key, value in flat.items():
-            group, _, sensor = key.partition(".")
-            if group not in ("noise", "quantum") or sensor not in SIGNALS:
+            if key not in table:
                 raise ParameterError(
                     f"{prefix}{key} is not a sensor parameter; allowed: noise.<signal> and "
                     f"quantum.<signal> with <signal> one of {', '.join(SIGNALS)}")
-            v = require_float(f"{prefix}{key}", value, UNITS[sensor], low=0.0,
-                              low_inclusive=True)
+            group, _, sensor = key.partition(".")
+            v = table[key].check(value, f"{prefix}{key}")
             old = specs.get(sensor, SensorSpec())
             specs[sensor] = SensorSpec(noise_std=v if group == "noise" else old.noise_std,
                                        quantum=v if group == "quantum" else old.quantum)

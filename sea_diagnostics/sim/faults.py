@@ -21,8 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import ParameterError, flatten, require_choice, require_float
-from .signals import SENSORS, UNITS
+from ..core.signals import SENSORS, UNITS
+from ..core.spec import build, keys_of, parameter
+from ..core.validation import ParameterError, flatten, require_float
+
+__all__ = ["FAULT_KINDS", "FAULT_SENSORS", "FaultInjector", "FaultSpec"]
 
 FAULT_KINDS = ("bias", "stuck", "drift", "gain", "noise", "dropout")
 FAULT_SENSORS = ("none",) + SENSORS
@@ -35,7 +38,7 @@ class FaultSpec:
     Attributes
     ----------
     sensor : str
-        ``none`` or one of :data:`~sea_diagnostics.signals.SENSORS`.
+        ``none`` or one of :data:`~sea_diagnostics.core.signals.SENSORS`.
     kind : str
         One of :data:`FAULT_KINDS`.
     start_s : float
@@ -44,10 +47,17 @@ class FaultSpec:
         See the module table.
     """
 
-    sensor: str = "none"
-    kind: str = "bias"
-    start_s: float = 0.0
-    magnitude: float = 0.0
+    sensor: str = parameter("none", kind="choice", choices=FAULT_SENSORS,
+                            description="the faulty sensor; settable at run time")
+    kind: str = parameter("bias", kind="choice", choices=FAULT_KINDS,
+                          description="what the fault does; settable at run time")
+    start_s: float = parameter(0.0, unit="s", low=0.0, low_inclusive=True,
+                               description="fault start, from the simulator's start; "
+                                           "settable at run time")
+    magnitude: float = parameter(0.0, unit="see kind",
+                                 description="sensor unit (bias), unit/s (drift), factor "
+                                             "(gain), standard deviation >= 0 (noise); "
+                                             "settable at run time")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, prefix: str = "fault.") -> "FaultSpec":
@@ -59,21 +69,21 @@ class FaultSpec:
             For an unknown sensor or kind, a negative start, or a bad magnitude.
         """
         flat = flatten(mapping)
-        allowed = ("sensor", "kind", "start_s", "magnitude")
+        allowed = keys_of(cls)
         for key in flat:
             if key not in allowed:
                 raise ParameterError(f"{prefix}{key} is not a fault parameter; allowed: "
                                      f"{', '.join(allowed)}")
-        sensor = require_choice(f"{prefix}sensor", flat.get("sensor", cls.sensor), FAULT_SENSORS)
-        kind = require_choice(f"{prefix}kind", flat.get("kind", cls.kind), FAULT_KINDS)
-        start = require_float(f"{prefix}start_s", flat.get("start_s", cls.start_s), "s",
-                              low=0.0, low_inclusive=True)
+        magnitude = flat.pop("magnitude", cls.magnitude)
+        values = build(cls, flat, prefix)
+        sensor, kind = values["sensor"], values["kind"]
+        # The magnitude's unit and bounds depend on the sensor and the kind.
         unit = {"gain": "", "drift": f"{UNITS.get(sensor, '')}/s"}.get(kind,
                                                                        UNITS.get(sensor, ""))
         low = 0.0 if kind == "noise" else None
-        magnitude = require_float(f"{prefix}magnitude", flat.get("magnitude", cls.magnitude),
-                                  unit, low=low, low_inclusive=True)
-        return cls(sensor=sensor, kind=kind, start_s=start, magnitude=magnitude)
+        values["magnitude"] = require_float(f"{prefix}magnitude", magnitude, unit, low=low,
+                                            low_inclusive=True)
+        return cls(**values)
 
     @property
     def active(self) -> bool:

@@ -23,16 +23,38 @@ from __future__ import annotations
 
 import struct
 import zlib
+from dataclasses import dataclass
 
 import numpy as np
 
-from .recording import JOINT_STATE_FIELDS, MessageBlock, joint_state_layout
+from .cdr import JOINT_STATE, decode_joint_state, joint_state_layout
+from .recording import RecordingError
+from .topics import JOINT_STATE_FIELDS
+
+__all__ = ["MessageBlock", "check_type", "indexed_blocks"]
 
 _CHUNK, _MESSAGE_INDEX, _MESSAGE = 0x06, 0x07, 0x05
 _MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, two times
 
 
-def indexed_blocks(f, path, schema_name: str, topics, check_type):
+@dataclass
+class MessageBlock:
+    """JointState messages of one topic with the same names: stamps (k,), fields (k, names)."""
+
+    topic: str
+    stamps_ns: np.ndarray
+    names: tuple
+    fields: dict
+
+
+def check_type(path, topic: str, type_name) -> None:
+    """Raise :class:`~.recording.RecordingError` unless ``topic`` holds JointState."""
+    if type_name != JOINT_STATE:
+        raise RecordingError(f"{path}: topic {topic} has type {type_name}, expected "
+                             f"{JOINT_STATE}")
+
+
+def indexed_blocks(f, path, topics):
     """Message blocks of ``topics`` from the open MCAP file ``f``, or ``None`` when it has no
     chunk index (then read it with the ``mcap`` reader instead).
 
@@ -41,14 +63,13 @@ def indexed_blocks(f, path, schema_name: str, topics, check_type):
     f : binary file
     path : Path
         For messages.
-    schema_name : str
-        The message type expected on every topic.
     topics : sequence of str
-    check_type : callable
-        ``check_type(path, topic, type_name)`` raises for a topic of the wrong type.
+        Recorded topic names; each must hold ``sensor_msgs/msg/JointState``.
 
     Raises
     ------
+    RecordingError
+        For a topic of another type.
     ValueError
         For a chunk that is corrupt (bad opcode, CRC, compression or message).
     """
@@ -194,8 +215,6 @@ def _decode(records: np.ndarray, starts: np.ndarray, topic: str) -> list:
 
 
 def _single(records, start, n, topic) -> MessageBlock:
-    from .recording import decode_joint_state
-
     a = int(start) + _MESSAGE_HEADER
     stamp, names, *arrays = decode_joint_state(records[a:a + int(n)].tobytes())
     return MessageBlock(topic, np.array([stamp], dtype=np.int64), tuple(names),

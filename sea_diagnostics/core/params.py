@@ -1,0 +1,246 @@
+"""The monitor's parameters: validated, immutable, each defined once.
+
+The mappings are shaped like the ``ros__parameters`` section of the monitor's YAML
+(``docs/parameters.md``): node-wide keys at the top level, one nested mapping per joint.
+Dotted keys (``joint1.threshold.torsional_spring``), as rclpy reports parameters, are accepted
+too. Every field declared with :func:`~.spec.parameter` is a parameter: its key, type,
+default, unit, bounds and description are written there and nowhere else.
+
+Every error is a :class:`~.validation.ParameterError` whose message names the parameter, the
+value given and what is allowed, e.g. ``joint1.k_eq must be > 0 N·m/rad, got -3.0``.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+from .spec import REQUIRED, Param, build, keys_of, parameter, params_of
+from .validation import (ParameterError, flatten, refuse_unknown, require_choice,
+                         require_joint_names, split_prefix)
+
+__all__ = ["CONSTRAINTS", "FILTER_MODES", "JOINTS_PARAM", "JointParams", "MonitorConfig", "MonitorSettings",
+           "RESIDUAL_UNITS", "VELOCITY_SOURCES", "monitor_parameters", "threshold_param"]
+
+CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
+"""Names of the three constraints, eqs. (12), (13), (14)."""
+
+RESIDUAL_UNITS = MappingProxyType(
+    {"torsional_spring": "N·m", "joint_dynamics": "N·m", "electrical_motor": "V"}
+)
+"""Unit of each constraint's residual and threshold."""
+
+FILTER_MODES = ("abs_then_filter", "filter_then_abs")
+VELOCITY_SOURCES = ("differentiate", "measured")
+
+
+def threshold_param(constraint: str) -> Param:
+    """The definition of ``threshold.<constraint>``, required when the constraint is enabled."""
+    return Param(f"threshold.{constraint}", "float", REQUIRED,
+                 f"threshold of {constraint}; required when it is enabled",
+                 RESIDUAL_UNITS[constraint], low=0.0)
+
+
+@dataclass(frozen=True)
+class JointParams:
+    """Model parameters and thresholds of one SEA joint.
+
+    Attributes
+    ----------
+    name : str
+        Joint name, as in ``JointState.name``.
+    gear_ratio, k_eq, k_sea, inertia, damping, k_t, resistance, inductance, k_e : float
+        The model parameters; see their definitions below (and ``docs/parameters.md``).
+    constraints : tuple of str
+        Enabled constraints, a subset of :data:`CONSTRAINTS`, in that order.
+    thresholds : Mapping[str, float]
+        Threshold of each enabled constraint, in :data:`RESIDUAL_UNITS`.
+    velocity_source : str
+        ``differentiate`` (dtheta_m from a filtered differentiator of theta_m) or ``measured``
+        (dtheta_m from ``motor_states.velocity``).
+    """
+
+    name: str
+    gear_ratio: float = parameter(description="G_r, motor angle over gearbox output angle",
+                                  low=0.0)
+    k_eq: float = parameter(description="K_eq, stiffness of spring and gear train in series, "
+                                        "eq. (3)", unit="N·m/rad", low=0.0)
+    k_sea: float = parameter(description="K_SEA, stiffness of the series spring, eqs. (4)-(8)",
+                             unit="N·m/rad", low=0.0)
+    inertia: float = parameter(description="J, inertia of rotor and gearbox at the gearbox "
+                                           "output", unit="kg·m²", low=0.0)
+    damping: float = parameter(description="B, viscous damping at the gearbox output",
+                               unit="N·m·s/rad", low=0.0, low_inclusive=True)
+    k_t: float = parameter(description="K_T, motor torque constant", unit="N·m/A", low=0.0)
+    resistance: float = parameter(description="R, motor terminal resistance", unit="Ω",
+                                  low=0.0)
+    k_e: float = parameter(description="K_e, back-EMF constant on the motor side",
+                           unit="V·s/rad", low=0.0)
+    inductance: float = parameter(0.0, description="L, motor inductance; 0 gives eq. (11) "
+                                                   "instead of eq. (10)", unit="H", low=0.0,
+                                  low_inclusive=True)
+    constraints: tuple = parameter(CONSTRAINTS, kind="choice_list", choices=CONSTRAINTS,
+                                   description="the constraints evaluated")
+    thresholds: Mapping = field(default_factory=lambda: MappingProxyType({}))
+    velocity_source: str = parameter("differentiate", kind="choice", choices=VELOCITY_SOURCES,
+                                     description="dtheta_m from a differentiator of theta_m, "
+                                                 "or the motor_states velocity")
+
+    @classmethod
+    def from_mapping(cls, name: str, mapping: Mapping) -> "JointParams":
+        """Build and validate the parameters of joint ``name``.
+
+        Parameters
+        ----------
+        name : str
+            Joint name; also the prefix used in error messages.
+        mapping : Mapping
+            The joint's section of the YAML, nested (``threshold: {torsional_spring: 12}``) or
+            with dotted keys (``threshold.torsional_spring``).
+
+        Raises
+        ------
+        ParameterError
+            For a missing, unknown or out-of-range parameter.
+        """
+        if not isinstance(name, str) or not name:
+            raise ParameterError(f"joint names must be non-empty strings, got {name!r}")
+        flat = flatten(mapping)
+        allowed = set(keys_of(cls)) | {threshold_param(c).key for c in CONSTRAINTS}
+        unknown = sorted(set(flat) - allowed)
+        if unknown:
+            raise ParameterError(f"{name}.{unknown[0]} is not a joint parameter; allowed: "
+                                 f"{', '.join(sorted(allowed))}")
+        values = build(cls, {k: v for k, v in flat.items() if k != "constraints"}, f"{name}.")
+        values["constraints"] = enabled = _constraints(f"{name}.constraints",
+                                                       flat.get("constraints", CONSTRAINTS))
+        thresholds = {}
+        for c in enabled:
+            p = threshold_param(c)
+            if p.key not in flat:
+                raise ParameterError(p.missing_message(f"{name}.{p.key}"))
+            thresholds[c] = p.check(flat[p.key], f"{name}.{p.key}")
+        return cls(name=name, thresholds=MappingProxyType(thresholds), **values)
+
+
+def _constraints(name: str, value) -> tuple:
+    """The enabled constraints in the order of :data:`CONSTRAINTS`, or ParameterError."""
+    if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value:
+        raise ParameterError(f"{name} must be a non-empty list of {', '.join(CONSTRAINTS)}; "
+                             f"got {value!r}")
+    for c in value:
+        require_choice(name, c, CONSTRAINTS)
+    if len(set(value)) != len(value):
+        raise ParameterError(f"{name} must not repeat a constraint, got {list(value)!r}")
+    return tuple(c for c in CONSTRAINTS if c in value)
+
+
+def _nyquist(values: Mapping) -> float:
+    return values["sample_rate_hz"] / 2.0
+
+
+@dataclass(frozen=True)
+class MonitorSettings:
+    """Node-wide settings of the monitor; each field's definition says what it does.
+
+    ``stale_timeout_s``, ``stale_is_fault``, ``sync_tolerance_s``, ``diagnostic_period_s``,
+    ``qos_depth`` and ``residual_decimation`` are used by the ROS node only.
+    """
+
+    sample_rate_hz: float = parameter(1000.0, description="nominal sample rate; the filters "
+                                                          "are discretised at it",
+                                      unit="Hz", low=0.0)
+    filter_cutoff_hz: float = parameter(5.0, key="filter.cutoff_hz", unit="Hz", low=0.0,
+                                        high_of=_nyquist, high_text="sample_rate_hz / 2",
+                                        description="cutoff of the 2nd-order Butterworth "
+                                                    "residual low-pass, eqs. (12)-(14)")
+    filter_mode: str = parameter("abs_then_filter", key="filter.mode", kind="choice",
+                                 choices=FILTER_MODES,
+                                 description="e = LPF{|r|} (the paper) or e = |LPF{r}|")
+    differentiator_cutoff_hz: float = parameter(
+        100.0, key="differentiator.cutoff_hz", unit="Hz", low=0.0, high_of=_nyquist,
+        high_text="sample_rate_hz / 2",
+        description="band limit of the differentiator in the electrical constraint")
+    warn_fraction: float = parameter(0.8, low=0.0, high=1.0,
+                                     description="WARN above this fraction of the threshold")
+    latch_faults: bool = parameter(True, kind="bool",
+                                   description="keep a fault until ~/reset_faults clears it")
+    min_violation_s: float = parameter(0.0, unit="s", low=0.0, low_inclusive=True,
+                                       description="how long a violation must last before a "
+                                                   "fault")
+    max_bridged_gap_s: float = parameter(0.02, unit="s", low=0.0, low_inclusive=True,
+                                         description="missing samples up to this long are "
+                                                     "interpolated; a longer gap restarts the "
+                                                     "filters")
+    stale_timeout_s: float = parameter(0.5, unit="s", low=0.0,
+                                       description="(node) no input for this long is STALE")
+    stale_is_fault: bool = parameter(True, kind="bool",
+                                     description="(node) a stale input raises sensor_fault "
+                                                 "(fail-safe)")
+    sync_tolerance_s: float = parameter(0.0005, unit="s", low=0.0, low_inclusive=True,
+                                        description="(node) stamps this close belong to one "
+                                                    "sample")
+    diagnostic_period_s: float = parameter(0.5, unit="s", low=0.0,
+                                           description="(node) period of /diagnostics and of "
+                                                       "sensor_fault")
+    qos_depth: int = parameter(100, kind="int", low=1, read_only=True,
+                               description="(node) depth of the input subscriptions and most "
+                                           "frames waiting per joint")
+    residual_decimation: int = parameter(10, kind="int", low=1,
+                                         description="(node) publish every n-th sample on "
+                                                     "~/residuals")
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping) -> "MonitorSettings":
+        """Build and validate the node-wide settings; absent keys take their defaults.
+
+        Raises
+        ------
+        ParameterError
+            For an out-of-range or wrongly typed value.
+        """
+        return cls(**build(cls, flatten(mapping)))
+
+
+JOINTS_PARAM = Param("joints", "name_list", REQUIRED, "names of the monitored joints",
+                     read_only=True, attribute="joints")
+"""The ``joints`` parameter of the monitor."""
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Everything one monitor needs: node-wide settings and the joints in order."""
+
+    settings: MonitorSettings
+    joints: tuple
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping) -> "MonitorConfig":
+        """Build from a ``ros__parameters`` mapping with a ``joints`` list.
+
+        Raises
+        ------
+        ParameterError
+            For any bad value, the first one found.
+        """
+        flat = flatten(mapping)
+        names = require_joint_names(flat.get("joints"))
+        settings_keys = set(keys_of(MonitorSettings))
+        refuse_unknown(flat, settings_keys | {"joints"}, names, "monitor")
+        settings = MonitorSettings.from_mapping(
+            {k: v for k, v in flat.items() if k in settings_keys})
+        joints = tuple(JointParams.from_mapping(n, split_prefix(flat, n)) for n in names)
+        return cls(settings=settings, joints=joints)
+
+
+def monitor_parameters(joints) -> dict:
+    """Every parameter of a monitor of ``joints``: full name -> :class:`~.spec.Param`.
+
+    ``joints`` may be ``["<joint>"]`` for the reference table.
+    """
+    table = {"joints": JOINTS_PARAM}
+    table.update((p.key, p) for p in params_of(MonitorSettings))
+    for j in joints:
+        table.update((f"{j}.{p.key}", p) for p in params_of(JointParams))
+        table.update((f"{j}.{p.key}", p) for p in map(threshold_param, CONSTRAINTS))
+    return table

@@ -1,0 +1,147 @@
+"""A fixed-layout CDR codec for ``sensor_msgs/msg/JointState``, single messages and in bulk.
+
+The generic dynamic decoder of ``mcap-ros2-support`` takes about 20x longer per message, which
+matters for hours of 1 kHz data. Tested against it on alignment cases.
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from .topics import JOINT_STATE_FIELDS
+
+__all__ = ["JOINT_STATE", "JOINT_STATE_DEFINITION", "decode_joint_state", "encode_joint_state",
+           "encode_joint_states", "joint_state_layout"]
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+JOINT_STATE_DEFINITION = """std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+"""The message definition as ``ros2 bag`` stores it in an MCAP schema (``ros2msg``)."""
+
+
+def encode_joint_state(stamp_ns: int, names, fields: dict) -> bytes:
+    """CDR (little endian) bytes of a ``sensor_msgs/msg/JointState`` with an empty frame_id.
+
+    ``fields`` maps ``position``, ``velocity``, ``effort`` to sequences of floats; absent ones
+    are empty.
+
+    Examples
+    --------
+    >>> data = encode_joint_state(1_500_000_000, ["j1"], {"position": [0.25]})
+    >>> stamp, names, position, velocity, effort = decode_joint_state(data)
+    >>> stamp, names, position.tolist(), velocity.size
+    (1500000000, ['j1'], [0.25], 0)
+    """
+    body = bytearray(struct.pack("<iII", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+                                 1) + b"\0")
+
+    def align(n):
+        body.extend(bytes(-len(body) % n))
+    align(4)
+    body += struct.pack("<I", len(names))
+    for name in names:
+        raw = name.encode("utf-8") + b"\0"
+        align(4)
+        body += struct.pack("<I", len(raw)) + raw
+    for fld in JOINT_STATE_FIELDS:
+        values = list(fields.get(fld, ()))
+        align(4)
+        body += struct.pack("<I", len(values))
+        if values:
+            align(8)
+            body += struct.pack(f"<{len(values)}d", *values)
+    return b"\0\1\0\0" + bytes(body)
+
+
+def encode_joint_states(stamps_ns: np.ndarray, names, fields: dict) -> np.ndarray:
+    """Many JointStates with the same names at once: shape (k, message bytes), uint8.
+
+    ``fields`` maps field names to arrays of shape (k, len(names)).
+    """
+    k = stamps_ns.size
+    if k == 0:
+        return np.empty((0, 0), dtype=np.uint8)
+    template = encode_joint_state(0, names, {f: v[0] for f, v in fields.items()})
+    _, _, arrays, _ = joint_state_layout(template)
+    out = np.tile(np.frombuffer(template, dtype=np.uint8), (k, 1))
+    out[:, 4:8] = (stamps_ns // 1_000_000_000).astype("<i4")[:, None].view(np.uint8)
+    out[:, 8:12] = (stamps_ns % 1_000_000_000).astype("<u4")[:, None].view(np.uint8)
+    for fld, (off, n) in zip(JOINT_STATE_FIELDS, arrays):
+        if fld in fields:
+            out[:, off:off + 8 * n] = np.ascontiguousarray(fields[fld], dtype="<f8").view(
+                np.uint8)
+    return out
+
+
+def joint_state_layout(data: bytes) -> tuple:
+    """Where the parts of a CDR-encoded ``sensor_msgs/msg/JointState`` are.
+
+    Returns
+    -------
+    stamp_ns : int
+    names : list of str
+    arrays : list of (offset, count)
+        Byte offset in ``data`` and length of ``position``, ``velocity``, ``effort``.
+    little_endian : bool
+
+    Raises
+    ------
+    ValueError, struct.error, UnicodeDecodeError
+        For bytes that are not such a message.
+    """
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        # encapsulation: 0x0000 CDR_BE, 0x0001 CDR_LE
+        raise ValueError(f"unsupported CDR encapsulation {bytes(data[:2])!r}")
+    end = "<" if data[1] == 1 else ">"
+    body = memoryview(data)[4:]
+    sec, nanosec, n = struct.unpack_from(end + "iII", body, 0)
+    off = 12 + n  # frame_id bytes incl. its NUL
+    off += -off % 4
+    (count,) = struct.unpack_from(end + "I", body, off)
+    off += 4
+    names = []
+    for _ in range(count):
+        (n,) = struct.unpack_from(end + "I", body, off)
+        names.append(bytes(body[off + 4:off + 3 + n]).decode("utf-8"))
+        off += 4 + n
+        off += -off % 4
+    arrays = []
+    for _ in JOINT_STATE_FIELDS:
+        off += -off % 4
+        (n,) = struct.unpack_from(end + "I", body, off)
+        off += 4
+        if n:
+            off += -off % 8  # CDR aligns doubles to 8 from the body's start
+        if off + 8 * n > len(body):
+            raise ValueError("JointState message shorter than its arrays")
+        arrays.append((4 + off, n))
+        off += 8 * n
+    return sec * 1_000_000_000 + nanosec, names, arrays, end == "<"
+
+
+def decode_joint_state(data: bytes):
+    """Decode a CDR-encoded ``sensor_msgs/msg/JointState`` without a generated type.
+
+    Returns
+    -------
+    stamp_ns : int
+    names : list of str
+    position, velocity, effort : ndarray
+    """
+    stamp, names, arrays, little = joint_state_layout(data)
+    dtype = "<f8" if little else ">f8"
+    return (stamp, names, *(np.frombuffer(data, dtype=dtype, count=n, offset=off)
+                            for off, n in arrays))
