@@ -17,8 +17,11 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 run: $(STAMP)
 	$(PY) -m sea_diagnostics demo --out results
 
+# First every layer below nodes/ with rclpy and the ROS message packages blocked (proving they
+# need no ROS), then the node tests (marked ros).
 test: $(STAMP)
-	$(PY) -m pytest -q test
+	SEA_DIAGNOSTICS_NO_ROS=1 $(PY) -m pytest -q test --ignore=test/nodes
+	$(PY) -m pytest -q test/nodes
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py

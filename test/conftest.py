@@ -2,11 +2,19 @@
 
 DDS traffic of the tests stays on this machine (loopback discovery) and in a domain of its own,
 so that two test runs, or a test run and the main job, do not hear each other.
+
+Tests that need rclpy are marked ``ros``. With ``SEA_DIAGNOSTICS_NO_ROS=1`` (the first half of
+``make test``) the ROS packages cannot be imported at all (``noros.py``).
 """
 import os
 from pathlib import Path
 
 import pytest
+
+import noros
+
+if os.environ.get(noros.ENV) == "1":
+    noros.install()
 
 from sea_diagnostics.io.param_files import load_node_parameters
 from sea_diagnostics.core.params import MonitorConfig

@@ -122,14 +122,14 @@ class Param:
         '> 0 Hz and < sample_rate_hz / 2'
         """
         if self.kind in ("float", "float_list"):
+            bounded = self.low is not None or self.high is not None
             text = describe_range(self.unit, self.low, self.low_inclusive, self.high,
-                                  self.high_inclusive)
+                                  self.high_inclusive) if bounded else ""
             if self.high_text:
                 text = f"{text} and < {self.high_text}" if self.low is not None \
                     else f"< {self.high_text}"
             if self.kind == "float_list":
-                return "list of numbers" + (f", each {text}" if self.low is not None
-                                            or self.high is not None else "")
+                return "list of numbers" + (f", each {text}" if text else "")
             return text or "any number"
         if self.kind == "int":
             return f"integer >= {self.low:g}"

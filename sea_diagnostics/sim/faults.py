@@ -54,7 +54,7 @@ class FaultSpec:
     start_s: float = parameter(0.0, unit="s", low=0.0, low_inclusive=True,
                                description="fault start, from the simulator's start; "
                                            "settable at run time")
-    magnitude: float = parameter(0.0, unit="see kind",
+    magnitude: float = parameter(0.0,
                                  description="sensor unit (bias), unit/s (drift), factor "
                                              "(gain), standard deviation >= 0 (noise); "
                                              "settable at run time")

@@ -13,7 +13,7 @@ from rosutil import spin_until
 from sea_diagnostics.io.topics import TOPICS
 from sea_diagnostics.nodes.conversions import joint_state_messages, ns_to_stamp
 
-CONFIG = Path(__file__).resolve().parent.parent / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 MONITOR_YAML = str(CONFIG / "paper_monitor.yaml")
 SIMULATOR_YAML = str(CONFIG / "paper_simulator.yaml")
 

@@ -7,7 +7,7 @@ from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.nodes.demo import free_domains, run_scenario_nodes
 from sea_diagnostics.analysis.scenarios import Scenario, run_scenario
 
-CONFIG = Path(__file__).resolve().parent.parent / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 def test_torque_bias_through_two_node_processes(simulator_config, monitor_config):

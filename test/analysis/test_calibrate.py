@@ -3,11 +3,8 @@ import math
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticStatus
 
 from conftest import CONFIG
-from nodeutil import SIMULATOR_YAML, Listener, kv, status_name
-from rosutil import ros_context, spin_until
 from sea_diagnostics.analysis import identify as ident
 from sea_diagnostics.analysis.thresholds import choose_threshold, rice_level
 from sea_diagnostics.app.cli import main
@@ -191,30 +188,6 @@ def test_calibrated_file_is_healthy_on_fresh_data(healthy, calibrated, capsys):
     rec = healthy / "fresh.csv"
     assert main(["record", str(rec), "--duration-s", "20", "--seed", "99"]) == 0
     assert main(["analyze", str(rec), "--params", str(calibrated)]) == 0, capsys.readouterr()
-
-
-def test_monitor_node_loads_the_calibrated_file_and_runs_healthy(calibrated):
-    from sea_diagnostics.nodes.monitor_node import MonitorNode
-    from sea_diagnostics.nodes.simulator_node import SimulatorNode
-
-    with ros_context("--params-file", SIMULATOR_YAML, "--params-file", str(calibrated)) as (
-            ctx, ex):
-        nodes = [MonitorNode(context=ctx), SimulatorNode(context=ctx)]
-        for n in nodes:
-            ex.add_node(n)
-        lis = Listener(ctx, ex)
-        try:
-            st = lis.wait_status(status_name("sea_joint", "joint_dynamics"),
-                                 lambda s: kv(s)["warming_up"] == "false", 15.0)
-            assert st is not None
-            assert nodes[0].get_parameter("sea_joint.k_eq").value == pytest.approx(5729.6,
-                                                                                    rel=0.02)
-            spin_until(ex, lambda: False, 1.0)
-            for c in CONSTRAINTS:
-                assert lis.status(status_name("sea_joint", c)).level == DiagnosticStatus.OK
-        finally:
-            for n in nodes + [lis.node]:
-                n.destroy_node()
 
 
 def test_several_recordings_and_mcap(healthy, tmp_path):

@@ -10,7 +10,7 @@ from sea_diagnostics.app.cli import main
 from sea_diagnostics.core.validation import ParameterError
 from sea_diagnostics.analysis.scenarios import load_scenarios
 
-CONFIG = Path(__file__).resolve().parent.parent / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 def test_demo_prints_the_table_and_writes_figures(tmp_path, capsys):

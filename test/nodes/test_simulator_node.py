@@ -13,7 +13,7 @@ from sea_diagnostics.nodes.conversions import stamp_to_s
 from sea_diagnostics.nodes.simulator_node import SimulatorNode
 from sea_diagnostics.core.validation import ParameterError
 
-CONFIG = Path(__file__).resolve().parent.parent / "config"
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 PARAMS = str(CONFIG / "paper_simulator.yaml")
 
 
