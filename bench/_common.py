@@ -1,5 +1,7 @@
-"""Shared by the benches: the package's configuration, a calibrated one, random joints, and
-Monte Carlo batches monitored with several configurations."""
+"""
+Shared by the benches: the package's configuration, a calibrated one, random joints, and
+Monte Carlo batches monitored with several configurations.
+"""
 import dataclasses
 import math
 import sys
@@ -31,8 +33,10 @@ def paper_configs():
 
 
 def calibrated_monitor(margin=None):
-    """The monitor that ``sea-diagnostics calibrate`` fits to 60 s of healthy simulated data
-    (``record`` with seed 1, then ``calibrate --fix inductance``), as a MonitorConfig."""
+    """
+    The monitor that ``sea-diagnostics calibrate`` fits to 60 s of healthy simulated data
+    (``record`` with seed 1, then ``calibrate --fix inductance``), as a MonitorConfig.
+    """
     import contextlib
     import io
 
@@ -49,9 +53,11 @@ def calibrated_monitor(margin=None):
 
 
 def random_trajectory(base, rng):
-    """``base`` with its centre, amplitudes, frequencies and phases drawn around the paper's:
+    """
+    ``base`` with its centre, amplitudes, frequencies and phases drawn around the paper's:
     centre 0.6-1.0 rad, amplitudes 0.3-0.6 and 0.05-0.15 rad, frequencies 0.15-0.35 and
-    0.5-0.8 Hz, phases uniform."""
+    0.5-0.8 Hz, phases uniform.
+    """
     return dataclasses.replace(
         base, center=float(rng.uniform(0.6, 1.0)),
         amplitudes=(float(rng.uniform(0.3, 0.6)), float(rng.uniform(0.05, 0.15))),
@@ -60,9 +66,11 @@ def random_trajectory(base, rng):
 
 
 def random_joint(base, rng, fault, loads=True, noise=True):
-    """``base`` with a random trajectory, and ``fault``; with ``loads`` a random gravity torque
+    """
+    ``base`` with a random trajectory, and ``fault``; with ``loads`` a random gravity torque
     (25-45 N·m) and load inertia (0.4-0.9 kg·m²); with ``noise`` each sensor's noise standard
-    deviation times 0.8-1.25."""
+    deviation times 0.8-1.25.
+    """
     plant = dataclasses.replace(base.plant, gravity_torque=float(rng.uniform(25.0, 45.0)),
                                 load_inertia=float(rng.uniform(0.4, 0.9))) if loads \
         else base.plant
@@ -73,7 +81,8 @@ def random_joint(base, rng, fault, loads=True, noise=True):
 
 
 def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
-    """Simulate ``joints`` and monitor each with every config of ``monitors`` (latching off),
+    """
+    Simulate ``joints`` and monitor each with every config of ``monitors`` (latching off),
     ``chunk`` samples at a time.
 
     Returns
@@ -87,6 +96,7 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
         Largest filtered residual over threshold before ``starts``, after warm-up.
     counted_s : float
         Time per member after the longest warm-up [s].
+
     """
     from sea_diagnostics.core.detector import Level
 

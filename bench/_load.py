@@ -1,11 +1,13 @@
-"""Load generator for bench/monitor_throughput.py: the five input topics for N joints.
+"""
+Load generator for bench/monitor_throughput.py: the five input topics for N joints.
 
 Publishes one JointState per topic per cycle for all joints, joints at rest satisfying every
 constraint, at ``--rate`` cycles per second paced by the wall clock in 10 ms bursts (as the
 simulator node does), for ``--seconds``. ``--drop-topic`` leaves one topic out every other
 second, to exercise the stamp-join buffers with missing inputs. ``--fault-every-s P`` adds
 a +100 N·m bias to joint 0's ``tau_sea`` for the first ``--fault-len-s`` of every period P
-(from 4 s on, after the warm-up); the publication times of those samples are printed as JSON after the count,
+(from 4 s on, after the warm-up); the publication times of those samples are printed as JSON
+after the count,
 for the latency measurement.
 """
 import json

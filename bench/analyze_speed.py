@@ -1,8 +1,9 @@
-"""How long `sea-diagnostics analyze` takes for an hour of 1 kHz data of 7 joints (issue 4: <= 30 s).
+"""
+How long `sea-diagnostics analyze` takes for an hour of 1 kHz data of 7 joints (issue 4: <= 30 s).
 
 Builds the recording once: 80 s of each of 7 simulated joints (config/paper_simulator.yaml,
-seeds 1..7, simulated together), of which the periodic part from 20 s to 80 s (three periods of the 20 s
-trajectory) is repeated to fill ``--minutes``, written as MCAP the way ``ros2 bag`` does
+seeds 1..7, simulated together), of which the periodic part from 20 s to 80 s (three periods of
+the 20 s trajectory) is repeated to fill ``--minutes``, written as MCAP the way ``ros2 bag`` does
 (5 topics, one message per topic per millisecond with all 7 joints: 18 million messages per
 hour). Then runs the whole command ``sea-diagnostics analyze`` on it ``--repeats`` times, each
 in a fresh process, and prints the median wall-clock time, with the time to read the file
@@ -62,7 +63,7 @@ def build(folder: Path, minutes: float) -> tuple:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0, help="recorded time [min]")
     ap.add_argument("--repeats", type=int, default=3, help="runs of the whole command")
     ap.add_argument("--keep", help="folder to build in and keep (default: a temporary one)")

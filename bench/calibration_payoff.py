@@ -1,4 +1,5 @@
-"""What calibration buys on the paper's plant (issue 4): stiffness, smallest bias, false alarms.
+"""
+What calibration buys on the paper's plant (issue 4): stiffness, smallest bias, false alarms.
 
 1. ``sea-diagnostics record`` writes 60 s of healthy simulated data (config/paper_simulator.yaml,
    seed 1, K1 = 100 N·m/deg while the paper's model says K_eq = 80 N·m/deg), and
@@ -41,21 +42,23 @@ def smallest_bias(sim, monitor, sign, constraint="torsional_spring", start_s=5.0
 
 
 def false_alarms(sim, monitor, hours, run_s, seed=2026):
-    """Rises of a fault per constraint over ``hours`` of healthy runs of ``run_s`` each,
-    latching off, after warm-up; each run with its own seed and a random trajectory."""
+    """
+    Rises of a fault per constraint over ``hours`` of healthy runs of ``run_s`` each,
+    latching off, after warm-up; each run with its own seed and a random trajectory.
+    """
     rng = np.random.default_rng(seed)
     runs = max(1, int(math.ceil(hours * 3600.0 / (run_s - 3.0))))  # 3 s: over the warm-up
     joints = [random_joint(sim.joints[0], rng, FaultSpec(), loads=False, noise=False)
               for _ in range(runs)]
     _, counts, _, counted_s = run_batch(joints, np.random.SeedSequence(seed).spawn(runs),
-                                     [monitor], run_s, [math.inf] * runs)
+                                        [monitor], run_s, [math.inf] * runs)
     names = monitor.joints[0].constraints
     return runs * counted_s / 3600.0, {c: int(counts[0, :, k].sum())
                                        for k, c in enumerate(names)}
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0, help="healthy time for false alarms")
     ap.add_argument("--run-s", type=float, default=60.0, help="length of each healthy run [s]")
     ap.add_argument("--margin", type=float, default=None,

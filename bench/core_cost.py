@@ -1,4 +1,5 @@
-"""Cost of the numeric core: microseconds per 7-joint frame streaming, samples per second batch.
+"""
+Cost of the numeric core: microseconds per 7-joint frame streaming, samples per second batch.
 
 Seven simulated joints (config/paper_simulator.yaml, seeds from one sequence, 20 s) are
 monitored with the paper's parameters:
@@ -56,7 +57,7 @@ def run(seconds=20.0, repeats=5) -> str:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 s, 2 runs")
     args = ap.parse_args()
     print(run(2.0, 2) if args.quick else run())

@@ -1,4 +1,5 @@
-"""Detection statistics by seeded Monte Carlo: rates, times to detect, false alarms per hour.
+"""
+Detection statistics by seeded Monte Carlo: rates, times to detect, false alarms per hour.
 
 Every trial is one simulated joint (config/paper_simulator.yaml) with its own seed, a random
 trajectory (bench/_common.py), a random load (gravity torque 25-45 N·m, load inertia
@@ -55,7 +56,7 @@ def cases(base_noise):
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--trials", type=int, default=20, help="trials per fault case")
     ap.add_argument("--hours", type=float, default=10.0, help="healthy time for false alarms")
     ap.add_argument("--seed", type=int, default=2026)
@@ -149,8 +150,8 @@ def run(trials, hours, seed, out_path=None, healthy_s=HEALTHY_S) -> str:
                                              for lab in labels) + " |",
               "|---|" + "---|" * len(labels)]
     for s in SENSORS:
-        lines.append(f"| {s} | " + " | ".join(smallest[lab].get(s, "> grid")
-                                               for lab in labels) + " |")
+        cells = (smallest[lab].get(s, "> grid") for lab in labels)
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
     text = "\n".join(lines)
     if out_path:
         with open(out_path, "w", encoding="utf-8") as f:

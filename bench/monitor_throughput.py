@@ -1,4 +1,5 @@
-"""Monitor throughput against a bare rclpy subscriber, measured side by side in one run.
+"""
+Monitor throughput against a bare rclpy subscriber, measured side by side in one run.
 
 For each load (N joints, cycles per second; five messages a cycle) a load generator process
 publishes the input topics; the subject (the ``monitor`` node, or a bare subscriber with the
@@ -70,8 +71,10 @@ def last_inputs_count(diags):
 
 
 def losses(diags):
-    """Samples bridged, gap restarts and incomplete frames, summed over joints (one
-    constraint each, as all see the same frames)."""
+    """
+    Samples bridged, gap restarts and incomplete frames, summed over joints (one
+    constraint each, as all see the same frames).
+    """
     total = 0
     seen = set()
     for arr in reversed(diags):
@@ -100,7 +103,8 @@ def detection_stamps(arr, joint="j0"):
 
 
 def latencies(rises, diag_log, published):
-    """Per fault-flag rise: (flag receive - stamp, flag receive - publication) [ms].
+    """
+    Per fault-flag rise: (flag receive - stamp, flag receive - publication) [ms].
 
     ``rises``: receive times [ns] of sensor_fault turning true; ``diag_log``: (receive ns,
     DiagnosticArray); ``published``: stamp ns -> publication ns of the faulty samples.
@@ -222,8 +226,10 @@ LEVELS = {1: (1000.0, 2000.0, 3000.0), 7: (1000.0, 1500.0, 2000.0, 3000.0),
 
 
 def sustained(results, subject, joints, seconds):
-    """Highest offered msg/s at which ``subject`` lost nothing, and whether a higher level
-    lost something (else the figure is a lower bound)."""
+    """
+    Highest offered msg/s at which ``subject`` lost nothing, and whether a higher level
+    lost something (else the figure is a lower bound).
+    """
     rows = [r for r in results if r["subject"] == subject and r["joints"] == joints
             and not r["latency_ms"]]
     if not rows:
@@ -244,8 +250,10 @@ def _log(text):
 
 
 def measure(env, seconds, quick=False, trials=30, log=_log):
-    """Every load level of :data:`LEVELS` for the bare subscriber and the monitor (the
-    monitor's levels stop at its first loss), then the latency runs at 1 kHz."""
+    """
+    Every load level of :data:`LEVELS` for the bare subscriber and the monitor (the
+    monitor's levels stop at its first loss), then the latency runs at 1 kHz.
+    """
     results = []
     levels = {7: (1000.0,)} if quick else LEVELS
     for joints, rates in levels.items():
@@ -260,7 +268,8 @@ def measure(env, seconds, quick=False, trials=30, log=_log):
                     results.append(r)
                     lost[subject] |= r["delivered"] < 0.9999 or r["monitor_losses"] > 0
                     log(f"{subject:8s} {joints:2d} joints {rate:6.0f} Hz: offered "
-                        f"{r['offered']:6d} received {r['received']:6d} ({100 * r['delivered']:.2f} %), losses "
+                        f"{r['offered']:6d} received {r['received']:6d} "
+                        f"({100 * r['delivered']:.2f} %), losses "
                         f"{r['monitor_losses']}, CPU {r['cpu_us_per_msg']:.1f} us/msg "
                         f"({100 * r['cpu_fraction']:.0f} % of a core), RSS {r['rss_mb']:.0f} MB")
     for joints in ((1,) if quick else (1, 7, 14)):
@@ -323,7 +332,7 @@ def bench_env():
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one short load level")
     ap.add_argument("--seconds", type=float, default=4.0, help="time per load level [s]")
     ap.add_argument("--soak", type=float, default=0.0, help="memory soak duration [s]")

@@ -1,4 +1,5 @@
-"""How much faster than real time the simulated joint runs (issue: at least 20x at 1 kHz).
+"""
+How much faster than real time the simulated joint runs (issue: at least 20x at 1 kHz).
 
 Simulates one joint of config/paper_simulator.yaml (plant, sensors, a fault) for
 ``--seconds`` of simulated time, ``--repeats`` times, and prints the median, min and max of
@@ -20,7 +21,7 @@ from sea_diagnostics.sim.simulation import Simulation, SimulationConfig  # noqa:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated time per run [s]")
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()

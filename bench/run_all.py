@@ -1,4 +1,5 @@
-"""Every benchmark in one command: a markdown report, the machine and the software noted.
+"""
+Every benchmark in one command: a markdown report, the machine and the software noted.
 
 Runs each script of bench/ in a process of its own, one after the other (they would disturb
 each other's timings), and writes their tables to ``--out`` (default
@@ -79,7 +80,7 @@ def machine() -> str:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="every bench in its short form")
     ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks.md"))
     args = ap.parse_args()

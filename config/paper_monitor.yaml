@@ -1,4 +1,4 @@
-# Monitor parameters for the paper's scenario (DESIGN section 6), in SI units and radians.
+# Monitor parameters for the paper's scenario (docs/method.md), in SI units and radians.
 # Load with: ros2 run sea_diagnostics monitor --ros-args --params-file paper_monitor.yaml
 sea_monitor:
   ros__parameters:

@@ -1,4 +1,4 @@
-# Simulator parameters for the paper's scenario (DESIGN section 6), in SI units and radians.
+# Simulator parameters for the paper's scenario (docs/method.md), in SI units and radians.
 # The plant is richer than the monitor's model on purpose: eq. (15)'s spring with K1 = 100 N·m/deg
 # and G1 = 105.05 where the monitor assumes K_eq = 80 N·m/deg, Coulomb friction, the inductance.
 # Load with: ros2 run sea_diagnostics simulator --ros-args --params-file paper_simulator.yaml
@@ -12,7 +12,7 @@ sea_simulator:
       plant:
         gear_ratio: 105.0         # paper: G_r = 105
         k1: 5729.5779513          # paper: K1 = 100 N·m/deg
-        k2: 65.6561270            # paper: K2 = 0.02 N·m/deg² (DESIGN prints 65.651; 0.02 x (180/pi)² = 65.656)
+        k2: 65.6561270            # paper: K2 = 0.02 N·m/deg² = 0.02 x (180/pi)² = 65.656 N·m/rad²
         g1: 105.05                # paper: G1 = 105.05
         k_t: 0.07                 # open: a 200 W class brushless motor (N·m/A)
         k_e: 0.07                 # open: equal to K_T in SI units (V·s/rad)

@@ -1,4 +1,5 @@
-"""Model-based sensor diagnostics for joints driven by series elastic actuators.
+"""
+Model-based sensor diagnostics for joints driven by series elastic actuators.
 
 The public API: load a configuration, run the monitor's pipeline over samples or recordings,
 calibrate it from healthy recordings, and simulate a faultable joint.
@@ -18,6 +19,7 @@ The layers (``docs/design.md``): :mod:`.core` (numpy and scipy only), :mod:`.onl
 :mod:`.sim`, :mod:`.io`, :mod:`.analysis`, :mod:`.app`, and :mod:`.nodes`, the only one that
 imports rclpy. Names here load their module on first use, so importing the package costs
 nothing beyond what is used.
+
 """
 import importlib
 

@@ -1,4 +1,5 @@
-"""Shared fixtures: the paper's configuration as shipped in config/.
+"""
+Shared fixtures: the paper's configuration as shipped in config/.
 
 DDS traffic of the tests stays on this machine (loopback discovery) and in a domain of its own,
 so that two test runs, or a test run and the main job, do not hear each other.

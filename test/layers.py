@@ -1,4 +1,5 @@
-"""The layer rules of docs/design.md, checked against the imports of every module.
+"""
+The layer rules of docs/design.md, checked against the imports of every module.
 
 ``python test/layers.py [PACKAGE_DIR]`` prints each violation and exits 1 if there is one.
 """
@@ -7,13 +8,14 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-DESIGN = ROOT / "docs" / "design.md"
+RULES_DOC = ROOT / "docs" / "design.md"
 PACKAGE = "sea_diagnostics"
 ROOT_LAYER = "(root)"
 
 
-def read_rules(path=DESIGN) -> dict:
-    """layer -> (package layers it may import, outside modules it may import, never imports).
+def read_rules(path=RULES_DOC) -> dict:
+    """
+    layer -> (package layers it may import, outside modules it may import, never imports).
 
     From the table between ``<!-- layer-rules:begin -->`` and ``<!-- layer-rules:end -->``.
     """
@@ -51,7 +53,8 @@ def layer_of(module: str) -> str:
 
 
 def imports(module: str, path: Path, known: dict) -> list:
-    """``(line, imported module)`` of every import in the file, also inside functions.
+    """
+    ``(line, imported module)`` of every import in the file, also inside functions.
 
     Imports within the package resolve to the module imported (``from ..core import params``
     gives ``sea_diagnostics.core.params``); outside ones to their top-level name.
@@ -84,7 +87,7 @@ def check(package_dir: Path = ROOT / PACKAGE, rules: dict | None = None) -> list
     for module, path in known.items():
         layer = layer_of(module)
         if layer not in rules:
-            problems.append(f"{path}: layer {layer!r} has no rule in {DESIGN.name}")
+            problems.append(f"{path}: layer {layer!r} has no rule in {RULES_DOC.name}")
             continue
         inside, outside, never = rules[layer]
         graph[module] = set()

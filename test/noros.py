@@ -1,4 +1,5 @@
-"""Make rclpy and the ROS message packages unimportable in this process.
+"""
+Make rclpy and the ROS message packages unimportable in this process.
 
 ``make test`` runs the tests not marked ``ros`` with ``SEA_DIAGNOSTICS_NO_ROS=1``, which makes
 ``conftest.py`` call :func:`install`: those tests, and every layer below ``nodes/``, then prove

@@ -1,7 +1,9 @@
-"""``analyze``: the monitor's pipeline over a recording, in batch.
+"""
+``analyze``: the monitor's pipeline over a recording, in batch.
 
-The same :class:`~sea_diagnostics.core.monitor.JointMonitor` the node runs sample by sample processes
-each joint's whole recording at once (streaming and batch are one algorithm, tested equal).
+The same :class:`~sea_diagnostics.core.monitor.JointMonitor` the node runs sample by sample
+processes each joint's whole recording at once (streaming and batch are one algorithm, tested
+equal).
 """
 from __future__ import annotations
 
@@ -20,7 +22,8 @@ __all__ = ["ConstraintReport", "analyze", "format_reports", "joint_records"]
 
 @dataclass
 class ConstraintReport:
-    """What one constraint of one joint did over a recording.
+    """
+    What one constraint of one joint did over a recording.
 
     Attributes
     ----------
@@ -35,6 +38,7 @@ class ConstraintReport:
         warm-up [s].
     peak : float
         Largest filtered residual after warm-up.
+
     """
 
     joint: str
@@ -51,7 +55,8 @@ class ConstraintReport:
 
 
 def joint_records(recording: Recording, config: MonitorConfig, source: str):
-    """Each configured joint with its record and a fresh :class:`JointMonitor`, checked.
+    """
+    Each configured joint with its record and a fresh :class:`JointMonitor`, checked.
 
     Yields
     ------
@@ -64,6 +69,7 @@ def joint_records(recording: Recording, config: MonitorConfig, source: str):
     RecordingError
         When a configured joint is not in the recording, the recording holds joints the
         parameters do not describe, or a joint lacks a signal its constraints read.
+
     """
     names = [j.name for j in config.joints]
     unknown = [n for n in recording.joints if n not in names]
@@ -83,7 +89,8 @@ def joint_records(recording: Recording, config: MonitorConfig, source: str):
 
 
 def analyze(recording: Recording, config: MonitorConfig, source: str = "recording") -> tuple:
-    """Run every configured joint of ``recording`` through the monitor's pipeline.
+    """
+    Run every configured joint of ``recording`` through the monitor's pipeline.
 
     Returns
     -------
@@ -96,6 +103,7 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
     RecordingError
         When a configured joint is not in the recording, or the recording holds joints the
         parameters do not describe.
+
     """
     reports, outputs = [], {}
     for joint, rec, jm in joint_records(recording, config, source):

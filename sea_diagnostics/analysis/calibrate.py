@@ -1,4 +1,5 @@
-"""``calibrate``: model parameters and thresholds of each joint from healthy recordings.
+"""
+``calibrate``: model parameters and thresholds of each joint from healthy recordings.
 
 Each recording of each joint is split in time: the first ``1 - holdout_fraction`` identifies
 the model (:mod:`.identify`), the rest is held out; the monitor's own pipeline, with the
@@ -34,9 +35,11 @@ from .thresholds import choose_threshold
 __all__ = ["CalibrationOptions", "JointCalibration", "calibrate", "calibrated_parameters",
            "format_calibration"]
 
+
 @dataclass(frozen=True)
 class CalibrationOptions:
-    """How to calibrate.
+    """
+    How to calibrate.
 
     Attributes
     ----------
@@ -54,6 +57,7 @@ class CalibrationOptions:
         Parameters kept from the given parameters instead of identified.
     min_fit_s, min_heldout_s : float
         Least usable healthy data for identification and for thresholds, per joint [s].
+
     """
 
     identification_cutoff_hz: float = 10.0
@@ -86,7 +90,8 @@ class CalibrationOptions:
 
 @dataclass(frozen=True)
 class JointCalibration:
-    """The result for one joint.
+    """
+    The result for one joint.
 
     Attributes
     ----------
@@ -98,6 +103,7 @@ class JointCalibration:
         Constraint name -> :class:`~.identify.RelationFit`.
     thresholds : dict
         Constraint name -> :class:`~.thresholds.ThresholdChoice`.
+
     """
 
     prior: JointParams
@@ -191,7 +197,8 @@ def _heldout_residuals(joint: JointParams, settings, parts) -> dict:
 
 
 def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) -> list:
-    """Calibrate every joint of ``config`` from healthy ``recordings``.
+    """
+    Calibrate every joint of ``config`` from healthy ``recordings``.
 
     Parameters
     ----------
@@ -211,6 +218,7 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
     RecordingError, IdentificationError, ParameterError
         For a recording that does not fit the parameters, too little data, a parameter that
         is not identifiable, or an option out of range.
+
     """
     fs = config.settings.sample_rate_hz
     options.validate(fs)

@@ -1,4 +1,5 @@
-"""Least-squares identification of the monitor's model parameters from healthy data.
+"""
+Least-squares identification of the monitor's model parameters from healthy data.
 
 Each constraint's model is linear in its parameters (or in a reparametrisation of them):
 
@@ -62,7 +63,8 @@ class IdentificationError(ValueError):
 
 @dataclass(frozen=True)
 class Estimate:
-    """One identified (or fixed) parameter.
+    """
+    One identified (or fixed) parameter.
 
     Attributes
     ----------
@@ -74,6 +76,7 @@ class Estimate:
         Half-width of the 95 % confidence interval, same unit; 0 when fixed.
     fixed : bool
         Taken as given instead of estimated.
+
     """
 
     name: str
@@ -89,7 +92,8 @@ class Estimate:
 
 @dataclass(frozen=True)
 class RelationFit:
-    """Identification of one relation.
+    """
+    Identification of one relation.
 
     Attributes
     ----------
@@ -103,6 +107,7 @@ class RelationFit:
         Samples used.
     lag : int
         Newey-West truncation lag [samples].
+
     """
 
     estimates: dict
@@ -113,7 +118,8 @@ class RelationFit:
 
 
 class StateVariableFilter:
-    """``F``, ``sF`` and ``s²F`` for a 4th-order Butterworth ``F`` at ``cutoff_hz``.
+    """
+    ``F``, ``sF`` and ``s²F`` for a 4th-order Butterworth ``F`` at ``cutoff_hz``.
 
     Parameters
     ----------
@@ -121,6 +127,7 @@ class StateVariableFilter:
         Identification band [Hz], below ``fs / 2``.
     fs : float
         Sample rate [Hz].
+
     """
 
     ORDER = 4  # leaves s²F strictly proper, so noise above the band still rolls off
@@ -137,7 +144,8 @@ class StateVariableFilter:
 
 
 def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) -> list:
-    """Slices of stretches with every row of ``x`` finite and no missing sample.
+    """
+    Slices of stretches with every row of ``x`` finite and no missing sample.
 
     Parameters
     ----------
@@ -150,6 +158,7 @@ def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) 
         or one going backwards breaks a stretch.
     min_samples : int
         Shorter stretches are left out.
+
     """
     ok = np.isfinite(x).all(axis=0)
     step = np.diff(t)
@@ -162,7 +171,8 @@ def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) 
 
 
 def _long_run_covariance(u: np.ndarray, lag: int) -> np.ndarray:
-    """Newey-West ``S = G(0) + sum_l (1 - l/(lag+1)) (G(l) + G(l)^T)``, ``G(l) = sum u_{t+l} u_t^T``.
+    """
+    Newey-West ``S = G(0) + sum_l (1 - l/(lag+1)) (G(l) + G(l)^T)``, ``G(l) = sum u_{t+l} u_t^T``.
 
     ``u`` has shape (n, p); the cross-correlations come from one FFT per column.
     """
@@ -193,7 +203,8 @@ def _correlation_lag(e: np.ndarray, limit: int) -> int:
 
 
 def linear_fit(y: np.ndarray, columns: dict) -> tuple:
-    """Least squares ``y ~ sum_k c_k columns[k]`` with Newey-West covariance.
+    """
+    Least squares ``y ~ sum_k c_k columns[k]`` with Newey-West covariance.
 
     Parameters
     ----------
@@ -209,6 +220,7 @@ def linear_fit(y: np.ndarray, columns: dict) -> tuple:
         Covariance of the coefficients, in the order of ``columns``.
     residual : ndarray, shape (n,)
     lag : int
+
     """
     names = list(columns)
     a = np.column_stack([columns[k] for k in names])
@@ -230,7 +242,8 @@ def linear_fit(y: np.ndarray, columns: dict) -> tuple:
 
 
 def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
-    """Apply the state-variable filter to each stretch and concatenate.
+    """
+    Apply the state-variable filter to each stretch and concatenate.
 
     Parameters
     ----------
@@ -245,6 +258,7 @@ def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
     dict
         Term name -> filtered samples, shape (n,), the first ``svf.settle_samples`` of each
         stretch left out.
+
     """
     out = {k: [] for k in terms}
     for s in stretches:
@@ -274,7 +288,8 @@ def _derived(name, coef_names, coef, cov, func):
 
 
 def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> RelationFit:
-    """Fit ``y`` on ``columns`` and map coefficients to parameters.
+    """
+    Fit ``y`` on ``columns`` and map coefficients to parameters.
 
     Parameters
     ----------
@@ -285,6 +300,7 @@ def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> Relati
     lhs : ndarray, optional
         The relation's filtered left-hand side before fixed terms were moved into ``y``; R²
         is relative to it. Default ``y``.
+
     """
     lhs = y if lhs is None else lhs
     if not columns:

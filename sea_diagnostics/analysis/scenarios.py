@@ -1,4 +1,5 @@
-"""The paper's scenarios, run offline through the core: simulate a faultable joint, monitor it.
+"""
+The paper's scenarios, run offline through the core: simulate a faultable joint, monitor it.
 
 A scenario is a fault applied to one joint of a simulator configuration for a duration; the
 result holds the readings, every constraint's residuals and decisions, and per constraint the
@@ -35,7 +36,8 @@ class Scenario:
 
 
 def load_scenarios(path) -> tuple[float, tuple]:
-    """Read a scenario file: ``duration_s`` and a list of scenarios.
+    """
+    Read a scenario file: ``duration_s`` and a list of scenarios.
 
     Returns
     -------
@@ -46,6 +48,7 @@ def load_scenarios(path) -> tuple[float, tuple]:
     ------
     ParameterError
         For an unreadable file or a bad entry.
+
     """
     path = Path(path)
     try:
@@ -71,7 +74,8 @@ def load_scenarios(path) -> tuple[float, tuple]:
 
 @dataclass
 class ConstraintSummary:
-    """What one constraint did in a scenario.
+    """
+    What one constraint did in a scenario.
 
     Attributes
     ----------
@@ -82,6 +86,7 @@ class ConstraintSummary:
         Largest filtered residual after warm-up, in the residual's unit.
     peak_before_fault : float
         Same, over the samples before the fault's start (all samples without a fault).
+
     """
 
     threshold: float
@@ -115,7 +120,8 @@ class ScenarioResult:
 def run_scenario(scenario: Scenario, simulator: SimulationConfig, monitor: MonitorConfig,
                  duration_s: float, joint: str | None = None,
                  chunk_size: int | None = None) -> ScenarioResult:
-    """Simulate ``duration_s`` seconds with the scenario's fault on ``joint`` and monitor it.
+    """
+    Simulate ``duration_s`` seconds with the scenario's fault on ``joint`` and monitor it.
 
     Parameters
     ----------
@@ -131,6 +137,7 @@ def run_scenario(scenario: Scenario, simulator: SimulationConfig, monitor: Monit
     chunk_size : int, optional
         Samples per simulate-and-monitor step; default all at once. Any size gives the same
         result.
+
     """
     joint = joint or simulator.joints[0].name
     sim_joints = tuple(replace(j, fault=scenario.fault) if j.name == joint else j

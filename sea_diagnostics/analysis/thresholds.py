@@ -1,4 +1,5 @@
-"""Thresholds from the filtered residuals of held-out healthy data, for a chosen false-alarm rate.
+"""
+Thresholds from the filtered residuals of held-out healthy data, for a chosen false-alarm rate.
 
 Method. The filtered residual of healthy data is modelled as a stationary Gaussian process
 ``z(t)`` with mean ``m``, standard deviation ``s`` and derivative standard deviation ``s'``.
@@ -31,7 +32,8 @@ __all__ = ["ThresholdChoice", "choose_threshold", "rice_level"]
 
 @dataclass(frozen=True)
 class ThresholdChoice:
-    """A threshold and the statistics it came from (residual unit; rates per hour).
+    """
+    A threshold and the statistics it came from (residual unit; rates per hour).
 
     Attributes
     ----------
@@ -47,6 +49,7 @@ class ThresholdChoice:
         ``nu0``, the up-crossing rate of the mean level, in 1/h.
     heldout_s : float
         Held-out time the statistics come from [s].
+
     """
 
     threshold: float
@@ -59,7 +62,8 @@ class ThresholdChoice:
 
 
 def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tuple:
-    """``(u_rice, m, s, nu0 [1/h])`` for the process given as finite ``segments``.
+    """
+    ``(u_rice, m, s, nu0 [1/h])`` for the process given as finite ``segments``.
 
     Parameters
     ----------
@@ -69,6 +73,7 @@ def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tu
         Target up-crossing rate [1/h], > 0.
     two_sided : bool
         Whether ``|z|`` is compared (see the module notes).
+
     """
     z = np.concatenate(segments)
     m = float(np.mean(z))
@@ -85,7 +90,8 @@ def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tu
 
 def choose_threshold(r_segments, e_segments, fs: float, cutoff_hz: float, filter_mode: str,
                      rate_per_hour: float, margin: float) -> ThresholdChoice:
-    """Threshold of one constraint from its held-out residuals.
+    """
+    Threshold of one constraint from its held-out residuals.
 
     Parameters
     ----------
@@ -101,6 +107,7 @@ def choose_threshold(r_segments, e_segments, fs: float, cutoff_hz: float, filter
         Target false-alarm rate [1/h].
     margin : float
         Relative margin over the held-out peak, >= 0.
+
     """
     if filter_mode == "filter_then_abs":
         sos = butter_lowpass_sos(cutoff_hz, fs)

@@ -1,4 +1,5 @@
-"""The ``sea-diagnostics`` command line tool.
+"""
+The ``sea-diagnostics`` command line tool.
 
 Subcommands: ``demo``, ``record`` (a simulated recording), ``analyze`` (the monitor's pipeline
 over a recording), ``calibrate`` (model parameters and thresholds from healthy recordings).
@@ -58,8 +59,10 @@ def _demo(args) -> int:
 
 
 def _write_atomically(out: Path, write) -> None:
-    """``write(path)`` to a temporary file next to ``out``, then rename it to ``out``: a
-    failure leaves no output file."""
+    """
+    ``write(path)`` to a temporary file next to ``out``, then rename it to ``out``: a
+    failure leaves no output file.
+    """
     import os
 
     tmp = out.with_name(out.name + ".partial")

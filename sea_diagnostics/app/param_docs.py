@@ -1,4 +1,5 @@
-"""``docs/parameters.md``: the reference of every parameter, generated from its definition.
+"""
+``docs/parameters.md``: the reference of every parameter, generated from its definition.
 
 Run ``python -m sea_diagnostics.app.param_docs --write docs/parameters.md`` after changing a
 parameter; ``--check FILE`` exits 1 when the file is not what the definitions give (a test runs
@@ -11,7 +12,7 @@ import sys
 from pathlib import Path
 
 from ..core.params import monitor_parameters
-from ..core.spec import REQUIRED, Param
+from ..core.spec import REQUIRED
 from ..io.param_files import MONITOR_NODE, SIMULATOR_NODE
 from ..sim.simulation import simulator_parameters
 
@@ -91,7 +92,7 @@ def render() -> str:
 
 def main(argv=None) -> int:
     """Write or check the reference; returns the exit code."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--write", metavar="FILE", help="write the reference to FILE")
     group.add_argument("--check", metavar="FILE", help="exit 1 unless FILE is current")

@@ -17,7 +17,8 @@ def _fmt(x: float, spec: str = ".3f") -> str:
 
 
 def format_table(results) -> str:
-    """Markdown table: one row per scenario and constraint.
+    """
+    Markdown table: one row per scenario and constraint.
 
     Columns: scenario, faulty sensor and kind, fault time [s], constraint, whether it must raise
     the fault, first detection [s], delay [s], peak filtered residual over threshold.
@@ -39,9 +40,11 @@ def format_table(results) -> str:
 
 
 def write_figures(results, out_dir) -> list:
-    """One PNG per scenario: each constraint's filtered residual against its threshold, with
+    """
+    One PNG per scenario: each constraint's filtered residual against its threshold, with
     the fault time and first detection marked, and the faulty sensor's reading (``tau_sea`` for
-    the nominal run), against the truth where it is known. Returns the paths written."""
+    the nominal run), against the truth where it is known. Returns the paths written.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -82,8 +85,10 @@ def write_figures(results, out_dir) -> list:
 
 
 def plot_analysis(outputs, reports, out_dir) -> list:
-    """One PNG per joint of an analysis: each constraint's filtered residual and threshold,
-    with the detection marked. Returns the paths written."""
+    """
+    One PNG per joint of an analysis: each constraint's filtered residual and threshold,
+    with the detection marked. Returns the paths written.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -1,4 +1,5 @@
-"""The numeric core: parameters, filters, constraints, evaluation, detector and the per-joint
+"""
+The numeric core: parameters, filters, constraints, evaluation, detector and the per-joint
 pipeline :class:`~sea_diagnostics.core.monitor.JointMonitor`.
 
 Imports numpy and scipy only, and nothing else of the package; takes time as an input.

@@ -1,4 +1,5 @@
-"""Residual generators of the three SEA constraints, eqs. (12), (13), (14).
+"""
+Residual generators of the three SEA constraints, eqs. (12), (13), (14).
 
 Sign convention (``docs/method.md``): ``tau_sea > 0`` acts on the load towards increasing
 ``theta_l``, and the spring deflects by ``theta_m / G_r - theta_l``. The paper's eqs. (3), (12)
@@ -24,7 +25,8 @@ __all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring"]
 
 
 class TorsionalSpring:
-    """Torsional spring constraint, eqs. (3)/(12).
+    """
+    Torsional spring constraint, eqs. (3)/(12).
 
     ``r1 = K_eq (theta_m / G_r - theta_l) - tau_sea``  [N·m]
     """
@@ -46,7 +48,8 @@ class TorsionalSpring:
 
 
 class JointDynamics:
-    """Joint dynamics constraint, eqs. (8)/(13).
+    """
+    Joint dynamics constraint, eqs. (8)/(13).
 
     ``r2 = tau_sea - H_i(s) i_m + H_l(s) theta_l``  [N·m] with
     ``H_i = K_T G_r K_SEA / (J s^2 + B s + K_SEA)`` and
@@ -76,7 +79,8 @@ class JointDynamics:
 
 
 class ElectricalMotor:
-    """Electrical motor constraint, eqs. (10)/(11)/(14).
+    """
+    Electrical motor constraint, eqs. (10)/(11)/(14).
 
     ``r3 = v_m - R i_m - L di_m/dt - K_e dtheta_m``  [V]
 

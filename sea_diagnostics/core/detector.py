@@ -1,4 +1,5 @@
-"""Threshold detector with warm-up, warn band, minimum violation time, latch and reset.
+"""
+Threshold detector with warm-up, warn band, minimum violation time, latch and reset.
 
 The detector works on chunks of samples with vectorised numpy operations and carries its state
 from one chunk to the next, so that one sample at a time, chunks of any size, and one whole array
@@ -71,7 +72,8 @@ class Decisions:
 
 
 class Detector:
-    """Decides, sample by sample, whether one constraint is violated.
+    """
+    Decides, sample by sample, whether one constraint is violated.
 
     Parameters
     ----------
@@ -85,6 +87,7 @@ class Detector:
         Keep a raised fault until :meth:`clear_fault`.
     warmup_s : float
         Time after the first sample during which no threshold decision is made [s], >= 0.
+
     """
 
     def __init__(self, threshold: float, warn_fraction: float, min_violation_s: float,
@@ -101,7 +104,8 @@ class Detector:
         self.state = DetectorState()
 
     def process(self, t: np.ndarray, e: np.ndarray, invalid: np.ndarray) -> Decisions:
-        """Decide a chunk.
+        """
+        Decide a chunk.
 
         Parameters
         ----------
@@ -115,6 +119,7 @@ class Detector:
         Returns
         -------
         Decisions
+
         """
         st = self.state
         n = t.size
@@ -166,13 +171,15 @@ class Detector:
         return Decisions(level=level, fault=fault)
 
     def step(self, t: float, e: float, invalid: bool) -> tuple[int, bool]:
-        """Decide one sample: the rules of :meth:`process` in scalar form, for streaming.
+        """
+        Decide one sample: the rules of :meth:`process` in scalar form, for streaming.
 
         Returns
         -------
         level : int
             A :class:`Level`.
         fault : bool
+
         """
         st = self.state
         if not invalid and math.isnan(st.warmup_end_s):
@@ -210,8 +217,10 @@ class Detector:
         return level, fault
 
     def restart_warmup(self) -> None:
-        """Forget the timeline (current run, warm-up) because the filters restart, keeping a
-        latched fault, its stamps and the peak; the next valid sample starts a warm-up."""
+        """
+        Forget the timeline (current run, warm-up) because the filters restart, keeping a
+        latched fault, its stamps and the peak; the next valid sample starts a warm-up.
+        """
         st = self.state
         st.last_over = False
         st.run_start_s = math.nan
@@ -222,13 +231,15 @@ class Detector:
         self.state.warmup_end_s = t_s + self.warmup_s
 
     def clear_fault(self) -> tuple[bool, str]:
-        """Clear a latched fault if the last sample is no longer over threshold.
+        """
+        Clear a latched fault if the last sample is no longer over threshold.
 
         Returns
         -------
         success : bool
         reason : str
             Why the reset was refused, or what was cleared.
+
         """
         st = self.state
         if st.last_invalid:

@@ -1,4 +1,5 @@
-"""Residual evaluation, eqs. (12)-(14): the filtered magnitude compared with a threshold.
+"""
+Residual evaluation, eqs. (12)-(14): the filtered magnitude compared with a threshold.
 
 ``abs_then_filter`` is the paper's ``e = LPF{|r|}``; ``filter_then_abs`` is ``e = |LPF{r}|``,
 which averages zero-mean noise away before taking the magnitude and so sees smaller biases.

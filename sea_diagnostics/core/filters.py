@@ -1,10 +1,12 @@
-"""IIR filters in second-order sections with explicit state.
+"""
+IIR filters in second-order sections with explicit state.
 
 A filter is a description (its ``sos`` array, shape ``(n_sections, 6)`` as in scipy.signal) and a
 state (``zi``, shape ``(n_sections, 2)``). :class:`SosFilter` holds both and starts in steady state
 for its first input sample, so that a constant signal passes without a start-up transient whatever
-its value (``docs/method.md``, Filters). Processing a signal in chunks of any size gives the same output as
-processing it in one pass, because the state is carried exactly from one call to the next.
+its value (``docs/method.md``, Filters). Processing a signal in chunks of any size gives the same
+output as processing it in one pass, because the state is carried exactly from one call to the
+next.
 """
 from __future__ import annotations
 
@@ -18,7 +20,8 @@ __all__ = ["SosFilter", "butter_lowpass_sos", "differentiator_sos", "first_order
 
 
 def tustin_sos(num, den, fs: float) -> np.ndarray:
-    """Discretise a continuous transfer function with the bilinear (Tustin) transform.
+    """
+    Discretise a continuous transfer function with the bilinear (Tustin) transform.
 
     Parameters
     ----------
@@ -30,6 +33,7 @@ def tustin_sos(num, den, fs: float) -> np.ndarray:
     Returns
     -------
     sos : ndarray, shape (n_sections, 6)
+
     """
     numd, dend = signal.bilinear(np.atleast_1d(num), np.atleast_1d(den), fs=fs)
     # First-order systems give a single section with zero second-order terms.
@@ -37,7 +41,8 @@ def tustin_sos(num, den, fs: float) -> np.ndarray:
 
 
 def butter_lowpass_sos(cutoff_hz: float, fs: float, order: int = 2) -> np.ndarray:
-    """Butterworth low-pass, the residual filter of eqs. (12)-(14).
+    """
+    Butterworth low-pass, the residual filter of eqs. (12)-(14).
 
     Parameters
     ----------
@@ -47,6 +52,7 @@ def butter_lowpass_sos(cutoff_hz: float, fs: float, order: int = 2) -> np.ndarra
         Sample rate [Hz].
     order : int
         Filter order; the paper uses 2.
+
     """
     return signal.butter(order, cutoff_hz, btype="low", fs=fs, output="sos")
 
@@ -58,7 +64,8 @@ def first_order_lowpass_sos(cutoff_hz: float, fs: float) -> np.ndarray:
 
 
 def differentiator_sos(cutoff_hz: float, fs: float) -> np.ndarray:
-    """Band-limited differentiator ``w s / (s + w)``, Tustin at ``fs``.
+    """
+    Band-limited differentiator ``w s / (s + w)``, Tustin at ``fs``.
 
     Its output is the derivative of its input, low-passed by the same first-order filter as
     :func:`first_order_lowpass_sos`, so a signal and a derivative filtered with the pair have the
@@ -69,7 +76,8 @@ def differentiator_sos(cutoff_hz: float, fs: float) -> np.ndarray:
 
 
 def settling_time_s(sos: np.ndarray, fs: float, fraction: float = 1e-3) -> float:
-    """Time for the slowest pole's envelope to decay to ``fraction`` of its start [s].
+    """
+    Time for the slowest pole's envelope to decay to ``fraction`` of its start [s].
 
     Parameters
     ----------
@@ -78,6 +86,7 @@ def settling_time_s(sos: np.ndarray, fs: float, fraction: float = 1e-3) -> float
         Sample rate [Hz].
     fraction : float
         Residual fraction of a transient, in (0, 1).
+
     """
     poles = np.concatenate([np.roots(s[3:]) for s in np.atleast_2d(sos)])
     radius = float(np.max(np.abs(poles))) if poles.size else 0.0
@@ -93,7 +102,8 @@ _SHORT_CHUNK = 32
 
 
 class SosFilter:
-    """A stateful filter in second-order sections.
+    """
+    A stateful filter in second-order sections.
 
     Parameters
     ----------
@@ -110,6 +120,7 @@ class SosFilter:
     a float runs the same transposed direct form II recursion, in the same order of operations,
     in plain Python, which costs a microsecond instead of tens. Both share one state, so a
     stream may mix them freely.
+
     """
 
     def __init__(self, sos):
@@ -132,7 +143,8 @@ class SosFilter:
         return self.step(x) if isinstance(x, float) else self.process(x)
 
     def process(self, x: np.ndarray) -> np.ndarray:
-        """Filter a chunk of samples and keep the final state.
+        """
+        Filter a chunk of samples and keep the final state.
 
         Parameters
         ----------
@@ -142,6 +154,7 @@ class SosFilter:
         Returns
         -------
         y : ndarray, shape (n,)
+
         """
         x = np.asarray(x, dtype=float)
         if x.size == 0:

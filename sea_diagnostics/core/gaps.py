@@ -1,4 +1,5 @@
-"""The gap rule: when consecutive stamps have samples missing between them.
+"""
+The gap rule: when consecutive stamps have samples missing between them.
 
 Stamps ``dt_s`` apart at a nominal rate ``fs`` have ``round(dt_s fs) - 1`` samples missing;
 there is a gap when at least one is, that is when ``dt_s fs >= 1.5``: stamps at least one and
@@ -16,7 +17,8 @@ GAP_PERIODS = 1.5
 
 
 def is_gap(dt_s, sample_rate_hz: float):
-    """Whether stamps ``dt_s`` apart [s] have samples missing between them.
+    """
+    Whether stamps ``dt_s`` apart [s] have samples missing between them.
 
     ``dt_s`` may be a float (gives a bool) or an array (gives a bool array).
 
@@ -24,18 +26,21 @@ def is_gap(dt_s, sample_rate_hz: float):
     --------
     >>> is_gap(0.0014, 1000.0), is_gap(0.0016, 1000.0)
     (False, True)
+
     """
     return dt_s * sample_rate_hz >= GAP_PERIODS
 
 
 def missing_samples(dt_s, sample_rate_hz: float):
-    """How many samples are missing between stamps ``dt_s`` apart [s], for a float or an
+    """
+    How many samples are missing between stamps ``dt_s`` apart [s], for a float or an
     array; 0 (or less, for stamps closer than a period) when none.
 
     Examples
     --------
     >>> missing_samples(0.004, 1000.0)
     3
+
     """
     if isinstance(dt_s, float):
         return round(dt_s * sample_rate_hz) - 1

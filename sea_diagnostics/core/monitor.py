@@ -1,4 +1,5 @@
-"""The per-joint pipeline: residual generator, evaluation and detector for each constraint.
+"""
+The per-joint pipeline: residual generator, evaluation and detector for each constraint.
 
 :class:`JointMonitor` is the one algorithm that both the ROS node (one sample at a time) and the
 offline tools (whole recordings) run. Invalid readings (NaN or inf) are a failed sensor: every
@@ -25,7 +26,8 @@ __all__ = ["ChannelOutput", "ConstraintChannel", "JointMonitor"]
 
 @dataclass
 class ChannelOutput:
-    """Per-sample output of one constraint for a chunk, arrays of shape (n,).
+    """
+    Per-sample output of one constraint for a chunk, arrays of shape (n,).
 
     Attributes
     ----------
@@ -39,6 +41,7 @@ class ChannelOutput:
         Whether a fault is raised (latched or current) at each sample.
     invalid : ndarray of bool
         Whether some input of the constraint was not finite.
+
     """
 
     r: np.ndarray
@@ -84,15 +87,18 @@ class ConstraintChannel:
         self.detector.restart()
 
     def restart_filters(self) -> None:
-        """Start filters and warm-up afresh at the next sample, keeping a latched fault (for
-        stamps that jump back when a publisher restarts)."""
+        """
+        Start filters and warm-up afresh at the next sample, keeping a latched fault (for
+        stamps that jump back when a publisher restarts).
+        """
         self.generator.restart()
         self.evaluator.restart()
         self.detector.restart_warmup()
         self._last_x = None
 
     def _join(self, t: float, x: np.ndarray) -> None:
-        """Prepare the filters for the valid sample ``x`` (shape (len(inputs),)) at ``t`` [s].
+        """
+        Prepare the filters for the valid sample ``x`` (shape (len(inputs),)) at ``t`` [s].
 
         After an invalid sample, or at the start, the filters restart in steady state and a
         warm-up begins. After missing samples (:mod:`.gaps`), up to
@@ -145,7 +151,8 @@ class ConstraintChannel:
         return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
 
     def step(self, t: float, values: Mapping[str, float]) -> tuple:
-        """Process one sample: the rules of :meth:`process` in scalar form, for streaming.
+        """
+        Process one sample: the rules of :meth:`process` in scalar form, for streaming.
 
         Parameters
         ----------
@@ -160,6 +167,7 @@ class ConstraintChannel:
             Residual and filtered magnitude, NaN when invalid.
         level : int
         fault : bool
+
         """
         xs = [values[k] for k in self.inputs]
         valid = all(map(math.isfinite, xs))
@@ -178,12 +186,14 @@ class ConstraintChannel:
 
 
 class JointMonitor:
-    """All enabled constraints of one joint.
+    """
+    All enabled constraints of one joint.
 
     Parameters
     ----------
     joint : JointParams
     settings : MonitorSettings
+
     """
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
@@ -193,7 +203,8 @@ class JointMonitor:
         self.inputs = tuple(dict.fromkeys(k for ch in self.channels.values() for k in ch.inputs))
 
     def process(self, t, signals: Mapping[str, np.ndarray]) -> dict[str, ChannelOutput]:
-        """Run every enabled constraint over a chunk.
+        """
+        Run every enabled constraint over a chunk.
 
         Parameters
         ----------
@@ -206,17 +217,20 @@ class JointMonitor:
         -------
         dict
             Constraint name -> :class:`ChannelOutput`.
+
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         return {c: ch.process(t, signals) for c, ch in self.channels.items()}
 
     def step(self, t: float, values: Mapping[str, float]) -> dict:
-        """Process one sample of every constraint whose inputs are all in ``values``.
+        """
+        Process one sample of every constraint whose inputs are all in ``values``.
 
         Returns
         -------
         dict
             Constraint name -> ``(r, e, level, fault)`` for the constraints evaluated.
+
         """
         return {c: ch.step(t, values) for c, ch in self.channels.items()
                 if all(k in values for k in ch.inputs)}
@@ -237,7 +251,8 @@ class JointMonitor:
             ch.restart_filters()
 
     def clear_faults(self) -> tuple[bool, str]:
-        """Clear latched faults of the constraints that are back under threshold.
+        """
+        Clear latched faults of the constraints that are back under threshold.
 
         Returns
         -------
@@ -245,6 +260,7 @@ class JointMonitor:
             False when some constraint is still violated; the others are cleared anyway.
         reason : str
             One line per constraint that refused.
+
         """
         refusals = []
         for name, ch in self.channels.items():

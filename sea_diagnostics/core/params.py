@@ -1,4 +1,5 @@
-"""The monitor's parameters: validated, immutable, each defined once.
+"""
+The monitor's parameters: validated, immutable, each defined once.
 
 The mappings are shaped like the ``ros__parameters`` section of the monitor's YAML
 (``docs/parameters.md``): node-wide keys at the top level, one nested mapping per joint.
@@ -19,8 +20,9 @@ from .spec import REQUIRED, Param, build, keys_of, parameter, params_of
 from .validation import (ParameterError, flatten, refuse_unknown, require_choice,
                          require_joint_names, split_prefix)
 
-__all__ = ["CONSTRAINTS", "FILTER_MODES", "JOINTS_PARAM", "JointParams", "MonitorConfig", "MonitorSettings",
-           "RESIDUAL_UNITS", "VELOCITY_SOURCES", "monitor_parameters", "threshold_param"]
+__all__ = ["CONSTRAINTS", "FILTER_MODES", "JOINTS_PARAM", "JointParams", "MonitorConfig",
+           "MonitorSettings", "RESIDUAL_UNITS", "VELOCITY_SOURCES", "monitor_parameters",
+           "threshold_param"]
 
 CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
 """Names of the three constraints, eqs. (12), (13), (14)."""
@@ -43,7 +45,8 @@ def threshold_param(constraint: str) -> Param:
 
 @dataclass(frozen=True)
 class JointParams:
-    """Model parameters and thresholds of one SEA joint.
+    """
+    Model parameters and thresholds of one SEA joint.
 
     Attributes
     ----------
@@ -58,6 +61,7 @@ class JointParams:
     velocity_source : str
         ``differentiate`` (dtheta_m from a filtered differentiator of theta_m) or ``measured``
         (dtheta_m from ``motor_states.velocity``).
+
     """
 
     name: str
@@ -88,7 +92,8 @@ class JointParams:
 
     @classmethod
     def from_mapping(cls, name: str, mapping: Mapping) -> "JointParams":
-        """Build and validate the parameters of joint ``name``.
+        """
+        Build and validate the parameters of joint ``name``.
 
         Parameters
         ----------
@@ -102,6 +107,7 @@ class JointParams:
         ------
         ParameterError
             For a missing, unknown or out-of-range parameter.
+
         """
         if not isinstance(name, str) or not name:
             raise ParameterError(f"joint names must be non-empty strings, got {name!r}")
@@ -141,7 +147,8 @@ def _nyquist(values: Mapping) -> float:
 
 @dataclass(frozen=True)
 class MonitorSettings:
-    """Node-wide settings of the monitor; each field's definition says what it does.
+    """
+    Node-wide settings of the monitor; each field's definition says what it does.
 
     ``stale_timeout_s``, ``stale_is_fault``, ``sync_tolerance_s``, ``diagnostic_period_s``,
     ``qos_depth`` and ``residual_decimation`` are used by the ROS node only.
@@ -192,12 +199,14 @@ class MonitorSettings:
 
     @classmethod
     def from_mapping(cls, mapping: Mapping) -> "MonitorSettings":
-        """Build and validate the node-wide settings; absent keys take their defaults.
+        """
+        Build and validate the node-wide settings; absent keys take their defaults.
 
         Raises
         ------
         ParameterError
             For an out-of-range or wrongly typed value.
+
         """
         return cls(**build(cls, flatten(mapping)))
 
@@ -216,12 +225,14 @@ class MonitorConfig:
 
     @classmethod
     def from_mapping(cls, mapping: Mapping) -> "MonitorConfig":
-        """Build from a ``ros__parameters`` mapping with a ``joints`` list.
+        """
+        Build from a ``ros__parameters`` mapping with a ``joints`` list.
 
         Raises
         ------
         ParameterError
             For any bad value, the first one found.
+
         """
         flat = flatten(mapping)
         names = require_joint_names(flat.get("joints"))
@@ -234,7 +245,8 @@ class MonitorConfig:
 
 
 def monitor_parameters(joints) -> dict:
-    """Every parameter of a monitor of ``joints``: full name -> :class:`~.spec.Param`.
+    """
+    Every parameter of a monitor of ``joints``: full name -> :class:`~.spec.Param`.
 
     ``joints`` may be ``["<joint>"]`` for the reference table.
     """

@@ -1,4 +1,5 @@
-"""One definition per parameter: key, type, default, unit, bounds and a one-line description.
+"""
+One definition per parameter: key, type, default, unit, bounds and a one-line description.
 
 A parameter group is a frozen dataclass whose fields are declared with :func:`parameter`; each
 such field carries a :class:`Param` in its metadata. From that one declaration come
@@ -23,6 +24,7 @@ Motor(resistance=0.35, inductance=0.0)
 Traceback (most recent call last):
 ...
 sea_diagnostics.core.validation.ParameterError: m.resistance is missing; it must be a number > 0 Ω
+
 """
 from __future__ import annotations
 
@@ -54,7 +56,8 @@ numbers, a non-empty subset of ``choices``, or a list of names."""
 
 @dataclasses.dataclass(frozen=True)
 class Param:
-    """The definition of one parameter.
+    """
+    The definition of one parameter.
 
     Attributes
     ----------
@@ -85,6 +88,7 @@ class Param:
     attribute : str
         Name of the dataclass field (``filter_cutoff_hz``); ``key`` with ``_`` for ``.`` by
         default.
+
     """
 
     key: str
@@ -113,13 +117,15 @@ class Param:
         return self.default is REQUIRED
 
     def allowed(self) -> str:
-        """What is allowed, in words, as the docs and the ROS descriptors state it.
+        """
+        What is allowed, in words, as the docs and the ROS descriptors state it.
 
         Examples
         --------
         >>> Param("cutoff_hz", "float", 5.0, "cutoff", "Hz", low=0.0,
         ...       high_text="sample_rate_hz / 2").allowed()
         '> 0 Hz and < sample_rate_hz / 2'
+
         """
         if self.kind in ("float", "float_list"):
             bounded = self.low is not None or self.high is not None
@@ -147,7 +153,8 @@ class Param:
         return f"{name} is missing; it must be {what}"
 
     def check(self, value, name: str, validated: Mapping | None = None):
-        """``value`` converted, or :class:`ParameterError` naming ``name``.
+        """
+        ``value`` converted, or :class:`ParameterError` naming ``name``.
 
         Parameters
         ----------
@@ -156,6 +163,7 @@ class Param:
             Full name for the message (``sea_joint.k_eq``).
         validated : Mapping
             Values of the group validated so far, by attribute, for ``high_of``.
+
         """
         if self.kind == "float":
             high, inclusive = self.high, self.high_inclusive
@@ -179,10 +187,10 @@ class Param:
         raise TypeError(f"{self.key}: a {self.kind} parameter is checked by its group")
 
 
-
 def parameter(default=REQUIRED, *, description: str, kind: str = "float", key: str = "",
               **spec):
-    """A dataclass field that defines a parameter; ``spec`` are :class:`Param`'s attributes.
+    """
+    A dataclass field that defines a parameter; ``spec`` are :class:`Param`'s attributes.
 
     The key defaults to the field's name, the default to ``default``; a field without a
     default is :data:`REQUIRED`.
@@ -213,7 +221,8 @@ def keys_of(cls) -> tuple:
 
 
 def build(cls, flat: Mapping, prefix: str = "") -> dict:
-    """Validate the parameters of ``cls`` in ``flat`` (dotted keys): attribute -> value.
+    """
+    Validate the parameters of ``cls`` in ``flat`` (dotted keys): attribute -> value.
 
     Absent keys take their defaults; a :data:`REQUIRED` one that is absent, and any value
     out of its range, raise :class:`ParameterError` named ``prefix + key``. Keys of ``flat``
@@ -231,8 +240,10 @@ def build(cls, flat: Mapping, prefix: str = "") -> dict:
 
 
 def build_exact(cls, mapping: Mapping, prefix: str = "") -> dict:
-    """:func:`build` on ``mapping`` (nested or dotted keys), refusing a key that is not a
-    parameter of ``cls`` with the list of those that are."""
+    """
+    :func:`build` on ``mapping`` (nested or dotted keys), refusing a key that is not a
+    parameter of ``cls`` with the list of those that are.
+    """
     flat = flatten(mapping)
     keys = keys_of(cls)
     unknown = sorted(set(flat) - set(keys))

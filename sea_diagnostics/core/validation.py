@@ -1,4 +1,5 @@
-"""Checks of parameter values, and the mapping helpers every parameter group uses.
+"""
+Checks of parameter values, and the mapping helpers every parameter group uses.
 
 Every check returns the value converted, or raises :class:`ParameterError` with a message that
 names the parameter, the value given and what is allowed, e.g.
@@ -24,7 +25,8 @@ def _is_number(value) -> bool:
 
 def describe_range(unit: str, low: float | None, low_inclusive: bool, high: float | None,
                    high_inclusive: bool) -> str:
-    """The allowed range in words: ``> 0 Hz and < 500 Hz``; ``in Hz`` when unbounded.
+    """
+    The allowed range in words: ``> 0 Hz and < 500 Hz``; ``in Hz`` when unbounded.
 
     Examples
     --------
@@ -32,6 +34,7 @@ def describe_range(unit: str, low: float | None, low_inclusive: bool, high: floa
     '> 0 N·m/rad'
     >>> describe_range("", 0.0, False, 1.0, True)
     '> 0 and <= 1'
+
     """
     suffix = f" {unit}" if unit else ""
     parts = []
@@ -45,7 +48,8 @@ def describe_range(unit: str, low: float | None, low_inclusive: bool, high: floa
 def require_float(name: str, value, unit: str, *, low: float | None = None,
                   low_inclusive: bool = False, high: float | None = None,
                   high_inclusive: bool = True) -> float:
-    """Return ``value`` as a finite float within the bounds, or raise :class:`ParameterError`.
+    """
+    Return ``value`` as a finite float within the bounds, or raise :class:`ParameterError`.
 
     Parameters
     ----------
@@ -66,6 +70,7 @@ def require_float(name: str, value, unit: str, *, low: float | None = None,
     Traceback (most recent call last):
     ...
     sea_diagnostics.core.validation.ParameterError: joint1.k_eq must be > 0 N·m/rad, got -3.0
+
     """
     allowed = describe_range(unit, low, low_inclusive, high, high_inclusive)
     if not _is_number(value) or not math.isfinite(value):
@@ -125,12 +130,14 @@ def refuse_unknown(flat: Mapping, known, joints, what: str) -> None:
 
 
 def flatten(mapping: Mapping, prefix: str = "") -> dict:
-    """Flatten nested mappings into one level with dotted keys; dotted keys pass unchanged.
+    """
+    Flatten nested mappings into one level with dotted keys; dotted keys pass unchanged.
 
     Examples
     --------
     >>> flatten({"j1": {"threshold": {"torsional_spring": 12.0}}})
     {'j1.threshold.torsional_spring': 12.0}
+
     """
     flat = {}
     for key, value in mapping.items():

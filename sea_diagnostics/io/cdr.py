@@ -1,4 +1,5 @@
-"""A fixed-layout CDR codec for ``sensor_msgs/msg/JointState``, single messages and in bulk.
+"""
+A fixed-layout CDR codec for ``sensor_msgs/msg/JointState``, single messages and in bulk.
 
 The generic dynamic decoder of ``mcap-ros2-support`` takes about 20x longer per message, which
 matters for hours of 1 kHz data. Tested against it on alignment cases.
@@ -33,7 +34,8 @@ uint32 nanosec
 
 
 def encode_joint_state(stamp_ns: int, names, fields: dict) -> bytes:
-    """CDR (little endian) bytes of a ``sensor_msgs/msg/JointState`` with an empty frame_id.
+    """
+    CDR (little endian) bytes of a ``sensor_msgs/msg/JointState`` with an empty frame_id.
 
     ``fields`` maps ``position``, ``velocity``, ``effort`` to sequences of floats; absent ones
     are empty.
@@ -44,6 +46,7 @@ def encode_joint_state(stamp_ns: int, names, fields: dict) -> bytes:
     >>> stamp, names, position, velocity, effort = decode_joint_state(data)
     >>> stamp, names, position.tolist(), velocity.size
     (1500000000, ['j1'], [0.25], 0)
+
     """
     body = bytearray(struct.pack("<iII", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
                                  1) + b"\0")
@@ -67,7 +70,8 @@ def encode_joint_state(stamp_ns: int, names, fields: dict) -> bytes:
 
 
 def encode_joint_states(stamps_ns: np.ndarray, names, fields: dict) -> np.ndarray:
-    """Many JointStates with the same names at once: shape (k, message bytes), uint8.
+    """
+    Many JointStates with the same names at once: shape (k, message bytes), uint8.
 
     ``fields`` maps field names to arrays of shape (k, len(names)).
     """
@@ -87,7 +91,8 @@ def encode_joint_states(stamps_ns: np.ndarray, names, fields: dict) -> np.ndarra
 
 
 def joint_state_layout(data: bytes) -> tuple:
-    """Where the parts of a CDR-encoded ``sensor_msgs/msg/JointState`` are.
+    """
+    Where the parts of a CDR-encoded ``sensor_msgs/msg/JointState`` are.
 
     Returns
     -------
@@ -101,6 +106,7 @@ def joint_state_layout(data: bytes) -> tuple:
     ------
     ValueError, struct.error, UnicodeDecodeError
         For bytes that are not such a message.
+
     """
     if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
         # encapsulation: 0x0000 CDR_BE, 0x0001 CDR_LE
@@ -133,13 +139,15 @@ def joint_state_layout(data: bytes) -> tuple:
 
 
 def decode_joint_state(data: bytes):
-    """Decode a CDR-encoded ``sensor_msgs/msg/JointState`` without a generated type.
+    """
+    Decode a CDR-encoded ``sensor_msgs/msg/JointState`` without a generated type.
 
     Returns
     -------
     stamp_ns : int
     names : list of str
     position, velocity, effort : ndarray
+
     """
     stamp, names, arrays, little = joint_state_layout(data)
     dtype = "<f8" if little else ">f8"

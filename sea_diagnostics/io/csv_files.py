@@ -1,4 +1,5 @@
-"""CSV recordings: one row per joint and sample.
+"""
+CSV recordings: one row per joint and sample.
 
 The header row names the columns ``t,joint,theta_m,dtheta_m,theta_l,tau_sea,i_m,v_m``: ``t`` the
 stamp [s], then the readings in SI units (rad, rad/s, rad, N·m, A, V); ``dtheta_m`` may be
@@ -33,12 +34,14 @@ def write_csv(path, recording: Recording) -> None:
 
 
 def read_csv(path) -> Recording:
-    """Read a CSV recording.
+    """
+    Read a CSV recording.
 
     Raises
     ------
     RecordingError
         For a missing file, a wrong header, or a row that is not numbers.
+
     """
     path = Path(path)
     rows = {}

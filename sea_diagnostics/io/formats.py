@@ -21,23 +21,27 @@ def _format(path, suffix=None) -> tuple:
 
 
 def read_recording(path) -> Recording:
-    """Read an MCAP (``.mcap``) or CSV (``.csv``) recording.
+    """
+    Read an MCAP (``.mcap``) or CSV (``.csv``) recording.
 
     Raises
     ------
     RecordingError
         Naming the file and the problem: unknown suffix, missing, truncated or corrupt file,
         a topic missing from it, a bad CSV row.
+
     """
     return _format(path)[0](path)
 
 
 def write_recording(path, recording: Recording, suffix: str | None = None) -> None:
-    """Write ``recording`` as MCAP or CSV, chosen by ``suffix`` (default: that of ``path``).
+    """
+    Write ``recording`` as MCAP or CSV, chosen by ``suffix`` (default: that of ``path``).
 
     Raises
     ------
     RecordingError
         For a suffix that is neither.
+
     """
     _format(path, suffix)[1](path, recording)

@@ -1,4 +1,5 @@
-"""Bulk reading of JointState messages from an indexed MCAP file, a chunk at a time.
+"""
+Bulk reading of JointState messages from an indexed MCAP file, a chunk at a time.
 
 Reading an hour of 1 kHz data for 7 joints means 18 million messages. The ``mcap`` reader
 yields them one Python object at a time (about 8 µs each here), so this module uses ``mcap``
@@ -55,7 +56,8 @@ def check_type(path, topic: str, type_name) -> None:
 
 
 def indexed_blocks(f, path, topics):
-    """Message blocks of ``topics`` from the open MCAP file ``f``, or ``None`` when it has no
+    """
+    Message blocks of ``topics`` from the open MCAP file ``f``, or ``None`` when it has no
     chunk index (then read it with the ``mcap`` reader instead).
 
     Parameters
@@ -72,6 +74,7 @@ def indexed_blocks(f, path, topics):
         For a topic of another type.
     ValueError
         For a chunk that is corrupt (bad opcode, CRC, compression or message).
+
     """
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
@@ -108,7 +111,8 @@ def indexed_blocks(f, path, topics):
 
 
 class _ChunkReader:
-    """Decompresses chunks into one reused buffer.
+    """
+    Decompresses chunks into one reused buffer.
 
     A fresh megabyte per chunk costs more than the decompression itself (measured 7.6 s
     against 1.8 s for an hour of 7 joints), so every array kept from a chunk is a copy.
@@ -119,8 +123,10 @@ class _ChunkReader:
         self._zstd = None
 
     def records(self, raw: bytes) -> np.ndarray:
-        """The uncompressed records of the Chunk record ``raw``, as uint8; valid until the
-        next call."""
+        """
+        The uncompressed records of the Chunk record ``raw``, as uint8; valid until the
+        next call.
+        """
         if len(raw) < 49 or raw[0] != _CHUNK:
             raise ValueError("chunk index points at no chunk")
         size, crc, clen = struct.unpack_from("<QII", raw, 25)
@@ -171,7 +177,8 @@ def _message_offsets(index: bytes, at: int) -> np.ndarray:
 
 
 def _take(records: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
-    """Bytes ``[s, s + width)`` of ``records`` for every start ``s``: shape (k, width).
+    """
+    Bytes ``[s, s + width)`` of ``records`` for every start ``s``: shape (k, width).
 
     Evenly spaced starts (one publisher's messages between the same others, the usual case)
     give a strided view without copying; others are gathered.

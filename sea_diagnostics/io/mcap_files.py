@@ -1,4 +1,5 @@
-"""MCAP recordings, as ``ros2 bag record -s mcap`` writes them, read and written without ROS.
+"""
+MCAP recordings, as ``ros2 bag record -s mcap`` writes them, read and written without ROS.
 
 The five input topics of the contract (``/joint_states``, ``/motor_states``, ``/sea_torque``,
 ``/motor_current``, ``/motor_voltage``) hold ``sensor_msgs/msg/JointState`` in CDR. Samples are
@@ -29,7 +30,8 @@ MCAP_TOPICS = tuple(recorded_name(t) for t in TOPICS)
 
 
 def write_mcap(path, recording: Recording) -> None:
-    """Write ``recording`` as MCAP: one JointState per topic per stamp, for all joints.
+    """
+    Write ``recording`` as MCAP: one JointState per topic per stamp, for all joints.
 
     Every joint must have the same stamps (one message per cycle for all joints). The file is
     what ``ros2 bag record -s mcap`` writes: profile ``ros2``, schema ``ros2msg``, CDR messages,
@@ -74,8 +76,10 @@ def _streamed_blocks(f, path):
 
 
 def _sorted_unique(stamps: np.ndarray, columns: list) -> tuple:
-    """Stamps increasing and unique (a repeated stamp: the last reading wins), with the
-    matching entries of each of ``columns`` (arrays whose first axis is the stamp)."""
+    """
+    Stamps increasing and unique (a repeated stamp: the last reading wins), with the
+    matching entries of each of ``columns`` (arrays whose first axis is the stamp).
+    """
     if (stamps[1:] > stamps[:-1]).all():  # as recorded, they nearly always are
         return stamps, columns
     order = np.argsort(stamps, kind="stable")
@@ -139,7 +143,8 @@ def _join_blocks(blocks, path) -> Recording:
 
 
 def read_mcap(path) -> Recording:
-    """Read the five input topics of an MCAP recording, joined per joint by header stamp.
+    """
+    Read the five input topics of an MCAP recording, joined per joint by header stamp.
 
     An indexed file (a summary with chunk and message indexes, as ``ros2 bag record`` and
     ``mcap`` write them) is read chunk by chunk with :mod:`.mcap_chunks`, which decodes the
@@ -150,6 +155,7 @@ def read_mcap(path) -> Recording:
     RecordingError
         For a missing, truncated or corrupt file, a topic missing from it, or a topic whose
         messages are not JointState.
+
     """
     from mcap.exceptions import McapError
 

@@ -1,4 +1,5 @@
-"""Where the package's own files are: the configuration installed under
+"""
+Where the package's own files are: the configuration installed under
 ``<prefix>/share/sea_diagnostics/config``.
 
 Looked for, in this order:
@@ -33,7 +34,8 @@ def _candidates():
 
 
 def config_dir() -> Path:
-    """The folder of the package's configuration files.
+    """
+    The folder of the package's configuration files.
 
     Raises
     ------
@@ -44,6 +46,7 @@ def config_dir() -> Path:
     --------
     >>> (config_dir() / "paper_monitor.yaml").is_file()
     True
+
     """
     tried = []
     for path in _candidates():

@@ -1,4 +1,5 @@
-"""Reading ROS 2 parameter files (``--ros-args --params-file``) without rclpy.
+"""
+Reading ROS 2 parameter files (``--ros-args --params-file``) without rclpy.
 
 A parameter file maps node names (``sea_monitor``, ``/sea_monitor`` or the wildcard ``/**``) to
 ``{ros__parameters: {...}}``. :func:`load_node_parameters` returns the ``ros__parameters`` of one
@@ -26,7 +27,8 @@ SIMULATOR_NODE = "sea_simulator"
 
 
 def load_node_parameters(path, node_name: str) -> dict:
-    """Return the ``ros__parameters`` that the file gives node ``node_name``, with dotted keys.
+    """
+    Return the ``ros__parameters`` that the file gives node ``node_name``, with dotted keys.
 
     Parameters
     ----------
@@ -39,6 +41,7 @@ def load_node_parameters(path, node_name: str) -> dict:
     ------
     ParameterError
         When the file cannot be read or parsed, or has no section for the node.
+
     """
     path = Path(path)
     try:
@@ -78,7 +81,8 @@ def nest(flat: dict) -> dict:
 
 
 def dump_node_parameters(node_name: str, flat: dict, header: str = "") -> str:
-    """A parameter file giving node ``node_name`` the parameters ``flat`` (dotted keys).
+    """
+    A parameter file giving node ``node_name`` the parameters ``flat`` (dotted keys).
 
     ``header`` lines are written as YAML comments above it.
     """
@@ -89,7 +93,8 @@ def dump_node_parameters(node_name: str, flat: dict, header: str = "") -> str:
 
 
 def load_monitor_config(path, node_name: str = MONITOR_NODE) -> MonitorConfig:
-    """The validated monitor configuration of a parameter file.
+    """
+    The validated monitor configuration of a parameter file.
 
     Raises
     ------
@@ -102,16 +107,19 @@ def load_monitor_config(path, node_name: str = MONITOR_NODE) -> MonitorConfig:
     >>> config = load_monitor_config(config_file("paper_monitor.yaml"))
     >>> [j.name for j in config.joints], config.settings.sample_rate_hz
     (['sea_joint'], 1000.0)
+
     """
     return MonitorConfig.from_mapping(load_node_parameters(path, node_name))
 
 
 def load_simulation_config(path, node_name: str = SIMULATOR_NODE) -> SimulationConfig:
-    """The validated simulator configuration of a parameter file.
+    """
+    The validated simulator configuration of a parameter file.
 
     Raises
     ------
     ParameterError
         For a file that cannot be read, or any bad value in it.
+
     """
     return SimulationConfig.from_mapping(load_node_parameters(path, node_name))

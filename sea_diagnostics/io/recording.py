@@ -1,4 +1,5 @@
-"""Recordings of SEA joints in memory: stamps and readings per joint, and the error a file that
+"""
+Recordings of SEA joints in memory: stamps and readings per joint, and the error a file that
 cannot be read raises. The formats are :mod:`.csv_files` and :mod:`.mcap_files`;
 :mod:`.formats` picks one by the file's suffix.
 """

@@ -1,4 +1,5 @@
-"""The ROS topic contract: which ``sensor_msgs/JointState`` field of which topic carries each
+"""
+The ROS topic contract: which ``sensor_msgs/JointState`` field of which topic carries each
 signal (``docs/design.md``). The nodes use the names as they are (relative, so a namespace or a
 remap adapts them); recordings hold them as absolute names, as ``ros2 bag record`` writes them.
 """

@@ -1,3 +1,4 @@
-"""The ROS 2 shell: the only modules that import rclpy. They translate between ROS messages
+"""
+The ROS 2 shell: the only modules that import rclpy. They translate between ROS messages
 and parameters and the core; no physics or signal processing lives here.
 """

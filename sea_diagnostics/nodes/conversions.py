@@ -21,7 +21,8 @@ def ns_to_stamp(t_ns: int) -> Time:
 
 
 def joint_state_messages(names, stamp: Time, values: dict) -> dict:
-    """One JointState per topic for all ``names`` at ``stamp``.
+    """
+    One JointState per topic for all ``names`` at ``stamp``.
 
     Parameters
     ----------
@@ -35,6 +36,7 @@ def joint_state_messages(names, stamp: Time, values: dict) -> dict:
     -------
     dict
         Topic -> JointState.
+
     """
     msgs = {}
     for signal, (topic, field) in SIGNAL_TOPICS.items():
@@ -50,7 +52,8 @@ def joint_state_messages(names, stamp: Time, values: dict) -> dict:
 
 
 def split_joint_state(msg, topic: str, wanted: dict) -> tuple:
-    """Readings of each wanted joint in one JointState of ``topic``.
+    """
+    Readings of each wanted joint in one JointState of ``topic``.
 
     Parameters
     ----------
@@ -68,6 +71,7 @@ def split_joint_state(msg, topic: str, wanted: dict) -> tuple:
         Joint -> why a wanted signal of this topic is not there (joint absent, array short).
     unknown : list of str
         Names in the message that are not monitored.
+
     """
     fields = [(s, f) for s, (t, f) in SIGNAL_TOPICS.items() if t == topic]
     index = {n: k for k, n in enumerate(msg.name)}

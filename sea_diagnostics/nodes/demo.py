@@ -1,4 +1,5 @@
-"""The main job: the paper's scenarios through the real nodes, in two processes.
+"""
+The main job: the paper's scenarios through the real nodes, in two processes.
 
 For each scenario the ``monitor`` and the ``simulator`` run as separate processes, as
 ``ros2 run`` starts them, with the paper's parameter files and the scenario's fault given as

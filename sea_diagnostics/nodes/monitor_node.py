@@ -1,4 +1,5 @@
-"""``sea_monitor``: the sensor diagnostics of SEA joints, by the contract of ``docs/design.md``.
+"""
+``sea_monitor``: the sensor diagnostics of SEA joints, by the contract of ``docs/design.md``.
 
 Subscribes (best effort, depth ``qos_depth``) to ``joint_states``, ``motor_states``,
 ``sea_torque``, ``motor_current`` and ``motor_voltage``; publishes ``/diagnostics`` every
@@ -41,12 +42,14 @@ _LIVE_SETTINGS = {"stale_timeout_s", "stale_is_fault", "diagnostic_period_s",
 
 
 class MonitorNode(Node):
-    """The monitor node.
+    """
+    The monitor node.
 
     Raises
     ------
     ParameterError
         When the parameters given at start-up are invalid.
+
     """
 
     NODE_NAME = MONITOR_NODE

@@ -1,4 +1,5 @@
-"""Declaring a node's parameters from their definitions, and reading them back as a mapping.
+"""
+Declaring a node's parameters from their definitions, and reading them back as a mapping.
 
 Each :class:`~sea_diagnostics.core.spec.Param` becomes a ``ParameterDescriptor``: its
 description with the unit, what is allowed in words (``additional_constraints``), its bounds
@@ -24,7 +25,8 @@ _INT64_MAX = 2 ** 63 - 1
 
 
 def descriptor(param: Param, read_only: bool | None = None) -> ParameterDescriptor:
-    """The ROS descriptor of ``param``; ``read_only`` overrides the definition's.
+    """
+    The ROS descriptor of ``param``; ``read_only`` overrides the definition's.
 
     Types are dynamic so that ``105`` and ``105.0`` are both accepted from a parameter file.
     """
@@ -43,7 +45,8 @@ def descriptor(param: Param, read_only: bool | None = None) -> ParameterDescript
 
 
 def declare(node: Node, table: dict) -> None:
-    """Declare every ``name: Param`` of ``table`` on ``node``, with its default.
+    """
+    Declare every ``name: Param`` of ``table`` on ``node``, with its default.
 
     A required parameter is declared without a value (the core reports it missing if the
     parameter file does not give it). A value from the parameter file outside the

@@ -1,4 +1,5 @@
-"""``sea_simulator``: the faultable SEA joints of the core, published as JointState topics.
+"""
+``sea_simulator``: the faultable SEA joints of the core, published as JointState topics.
 
 Publishes ``joint_states``, ``motor_states``, ``sea_torque``, ``motor_current`` and
 ``motor_voltage`` at ``rate_hz`` with one stamp per cycle for all joints (``docs/design.md``).
@@ -30,12 +31,14 @@ MAX_SAMPLES_PER_TICK = 100  # after a stall, catch up over several ticks instead
 
 
 class SimulatorNode(Node):
-    """The simulator node.
+    """
+    The simulator node.
 
     Raises
     ------
     ParameterError
         When the parameters given at start-up are invalid.
+
     """
 
     NODE_NAME = SIMULATOR_NODE

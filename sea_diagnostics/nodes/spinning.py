@@ -13,7 +13,8 @@ __all__ = ["run", "spin_until_shutdown"]
 
 
 def spin_until_shutdown(node) -> None:
-    """Spin ``node`` with an EventsExecutor until the context shuts down (Ctrl-C).
+    """
+    Spin ``node`` with an EventsExecutor until the context shuts down (Ctrl-C).
 
     ``EventsExecutor`` lost no samples where ``SingleThreadedExecutor`` lost up to 14 % (see
     the README's benchmarks), but in rclpy 7.1 its ``spin()`` busy-waits at 100 % CPU even when
@@ -29,7 +30,8 @@ def spin_until_shutdown(node) -> None:
 
 
 def run(node_class, args=None) -> int:
-    """The ``main`` of a node executable: build ``node_class``, spin it, shut down.
+    """
+    The ``main`` of a node executable: build ``node_class``, spin it, shut down.
 
     Returns 2, after printing ``<node>: error: <message>``, when the node refuses its
     parameters at start-up; 0 otherwise.

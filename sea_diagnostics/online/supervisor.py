@@ -1,4 +1,5 @@
-"""One joint as the monitor node sees it: readings in, stamp joining, input checks, the pipeline,
+"""
+One joint as the monitor node sees it: readings in, stamp joining, input checks, the pipeline,
 health out. Pure logic: stamps and receive times are inputs, nothing here reads a clock.
 
 Policy for bad input (``docs/design.md``, Bad input, says the same):
@@ -70,12 +71,14 @@ def _fmt(x: float, spec: str = ".6g") -> str:
 
 
 class JointSupervisor:
-    """Everything the monitor node does for one joint, between messages and diagnostics.
+    """
+    Everything the monitor node does for one joint, between messages and diagnostics.
 
     Parameters
     ----------
     joint : JointParams
     settings : MonitorSettings
+
     """
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
@@ -95,7 +98,8 @@ class JointSupervisor:
         return self.joint.name
 
     def add(self, stamp_s: float, readings: dict, received_s: float) -> list:
-        """Take the readings of one message for this joint.
+        """
+        Take the readings of one message for this joint.
 
         Parameters
         ----------
@@ -110,6 +114,7 @@ class JointSupervisor:
         -------
         list
             ``(stamp_s, {constraint: (r, e, level, fault)})`` of each sample evaluated.
+
         """
         checked = {}
         for signal, value in readings.items():
@@ -183,8 +188,10 @@ class JointSupervisor:
         return self.monitor.fault
 
     def inherit(self, old: "JointSupervisor") -> None:
-        """Take over the latched faults, counters and receive times of the supervisor this one
-        replaces after a parameter change, so that a change never clears a fault."""
+        """
+        Take over the latched faults, counters and receive times of the supervisor this one
+        replaces after a parameter change, so that a change never clears a fault.
+        """
         for c, ch in self.monitor.channels.items():
             prev = old.monitor.channels.get(c)
             if prev is not None and prev.state.latched:

@@ -1,4 +1,5 @@
-"""Joining one joint's readings from several topics by header stamp.
+"""
+Joining one joint's readings from several topics by header stamp.
 
 Each topic brings some of a joint's signals for a stamp (``motor_states`` brings ``theta_m`` and
 perhaps ``dtheta_m``, ``sea_torque`` brings ``tau_sea``, ...). :class:`StampJoiner` collects them
@@ -40,7 +41,8 @@ class JoinResult:
 
 
 class StampJoiner:
-    """Joins readings of one joint by stamp.
+    """
+    Joins readings of one joint by stamp.
 
     Parameters
     ----------
@@ -52,6 +54,7 @@ class StampJoiner:
         Frames waiting for their other signals at most; the oldest is handed on beyond that.
     restart_jump_s : float
         A stamp this much older than the last frame handed on is a restart [s].
+
     """
 
     def __init__(self, signals, tolerance_s: float, max_pending: int,
@@ -74,7 +77,8 @@ class StampJoiner:
         self.last_stamp_s = None
 
     def add(self, stamp_s: float, readings: dict) -> JoinResult:
-        """Add the readings of one message for this joint.
+        """
+        Add the readings of one message for this joint.
 
         Parameters
         ----------
@@ -87,6 +91,7 @@ class StampJoiner:
         -------
         JoinResult
             The frames handed on (oldest first), or why the readings were refused.
+
         """
         if stamp_s <= 0.0:
             return JoinResult(refused="zero_stamp")

@@ -1,4 +1,5 @@
-"""Sensor fault models: what a failing sensor does to its reading from a start time on.
+"""
+Sensor fault models: what a failing sensor does to its reading from a start time on.
 
 For a reading ``y(t)`` and a fault with start ``T0`` and magnitude ``m``, for ``t >= T0``:
 
@@ -33,7 +34,8 @@ FAULT_SENSORS = ("none",) + SENSORS
 
 @dataclass(frozen=True)
 class FaultSpec:
-    """One sensor fault.
+    """
+    One sensor fault.
 
     Attributes
     ----------
@@ -45,6 +47,7 @@ class FaultSpec:
         Time from which the fault acts [s], >= 0.
     magnitude : float
         See the module table.
+
     """
 
     sensor: str = parameter("none", kind="choice", choices=FAULT_SENSORS,
@@ -61,12 +64,14 @@ class FaultSpec:
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, prefix: str = "fault.") -> "FaultSpec":
-        """Validate ``{sensor, kind, start_s, magnitude}``; absent keys take the defaults.
+        """
+        Validate ``{sensor, kind, start_s, magnitude}``; absent keys take the defaults.
 
         Raises
         ------
         ParameterError
             For an unknown sensor or kind, a negative start, or a bad magnitude.
+
         """
         flat = flatten(mapping)
         allowed = keys_of(cls)
@@ -92,13 +97,15 @@ class FaultSpec:
 
 
 class FaultInjector:
-    """Applies faults to sensor readings, chunk by chunk, with the state that needs.
+    """
+    Applies faults to sensor readings, chunk by chunk, with the state that needs.
 
     Parameters
     ----------
     faults : sequence of FaultSpec
     seed_sequence : numpy.random.SeedSequence
         Source of the random streams of ``noise`` faults.
+
     """
 
     def __init__(self, faults, seed_sequence: np.random.SeedSequence):

@@ -1,4 +1,5 @@
-"""A simulated SEA joint whose physics is richer than the monitor's model (paper section V).
+"""
+A simulated SEA joint whose physics is richer than the monitor's model (paper section V).
 
 Physics, in the package's sign convention (``tau_sea > 0`` drives the load towards increasing
 ``theta_l``; ``theta_g = theta_m / G_r`` is the gearbox output angle):
@@ -45,7 +46,8 @@ def _p(default, unit, description, low=0.0, low_inclusive=False):
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Physical parameters of the simulated joint and its controller, SI units.
+    """
+    Physical parameters of the simulated joint and its controller, SI units.
 
     Defaults are the paper's spring (``docs/method.md``) with the motor, gearbox and load
     values of ``config/paper_simulator.yaml``, where each value's reason is given.
@@ -104,7 +106,8 @@ class PlantParams:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Desired load angle: a smooth start from rest into a sum of sinusoids.
+    """
+    Desired load angle: a smooth start from rest into a sum of sinusoids.
 
     ``theta_d(t) = start + w(t) (center - start + sum_k a_k sin(2 pi f_k t + phi_k))`` with
     ``w`` the quintic smoothstep from 0 to 1 over ``ramp_s`` seconds, so the joint starts at rest
@@ -122,6 +125,7 @@ class Trajectory:
         ``phi_k`` [rad].
     ramp_s : float
         Blend time from rest into the motion [s].
+
     """
 
     start: float = parameter(0.2, unit="rad", description="initial load angle, at rest")
@@ -182,7 +186,8 @@ def substeps(rate_hz, internal_rate_hz) -> int:
 
 
 def _discretise(p: PlantParams, h: float) -> tuple:
-    """Exact ZOH step of the linear part: ``(A_d, B_d)`` flattened row by row, 25 + 15 floats.
+    """
+    Exact ZOH step of the linear part: ``(A_d, B_d)`` flattened row by row, 25 + 15 floats.
 
     State ``[i, theta_g, dtheta_g, theta_l, dtheta_l]``; inputs ``[v, torque on rotor,
     torque on load]``.
@@ -246,7 +251,8 @@ _ARRAY_OPS = (np.sin, np.tanh, np.minimum, np.maximum)
 
 def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops: tuple,
                out: np.ndarray) -> list:
-    """Advance the closed loop by ``n`` samples of ``substeps`` internal steps each.
+    """
+    Advance the closed loop by ``n`` samples of ``substeps`` internal steps each.
 
     One loop serves a single plant (``coef`` and ``state`` floats, ``ops`` the ``math``
     functions: fastest for one joint in real time) and a batch of plants (arrays of shape
@@ -270,6 +276,7 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
     -------
     list
         The new state.
+
     """
     # Coefficients as locals: subscripting in the inner loop costs a third of its time.
     (a00, a01, a02, a03, a04, a10, a11, a12, a13, a14, a20, a21, a22, a23, a24,
@@ -321,7 +328,8 @@ TRUE_SIGNALS = ("theta_m", "dtheta_m", "theta_l", "tau_sea", "i_m", "v_m")
 
 
 class SeaPlant:
-    """The closed-loop joint, advanced sample by sample.
+    """
+    The closed-loop joint, advanced sample by sample.
 
     Parameters
     ----------
@@ -337,6 +345,7 @@ class SeaPlant:
     The joint starts at rest at ``trajectory.start`` in static equilibrium: spring torque equal
     to gravity, motor current holding it. Sample ``k`` is the state at ``t = k / sample_rate_hz``
     and the voltage applied from then on.
+
     """
 
     def __init__(self, params: PlantParams, trajectory: Trajectory,
@@ -355,13 +364,15 @@ class SeaPlant:
         return self._k / self.sample_rate_hz
 
     def advance(self, n: int) -> dict:
-        """Simulate the next ``n`` samples.
+        """
+        Simulate the next ``n`` samples.
 
         Returns
         -------
         dict
             ``t`` [s] and the true ``theta_m``, ``dtheta_m``, ``theta_l``, ``tau_sea``, ``i_m``,
             ``v_m``, and the desired ``theta_d`` [rad]; each an array of shape (n,).
+
         """
         t = (self._k + np.arange(n)) / self.sample_rate_hz
         theta_d, *refs = _feedforward(self.params, self.trajectory, t)
@@ -375,7 +386,8 @@ class SeaPlant:
 
 
 class SeaPlantBatch:
-    """Many independent plants advanced together, for Monte Carlo runs.
+    """
+    Many independent plants advanced together, for Monte Carlo runs.
 
     Member ``j`` gives the same samples as ``SeaPlant(*members[j])`` (tested to 1e-9; numpy's
     ``sin`` and ``tanh`` may differ from ``math``'s in the last bit).
@@ -385,6 +397,7 @@ class SeaPlantBatch:
     members : sequence of (PlantParams, Trajectory)
     sample_rate_hz, internal_rate_hz : float
         As for :class:`SeaPlant`, shared by all members.
+
     """
 
     def __init__(self, members, sample_rate_hz: float = 1000.0,
@@ -393,20 +406,22 @@ class SeaPlantBatch:
         self.substeps = substeps(sample_rate_hz, internal_rate_hz)
         self.sample_rate_hz = fs = float(sample_rate_hz)
         h = 1.0 / (fs * self.substeps)
-        self._coef = tuple(np.array(c) for c in zip(*(_coefficients(p, h)
-                                                       for p, _ in self.members)))
+        per_member = [_coefficients(p, h) for p, _ in self.members]
+        self._coef = tuple(np.array(c) for c in zip(*per_member))
         self._k = 0
-        self._state = [np.array(x) for x in zip(*(_equilibrium(p, tr.start) + [0.0]
-                                                   for p, tr in self.members))]
+        start = [_equilibrium(p, tr.start) + [0.0] for p, tr in self.members]
+        self._state = [np.array(x) for x in zip(*start)]
 
     def advance(self, n: int) -> dict:
-        """Simulate the next ``n`` samples of every member.
+        """
+        Simulate the next ``n`` samples of every member.
 
         Returns
         -------
         dict
             ``t`` [s], shape (n,), and ``theta_d`` and the true signals of
             :data:`TRUE_SIGNALS`, each shape (n, m).
+
         """
         t = (self._k + np.arange(n)) / self.sample_rate_hz
         per_member = [_feedforward(p, tr, t) for p, tr in self.members]

@@ -1,4 +1,5 @@
-"""Sensor models of the simulated joint: band-limited white noise and quantisation.
+"""
+Sensor models of the simulated joint: band-limited white noise and quantisation.
 
 A reading is ``q * round((x + n) / q)`` with ``x`` the true value, ``n`` Gaussian white noise of
 standard deviation ``noise_std`` drawn once per sample (so band-limited to the Nyquist frequency
@@ -22,8 +23,10 @@ __all__ = ["SensorBank", "SensorSpec", "sensor_parameters"]
 
 
 def sensor_parameters() -> dict:
-    """The sensor parameters of a simulated joint: ``noise.<signal>`` and
-    ``quantum.<signal>`` for every signal, key -> :class:`~sea_diagnostics.core.spec.Param`."""
+    """
+    The sensor parameters of a simulated joint: ``noise.<signal>`` and
+    ``quantum.<signal>`` for every signal, key -> :class:`~sea_diagnostics.core.spec.Param`.
+    """
     table = {}
     for group, what in (("noise", "white-noise standard deviation"),
                         ("quantum", "quantisation step (0: none)")):
@@ -42,14 +45,17 @@ class SensorSpec:
 
 
 class SensorBank:
-    """The sensors of one joint.
+    """
+    The sensors of one joint.
 
     Parameters
     ----------
     specs : Mapping[str, SensorSpec]
-        One entry per signal of :data:`~sea_diagnostics.core.signals.SIGNALS`; absent ones are ideal.
+        One entry per signal of :data:`~sea_diagnostics.core.signals.SIGNALS`; absent ones are
+        ideal.
     seed_sequence : numpy.random.SeedSequence
         Source of the per-sensor random streams.
+
     """
 
     def __init__(self, specs: Mapping[str, SensorSpec], seed_sequence: np.random.SeedSequence):
@@ -59,12 +65,14 @@ class SensorBank:
 
     @staticmethod
     def specs_from_mapping(mapping: Mapping, prefix: str = "") -> dict:
-        """Build sensor specs from ``{noise: {theta_l: 5e-5, ...}, quantum: {...}}``.
+        """
+        Build sensor specs from ``{noise: {theta_l: 5e-5, ...}, quantum: {...}}``.
 
         Raises
         ------
         ParameterError
             For an unknown sensor or a negative or non-finite value.
+
         """
         flat = flatten(mapping)
         table = sensor_parameters()
@@ -96,4 +104,3 @@ class SensorBank:
                 y = spec.quantum * np.round(y / spec.quantum)
             out[name] = y
         return out
-

@@ -1,4 +1,5 @@
-"""The faultable SEA joints of the simulator: plant, sensors and faults, built from a mapping.
+"""
+The faultable SEA joints of the simulator: plant, sensors and faults, built from a mapping.
 
 The mapping is shaped like the simulator's ``ros__parameters`` (``docs/parameters.md``):
 ``joints``, ``rate_hz``, ``seed``, ``internal_rate_hz``, and per joint ``plant.*``,
@@ -38,12 +39,14 @@ class JointSimConfig:
 
     @classmethod
     def from_mapping(cls, name: str, mapping: Mapping) -> "JointSimConfig":
-        """Validate the joint's section of the simulator parameters.
+        """
+        Validate the joint's section of the simulator parameters.
 
         Raises
         ------
         ParameterError
             For an unknown group or key, or an out-of-range value.
+
         """
         flat = flatten(mapping)
         for key in flat:
@@ -68,7 +71,8 @@ JOINTS_PARAM = Param("joints", "name_list", ("sea_joint",), "names of the simula
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """Node-wide simulator settings and the joints in order.
+    """
+    Node-wide simulator settings and the joints in order.
 
     ``stamp_origin_s`` and ``wait_for_subscribers`` are used by the ROS node only.
     """
@@ -92,12 +96,14 @@ class SimulationConfig:
 
     @classmethod
     def from_mapping(cls, mapping: Mapping) -> "SimulationConfig":
-        """Build from a ``ros__parameters`` mapping with a ``joints`` list.
+        """
+        Build from a ``ros__parameters`` mapping with a ``joints`` list.
 
         Raises
         ------
         ParameterError
             For any bad value, the first one found.
+
         """
         flat = flatten(mapping)
         names = require_joint_names(flat.get("joints"))
@@ -109,7 +115,8 @@ class SimulationConfig:
 
 
 def simulator_parameters(joints) -> dict:
-    """Every parameter of a simulator of ``joints``: full name -> :class:`~.spec.Param`.
+    """
+    Every parameter of a simulator of ``joints``: full name -> :class:`~.spec.Param`.
 
     ``joints`` may be ``["<joint>"]`` for the reference table. Only ``<joint>.fault.*`` may
     change at run time.
@@ -139,8 +146,10 @@ class Instruments:
         self.faults = FaultInjector([config.fault], fault_seq)
 
     def measure(self, true: dict) -> "SimChunk":
-        """``true`` as :meth:`SeaPlant.advance` returns it (``t``, ``theta_d`` and the true
-        signals); returns the chunk with the readings."""
+        """
+        ``true`` as :meth:`SeaPlant.advance` returns it (``t``, ``theta_d`` and the true
+        signals); returns the chunk with the readings.
+        """
         true = dict(true)
         t = true.pop("t")
         theta_d = true.pop("theta_d")
@@ -167,7 +176,8 @@ class JointSimulation:
 
 
 class BatchSimulation:
-    """Many independent joints simulated together, for Monte Carlo runs.
+    """
+    Many independent joints simulated together, for Monte Carlo runs.
 
     Member ``j`` gives the readings of ``JointSimulation(configs[j], rate_hz, internal_rate_hz,
     seed_sequences[j])`` given an equal, unspawned sequence (tested), but all plants advance in
@@ -179,6 +189,7 @@ class BatchSimulation:
     seed_sequences : sequence of numpy.random.SeedSequence
         One per member.
     rate_hz, internal_rate_hz : float
+
     """
 
     def __init__(self, configs, seed_sequences, rate_hz: float = 1000.0,

@@ -59,9 +59,9 @@ def test_newey_west_sum_equals_the_direct_sum():
     u = rng.standard_normal((300, 3))
     lag = 7
     direct = u.T @ u
-    for l in range(1, lag + 1):
-        g = u[l:].T @ u[:-l]
-        direct += (1.0 - l / (lag + 1.0)) * (g + g.T)
+    for k in range(1, lag + 1):
+        g = u[k:].T @ u[:-k]
+        direct += (1.0 - k / (lag + 1.0)) * (g + g.T)
     assert ident._long_run_covariance(u, lag) == pytest.approx(direct, rel=1e-9, abs=1e-9)
 
 

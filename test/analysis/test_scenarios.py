@@ -1,4 +1,5 @@
-"""The paper's scenario (DESIGN section 6) and one fault in each other sensor, through the core.
+"""
+The paper's scenario (docs/method.md) and one fault in each other sensor, through the core.
 
 Expected values: the paper's threshold of 12 N·m on the torsional constraint; a fault raised
 after its start and never before it; no fault in the nominal run. The fault sizes and the

@@ -125,8 +125,8 @@ def test_reset_is_refused_while_warming_up_or_over_threshold_in_warmup():
     det.restart_warmup()  # e.g. stamps restarted: a new warm-up begins at the next sample
     det.warmup_s = 1.0
     run(det, [1.0, 1.0], t0=5.0)
-    assert det.clear_fault() == (False, "still warming up; the fault can be reset once decisions "
-                                  "resume")
+    assert det.clear_fault() == (
+        False, "still warming up; the fault can be reset once decisions resume")
     run(det, [15.0], t0=5.002)
     ok, why = det.clear_fault()
     assert not ok and "still above threshold" in why

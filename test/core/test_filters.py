@@ -6,7 +6,7 @@ import pytest
 from scipy import signal
 
 from sea_diagnostics.core.filters import (SosFilter, butter_lowpass_sos, differentiator_sos,
-                                     first_order_lowpass_sos, settling_time_s, tustin_sos)
+                                          first_order_lowpass_sos, settling_time_s, tustin_sos)
 
 FS = 1000.0
 

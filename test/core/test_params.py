@@ -16,7 +16,7 @@ def joint_section(monitor_params):
 def test_paper_config_loads(monitor_config):
     j = monitor_config.joints[0]
     assert j.name == "sea_joint"
-    # DESIGN section 6: K_eq = 80 N·m/deg, G_r = 105, threshold 12 N·m, 5 Hz.
+    # docs/method.md, the paper's scenario: K_eq = 80 N·m/deg, G_r = 105, threshold 12 N·m, 5 Hz.
     assert j.k_eq == pytest.approx(80.0 * 180.0 / math.pi, rel=1e-9)
     assert j.gear_ratio == 105.0
     assert j.thresholds["torsional_spring"] == 12.0

@@ -113,9 +113,9 @@ def test_record_refuses_bad_options_and_writes_nothing(tmp_path, capsys, args, m
     assert not out.exists() and not (tmp_path / "r.mcap.partial").exists()
 
 
-@pytest.mark.parametrize("frame_id, names, vel", [("", ["a"], []), ("base", ["ab", "joint_7"],
-                                                                       [1.5, -2.0]),
-                                                  ("xyz", ["abc", "d", "efgh"], [0.1, 0.2, 0.3])])
+@pytest.mark.parametrize("frame_id, names, vel", [
+    ("", ["a"], []), ("base", ["ab", "joint_7"], [1.5, -2.0]),
+    ("xyz", ["abc", "d", "efgh"], [0.1, 0.2, 0.3])])
 def test_fast_decoder_agrees_with_the_generic_one(tmp_path, frame_id, names, vel):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -160,8 +160,8 @@ def _assert_same(a, b):
             np.testing.assert_array_equal(a.joints[n].signals[s], b.joints[n].signals[s])
 
 
-def test_bulk_reader_equals_the_mcap_reader_and_the_file_decodes_generically(tmp_path,
-                                                                           recording):
+def test_bulk_reader_equals_the_mcap_reader_and_the_file_decodes_generically(
+        tmp_path, recording):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -180,9 +180,11 @@ def test_bulk_reader_equals_the_mcap_reader_and_the_file_decodes_generically(tmp
 
 
 def _write_ros2(path, frames, compression):
-    """An MCAP written by mcap-ros2-support's own writer (small chunks), or, for compression
+    """
+    An MCAP written by mcap-ros2-support's own writer (small chunks), or, for compression
     None, an unchunked one without a chunk index written by mcap's: frames of
-    (topic, stamp_ns, names, position, velocity, effort)."""
+    (topic, stamp_ns, names, position, velocity, effort).
+    """
     from mcap.writer import CompressionType
     from mcap.writer import Writer as McapWriter
     from mcap_ros2.writer import Writer
@@ -211,8 +213,10 @@ def _write_ros2(path, frames, compression):
 
 
 def _frames(n=300):
-    """Two joints; names change order at k = 100 and a third joint joins at k = 200; the
-    torque topic skips every 7th stamp."""
+    """
+    Two joints; names change order at k = 100 and a third joint joins at k = 200; the
+    torque topic skips every 7th stamp.
+    """
     out = []
     for k in range(n):
         ns = 5 * 10**9 + k * 10**6

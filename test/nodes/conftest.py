@@ -1,4 +1,5 @@
-"""Every test in this folder needs rclpy: real nodes, a real executor, DDS over loopback.
+"""
+Every test in this folder needs rclpy: real nodes, a real executor, DDS over loopback.
 
 They are marked ``ros``; ``make test`` runs them after the tests of the layers below, which run
 with the ROS packages blocked.

@@ -31,8 +31,8 @@ def test_monitor_node_loads_the_calibrated_file_and_runs_healthy(calibrated):
             st = lis.wait_status(status_name("sea_joint", "joint_dynamics"),
                                  lambda s: kv(s)["warming_up"] == "false", 15.0)
             assert st is not None
-            assert nodes[0].get_parameter("sea_joint.k_eq").value == pytest.approx(5729.6,
-                                                                                    rel=0.02)
+            k_eq = nodes[0].get_parameter("sea_joint.k_eq").value
+            assert k_eq == pytest.approx(5729.6, rel=0.02)
             spin_until(ex, lambda: False, 1.0)
             for c in CONSTRAINTS:
                 assert lis.status(status_name("sea_joint", c)).level == DiagnosticStatus.OK

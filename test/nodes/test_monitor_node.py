@@ -1,5 +1,7 @@
-"""The monitor node with the simulator on real rclpy: both nodes in one executor, each test in
-its own Context, the real YAML loaded with --ros-args --params-file."""
+"""
+The monitor node with the simulator on real rclpy: both nodes in one executor, each test in
+its own Context, the real YAML loaded with --ros-args --params-file.
+"""
 import subprocess
 import sys
 
@@ -75,6 +77,7 @@ def test_bias_fault_latches_and_reset_waits_for_the_residual():
             # The sensor heals; once the residual is back under threshold a reset is accepted.
             assert sim.set_parameters([Parameter(f"{J}.fault.sensor", value="none")])[0] \
                 .successful
+
             def settled():
                 return all(ch.state.last_e <= ch.threshold and not ch.state.last_over
                            and ch.state.last_t >= ch.state.warmup_end_s

@@ -1,5 +1,7 @@
-"""Same answers: an MCAP recording fed through the real monitor node and `analyze` over the same
-file give the same residuals at every sample and the same fault times."""
+"""
+Same answers: an MCAP recording fed through the real monitor node and `analyze` over the same
+file give the same residuals at every sample and the same fault times.
+"""
 import math
 
 import numpy as np

@@ -1,4 +1,5 @@
-"""What `ros2 param describe` shows: descriptions, ranges and read-only flags from the definitions.
+"""
+What `ros2 param describe` shows: descriptions, ranges and read-only flags from the definitions.
 
 Asked over the real DescribeParameters service of running nodes, as ros2 param does.
 """
@@ -65,8 +66,8 @@ def test_simulator_is_read_only_except_its_faults():
                 "sea_joint.fault.sensor", "sea_joint.fault.magnitude", "seed"])
         finally:
             node.destroy_node()
-    assert all(d[k].read_only for k in ("rate_hz", "sea_joint.plant.k1",
-                                         "sea_joint.noise.tau_sea", "seed"))
+    read_only = ("rate_hz", "sea_joint.plant.k1", "sea_joint.noise.tau_sea", "seed")
+    assert all(d[k].read_only for k in read_only)
     assert not d["sea_joint.fault.sensor"].read_only
     assert not d["sea_joint.fault.magnitude"].read_only
     (r,) = d["sea_joint.noise.tau_sea"].floating_point_range

@@ -11,7 +11,8 @@ from sea_diagnostics.sim.simulation import (JointSimConfig, SimChunk, Simulation
 
 def test_paper_spring_in_si_units():
     p = PlantParams()
-    # DESIGN section 6: K1 = 100 N·m/deg, K2 = 0.02 N·m/deg², G1 = 105.05, G_r = 105.
+    # docs/method.md, the paper's scenario: K1 = 100 N·m/deg, K2 = 0.02 N·m/deg², G1 = 105.05,
+    # G_r = 105.
     deg = math.pi / 180.0
     assert p.k1 == pytest.approx(100.0 / deg, rel=1e-9)
     assert p.k2 == pytest.approx(0.02 / deg ** 2, rel=1e-9)
@@ -122,7 +123,8 @@ def test_sensor_noise_and_quantisation(simulator_config):
     ({"fault": {"sensor": "i_m", "kind": "noise", "magnitude": -0.1}},
      r"j\.fault\.magnitude must be >= 0 A, got -0\.1"),
     ({"fault": {"duration_s": 1.0}}, r"j\.fault\.duration_s is not a fault parameter"),
-    ({"sensors": {"theta_l": 1.0}}, r"j\.sensors\.theta_l is not a simulator joint parameter; allowed groups: "),
+    ({"sensors": {"theta_l": 1.0}},
+     r"j\.sensors\.theta_l is not a simulator joint parameter; allowed groups: "),
 ])
 def test_bad_simulator_parameter_is_refused(section, match):
     with pytest.raises(ParameterError, match=match):
