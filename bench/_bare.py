@@ -1,6 +1,8 @@
 """
-Bare rclpy subscriber for bench/monitor_throughput.py: the monitor's five subscriptions, the
-same QoS and the same executor loop, and callbacks that only count. Prints the count on Ctrl-C.
+Bare rclpy subscriber for bench/monitor_throughput.py.
+
+It has the monitor's five subscriptions, the same QoS and the same executor loop, and
+callbacks that only count. Prints the count on Ctrl-C.
 """
 import sys
 

@@ -1,6 +1,8 @@
 """
-Shared by the benches: the package's configuration, a calibrated one, random joints, and
-Monte Carlo batches monitored with several configurations.
+Shared by the benches.
+
+The package's configuration, a calibrated one, random joints, and Monte Carlo batches
+monitored with several configurations.
 """
 import dataclasses
 import math
@@ -24,7 +26,7 @@ CONFIG = ROOT / "config"
 
 
 def paper_configs():
-    """(simulator, monitor) configurations of config/paper_*.yaml."""
+    """Return the (simulator, monitor) configurations of config/paper_*.yaml."""
     sim = SimulationConfig.from_mapping(
         load_node_parameters(CONFIG / "paper_simulator.yaml", "sea_simulator"))
     monitor = MonitorConfig.from_mapping(
@@ -34,8 +36,10 @@ def paper_configs():
 
 def calibrated_monitor(margin=None):
     """
-    The monitor that ``sea-diagnostics calibrate`` fits to 60 s of healthy simulated data
-    (``record`` with seed 1, then ``calibrate --fix inductance``), as a MonitorConfig.
+    Return the monitor that ``sea-diagnostics calibrate`` fits, as a MonitorConfig.
+
+    It is fitted to 60 s of healthy simulated data (``record`` with seed 1, then
+    ``calibrate --fix inductance``).
     """
     import contextlib
     import io
@@ -54,8 +58,9 @@ def calibrated_monitor(margin=None):
 
 def random_trajectory(base, rng):
     """
-    ``base`` with its centre, amplitudes, frequencies and phases drawn around the paper's:
-    centre 0.6-1.0 rad, amplitudes 0.3-0.6 and 0.05-0.15 rad, frequencies 0.15-0.35 and
+    Return ``base`` with centre, amplitudes, frequencies and phases drawn around the paper's.
+
+    Centre 0.6-1.0 rad, amplitudes 0.3-0.6 and 0.05-0.15 rad, frequencies 0.15-0.35 and
     0.5-0.8 Hz, phases uniform.
     """
     return dataclasses.replace(
@@ -67,9 +72,10 @@ def random_trajectory(base, rng):
 
 def random_joint(base, rng, fault, loads=True, noise=True):
     """
-    ``base`` with a random trajectory, and ``fault``; with ``loads`` a random gravity torque
-    (25-45 N·m) and load inertia (0.4-0.9 kg·m²); with ``noise`` each sensor's noise standard
-    deviation times 0.8-1.25.
+    Return ``base`` with a random trajectory and ``fault``, and optionally random loads and noise.
+
+    With ``loads``, a random gravity torque (25-45 N·m) and load inertia (0.4-0.9 kg·m²); with
+    ``noise``, each sensor's noise standard deviation times 0.8-1.25.
     """
     plant = dataclasses.replace(base.plant, gravity_torque=float(rng.uniform(25.0, 45.0)),
                                 load_inertia=float(rng.uniform(0.4, 0.9))) if loads \
@@ -82,8 +88,9 @@ def random_joint(base, rng, fault, loads=True, noise=True):
 
 def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
     """
-    Simulate ``joints`` and monitor each with every config of ``monitors`` (latching off),
-    ``chunk`` samples at a time.
+    Simulate ``joints`` and monitor each with every config of ``monitors`` (latching off).
+
+    Simulation and monitoring go ``chunk`` samples at a time.
 
     Returns
     -------

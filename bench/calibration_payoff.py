@@ -43,8 +43,10 @@ def smallest_bias(sim, monitor, sign, constraint="torsional_spring", start_s=5.0
 
 def false_alarms(sim, monitor, hours, run_s, seed=2026):
     """
-    Rises of a fault per constraint over ``hours`` of healthy runs of ``run_s`` each,
-    latching off, after warm-up; each run with its own seed and a random trajectory.
+    Count the rises of a fault per constraint over ``hours`` of healthy runs.
+
+    The runs last ``run_s`` each, latching off, after warm-up; each run has its own seed and
+    a random trajectory.
     """
     rng = np.random.default_rng(seed)
     runs = max(1, int(math.ceil(hours * 3600.0 / (run_s - 3.0))))  # 3 s: over the warm-up

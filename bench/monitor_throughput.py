@@ -72,8 +72,9 @@ def last_inputs_count(diags):
 
 def losses(diags):
     """
-    Samples bridged, gap restarts and incomplete frames, summed over joints (one
-    constraint each, as all see the same frames).
+    Sum the samples bridged, gap restarts and incomplete frames over joints.
+
+    The counts of one constraint per joint are taken, as all see the same frames.
     """
     total = 0
     seen = set()
@@ -91,7 +92,7 @@ def losses(diags):
 
 
 def detection_stamps(arr, joint="j0"):
-    """Detection stamps [ns] of the latched constraints of ``joint`` in a DiagnosticArray."""
+    """Return detection stamps [ns] of ``joint``'s latched constraints in a DiagnosticArray."""
     out = []
     for st in arr.status:
         if st.hardware_id != joint:
@@ -227,8 +228,9 @@ LEVELS = {1: (1000.0, 2000.0, 3000.0), 7: (1000.0, 1500.0, 2000.0, 3000.0),
 
 def sustained(results, subject, joints, seconds):
     """
-    Highest offered msg/s at which ``subject`` lost nothing, and whether a higher level
-    lost something (else the figure is a lower bound).
+    Return the highest offered msg/s at which ``subject`` lost nothing.
+
+    Also return whether a higher level lost something (else the figure is a lower bound).
     """
     rows = [r for r in results if r["subject"] == subject and r["joints"] == joints
             and not r["latency_ms"]]
@@ -251,8 +253,9 @@ def _log(text):
 
 def measure(env, seconds, quick=False, trials=30, log=_log):
     """
-    Every load level of :data:`LEVELS` for the bare subscriber and the monitor (the
-    monitor's levels stop at its first loss), then the latency runs at 1 kHz.
+    Run every load level of :data:`LEVELS` for the bare subscriber and the monitor.
+
+    The monitor's levels stop at its first loss. Then come the latency runs at 1 kHz.
     """
     results = []
     levels = {7: (1000.0,)} if quick else LEVELS
@@ -289,7 +292,7 @@ def _rate(v, saturated):
 
 
 def table(results, seconds) -> str:
-    """The markdown table of :func:`measure`'s results."""
+    """Return the markdown table of :func:`measure`'s results."""
     lines = ["| joints at 1 kHz | bare: sustained msg/s | monitor: sustained msg/s | ratio | "
              "monitor at 1 kHz (median of 3 runs): delivered, CPU per message, share of a "
              "core, RSS | "

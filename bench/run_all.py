@@ -3,10 +3,11 @@ Every benchmark in one command: a markdown report, the machine and the software 
 
 Runs each script of bench/ in a process of its own, one after the other (they would disturb
 each other's timings), and writes their tables to ``--out`` (default
-``results/benchmarks.md``). A full run also replaces the README's benchmark results, between
-the markers ``<!-- bench:begin -->`` and ``<!-- bench:end -->``. ``--quick`` runs every
-script in its short form, for the tests: the harness, not the numbers. Each script's log (its
-standard error) goes next to the report, as ``<script>.log``.
+``results/benchmarks.md``). A full run also replaces the measured results in
+``docs/benchmarks.md``, between the markers ``<!-- bench:begin -->`` and
+``<!-- bench:end -->``. ``--quick`` runs every script in its short form, for the tests: the
+harness, not the numbers. Each script's log (its standard error) goes next to the report, as
+``<script>.log``.
 
 Run: .venv/bin/python bench/run_all.py [--quick] [--out FILE]   (or: make bench)
 """
@@ -44,8 +45,8 @@ SECTIONS = (
     ("Offline analysis", "analyze_speed.py", ["--minutes", "15"],
      ["--minutes", "0.5", "--repeats", "1"],
      "The whole `sea-diagnostics analyze` command on an MCAP recording of 7 joints at 1 kHz, "
-     "15 min of it; the README gives the measured full hour (under four times this, as the "
-     "start-up is paid once)."),
+     "15 min of it; docs/benchmarks.md gives the measured full hour (under four times this, "
+     "as the start-up is paid once)."),
     ("Calibration payoff", "calibration_payoff.py", [], ["--quick"],
      "What `calibrate` on 60 s of healthy data changes on the paper's plant."),
 )
@@ -110,13 +111,13 @@ def main() -> int:
     out.write_text(report, encoding="utf-8")
     print(f"wrote {out}", file=sys.stderr)
     if not args.quick:
-        readme = ROOT / "README.md"
-        text = readme.read_text(encoding="utf-8")
+        doc = ROOT / "docs" / "benchmarks.md"
+        text = doc.read_text(encoding="utf-8")
         if BEGIN in text and END in text:
             head, rest = text.split(BEGIN, 1)
             _, tail = rest.split(END, 1)
-            readme.write_text(f"{head}{BEGIN}\n{report}{END}{tail}", encoding="utf-8")
-            print(f"updated {readme}", file=sys.stderr)
+            doc.write_text(f"{head}{BEGIN}\n{report}{END}{tail}", encoding="utf-8")
+            print(f"updated {doc}", file=sys.stderr)
     return 0
 
 

@@ -30,13 +30,13 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
 @pytest.fixture(scope="session")
 def monitor_params():
-    """The ros__parameters of config/paper_monitor.yaml, as a plain dict."""
+    """Return the ros__parameters of config/paper_monitor.yaml, as a plain dict."""
     return load_node_parameters(CONFIG / "paper_monitor.yaml", "sea_monitor")
 
 
 @pytest.fixture(scope="session")
 def simulator_params():
-    """The ros__parameters of config/paper_simulator.yaml, as a plain dict."""
+    """Return the ros__parameters of config/paper_simulator.yaml, as a plain dict."""
     return load_node_parameters(CONFIG / "paper_simulator.yaml", "sea_simulator")
 
 

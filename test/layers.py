@@ -15,7 +15,7 @@ ROOT_LAYER = "(root)"
 
 def read_rules(path=RULES_DOC) -> dict:
     """
-    layer -> (package layers it may import, outside modules it may import, never imports).
+    Layer -> (package layers it may import, outside modules it may import, never imports).
 
     From the table between ``<!-- layer-rules:begin -->`` and ``<!-- layer-rules:end -->``.
     """

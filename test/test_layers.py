@@ -62,3 +62,17 @@ def test_every_layer_below_the_nodes_imports_without_ros():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert len(names) > 30
+
+
+def test_every_module_outside_the_nodes_declares_what_it_exports():
+    import importlib
+
+    for name in layers.modules(layers.ROOT / layers.PACKAGE):
+        if layers.layer_of(name) == "nodes" or name.endswith(("__main__",)) \
+                or (layers.ROOT / layers.PACKAGE / name.split(".", 1)[-1].replace(".", "/")
+                    / "__init__.py").is_file():
+            continue  # node modules need rclpy (test/nodes imports them); packages hold none
+        module = importlib.import_module(name)
+        assert isinstance(getattr(module, "__all__", None), list), name
+        missing = [n for n in module.__all__ if not hasattr(module, n)]
+        assert not missing, (name, missing)

@@ -92,6 +92,26 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
     """
     Run every configured joint of ``recording`` through the monitor's pipeline.
 
+    Examples
+    --------
+    Ten simulated seconds of the paper's joint with a +15 N·m torque bias from 5 s:
+
+    >>> import dataclasses
+    >>> import sea_diagnostics as sd
+    >>> sim = sd.load_simulation_config(sd.config_dir() / "paper_simulator.yaml")
+    >>> fault = sd.FaultSpec(sensor="tau_sea", kind="bias", start_s=5.0, magnitude=15.0)
+    >>> joints = tuple(sd.JointSimConfig(j.name, j.plant, j.trajectory, j.sensors, fault)
+    ...                for j in sim.joints)
+    >>> chunks = sd.Simulation(dataclasses.replace(sim, joints=joints)).run(10.0)
+    >>> recording = sd.Recording({n: sd.JointRecord(c.t, c.measured) for n, c in chunks.items()})
+    >>> config = sd.load_monitor_config(sd.config_dir() / "paper_monitor.yaml")
+    >>> reports, _ = analyze(recording, config)
+    >>> for r in reports:
+    ...     print(r.constraint, r.fault, round(r.detection_s, 3))
+    torsional_spring True 5.031
+    joint_dynamics True 5.021
+    electrical_motor False nan
+
     Returns
     -------
     reports : list of ConstraintReport
@@ -123,7 +143,7 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
 
 
 def format_reports(reports) -> str:
-    """A markdown table of the reports, one row per joint and constraint."""
+    """Return a markdown table of the reports, one row per joint and constraint."""
     lines = ["| joint | constraint | fault | first violation [s] | detection [s] | "
              "time over [s] | peak e | threshold |", "|" + "---|" * 8]
     for r in reports:

@@ -207,6 +207,7 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
     config : MonitorConfig
         The parameters to start from: structure, settings, fixed values.
     options : CalibrationOptions
+        How to calibrate; range-checked first, the cutoff against the sample rate of ``config``.
 
     Returns
     -------
@@ -265,7 +266,7 @@ def _round_up(x: float, digits: int = 4) -> float:
 
 
 def calibrated_parameters(flat: dict, results) -> dict:
-    """The monitor's flat parameters ``flat`` with each joint's calibrated values put in."""
+    """Return the monitor's flat parameters ``flat`` with each joint's calibrated values put in."""
     out = dict(flat)
     for res in results:
         j = res.joint

@@ -209,6 +209,7 @@ def linear_fit(y: np.ndarray, columns: dict) -> tuple:
     Parameters
     ----------
     y : ndarray, shape (n,)
+        Left-hand side to fit (the regressand).
     columns : dict
         Name -> regressor, shape (n,).
 
@@ -250,6 +251,7 @@ def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
     stretches : list of dict
         Each maps signal names to arrays of one finite, gap-free stretch.
     svf : StateVariableFilter
+        The filter applied; its first ``settle_samples`` outputs of each stretch are dropped.
     terms : dict
         Term name -> (function of a stretch giving the signal, derivative order).
 
@@ -335,7 +337,7 @@ def identify_torsional(stretches, svf, fixed: dict) -> RelationFit:
 
 
 def _linear_relation(y, columns: dict, fixed: dict, scale: dict, names) -> RelationFit:
-    """A relation linear in its parameters: ``y = sum_p (p * scale_p) columns[p]``."""
+    """Fit a relation linear in its parameters: ``y = sum_p (p * scale_p) columns[p]``."""
     lhs = y
     for p in list(columns):
         if p in fixed:

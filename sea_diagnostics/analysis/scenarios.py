@@ -126,6 +126,7 @@ def run_scenario(scenario: Scenario, simulator: SimulationConfig, monitor: Monit
     Parameters
     ----------
     scenario : Scenario
+        Its fault is put on ``joint``; the result keeps the scenario.
     simulator : SimulationConfig
         The plant; its fault on ``joint`` is replaced by the scenario's.
     monitor : MonitorConfig

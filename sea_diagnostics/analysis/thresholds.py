@@ -69,6 +69,8 @@ def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tu
     ----------
     segments : list of ndarray
         Stretches of ``z``, each shape (n_k,), sampled at ``fs`` [Hz].
+    fs : float
+        Sample rate [Hz].
     rate_per_hour : float
         Target up-crossing rate [1/h], > 0.
     two_sided : bool

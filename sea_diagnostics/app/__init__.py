@@ -1,6 +1,8 @@
 """
-The application: the ``sea-diagnostics`` command line, tables and figures, and the
-generated parameter reference.
+The application.
+
+The ``sea-diagnostics`` command line, tables and figures, and the generated parameter
+reference.
 
 May import every layer; the ROS nodes only inside the ``demo`` command, which runs them.
 """

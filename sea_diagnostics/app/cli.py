@@ -60,8 +60,9 @@ def _demo(args) -> int:
 
 def _write_atomically(out: Path, write) -> None:
     """
-    ``write(path)`` to a temporary file next to ``out``, then rename it to ``out``: a
-    failure leaves no output file.
+    Write ``out`` with ``write(path)`` so that a failure leaves no output file.
+
+    ``write`` writes a temporary file next to ``out``, which is then renamed to ``out``.
     """
     import os
 
@@ -156,7 +157,7 @@ def _calibrate(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``sea-diagnostics``."""
+    """Build the argument parser of ``sea-diagnostics``."""
     parser = argparse.ArgumentParser(
         prog="sea-diagnostics",
         description="Model-based sensor diagnostics for series elastic actuator joints.")

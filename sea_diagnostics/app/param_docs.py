@@ -57,7 +57,7 @@ def _sections(table: dict, groups) -> list:
 
 
 def render() -> str:
-    """The whole of ``docs/parameters.md``."""
+    """Render the whole of ``docs/parameters.md``."""
     lines = [
         "# Parameters",
         "",

@@ -41,9 +41,11 @@ def format_table(results) -> str:
 
 def write_figures(results, out_dir) -> list:
     """
-    One PNG per scenario: each constraint's filtered residual against its threshold, with
-    the fault time and first detection marked, and the faulty sensor's reading (``tau_sea`` for
-    the nominal run), against the truth where it is known. Returns the paths written.
+    Write one PNG per scenario and return the paths written.
+
+    Each shows every constraint's filtered residual against its threshold, with the fault time
+    and first detection marked, and the faulty sensor's reading (``tau_sea`` for the nominal
+    run), against the truth where it is known.
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -86,8 +88,9 @@ def write_figures(results, out_dir) -> list:
 
 def plot_analysis(outputs, reports, out_dir) -> list:
     """
-    One PNG per joint of an analysis: each constraint's filtered residual and threshold,
-    with the detection marked. Returns the paths written.
+    Write one PNG per joint of an analysis and return the paths written.
+
+    Each shows every constraint's filtered residual and threshold, with the detection marked.
     """
     import matplotlib
     matplotlib.use("Agg")

@@ -218,8 +218,10 @@ class Detector:
 
     def restart_warmup(self) -> None:
         """
-        Forget the timeline (current run, warm-up) because the filters restart, keeping a
-        latched fault, its stamps and the peak; the next valid sample starts a warm-up.
+        Forget the timeline (current run, warm-up) because the filters restart.
+
+        A latched fault, its stamps and the peak are kept; the next valid sample starts a
+        warm-up.
         """
         st = self.state
         st.last_over = False

@@ -27,7 +27,7 @@ class ResidualEvaluator:
         self._filter.restart()
 
     def process(self, r):
-        """Filtered magnitude of residuals: an array of shape (n,) or one float."""
+        """Return the filtered magnitude of residuals: an array of shape (n,) or one float."""
         if self._abs_first:
             return self._filter(abs(r))
         return abs(self._filter(r))

@@ -82,6 +82,7 @@ def settling_time_s(sos: np.ndarray, fs: float, fraction: float = 1e-3) -> float
     Parameters
     ----------
     sos : ndarray, shape (n_sections, 6)
+        The filter in second-order sections.
     fs : float
         Sample rate [Hz].
     fraction : float
@@ -121,6 +122,21 @@ class SosFilter:
     in plain Python, which costs a microsecond instead of tens. Both share one state, so a
     stream may mix them freely.
 
+    Examples
+    --------
+    A constant passes without a start-up transient, and a chunked run equals one pass:
+
+    >>> import numpy as np
+    >>> lowpass = SosFilter(butter_lowpass_sos(5.0, 1000.0))
+    >>> np.round(lowpass(np.full(3, 7.5)), 9).tolist()
+    [7.5, 7.5, 7.5]
+    >>> x = np.random.default_rng(1).standard_normal(500)
+    >>> one = SosFilter(lowpass.sos)(x)
+    >>> f = SosFilter(lowpass.sos)
+    >>> chunked = np.concatenate([f(x[:7]), [f(float(x[7]))], f(x[8:])])
+    >>> bool(np.allclose(one, chunked, rtol=1e-12, atol=0.0))
+    True
+
     """
 
     def __init__(self, sos):
@@ -131,7 +147,7 @@ class SosFilter:
 
     @property
     def zi(self):
-        """The state, shape (n_sections, 2), or ``None`` before the first sample."""
+        """Return the state, shape (n_sections, 2), or ``None`` before the first sample."""
         return None if self._z is None else np.array(self._z).reshape(-1, 2)
 
     def restart(self) -> None:

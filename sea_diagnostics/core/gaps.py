@@ -33,8 +33,10 @@ def is_gap(dt_s, sample_rate_hz: float):
 
 def missing_samples(dt_s, sample_rate_hz: float):
     """
-    How many samples are missing between stamps ``dt_s`` apart [s], for a float or an
-    array; 0 (or less, for stamps closer than a period) when none.
+    Return how many samples are missing between stamps ``dt_s`` apart [s].
+
+    ``dt_s`` is a float or an array. The count is 0 when none is missing (or less, for
+    stamps closer than a period).
 
     Examples
     --------

@@ -78,7 +78,7 @@ class ConstraintChannel:
 
     @property
     def state(self) -> DetectorState:
-        """The detector's state: latched, first violation, peak, ..."""
+        """Return the detector's state: latched, first violation, peak, ..."""
         return self.detector.state
 
     def restart(self) -> None:
@@ -88,8 +88,9 @@ class ConstraintChannel:
 
     def restart_filters(self) -> None:
         """
-        Start filters and warm-up afresh at the next sample, keeping a latched fault (for
-        stamps that jump back when a publisher restarts).
+        Start filters and warm-up afresh at the next sample, keeping a latched fault.
+
+        This is for stamps that jump back when a publisher restarts.
         """
         self.generator.restart()
         self.evaluator.restart()
@@ -193,6 +194,33 @@ class JointMonitor:
     ----------
     joint : JointParams
     settings : MonitorSettings
+
+    Examples
+    --------
+    A joint at rest holding 10 N·m, whose readings satisfy all three constraints exactly, then a
+    +15 N·m bias on its torque sensor from 3 s on, sample by sample at 1 kHz:
+
+    >>> from sea_diagnostics import Level, config_dir, load_monitor_config
+    >>> config = load_monitor_config(config_dir() / "paper_monitor.yaml")
+    >>> joint = config.joints[0]
+    >>> monitor = JointMonitor(joint, config.settings)
+    >>> tau, theta_l = 10.0, 1.2
+    >>> i_m = tau / (joint.k_t * joint.gear_ratio)
+    >>> theta_m = joint.gear_ratio * (theta_l + tau / joint.k_eq)
+    >>> at_rest = {"theta_l": theta_l, "theta_m": theta_m, "tau_sea": tau, "i_m": i_m,
+    ...            "v_m": joint.resistance * i_m}
+    >>> for k in range(3000):  # 3 s: past every constraint's warm-up
+    ...     out = monitor.step(k / 1000.0, at_rest)
+    >>> {c: Level(level).name for c, (r, e, level, fault) in out.items()}
+    {'torsional_spring': 'OK', 'joint_dynamics': 'OK', 'electrical_motor': 'OK'}
+    >>> for k in range(3000, 3200):
+    ...     out = monitor.step(k / 1000.0, dict(at_rest, tau_sea=tau + 15.0))
+    >>> monitor.fault, {c: round(ch.state.detection_s - 3.0, 3)
+    ...                 for c, ch in monitor.channels.items() if ch.state.latched}
+    (True, {'torsional_spring': 0.072, 'joint_dynamics': 0.024})
+
+    The electrical constraint does not read ``tau_sea``, so it stays quiet. :meth:`process`
+    gives the same answers for arrays of samples.
 
     """
 

@@ -37,7 +37,7 @@ VELOCITY_SOURCES = ("differentiate", "measured")
 
 
 def threshold_param(constraint: str) -> Param:
-    """The definition of ``threshold.<constraint>``, required when the constraint is enabled."""
+    """Define ``threshold.<constraint>``, required when the constraint is enabled."""
     return Param(f"threshold.{constraint}", "float", REQUIRED,
                  f"threshold of {constraint}; required when it is enabled",
                  RESIDUAL_UNITS[constraint], low=0.0)
@@ -130,7 +130,7 @@ class JointParams:
 
 
 def _constraints(name: str, value) -> tuple:
-    """The enabled constraints in the order of :data:`CONSTRAINTS`, or ParameterError."""
+    """Return the enabled constraints in the order of :data:`CONSTRAINTS`, or ParameterError."""
     if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value:
         raise ParameterError(f"{name} must be a non-empty list of {', '.join(CONSTRAINTS)}; "
                              f"got {value!r}")

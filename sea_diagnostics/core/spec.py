@@ -118,7 +118,7 @@ class Param:
 
     def allowed(self) -> str:
         """
-        What is allowed, in words, as the docs and the ROS descriptors state it.
+        Describe what is allowed, in words, as the docs and the ROS descriptors state it.
 
         Examples
         --------
@@ -148,7 +148,7 @@ class Param:
         return "non-empty list of distinct names"
 
     def missing_message(self, name: str) -> str:
-        """The error for a required parameter that was not given."""
+        """Return the error message for a required parameter that was not given."""
         what = f"a number {self.allowed()}" if self.kind == "float" else self.allowed()
         return f"{name} is missing; it must be {what}"
 
@@ -159,6 +159,7 @@ class Param:
         Parameters
         ----------
         value : object
+            The value as given, to check and convert.
         name : str
             Full name for the message (``sea_joint.k_eq``).
         validated : Mapping
@@ -190,7 +191,7 @@ class Param:
 def parameter(default=REQUIRED, *, description: str, kind: str = "float", key: str = "",
               **spec):
     """
-    A dataclass field that defines a parameter; ``spec`` are :class:`Param`'s attributes.
+    Make a dataclass field that defines a parameter; ``spec`` are :class:`Param`'s attributes.
 
     The key defaults to the field's name, the default to ``default``; a field without a
     default is :data:`REQUIRED`.
@@ -203,7 +204,7 @@ def parameter(default=REQUIRED, *, description: str, kind: str = "float", key: s
 
 @functools.cache
 def params_of(cls) -> tuple:
-    """The :class:`Param` of every parameter field of dataclass ``cls``, in field order."""
+    """Return the :class:`Param` of every parameter field of dataclass ``cls``, in field order."""
     out = []
     for f in dataclasses.fields(cls):
         spec = f.metadata.get("param")
@@ -241,8 +242,9 @@ def build(cls, flat: Mapping, prefix: str = "") -> dict:
 
 def build_exact(cls, mapping: Mapping, prefix: str = "") -> dict:
     """
-    :func:`build` on ``mapping`` (nested or dotted keys), refusing a key that is not a
-    parameter of ``cls`` with the list of those that are.
+    Apply :func:`build` to ``mapping`` (nested or dotted keys), refusing unknown keys.
+
+    A key that is not a parameter of ``cls`` is refused with the list of those that are.
     """
     flat = flatten(mapping)
     keys = keys_of(cls)

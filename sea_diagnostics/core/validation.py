@@ -26,7 +26,7 @@ def _is_number(value) -> bool:
 def describe_range(unit: str, low: float | None, low_inclusive: bool, high: float | None,
                    high_inclusive: bool) -> str:
     """
-    The allowed range in words: ``> 0 Hz and < 500 Hz``; ``in Hz`` when unbounded.
+    Describe the allowed range in words: ``> 0 Hz and < 500 Hz``; ``in Hz`` when unbounded.
 
     Examples
     --------

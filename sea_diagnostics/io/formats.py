@@ -24,6 +24,22 @@ def read_recording(path) -> Recording:
     """
     Read an MCAP (``.mcap``) or CSV (``.csv``) recording.
 
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sea_diagnostics.io.recording import JointRecord
+    >>> t = 1000.0 + np.arange(3) / 1000.0
+    >>> signals = {s: np.array([0.1, 0.2, 0.3]) for s in
+    ...            ("theta_m", "theta_l", "tau_sea", "i_m", "v_m")}
+    >>> write_recording("two.csv", Recording({"elbow": JointRecord(t, signals)}))
+    >>> back = read_recording("two.csv")
+    >>> list(back.joints), back.joints["elbow"].t.tolist()
+    (['elbow'], [1000.0, 1000.001, 1000.002])
+    >>> read_recording("two.bag")
+    Traceback (most recent call last):
+    ...
+    sea_diagnostics.io.recording.RecordingError: two.bag: unknown recording format '.bag'; ...
+
     Raises
     ------
     RecordingError

@@ -57,12 +57,15 @@ def check_type(path, topic: str, type_name) -> None:
 
 def indexed_blocks(f, path, topics):
     """
-    Message blocks of ``topics`` from the open MCAP file ``f``, or ``None`` when it has no
-    chunk index (then read it with the ``mcap`` reader instead).
+    Return the message blocks of ``topics`` from the open MCAP file ``f``.
+
+    Return ``None`` when it has no chunk index (then read it with the ``mcap`` reader
+    instead).
 
     Parameters
     ----------
     f : binary file
+        Open for reading; seekable.
     path : Path
         For messages.
     topics : sequence of str
@@ -124,8 +127,9 @@ class _ChunkReader:
 
     def records(self, raw: bytes) -> np.ndarray:
         """
-        The uncompressed records of the Chunk record ``raw``, as uint8; valid until the
-        next call.
+        Return the uncompressed records of the Chunk record ``raw``, as uint8.
+
+        The array is valid until the next call.
         """
         if len(raw) < 49 or raw[0] != _CHUNK:
             raise ValueError("chunk index points at no chunk")

@@ -77,8 +77,10 @@ def _streamed_blocks(f, path):
 
 def _sorted_unique(stamps: np.ndarray, columns: list) -> tuple:
     """
-    Stamps increasing and unique (a repeated stamp: the last reading wins), with the
-    matching entries of each of ``columns`` (arrays whose first axis is the stamp).
+    Make the stamps increasing and unique, with the matching entries of each of ``columns``.
+
+    Of a repeated stamp, the last reading wins. ``columns`` are arrays whose first axis is
+    the stamp.
     """
     if (stamps[1:] > stamps[:-1]).all():  # as recorded, they nearly always are
         return stamps, columns

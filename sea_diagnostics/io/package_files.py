@@ -1,6 +1,7 @@
 """
-Where the package's own files are: the configuration installed under
-``<prefix>/share/sea_diagnostics/config``.
+Where the package's own files are.
+
+That is the configuration, installed under ``<prefix>/share/sea_diagnostics/config``.
 
 Looked for, in this order:
 
@@ -29,13 +30,14 @@ def _candidates():
         pass  # no ament index, or the package is not in it
     package = Path(__file__).resolve().parent.parent
     # <prefix>/lib/pythonX.Y/site-packages/sea_diagnostics (or lib/python3/dist-packages)
-    yield package.parents[2] / "share" / PACKAGE / "config"
+    if len(package.parents) > 3:
+        yield package.parents[3] / "share" / PACKAGE / "config"
     yield package.parent / "config"
 
 
 def config_dir() -> Path:
     """
-    The folder of the package's configuration files.
+    Return the folder of the package's configuration files.
 
     Raises
     ------
@@ -58,5 +60,9 @@ def config_dir() -> Path:
 
 
 def config_file(name: str) -> Path:
-    """A file of the package's configuration, e.g. ``config_file("paper_monitor.yaml")``."""
+    """
+    Return a file of the package's configuration.
+
+    For example ``config_file("paper_monitor.yaml")``.
+    """
     return config_dir() / name

@@ -82,7 +82,7 @@ def nest(flat: dict) -> dict:
 
 def dump_node_parameters(node_name: str, flat: dict, header: str = "") -> str:
     """
-    A parameter file giving node ``node_name`` the parameters ``flat`` (dotted keys).
+    Return a parameter file giving node ``node_name`` the parameters ``flat`` (dotted keys).
 
     ``header`` lines are written as YAML comments above it.
     """
@@ -94,7 +94,7 @@ def dump_node_parameters(node_name: str, flat: dict, header: str = "") -> str:
 
 def load_monitor_config(path, node_name: str = MONITOR_NODE) -> MonitorConfig:
     """
-    The validated monitor configuration of a parameter file.
+    Load and validate the monitor configuration of a parameter file.
 
     Raises
     ------
@@ -114,7 +114,7 @@ def load_monitor_config(path, node_name: str = MONITOR_NODE) -> MonitorConfig:
 
 def load_simulation_config(path, node_name: str = SIMULATOR_NODE) -> SimulationConfig:
     """
-    The validated simulator configuration of a parameter file.
+    Load and validate the simulator configuration of a parameter file.
 
     Raises
     ------

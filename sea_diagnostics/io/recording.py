@@ -1,7 +1,8 @@
 """
-Recordings of SEA joints in memory: stamps and readings per joint, and the error a file that
-cannot be read raises. The formats are :mod:`.csv_files` and :mod:`.mcap_files`;
-:mod:`.formats` picks one by the file's suffix.
+Recordings of SEA joints in memory.
+
+Stamps and readings per joint, and the error a file that cannot be read raises. The formats
+are :mod:`.csv_files` and :mod:`.mcap_files`; :mod:`.formats` picks one by the file's suffix.
 """
 from __future__ import annotations
 

@@ -1,6 +1,8 @@
 """
-The ROS topic contract: which ``sensor_msgs/JointState`` field of which topic carries each
-signal (``docs/design.md``). The nodes use the names as they are (relative, so a namespace or a
+The ROS topic contract.
+
+Which ``sensor_msgs/JointState`` field of which topic carries each signal
+(``docs/design.md``). The nodes use the names as they are (relative, so a namespace or a
 remap adapts them); recordings hold them as absolute names, as ``ros2 bag record`` writes them.
 """
 from types import MappingProxyType
@@ -25,5 +27,5 @@ JOINT_STATE_FIELDS = ("position", "velocity", "effort")
 
 
 def recorded_name(topic: str) -> str:
-    """The topic's name in a recording made at the root namespace (``/joint_states``)."""
+    """Return the topic's name in a recording made at the root namespace (``/joint_states``)."""
     return "/" + topic

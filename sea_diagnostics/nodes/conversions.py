@@ -10,7 +10,7 @@ __all__ = ["joint_state_messages", "ns_to_stamp", "split_joint_state", "stamp_to
 
 
 def stamp_to_s(stamp) -> float:
-    """A ``builtin_interfaces/Time`` as seconds."""
+    """Convert a ``builtin_interfaces/Time`` to seconds."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 
@@ -29,6 +29,7 @@ def joint_state_messages(names, stamp: Time, values: dict) -> dict:
     names : sequence of str
         Joint names.
     stamp : builtin_interfaces.msg.Time
+        Header stamp of every message.
     values : dict
         Signal -> sequence of one float per joint; signals absent are not published.
 
@@ -53,11 +54,12 @@ def joint_state_messages(names, stamp: Time, values: dict) -> dict:
 
 def split_joint_state(msg, topic: str, wanted: dict) -> tuple:
     """
-    Readings of each wanted joint in one JointState of ``topic``.
+    Split one JointState of ``topic`` into the readings of each wanted joint.
 
     Parameters
     ----------
     msg : sensor_msgs.msg.JointState
+        The message, as received on ``topic``.
     topic : str
         One of :data:`TOPICS`.
     wanted : dict

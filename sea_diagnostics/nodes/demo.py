@@ -39,7 +39,7 @@ STAMP_ORIGIN_S = 1000.0  # the simulator's first stamp, so fault times are known
 
 
 def _executable(name: str, module: str) -> list:
-    """The console script next to this Python (what ``ros2 run`` runs), else ``-m``."""
+    """Return the console script next to this Python (what ``ros2 run`` runs), else ``-m``."""
     script = Path(sys.executable).parent / name
     if script.exists():
         return [str(script)]

@@ -26,7 +26,7 @@ _INT64_MAX = 2 ** 63 - 1
 
 def descriptor(param: Param, read_only: bool | None = None) -> ParameterDescriptor:
     """
-    The ROS descriptor of ``param``; ``read_only`` overrides the definition's.
+    Build the ROS descriptor of ``param``; ``read_only`` overrides the definition's.
 
     Types are dynamic so that ``105`` and ``105.0`` are both accepted from a parameter file.
     """
@@ -68,7 +68,7 @@ def _ros_value(value):
 
 
 def values(node: Node, names, changes=()) -> dict:
-    """Current values of ``names``, with ``changes`` (rclpy Parameters) applied on top."""
+    """Return the current values of ``names``, with ``changes`` (rclpy Parameters) on top."""
     out = {n: node.get_parameter(n).value for n in names}
     out.update({p.name: p.value for p in changes})
     return {k: v for k, v in out.items() if v is not None}  # None: not set, so missing

@@ -31,7 +31,7 @@ def spin_until_shutdown(node) -> None:
 
 def run(node_class, args=None) -> int:
     """
-    The ``main`` of a node executable: build ``node_class``, spin it, shut down.
+    Serve as the ``main`` of a node executable: build ``node_class``, spin it, shut down.
 
     Returns 2, after printing ``<node>: error: <message>``, when the node refuses its
     parameters at start-up; 0 otherwise.

@@ -1,6 +1,8 @@
 """
-One joint as the monitor node sees it: readings in, stamp joining, input checks, the pipeline,
-health out. Pure logic: stamps and receive times are inputs, nothing here reads a clock.
+One joint as the monitor node sees it.
+
+Readings in, stamp joining, input checks, the pipeline, health out. Pure logic: stamps and
+receive times are inputs, nothing here reads a clock.
 
 Policy for bad input (``docs/design.md``, Bad input, says the same):
 
@@ -172,7 +174,7 @@ class JointSupervisor:
     # ---------------------------------------------------------------------------------------
 
     def stale(self, constraint: str, now_s: float) -> list:
-        """Inputs of ``constraint`` not received within ``stale_timeout_s`` of ``now_s``."""
+        """Return inputs of ``constraint`` not received within ``stale_timeout_s`` of ``now_s``."""
         limit = self.settings.stale_timeout_s
         # A signal never received is stale from the start: fail-safe until data arrives.
         return [s for s in self.monitor.channels[constraint].inputs
@@ -189,8 +191,10 @@ class JointSupervisor:
 
     def inherit(self, old: "JointSupervisor") -> None:
         """
-        Take over the latched faults, counters and receive times of the supervisor this one
-        replaces after a parameter change, so that a change never clears a fault.
+        Take over the latched faults, counters and receive times of ``old``.
+
+        ``old`` is the supervisor this one replaces after a parameter change; taking them over
+        means that a change never clears a fault.
         """
         for c, ch in self.monitor.channels.items():
             prev = old.monitor.channels.get(c)

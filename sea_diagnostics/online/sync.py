@@ -68,7 +68,7 @@ class StampJoiner:
 
     @property
     def pending(self) -> int:
-        """Number of frames waiting for signals."""
+        """Return the number of frames waiting for signals."""
         return len(self._pending)
 
     def restart(self) -> None:

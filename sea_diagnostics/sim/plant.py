@@ -37,9 +37,11 @@ from scipy.linalg import expm
 from ..core.spec import build_exact, parameter
 from ..core.validation import ParameterError, require_float
 
+__all__ = ["PlantParams", "SeaPlant", "SeaPlantBatch", "TRUE_SIGNALS", "Trajectory", "substeps"]
+
 
 def _p(default, unit, description, low=0.0, low_inclusive=False):
-    """A plant parameter: a float with a lower bound (``None``: unbounded)."""
+    """Define a plant parameter: a float with a lower bound (``None``: unbounded)."""
     return parameter(default, description=description, unit=unit, low=low,
                      low_inclusive=low_inclusive)
 
@@ -176,7 +178,7 @@ class Trajectory:
 
 
 def substeps(rate_hz, internal_rate_hz) -> int:
-    """Internal steps per sample; raises ParameterError unless a whole number >= 1."""
+    """Return the internal steps per sample; raise ParameterError unless a whole number >= 1."""
     fs = require_float("rate_hz", rate_hz, "Hz", low=0.0)
     ratio = require_float("internal_rate_hz", internal_rate_hz, "Hz", low=0.0) / fs
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -261,6 +263,10 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
 
     Parameters
     ----------
+    n : int
+        Samples to advance; ``refs`` and ``out`` hold at least this many.
+    substeps : int
+        Internal steps per sample; ``coef`` must be for the matching step length.
     coef : tuple
         :func:`_coefficients`.
     state : list

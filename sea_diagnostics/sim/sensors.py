@@ -24,8 +24,10 @@ __all__ = ["SensorBank", "SensorSpec", "sensor_parameters"]
 
 def sensor_parameters() -> dict:
     """
-    The sensor parameters of a simulated joint: ``noise.<signal>`` and
-    ``quantum.<signal>`` for every signal, key -> :class:`~sea_diagnostics.core.spec.Param`.
+    Return the sensor parameters of a simulated joint.
+
+    ``noise.<signal>`` and ``quantum.<signal>`` for every signal, key ->
+    :class:`~sea_diagnostics.core.spec.Param`.
     """
     table = {}
     for group, what in (("noise", "white-noise standard deviation"),
@@ -90,7 +92,7 @@ class SensorBank:
         return specs
 
     def read(self, true: Mapping[str, np.ndarray]) -> dict:
-        """Readings of every signal in ``true`` (each shape (n,)), as new arrays."""
+        """Return the readings of every signal in ``true`` (each shape (n,)), as new arrays."""
         out = {}
         for name in SIGNALS:
             if name not in true:

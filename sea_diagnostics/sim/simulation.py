@@ -147,8 +147,10 @@ class Instruments:
 
     def measure(self, true: dict) -> "SimChunk":
         """
-        ``true`` as :meth:`SeaPlant.advance` returns it (``t``, ``theta_d`` and the true
-        signals); returns the chunk with the readings.
+        Return the chunk with the readings of ``true``.
+
+        ``true`` is as :meth:`SeaPlant.advance` returns it (``t``, ``theta_d`` and the true
+        signals).
         """
         true = dict(true)
         t = true.pop("t")

@@ -9,7 +9,7 @@ from sea_diagnostics.core.validation import ParameterError, split_prefix
 
 
 def joint_section(monitor_params):
-    """The joint's parameters with dotted keys, as load_node_parameters returns them."""
+    """Return the joint's parameters with dotted keys, as load_node_parameters returns them."""
     return split_prefix(monitor_params, "sea_joint")
 
 

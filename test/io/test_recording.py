@@ -181,9 +181,10 @@ def test_bulk_reader_equals_the_mcap_reader_and_the_file_decodes_generically(
 
 def _write_ros2(path, frames, compression):
     """
-    An MCAP written by mcap-ros2-support's own writer (small chunks), or, for compression
-    None, an unchunked one without a chunk index written by mcap's: frames of
-    (topic, stamp_ns, names, position, velocity, effort).
+    Write ``frames`` to an MCAP with mcap-ros2-support's own writer (small chunks).
+
+    For ``compression`` None, write instead an unchunked one without a chunk index, with
+    mcap's writer. ``frames`` are (topic, stamp_ns, names, position, velocity, effort).
     """
     from mcap.writer import CompressionType
     from mcap.writer import Writer as McapWriter
@@ -214,8 +215,9 @@ def _write_ros2(path, frames, compression):
 
 def _frames(n=300):
     """
-    Two joints; names change order at k = 100 and a third joint joins at k = 200; the
-    torque topic skips every 7th stamp.
+    Two joints; names change order at k = 100 and a third joint joins at k = 200.
+
+    The torque topic skips every 7th stamp.
     """
     out = []
     for k in range(n):

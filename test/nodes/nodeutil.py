@@ -34,7 +34,7 @@ class Listener:
         executor.add_node(self.node)
 
     def status(self, name):
-        """The latest DiagnosticStatus called ``name``, or None."""
+        """Return the latest DiagnosticStatus called ``name``, or None."""
         for arr in reversed(self.diags):
             for st in arr.status:
                 if st.name == name:
@@ -57,7 +57,7 @@ class Listener:
 
 
 def kv(status):
-    """The KeyValues of a status as a dict."""
+    """Return the KeyValues of a status as a dict."""
     return {v.key: v.value for v in status.values}
 
 
@@ -81,7 +81,7 @@ class Feeder:
 
 
 def resting_values(joint, theta_l=1.2, tau=10.0):
-    """A joint at rest that satisfies all three constraints exactly (r1 = r2 = r3 = 0)."""
+    """Return readings of a joint at rest, all three constraints met exactly (r1 = r2 = r3 = 0)."""
     i_m = tau / (joint.k_t * joint.gear_ratio)
     return {"theta_l": theta_l, "theta_m": joint.gear_ratio * (theta_l + tau / joint.k_eq),
             "dtheta_m": 0.0, "tau_sea": tau, "i_m": i_m, "v_m": joint.resistance * i_m}

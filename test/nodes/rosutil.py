@@ -9,7 +9,7 @@ from rclpy.experimental import EventsExecutor
 
 @contextmanager
 def ros_context(*args):
-    """An initialised Context with ``--ros-args`` ``args``, shut down afterwards."""
+    """Yield an initialised Context with ``--ros-args`` ``args``, shut down afterwards."""
     ctx = Context()
     rclpy.init(args=["test", "--ros-args", *args] if args else None, context=ctx)
     # The executor the nodes' main() uses: with SingleThreadedExecutor both nodes in one

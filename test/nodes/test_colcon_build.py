@@ -69,3 +69,13 @@ def test_installed_executable_runs_and_refuses_a_bad_file(install, tmp_path):
                           timeout=60, cwd="/")
     assert proc.returncode == 2, proc.stderr
     assert "rate_hz must be > 0 Hz, got -1.0" in proc.stderr
+
+
+def test_installed_package_finds_its_configuration_without_the_ament_index(install):
+    env = installed_env(install)
+    del env["AMENT_PREFIX_PATH"]
+    code = "from sea_diagnostics.io.package_files import config_dir\nprint(config_dir())\n"
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          cwd="/")
+    assert proc.returncode == 0, proc.stderr
+    assert Path(proc.stdout.strip()) == install / "share" / "sea_diagnostics" / "config"

@@ -1,6 +1,7 @@
 """
-Bad input never crashes the monitor and never passes silently: each case gives a diagnostic
-that says what was wrong, with a counter in its KeyValues.
+Bad input never crashes the monitor and never passes silently.
+
+Each case gives a diagnostic that says what was wrong, with a counter in its KeyValues.
 """
 import math
 

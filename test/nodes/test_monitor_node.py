@@ -1,6 +1,8 @@
 """
-The monitor node with the simulator on real rclpy: both nodes in one executor, each test in
-its own Context, the real YAML loaded with --ros-args --params-file.
+The monitor node with the simulator on real rclpy.
+
+Both nodes in one executor, each test in its own Context, the real YAML loaded with
+--ros-args --params-file.
 """
 import subprocess
 import sys

@@ -1,6 +1,8 @@
 """
-Same answers: an MCAP recording fed through the real monitor node and `analyze` over the same
-file give the same residuals at every sample and the same fault times.
+Same answers from the real monitor node and from `analyze`.
+
+An MCAP recording fed through the real monitor node and `analyze` over the same file give the
+same residuals at every sample and the same fault times.
 """
 import math
 
