@@ -85,7 +85,7 @@ class ElectricalMotor:
     ``r3 = v_m - R i_m - L di_m/dt - K_e dtheta_m``  [V]
 
     The derivatives come from the band-limited differentiator ``w s / (s + w)``
-    (:func:`~sea_diagnostics.filters.differentiator_sos`, ``w`` from
+    (:func:`~sea_diagnostics.core.filters.differentiator_sos`, ``w`` from
     ``differentiator.cutoff_hz``), and the other terms pass through the matching first-order
     low-pass ``w / (s + w)``. The residual is thus eq. (10) low-passed as a whole: the terms keep
     their relative timing, so acceleration does not show up as a residual. With

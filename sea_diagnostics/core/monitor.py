@@ -36,7 +36,7 @@ class ChannelOutput:
     e : ndarray
         Filtered residual magnitude, NaN where ``r`` is.
     level : ndarray of int8
-        :class:`~sea_diagnostics.detector.Level` of each sample.
+        :class:`~sea_diagnostics.core.detector.Level` of each sample.
     fault : ndarray of bool
         Whether a fault is raised (latched or current) at each sample.
     invalid : ndarray of bool

@@ -8,6 +8,10 @@ from ..io.topics import SIGNAL_TOPICS
 
 __all__ = ["joint_state_messages", "ns_to_stamp", "split_joint_state", "stamp_to_s"]
 
+_TOPIC_FIELDS = {topic: [(s, f) for s, (t, f) in SIGNAL_TOPICS.items() if t == topic]
+                 for topic, _ in SIGNAL_TOPICS.values()}
+"""Topic -> the (signal, JointState field) pairs it carries; looked up once per message."""
+
 
 def stamp_to_s(stamp) -> float:
     """Convert a ``builtin_interfaces/Time`` to seconds."""
@@ -75,7 +79,7 @@ def split_joint_state(msg, topic: str, wanted: dict) -> tuple:
         Names in the message that are not monitored.
 
     """
-    fields = [(s, f) for s, (t, f) in SIGNAL_TOPICS.items() if t == topic]
+    fields = _TOPIC_FIELDS[topic]
     index = {n: k for k, n in enumerate(msg.name)}
     arrays = {f: getattr(msg, f) for _, f in fields}
     readings, missing = {}, {}

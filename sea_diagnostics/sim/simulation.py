@@ -116,7 +116,9 @@ class SimulationConfig:
 
 def simulator_parameters(joints) -> dict:
     """
-    Every parameter of a simulator of ``joints``: full name -> :class:`~.spec.Param`.
+    Every parameter of a simulator of ``joints``.
+
+    Full name -> :class:`~sea_diagnostics.core.spec.Param`.
 
     ``joints`` may be ``["<joint>"]`` for the reference table. Only ``<joint>.fault.*`` may
     change at run time.
