@@ -102,7 +102,13 @@ class ConstraintSummary:
 
 @dataclass
 class ScenarioResult:
-    """Readings, monitor outputs and per-constraint summaries of one scenario run."""
+    """
+    Readings, monitor outputs and per-constraint summaries of one scenario run.
+
+    ``counts`` holds, per constraint, the input counters (``count.*``) the monitor node
+    reported when the scenario ran through the nodes: ``count.bridged_samples`` says how many
+    samples were lost between the processes and interpolated. Empty for a run in the core.
+    """
 
     scenario: Scenario
     joint: str
@@ -110,6 +116,7 @@ class ScenarioResult:
     outputs: Mapping[str, ChannelOutput]
     summary: Mapping[str, ConstraintSummary] = field(default_factory=dict)
     residual_t: np.ndarray | None = None  # stamps of ``outputs`` when not ``samples.t`` [s]
+    counts: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
 
     @property
     def output_t(self) -> np.ndarray:

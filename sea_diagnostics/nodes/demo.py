@@ -170,7 +170,7 @@ def run_scenario_nodes(scenario, config_dir: Path, duration_s: float, domain_id:
 def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
     statuses = rec.statuses()
     res_t = np.array([stamp_to_s(m.header.stamp) for m in rec.res]) - STAMP_ORIGIN_S
-    outputs, summary = {}, {}
+    outputs, summary, counts = {}, {}, {}
     t0 = scenario.fault.start_s if scenario.fault.active else math.inf
     for c in CONSTRAINTS:
         name = f"{joint}/{c}"
@@ -188,6 +188,7 @@ def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
             detection_s=float(kv.get("detection_stamp [s]", "nan")) - STAMP_ORIGIN_S,
             peak=float(kv.get(f"peak_since_reset [{unit}]", "nan")),
             peak_before_fault=float(np.nanmax(e[before])) if before.any() else math.nan)
+        counts[c] = {k: int(v) for k, v in kv.items() if k.startswith("count.")}
     readings = np.array(sorted(rec.readings)) if rec.readings else np.zeros((0, 2))
     order = np.argsort(res_t)
     res_t = res_t[order]
@@ -198,7 +199,7 @@ def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
     samples = SimChunk(t=readings[:, 0] - STAMP_ORIGIN_S, true={},
                        measured={sensor: readings[:, 1]}, theta_d=np.zeros(0))
     return ScenarioResult(scenario=scenario, joint=joint, samples=samples, outputs=outputs,
-                          summary=summary, residual_t=res_t)
+                          summary=summary, residual_t=res_t, counts=counts)
 
 
 def _spin_until(executor, condition, timeout_s: float) -> None:

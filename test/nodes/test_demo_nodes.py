@@ -15,10 +15,14 @@ def test_torque_bias_through_two_node_processes(simulator_config, monitor_config
                  expect=("torsional_spring", "joint_dynamics"))
     r = run_scenario_nodes(s, CONFIG, 4.0, free_domains(1)[0] + 70)
     core = run_scenario(s, simulator_config, monitor_config, 4.0)
-    # The nodes see what the core sees in one process: the same detection, to a sample.
+    # The nodes see what the core sees in one process: the same detection, to a sample. A
+    # best-effort sample lost between the processes is bridged by interpolation, which can move
+    # a threshold crossing by a few samples; then a few samples is what is asked.
     for c in ("torsional_spring", "joint_dynamics"):
+        lost = r.counts[c]["count.bridged_samples"] + r.counts[c]["count.gap_restarts"]
+        tolerance_s = 1.5e-3 if lost == 0 else 5.5e-3
         assert r.summary[c].detection_s == pytest.approx(core.summary[c].detection_s,
-                                                         abs=1.5e-3), c
+                                                         abs=tolerance_s), (c, r.counts[c])
     assert not r.summary["electrical_motor"].detected
     tors = r.summary["torsional_spring"]
     assert tors.peak_before_fault < tors.threshold
