@@ -57,7 +57,8 @@ def imports(module: str, path: Path, known: dict) -> list:
     ``(line, imported module)`` of every import in the file, also inside functions.
 
     Imports within the package resolve to the module imported (``from ..core import params``
-    gives ``sea_diagnostics.core.params``); outside ones to their top-level name.
+    gives ``sea_diagnostics.core.params``); outside ones to their top-level name. A dynamic
+    import (``importlib.import_module``, ``__import__``) counts when its name is a literal.
     """
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     is_package = path.name == "__init__.py"
@@ -75,7 +76,16 @@ def imports(module: str, path: Path, known: dict) -> list:
             for alias in node.names:
                 sub = f"{head}.{alias.name}"
                 found.append((node.lineno, sub if sub in known else head))
+        elif isinstance(node, ast.Call) and _is_dynamic_import(node.func) and node.args \
+                and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str):
+            found.append((node.lineno, node.args[0].value))  # a literal name only
     return found
+
+
+def _is_dynamic_import(func) -> bool:
+    """Tell whether ``func`` is ``importlib.import_module`` or ``__import__``."""
+    return (isinstance(func, ast.Name) and func.id in ("__import__", "import_module")) or (
+        isinstance(func, ast.Attribute) and func.attr == "import_module")
 
 
 def check(package_dir: Path = ROOT / PACKAGE, rules: dict | None = None) -> list:

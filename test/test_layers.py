@@ -31,6 +31,9 @@ def test_the_check_fails_on_a_forbidden_import_and_on_a_circle(tmp_path):
         f.write("\nfrom ..io import formats\n")
     with open(pkg / "online" / "sync.py", "a", encoding="utf-8") as f:
         f.write("\nfrom . import supervisor\n")
+    with open(pkg / "sim" / "faults.py", "a", encoding="utf-8") as f:
+        f.write("\nimport importlib\n\n\ndef _late():\n    return importlib.import_module("
+                "'matplotlib.pyplot')\n")
     found = layers.check(pkg)
     assert any("core/filters.py" in p and "imports rclpy, which it never may" in p
                for p in found), found
@@ -38,7 +41,8 @@ def test_the_check_fails_on_a_forbidden_import_and_on_a_circle(tmp_path):
                for p in found), found
     assert "import circle: sea_diagnostics.online.supervisor -> sea_diagnostics.online.sync " \
            "-> sea_diagnostics.online.supervisor" in found
-    assert len(found) == 3, found
+    assert any("sim/faults.py" in p and "sim imports matplotlib" in p for p in found), found
+    assert len(found) == 4, found
 
 
 def test_the_public_api_loads_from_the_layers_below_the_shell():

@@ -20,7 +20,7 @@ from pathlib import Path
 from ..analysis.identify import IdentificationError
 from ..core.params import MonitorConfig
 from ..core.validation import ParameterError
-from ..io.package_files import config_dir
+from ..io.package_files import PackageFileError, config_dir
 from ..io.param_files import (MONITOR_NODE, SIMULATOR_NODE, load_monitor_config,
                               load_node_parameters, load_simulation_config)
 from ..io.recording import RecordingError
@@ -255,7 +255,7 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except (ParameterError, RecordingError, IdentificationError,
-            FileNotFoundError) as exc:  # a user's mistake, or the configuration not installed
+            PackageFileError) as exc:  # a user's mistake, or the configuration not installed
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # a node process that failed in the main job

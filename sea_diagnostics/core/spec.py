@@ -135,10 +135,10 @@ class Param:
                 text = f"{text} and < {self.high_text}" if self.low is not None \
                     else f"< {self.high_text}"
             if self.kind == "float_list":
-                return "list of numbers" + (f", each {text}" if text else "")
-            return text or "any number"
+                return "list of finite numbers" + (f", each {text}" if text else "")
+            return text or "any finite number"
         if self.kind == "int":
-            return f"integer >= {self.low:g}"
+            return f"integer >= {int(self.low or 0)}"
         if self.kind == "bool":
             return "true | false"
         if self.kind == "choice":

@@ -16,7 +16,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ..core.validation import ParameterError
+from ..core.validation import ParameterError, require_joint_names
 from ..io.param_files import SIMULATOR_NODE
 from ..io.topics import TOPICS
 from ..sim.simulation import JOINTS_PARAM, Simulation, SimulationConfig, simulator_parameters
@@ -46,7 +46,7 @@ class SimulatorNode(Node):
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
         declare(self, {"joints": JOINTS_PARAM})
-        table = simulator_parameters(list(self.get_parameter("joints").value))
+        table = simulator_parameters(require_joint_names(self.get_parameter("joints").value))
         del table["joints"]
         declare(self, table)
         self._names = ["joints", *table]

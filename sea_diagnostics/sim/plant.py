@@ -133,7 +133,8 @@ class Trajectory:
     start: float = parameter(0.2, unit="rad", description="initial load angle, at rest")
     center: float = parameter(0.8, unit="rad", description="mean load angle of the motion")
     amplitudes: tuple = parameter((0.5, 0.1), kind="float_list", unit="rad",
-                                  description="amplitudes a_k of the sinusoids")
+                                  description="amplitudes a_k of the sinusoids; as many as "
+                                              "frequencies_hz and phases")
     frequencies_hz: tuple = parameter((0.25, 0.65), kind="float_list", unit="Hz", low=0.0,
                                       description="frequencies f_k of the sinusoids")
     phases: tuple = parameter((0.0, 0.0), kind="float_list", unit="rad",

@@ -109,7 +109,8 @@ class SimulationConfig:
         names = require_joint_names(flat.get("joints"))
         refuse_unknown(flat, {"joints", *keys_of(cls)}, names, "simulator")
         values = build(cls, flat)
-        substeps(values["rate_hz"], values["internal_rate_hz"])  # one a multiple of the other
+        # one a multiple of the other; the values as given, for the message
+        substeps(*(flat.get(k, values[k]) for k in ("rate_hz", "internal_rate_hz")))
         return cls(joints=tuple(JointSimConfig.from_mapping(n, split_prefix(flat, n))
                                 for n in names), **values)
 
