@@ -14,29 +14,29 @@ from sea_diagnostics.nodes.monitor_node import MonitorNode
 from sea_diagnostics.nodes.simulator_node import SimulatorNode
 
 
-def describe(ctx, ex, node_name, names):
-    client_node = rclpy.create_node("test_describer", context=ctx)
-    ex.add_node(client_node)
-    try:
-        client = client_node.create_client(DescribeParameters, f"/{node_name}/describe_parameters")
-        assert client.wait_for_service(timeout_sec=5.0)
-        future = client.call_async(DescribeParameters.Request(names=names))
-        assert spin_until(ex, future.done, 5.0)
-        return dict(zip(names, future.result().descriptors))
-    finally:
-        client_node.destroy_node()
+def describe(node_class, params_file, names):
+    """Start ``node_class`` with ``params_file`` and ask its describe_parameters service."""
+    with ros_context("--params-file", params_file) as (ctx, ex):
+        node = node_class(context=ctx)
+        client_node = rclpy.create_node("test_describer", context=ctx)
+        for n in (node, client_node):
+            ex.add_node(n)
+        try:
+            client = client_node.create_client(DescribeParameters,
+                                               f"/{node.get_name()}/describe_parameters")
+            assert client.wait_for_service(timeout_sec=5.0)
+            future = client.call_async(DescribeParameters.Request(names=names))
+            assert spin_until(ex, future.done, 5.0)
+            return dict(zip(names, future.result().descriptors))
+        finally:
+            client_node.destroy_node()
+            node.destroy_node()
 
 
 def test_monitor_descriptors_carry_units_ranges_and_read_only():
-    with ros_context("--params-file", MONITOR_YAML) as (ctx, ex):
-        node = MonitorNode(context=ctx)
-        ex.add_node(node)
-        try:
-            d = describe(ctx, ex, "sea_monitor", [
-                "sea_joint.k_eq", "warn_fraction", "filter.cutoff_hz", "qos_depth", "joints",
-                "sea_joint.threshold.torsional_spring", "filter.mode"])
-        finally:
-            node.destroy_node()
+    d = describe(MonitorNode, MONITOR_YAML, [
+        "sea_joint.k_eq", "warn_fraction", "filter.cutoff_hz", "qos_depth", "joints",
+        "sea_joint.threshold.torsional_spring", "filter.mode"])
     k_eq = d["sea_joint.k_eq"]
     assert k_eq.description == "K_eq, stiffness of spring and gear train in series, eq. (3) " \
                                "[N·m/rad]"
@@ -57,15 +57,9 @@ def test_monitor_descriptors_carry_units_ranges_and_read_only():
 
 
 def test_simulator_is_read_only_except_its_faults():
-    with ros_context("--params-file", SIMULATOR_YAML) as (ctx, ex):
-        node = SimulatorNode(context=ctx)
-        ex.add_node(node)
-        try:
-            d = describe(ctx, ex, "sea_simulator", [
-                "rate_hz", "sea_joint.plant.k1", "sea_joint.noise.tau_sea",
-                "sea_joint.fault.sensor", "sea_joint.fault.magnitude", "seed"])
-        finally:
-            node.destroy_node()
+    d = describe(SimulatorNode, SIMULATOR_YAML, [
+        "rate_hz", "sea_joint.plant.k1", "sea_joint.noise.tau_sea", "sea_joint.fault.sensor",
+        "sea_joint.fault.magnitude", "seed"])
     read_only = ("rate_hz", "sea_joint.plant.k1", "sea_joint.noise.tau_sea", "seed")
     assert all(d[k].read_only for k in read_only)
     assert not d["sea_joint.fault.sensor"].read_only
