@@ -10,8 +10,10 @@ them: the torsional spring first (``G_r`` enters the dynamics), then the joint d
 
 A parameter counts as identifiable when its estimate is finite and allowed (``> 0``;
 ``>= 0`` for damping and inductance) and its 95 % confidence interval is within
-``max_relative_ci`` of it. If one is not, nothing is written: the error names it and says
-how to go on (more varied motion, or ``fixed`` to keep its value from the parameters).
+``max_relative_ci`` of it. One that is not is kept from the given parameters, its relation is
+fitted again with it fixed, and the table marks it ``kept: not identifiable`` with the
+estimate the data gave. With ``strict``, nothing is written instead: the error names it and
+says how to go on (more varied motion, or ``fixed`` to keep its value on purpose).
 """
 from __future__ import annotations
 
@@ -27,9 +29,9 @@ from ..core.monitor import JointMonitor
 from ..core.params import CONSTRAINTS, RESIDUAL_UNITS, JointParams, MonitorConfig
 from ..core.validation import ParameterError
 from .analyze import joint_records
-from .identify import (ALLOWED_ZERO, RELATION_PARAMETERS, UNITS, IdentificationError,
-                       RelationFit, StateVariableFilter, finite_stretches, identify_dynamics,
-                       identify_electrical, identify_torsional)
+from .identify import (ALLOWED_ZERO, RELATION_PARAMETERS, UNITS, Estimate,
+                       IdentificationError, RelationFit, StateVariableFilter, finite_stretches,
+                       identify_dynamics, identify_electrical, identify_torsional)
 from .thresholds import choose_threshold
 
 __all__ = ["CalibrationOptions", "JointCalibration", "calibrate", "calibrated_parameters",
@@ -55,6 +57,8 @@ class CalibrationOptions:
         Largest 95 % interval, relative to the estimate, of an identifiable parameter.
     fixed : tuple of str
         Parameters kept from the given parameters instead of identified.
+    strict : bool
+        Refuse, instead of keeping the given value, when a parameter is not identifiable.
     min_fit_s, min_heldout_s : float
         Least usable healthy data for identification and for thresholds, per joint [s].
 
@@ -66,6 +70,7 @@ class CalibrationOptions:
     margin: float = 0.5
     max_relative_ci: float = 0.1
     fixed: tuple = ()
+    strict: bool = False
     min_fit_s: float = 10.0
     min_heldout_s: float = 10.0
 
@@ -129,7 +134,8 @@ def _stretches(parts, inputs, fs: float, min_samples: int) -> list:
     return out
 
 
-def _check_identifiable(joint: str, fit: RelationFit, options, sources: str) -> None:
+def _unidentifiable(fit: RelationFit, options) -> list:
+    """Return the estimated parameters of ``fit`` that the data does not identify."""
     bad = []
     for e in fit.estimates.values():
         if e.fixed:
@@ -137,14 +143,56 @@ def _check_identifiable(joint: str, fit: RelationFit, options, sources: str) -> 
         low_ok = e.value >= 0.0 if e.name in ALLOWED_ZERO else e.value > 0.0
         if not (math.isfinite(e.value) and low_ok and e.relative_ci <= options.max_relative_ci):
             bad.append(e)
-    if bad:
-        described = "; ".join(f"{joint}.{e.name} = {e.value:.6g} ± {e.ci95:.3g} "
-                              f"{UNITS[e.name]} (95 %)" for e in bad)
-        raise IdentificationError(
-            f"{sources}: not identifiable from this data: {described}. An identifiable "
-            f"parameter needs an allowed value and a 95 % interval within "
-            f"{options.max_relative_ci:.0%} of it. Record longer or more varied motion, or "
-            f"keep the value from --params with --fix {','.join(e.name for e in bad)}")
+    return bad
+
+
+def _described(e: Estimate) -> str:
+    return f"{e.value:.6g} ± {e.ci95:.3g} {UNITS[e.name]} (95 %)"
+
+
+def _not_identifiable(joint: str, bad, options, sources: str) -> IdentificationError:
+    described = "; ".join(f"{joint}.{e.name} = {_described(e)}" for e in bad)
+    return IdentificationError(
+        f"{sources}: not identifiable from this data: {described}. An identifiable "
+        f"parameter needs an allowed value and a 95 % interval within "
+        f"{options.max_relative_ci:.0%} of it. Record longer or more varied motion, or "
+        f"keep the value from --params with --fix {','.join(e.name for e in bad)}")
+
+
+def _fit(c: str, joint: JointParams, stretches, svf, fixed: dict, values: dict) -> RelationFit:
+    """Fit the relation of constraint ``c``, with the parameters of ``fixed`` as given."""
+    if c == "torsional_spring":
+        return identify_torsional(stretches, svf, fixed)
+    if c == "joint_dynamics":
+        return identify_dynamics(stretches, svf, fixed,
+                                 values.get("gear_ratio", joint.gear_ratio), joint.k_sea)
+    return identify_electrical(stretches, svf, fixed, joint.velocity_source == "measured")
+
+
+def _fit_keeping(c: str, joint: JointParams, stretches, svf, options, values,
+                 sources) -> RelationFit:
+    """
+    Fit the relation of ``c``, keeping the given value of each parameter it cannot identify.
+
+    A parameter that is not identifiable is fixed at its value in ``joint`` and the relation
+    fitted again, until every estimated parameter is identifiable; each kept one is marked
+    with the estimate that made it so. With ``options.strict`` the first one raises.
+    """
+    fixed = {p: getattr(joint, p) for p in RELATION_PARAMETERS[c] if p in options.fixed}
+    kept = {}
+    while True:
+        fit = _fit(c, joint, stretches, svf, fixed, values)
+        bad = _unidentifiable(fit, options)
+        if not bad:
+            break
+        if options.strict:
+            raise _not_identifiable(joint.name, bad, options, sources)
+        for e in bad:
+            fixed[e.name] = getattr(joint, e.name)
+            kept[e.name] = e
+    estimates = {p: dataclasses.replace(e, kept=_described(kept[p])) if p in kept else e
+                 for p, e in fit.estimates.items()}
+    return dataclasses.replace(fit, estimates=estimates)
 
 
 def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tuple:
@@ -157,7 +205,6 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
     for c in CONSTRAINTS:
         if c not in joint.constraints:
             continue
-        fixed = {p: getattr(joint, p) for p in RELATION_PARAMETERS[c] if p in options.fixed}
         stretches = _stretches(fit_parts, channels[c].inputs, fs, min_samples)
         usable_s = sum(next(iter(s.values())).size - svf.settle_samples for s in stretches) / fs
         if usable_s < options.min_fit_s:
@@ -167,15 +214,7 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
                 f"the first {1 - options.holdout_fraction:.0%} of each recording), at least "
                 f"{options.min_fit_s:g} s needed; record more healthy operation or hold out a "
                 f"smaller share")
-        if c == "torsional_spring":
-            fit = identify_torsional(stretches, svf, fixed)
-        elif c == "joint_dynamics":
-            fit = identify_dynamics(stretches, svf, fixed,
-                                    values.get("gear_ratio", joint.gear_ratio), joint.k_sea)
-        else:
-            fit = identify_electrical(stretches, svf, fixed,
-                                      joint.velocity_source == "measured")
-        _check_identifiable(joint.name, fit, options, sources)
+        fit = _fit_keeping(c, joint, stretches, svf, options, values, sources)
         values.update({p: e.value for p, e in fit.estimates.items()})
         fits[c] = fit
     return values, fits
@@ -285,11 +324,15 @@ def format_calibration(results, options: CalibrationOptions) -> str:
         for c, fit in res.fits.items():
             for e in fit.estimates.values():
                 unit = UNITS[e.name]
+                if e.kept:
+                    status = f"estimate {e.kept} | kept: not identifiable |"
+                elif e.fixed:
+                    status = "- | fixed |"
+                else:
+                    status = f"± {e.ci95:.3g} ({e.relative_ci:.2%}) | identified |"
                 lines.append(
                     f"| {res.joint.name} | {e.name} [{unit or '-'}] | "
-                    f"{getattr(res.prior, e.name):.6g} | {e.value:.6g} | "
-                    + ("- | fixed |" if e.fixed else
-                       f"± {e.ci95:.3g} ({e.relative_ci:.2%}) | identified |"))
+                    f"{getattr(res.prior, e.name):.6g} | {e.value:.6g} | " + status)
     lines += ["", "| joint | constraint | fit RMS | R² | threshold given | held-out peak | "
                   "Rice level | new threshold |", "|---|---|---|---|---|---|---|---|"]
     for res in results:
@@ -304,4 +347,11 @@ def format_calibration(results, options: CalibrationOptions) -> str:
     lines.append(f"Thresholds for {options.false_alarms_per_hour:g} false alarms per hour per "
                  f"constraint (Rice's formula on the held-out filtered residual), and at least "
                  f"{1 + options.margin:g} x the held-out peak.")
+    kept = [f"{res.joint.name}.{e.name}" for res in results for fit in res.fits.values()
+            for e in fit.estimates.values() if e.kept]
+    if kept:
+        lines.append(f"Kept from --params because this data cannot identify them: "
+                     f"{', '.join(kept)}. Record longer or more varied motion to identify "
+                     f"them, or name them with --fix to keep them on purpose; --strict refuses "
+                     f"instead.")
     return "\n".join(lines)

@@ -76,6 +76,9 @@ class Estimate:
         Half-width of the 95 % confidence interval, same unit; 0 when fixed.
     fixed : bool
         Taken as given instead of estimated.
+    kept : str
+        Why a fixed value was kept from the given parameters although it was asked for: the
+        estimate and interval the data gave (empty when fixed on request).
 
     """
 
@@ -83,6 +86,7 @@ class Estimate:
     value: float
     ci95: float = 0.0
     fixed: bool = False
+    kept: str = ""
 
     @property
     def relative_ci(self) -> float:

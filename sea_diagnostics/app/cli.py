@@ -140,7 +140,8 @@ def _calibrate(args) -> int:
     options = CalibrationOptions(
         identification_cutoff_hz=args.identification_cutoff_hz,
         holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
-        margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed)
+        margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed,
+        strict=args.strict)
     recordings = [(str(p), read_recording(p)) for p in args.recordings]
     results = calibrate(recordings, config, options)
     table = format_calibration(results, options)
@@ -220,9 +221,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "motor), each with a 95 %% confidence interval, and set each threshold "
                     "from the filtered residuals of held-out healthy data (the end of each "
                     "recording) for a target false-alarm rate. Writes a parameter file that "
-                    "the monitor loads unchanged; writes nothing if a parameter is not "
-                    "identifiable or the data are too short. Exits 0 on success, 2 on a bad "
-                    "input.")
+                    "the monitor loads unchanged. A parameter the data cannot identify keeps "
+                    "its value from --params and is marked 'kept: not identifiable' (with "
+                    "--strict nothing is written instead); too little data writes nothing. "
+                    "Exits 0 on success, 2 on a bad input.")
     cal.add_argument("recordings", nargs="+", help="healthy .mcap or .csv recordings")
     cal.add_argument("--out", required=True, help="parameter file to write (joints.yaml)")
     cal.add_argument("--params", help="monitor parameters to start from: joints, settings, "
@@ -245,6 +247,9 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--max-relative-ci", type=float, default=0.1,
                      help="largest 95 %% interval, relative to the estimate, of an "
                           "identifiable parameter (default 0.1)")
+    cal.add_argument("--strict", action="store_true",
+                     help="refuse, and write nothing, when a parameter is not identifiable, "
+                          "instead of keeping its value from --params")
     cal.set_defaults(func=_calibrate)
     return parser
 

@@ -227,10 +227,29 @@ def _fails(capsys, args, out, *needles):
     assert not list(out.parent.glob(out.name + "*"))
 
 
-def test_unidentifiable_inductance_is_refused_and_nothing_written(healthy, tmp_path, capsys):
+def test_an_unidentifiable_parameter_is_kept_and_marked(healthy, tmp_path, capsys, calibrated):
     out = tmp_path / "j.yaml"
-    _fails(capsys, ["calibrate", str(healthy / "healthy.csv"), "--out", str(out)], out,
-           "healthy.csv", "sea_joint.inductance", "not identifiable", "--fix inductance")
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    row = next(line for line in text.splitlines() if "| inductance [H] |" in line)
+    # given 0.25 mH, kept; the estimate the data gave is shown, and why
+    assert row.startswith("| sea_joint | inductance [H] | 0.00025 | 0.00025 | estimate ")
+    assert row.endswith("| kept: not identifiable |")
+    assert "Kept from --params because this data cannot identify them: sea_joint.inductance" \
+        in text
+    kept = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    assert kept.inductance == 0.00025
+    assert "kept: not identifiable" in out.read_text(encoding="utf-8")  # in the file's header
+    # The rest is what fixing it on purpose gives.
+    fixed = MonitorConfig.from_mapping(load_node_parameters(calibrated, "sea_monitor")).joints[0]
+    assert kept == fixed
+
+
+def test_strict_refuses_an_unidentifiable_parameter_and_writes_nothing(healthy, tmp_path,
+                                                                       capsys):
+    out = tmp_path / "j.yaml"
+    _fails(capsys, ["calibrate", str(healthy / "healthy.csv"), "--out", str(out), "--strict"],
+           out, "healthy.csv", "sea_joint.inductance", "not identifiable", "--fix inductance")
 
 
 def test_too_little_data(tmp_path, capsys):
