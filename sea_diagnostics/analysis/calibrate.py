@@ -25,11 +25,12 @@ from types import MappingProxyType
 import numpy as np
 
 from ..core.detector import Level
+from ..core.filters import differentiator_sos
 from ..core.monitor import JointMonitor
 from ..core.params import CONSTRAINTS, RESIDUAL_UNITS, JointParams, MonitorConfig
 from ..core.validation import ParameterError
 from .analyze import joint_records
-from .identify import (ALLOWED_ZERO, RELATION_PARAMETERS, UNITS, Estimate,
+from .identify import (ALLOWED_ZERO, FRICTION, RELATION_PARAMETERS, UNITS, Estimate,
                        IdentificationError, RelationFit, StateVariableFilter, finite_stretches,
                        identify_dynamics, identify_electrical, identify_torsional)
 from .thresholds import choose_threshold
@@ -59,6 +60,9 @@ class CalibrationOptions:
         Parameters kept from the given parameters instead of identified.
     strict : bool
         Refuse, instead of keeping the given value, when a parameter is not identifiable.
+    friction : bool
+        Identify a Coulomb friction ``F_c`` in the joint dynamics (also done when the given
+        parameters have ``coulomb_friction > 0``).
     min_fit_s, min_heldout_s : float
         Least usable healthy data for identification and for thresholds, per joint [s].
 
@@ -71,6 +75,7 @@ class CalibrationOptions:
     max_relative_ci: float = 0.1
     fixed: tuple = ()
     strict: bool = False
+    friction: bool = False
     min_fit_s: float = 10.0
     min_heldout_s: float = 10.0
 
@@ -159,18 +164,20 @@ def _not_identifiable(joint: str, bad, options, sources: str) -> IdentificationE
         f"keep the value from --params with --fix {','.join(e.name for e in bad)}")
 
 
-def _fit(c: str, joint: JointParams, stretches, svf, fixed: dict, values: dict) -> RelationFit:
+def _fit(c: str, joint: JointParams, stretches, svf, fixed: dict, values: dict,
+         friction) -> RelationFit:
     """Fit the relation of constraint ``c``, with the parameters of ``fixed`` as given."""
     if c == "torsional_spring":
         return identify_torsional(stretches, svf, fixed)
     if c == "joint_dynamics":
         return identify_dynamics(stretches, svf, fixed,
-                                 values.get("gear_ratio", joint.gear_ratio), joint.k_sea)
+                                 values.get("gear_ratio", joint.gear_ratio), joint.k_sea,
+                                 friction)
     return identify_electrical(stretches, svf, fixed, joint.velocity_source == "measured")
 
 
-def _fit_keeping(c: str, joint: JointParams, stretches, svf, options, values,
-                 sources) -> RelationFit:
+def _fit_keeping(c: str, joint: JointParams, stretches, svf, options, values, sources,
+                 friction=None) -> RelationFit:
     """
     Fit the relation of ``c``, keeping the given value of each parameter it cannot identify.
 
@@ -178,10 +185,11 @@ def _fit_keeping(c: str, joint: JointParams, stretches, svf, options, values,
     fitted again, until every estimated parameter is identifiable; each kept one is marked
     with the estimate that made it so. With ``options.strict`` the first one raises.
     """
-    fixed = {p: getattr(joint, p) for p in RELATION_PARAMETERS[c] if p in options.fixed}
+    names = RELATION_PARAMETERS[c] + ((FRICTION,) if friction is not None else ())
+    fixed = {p: getattr(joint, p) for p in names if p in options.fixed}
     kept = {}
     while True:
-        fit = _fit(c, joint, stretches, svf, fixed, values)
+        fit = _fit(c, joint, stretches, svf, fixed, values, friction)
         bad = _unidentifiable(fit, options)
         if not bad:
             break
@@ -214,7 +222,11 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
                 f"the first {1 - options.holdout_fraction:.0%} of each recording), at least "
                 f"{options.min_fit_s:g} s needed; record more healthy operation or hold out a "
                 f"smaller share")
-        fit = _fit_keeping(c, joint, stretches, svf, options, values, sources)
+        friction = None
+        if c == "joint_dynamics" and (options.friction or joint.coulomb_friction > 0.0):
+            friction = (differentiator_sos(settings.differentiator_cutoff_hz, fs),
+                        joint.coulomb_velocity_rad_s)
+        fit = _fit_keeping(c, joint, stretches, svf, options, values, sources, friction)
         values.update({p: e.value for p, e in fit.estimates.items()})
         fits[c] = fit
     return values, fits
@@ -309,7 +321,7 @@ def calibrated_parameters(flat: dict, results) -> dict:
     out = dict(flat)
     for res in results:
         j = res.joint
-        for p in UNITS:
+        for p in (p for fit in res.fits.values() for p in fit.estimates):
             out[f"{j.name}.{p}"] = float(getattr(j, p))
         for c, v in j.thresholds.items():
             out[f"{j.name}.threshold.{c}"] = float(f"{v:.6g}")

@@ -35,7 +35,7 @@ from ..core.gaps import is_gap
 from ..core.params import JointParams
 from ..core.spec import params_of
 
-__all__ = ["Estimate", "IdentificationError", "RELATION_PARAMETERS", "RelationFit",
+__all__ = ["Estimate", "FRICTION", "IdentificationError", "RELATION_PARAMETERS", "RelationFit",
            "StateVariableFilter", "UNITS", "Z95", "filtered_terms", "finite_stretches",
            "fit_relation", "identify_dynamics", "identify_electrical", "identify_torsional",
            "linear_fit"]
@@ -50,8 +50,12 @@ RELATION_PARAMETERS = {
 }
 """The parameters each constraint's relation identifies."""
 
+FRICTION = "coulomb_friction"
+"""The joint-dynamics parameter identified only when friction is asked for."""
+
 _JOINT = {p.key: p for p in params_of(JointParams)}
-UNITS = MappingProxyType({k: _JOINT[k].unit for ps in RELATION_PARAMETERS.values() for k in ps})
+UNITS = MappingProxyType({k: _JOINT[k].unit for k in (
+    *(k for ps in RELATION_PARAMETERS.values() for k in ps), FRICTION)})
 """Unit of each identifiable joint parameter, from its definition."""
 ALLOWED_ZERO = tuple(k for k in UNITS if _JOINT[k].low_inclusive)
 """Identifiable parameters that may be 0 (``>= 0``); the others must be > 0."""
@@ -351,17 +355,40 @@ def _linear_relation(y, columns: dict, fixed: dict, scale: dict, names) -> Relat
     return _with_fixed(fit, fixed, names)
 
 
-def identify_dynamics(stretches, svf, fixed: dict, gear_ratio: float,
-                      k_sea: float) -> RelationFit:
-    """Eqs. (4)-(8) as ``tau_sea = (K_T G_r) i_m - J theta_g'' - B theta_g'``."""
+def identify_dynamics(stretches, svf, fixed: dict, gear_ratio: float, k_sea: float,
+                      friction=None) -> RelationFit:
+    """
+    Fit eqs. (4)-(8) as ``tau_sea = (K_T G_r) i_m - J theta_g'' - B theta_g'``.
+
+    Parameters
+    ----------
+    stretches, svf, fixed
+        As for :func:`identify_torsional`.
+    gear_ratio : float
+        G_r, to give K_T from the coefficient of ``i_m``.
+    k_sea : float
+        K_SEA [N·m/rad], for the gearbox output angle ``theta_g = theta_l + tau_sea / K_SEA``.
+    friction : tuple (velocity filter, w_c) or None
+        When given, the relation gains ``- F_c tanh(w_g / w_c)``, with ``w_g`` the gearbox
+        output velocity from the velocity filter (the monitor's differentiator, a
+        :class:`~sea_diagnostics.core.filters.SosFilter` description) and ``w_c`` [rad/s],
+        and ``coulomb_friction`` (F_c) is identified too.
+
+    """
     def theta_g(s):
         return s["theta_l"] + s["tau_sea"] / k_sea
-    f = filtered_terms(stretches, svf, {"tau_sea": (lambda s: s["tau_sea"], 0),
-                                        "i_m": (lambda s: s["i_m"], 0),
-                                        "d1": (theta_g, 1), "d2": (theta_g, 2)})
+    terms = {"tau_sea": (lambda s: s["tau_sea"], 0), "i_m": (lambda s: s["i_m"], 0),
+             "d1": (theta_g, 1), "d2": (theta_g, 2)}
+    names = RELATION_PARAMETERS["joint_dynamics"]
+    if friction is not None:
+        velocity_sos, w_c = friction
+        terms["sign"] = (lambda s: np.tanh(SosFilter(velocity_sos).process(theta_g(s)) / w_c), 0)
+        names = names + (FRICTION,)
+    f = filtered_terms(stretches, svf, terms)
     columns = {"k_t": f["i_m"], "inertia": -f["d2"], "damping": -f["d1"]}
-    return _linear_relation(f["tau_sea"], columns, fixed, {"k_t": gear_ratio},
-                            RELATION_PARAMETERS["joint_dynamics"])
+    if friction is not None:
+        columns[FRICTION] = -f["sign"]
+    return _linear_relation(f["tau_sea"], columns, fixed, {"k_t": gear_ratio}, names)
 
 
 def identify_electrical(stretches, svf, fixed: dict, measured_velocity: bool) -> RelationFit:

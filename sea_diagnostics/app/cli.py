@@ -141,7 +141,7 @@ def _calibrate(args) -> int:
         identification_cutoff_hz=args.identification_cutoff_hz,
         holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
         margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed,
-        strict=args.strict)
+        strict=args.strict, friction=args.friction)
     recordings = [(str(p), read_recording(p)) for p in args.recordings]
     results = calibrate(recordings, config, options)
     table = format_calibration(results, options)
@@ -247,6 +247,10 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--max-relative-ci", type=float, default=0.1,
                      help="largest 95 %% interval, relative to the estimate, of an "
                           "identifiable parameter (default 0.1)")
+    cal.add_argument("--friction", action="store_true",
+                     help="identify a Coulomb friction F_c in the joint dynamics, written as "
+                          "coulomb_friction (done anyway when --params gives "
+                          "coulomb_friction > 0)")
     cal.add_argument("--strict", action="store_true",
                      help="refuse, and write nothing, when a parameter is not identifiable, "
                           "instead of keeping its value from --params")

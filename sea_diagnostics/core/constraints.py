@@ -13,6 +13,7 @@ in steady state. :meth:`restart` forgets the filter states.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -55,6 +56,13 @@ class JointDynamics:
     ``H_i = K_T G_r K_SEA / (J s^2 + B s + K_SEA)`` and
     ``H_l = K_SEA (J s^2 + B s) / (J s^2 + B s + K_SEA)``, each discretised by Tustin at the
     nominal sample rate. Both start in steady state: ``H_i`` at ``K_T G_r i_m[0]``, ``H_l`` at 0.
+
+    With a Coulomb friction ``F_c > 0`` the gearbox output also feels
+    ``-F_c tanh(w_g / w_c)`` beside the motor torque ``K_T G_r i_m``, eq. (4) extended, so
+    ``H_i`` reads ``i_m - F_c tanh(w_g / w_c) / (K_T G_r)``. The gearbox output velocity
+    ``w_g`` is the band-limited derivative of ``theta_l + tau_sea / K_SEA`` (the
+    electrical constraint's differentiator), so the constraint still reads only
+    ``theta_l``, ``tau_sea`` and ``i_m``. ``F_c = 0`` is the paper's model, computed as before.
     """
 
     name = "joint_dynamics"
@@ -66,16 +74,30 @@ class JointDynamics:
         den = [j, b, k]
         self._h_i = SosFilter(tustin_sos([joint.k_t * joint.gear_ratio * k], den, fs))
         self._h_l = SosFilter(tustin_sos([k * j, k * b, 0.0], den, fs))
-        self.settling_time_s = max(settling_time_s(f.sos, fs) for f in (self._h_i, self._h_l))
+        self._filters = [self._h_i, self._h_l]
+        self._k_sea = k
+        # The current that balances F_c [A], and the velocity estimate it needs.
+        self._friction_a = joint.coulomb_friction / (joint.k_t * joint.gear_ratio)
+        self._w_c = joint.coulomb_velocity_rad_s
+        self._velocity = None
+        if self._friction_a > 0.0:
+            self._velocity = SosFilter(differentiator_sos(settings.differentiator_cutoff_hz, fs))
+            self._filters.append(self._velocity)
+        self.settling_time_s = max(settling_time_s(f.sos, fs) for f in self._filters)
 
     def restart(self) -> None:
         """Forget the filter states; the next sample starts them in steady state."""
-        self._h_i.restart()
-        self._h_l.restart()
+        for f in self._filters:
+            f.restart()
 
     def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
         """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
-        return x["tau_sea"] - self._h_i(x["i_m"]) + self._h_l(x["theta_l"])
+        i_m = x["i_m"]
+        if self._velocity is not None:
+            w_g = self._velocity(x["theta_l"] + x["tau_sea"] / self._k_sea) / self._w_c
+            i_m = i_m - self._friction_a * (math.tanh(w_g) if isinstance(w_g, float)
+                                            else np.tanh(w_g))
+        return x["tau_sea"] - self._h_i(i_m) + self._h_l(x["theta_l"])
 
 
 class ElectricalMotor:

@@ -83,6 +83,14 @@ class JointParams:
     inductance: float = parameter(0.0, description="L, motor inductance; 0 gives eq. (11) "
                                                    "instead of eq. (10)", unit="H", low=0.0,
                                   low_inclusive=True)
+    coulomb_friction: float = parameter(0.0, unit="N·m", low=0.0, low_inclusive=True,
+                                        description="F_c, Coulomb friction at the gearbox "
+                                                    "output in the joint dynamics; 0: none, "
+                                                    "as in the paper")
+    coulomb_velocity_rad_s: float = parameter(0.01, unit="rad/s", low=0.0,
+                                              description="w_c, the gearbox output velocity "
+                                                          "over which the friction changes "
+                                                          "sign (F_c tanh(w / w_c))")
     constraints: tuple = parameter(CONSTRAINTS, kind="choice_list", choices=CONSTRAINTS,
                                    description="the constraints evaluated")
     thresholds: Mapping = field(default_factory=lambda: MappingProxyType({}))

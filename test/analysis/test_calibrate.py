@@ -176,6 +176,29 @@ def test_calibration_recovers_the_plant_and_writes_a_file_the_monitor_checks(cal
     assert "inductance [H] | 0.00025 | 0.00025 | - | fixed |" in text
 
 
+def test_friction_identifies_the_plants_coulomb_friction_and_its_damping(healthy, tmp_path,
+                                                                         calibrated, capsys):
+    out = tmp_path / "f.yaml"
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L,
+                 "--friction"]) == 0
+    text = capsys.readouterr().out
+    j = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    # The plant (config/paper_simulator.yaml): F_c = 0.3 N·m with w_c = 0.01 rad/s, as the
+    # monitor's default w_c; B = 2e-5 x 105² + 0.8 = 1.0205 N·m·s/rad, J = 0.175375 kg·m².
+    assert j.coulomb_friction == pytest.approx(0.3, rel=0.03)
+    assert j.damping == pytest.approx(1.0205, rel=0.03)
+    assert j.inertia == pytest.approx(0.175375, rel=0.02)
+    assert j.k_t == pytest.approx(0.07, rel=1e-3)
+    row = next(line for line in text.splitlines() if "| coulomb_friction [N·m] |" in line)
+    assert row.startswith("| sea_joint | coulomb_friction [N·m] | 0 | 0.")
+    assert row.endswith("| identified |")
+    # Without --friction, nothing about friction is identified or written.
+    assert "coulomb_friction" not in calibrated.read_text(encoding="utf-8")
+    plain = MonitorConfig.from_mapping(load_node_parameters(calibrated, "sea_monitor"))
+    assert plain.joints[0].coulomb_friction == 0.0
+    assert plain.joints[0].damping > 1.2  # B absorbs the friction instead
+
+
 def test_calibrated_monitor_sees_a_bias_the_paper_threshold_misses(healthy, calibrated):
     rec = healthy / "bias.csv"
     assert main(["record", str(rec), "--duration-s", "12", "--fault-sensor", "tau_sea",

@@ -58,6 +58,26 @@ def test_joint_dynamics_residual_vanishes_on_eqs_4_and_5(joint):
     assert np.max(np.abs(r[T >= 2 * g.settling_time_s])) < 2e-3
 
 
+def test_joint_dynamics_with_coulomb_friction_explains_a_joint_with_friction(joint):
+    # Eq. (4) with -F_c tanh(w_g / w_c) at the gearbox output: i_m carries the friction.
+    f_c, w_c = 0.5, 0.1
+    x = dynamics_signals(joint)
+    w = 2 * math.pi * 0.7
+    w_g = 0.5 * w * np.cos(w * T) + 20.0 * w * np.cos(w * T + 0.4) / joint.k_sea  # as there
+    x["i_m"] = x["i_m"] + f_c * np.tanh(w_g / w_c) / (joint.k_t * joint.gear_ratio)
+    plain = JointDynamics(joint, MonitorSettings())
+    model = JointDynamics(dataclasses.replace(joint, coulomb_friction=f_c,
+                                              coulomb_velocity_rad_s=w_c), MonitorSettings())
+    late = T >= 2 * model.settling_time_s
+    rms_plain = np.sqrt(np.mean(plain.residual(x)[late] ** 2))
+    rms_model = np.sqrt(np.mean(model.residual(x)[late] ** 2))
+    # Without the term the residual is the friction seen through H_i (0.51 N·m RMS here);
+    # with it, what remains (0.034 N·m) is the velocity estimate's lag at the reversals: the
+    # differentiator's 1.6 ms at 100 Hz against 9.7 rad/s² there, 0.015 rad/s of w_c's 0.1.
+    assert rms_plain > 0.3
+    assert rms_model < 0.1 * rms_plain
+
+
 def test_joint_dynamics_residual_sees_a_torque_offset(joint):
     g = JointDynamics(joint, MonitorSettings())
     x = dynamics_signals(joint)

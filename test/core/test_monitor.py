@@ -36,13 +36,16 @@ def run_chunks(monitor_config, rec, sizes):
     return {c: ChannelOutput.concatenate([o[c] for o in outs]) for c in outs[0]}
 
 
-@pytest.mark.parametrize("mode, latch", [("abs_then_filter", True), ("filter_then_abs", True),
-                                         ("abs_then_filter", False)])
+@pytest.mark.parametrize("mode, latch, friction", [
+    ("abs_then_filter", True, 0.0), ("filter_then_abs", True, 0.0),
+    ("abs_then_filter", False, 0.0), ("filter_then_abs", True, 0.3)])
 def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recording, mode,
-                                                           latch):
+                                                           latch, friction):
     cfg = dataclasses.replace(
         monitor_config, settings=dataclasses.replace(monitor_config.settings, filter_mode=mode,
-                                                     min_violation_s=0.01, latch_faults=latch))
+                                                     min_violation_s=0.01, latch_faults=latch),
+        joints=tuple(dataclasses.replace(j, coulomb_friction=friction)
+                     for j in monitor_config.joints))
     recording = dataclasses.replace(recording, measured=dict(recording.measured))
     recording.measured["i_m"] = recording.measured["i_m"].copy()
     recording.measured["i_m"][:3] = np.nan  # invalid from the very first sample
