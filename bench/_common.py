@@ -34,19 +34,20 @@ def paper_configs():
     return sim, monitor
 
 
-def calibrated_monitor(margin=None):
+def calibrated_monitor(margin=None, friction=False):
     """
     Return the monitor that ``sea-diagnostics calibrate`` fits, as a MonitorConfig.
 
     It is fitted to 60 s of healthy simulated data (``record`` with seed 1, then
-    ``calibrate --fix inductance``).
+    ``calibrate --fix inductance``, with ``--friction`` when ``friction``).
     """
     import contextlib
     import io
 
     with tempfile.TemporaryDirectory() as tmp:
         rec, out = Path(tmp) / "healthy.mcap", Path(tmp) / "joints.yaml"
-        extra = [] if margin is None else ["--margin", str(margin)]
+        extra = ([] if margin is None else ["--margin", str(margin)]) \
+            + (["--friction"] if friction else [])
         with contextlib.redirect_stdout(io.StringIO()):  # the benches print their own tables
             if cli(["record", str(rec), "--duration-s", "60", "--seed", "1"]) != 0:
                 raise RuntimeError("record failed")

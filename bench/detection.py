@@ -18,11 +18,9 @@ with calibrated ones (``calibrate`` on 60 s of healthy data), on the same readin
 Run: .venv/bin/python bench/detection.py [--quick] [--trials 20] [--hours 10]
 """
 import argparse
-import dataclasses
 import math
 import sys
 import time
-from types import MappingProxyType
 
 import numpy as np
 
@@ -73,9 +71,10 @@ def main() -> int:
 def run(trials, hours, seed, out_path=None, healthy_s=HEALTHY_S) -> str:
     t0 = time.perf_counter()
     sim, paper = paper_configs()
-    calibrated = calibrated_monitor()
-    monitors = [paper, calibrated]
-    labels = ["paper", "calibrated"]
+    # Both calibrated from the same 60 s of one healthy trajectory; nothing is tuned on the
+    # healthy hours or the fault trials below, which evaluate them.
+    monitors = [paper, calibrated_monitor(), calibrated_monitor(friction=True)]
+    labels = ["paper", "calibrated", "calibrated with friction"]
     base = sim.joints[0]
     base_noise = {s: base.sensors[s].noise_std for s in SENSORS}
     rng = np.random.default_rng(seed)
@@ -87,22 +86,10 @@ def run(trials, hours, seed, out_path=None, healthy_s=HEALTHY_S) -> str:
     # healthy hours
     members = max(1, int(math.ceil(hours * 3600.0 / (healthy_s - 3.0))))
     joints = [random_joint(base, rng, FaultSpec()) for _ in range(members)]
-    _, fa, peaks, counted_s = run_batch(joints, root.spawn(members), monitors, healthy_s,
-                                        [math.inf] * members)
+    _, fa, _, counted_s = run_batch(joints, root.spawn(members), monitors, healthy_s,
+                                    [math.inf] * members)
     healthy_h = members * counted_s / 3600.0
     t_healthy = time.perf_counter() - t0
-    # A configuration with false alarms also runs with those thresholds raised to 1.05 x the
-    # largest healthy residual seen: the detection it would have at zero false alarms here.
-    for c in range(len(monitors)):
-        worst = peaks[c].max(axis=0)
-        if (worst > 1.0).any():
-            j = monitors[c].joints[0]
-            raised = {n: j.thresholds[n] * (1.05 * worst[k] if worst[k] > 1.0 else 1.0)
-                      for k, n in enumerate(constraints)}
-            monitors.append(dataclasses.replace(monitors[c], joints=(dataclasses.replace(
-                j, thresholds=MappingProxyType(raised)),)))
-            labels.append(f"{labels[c]}, zero false alarms")
-            fa = np.concatenate([fa, np.zeros_like(fa[c:c + 1])])
 
     # fault cases
     all_cases = cases(base_noise)
