@@ -14,7 +14,7 @@ sea_monitor:
     min_violation_s: 0.0          # the paper raises on the first sample over threshold
     stale_timeout_s: 0.5          # 500 missed samples at 1 kHz
     stale_is_fault: true          # fail-safe: no data is treated as a fault
-    sync_tolerance_s: 0.0005      # half a sample period at 1 kHz
+    sync_tolerance_s: 0.00005     # 5 % of a period at 1 kHz: below the 10 % that +-45 % jitter leaves between cycles
     diagnostic_period_s: 0.5      # 2 Hz, as diagnostic_updater publishes by default
     qos_depth: 100                # 0.1 s of samples per topic at 1 kHz
     sea_joint:

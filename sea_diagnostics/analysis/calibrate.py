@@ -24,6 +24,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from ..core.clock import estimate_rate_hz
 from ..core.detector import Level
 from ..core.filters import differentiator_sos
 from ..core.monitor import JointMonitor
@@ -204,8 +205,14 @@ def _fit_keeping(c: str, joint: JointParams, stretches, svf, options, values, so
 
 
 def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tuple:
-    """Identify the relations of the enabled constraints; returns (values, fits)."""
-    fs = settings.sample_rate_hz
+    """
+    Identify the relations of the enabled constraints; returns (values, fits).
+
+    The filters run at the rate the data was taken at (median over the parts), so that a
+    driver off its nominal rate gives the derivatives per real second, as the monitor takes
+    them (``docs/method.md``, Timing).
+    """
+    fs = float(np.median([estimate_rate_hz(t, settings.sample_rate_hz) for t, _ in fit_parts]))
     channels = JointMonitor(joint, settings).channels  # for the signals each constraint reads
     svf = StateVariableFilter(options.identification_cutoff_hz, fs)
     min_samples = svf.settle_samples + int(fs)  # at least 1 s left after settling

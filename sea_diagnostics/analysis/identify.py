@@ -31,7 +31,7 @@ import numpy as np
 from scipy import signal
 
 from ..core.filters import SosFilter, settling_time_s, tustin_sos
-from ..core.gaps import is_gap
+from ..core.clock import SampleClock
 from ..core.params import JointParams
 from ..core.spec import params_of
 
@@ -162,15 +162,15 @@ def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) 
     x : ndarray, shape (k, n)
         Signals needed.
     fs : float
-        Nominal sample rate [Hz]; a gap (:mod:`~sea_diagnostics.core.gaps`), a repeated stamp
-        or one going backwards breaks a stretch.
+        Nominal sample rate [Hz]; missing samples (found by
+        :class:`~sea_diagnostics.core.clock.SampleClock`, as the monitor finds them), a
+        repeated stamp or one going backwards break a stretch.
     min_samples : int
         Shorter stretches are left out.
 
     """
     ok = np.isfinite(x).all(axis=0)
-    step = np.diff(t)
-    gap = is_gap(step, fs) | (step <= 0.0)  # between sample k and k + 1; or backwards
+    gap = SampleClock(fs).process(t)[0][1:] != 1  # between sample k and k + 1; or backwards
     first = ok & np.concatenate([[True], ~ok[:-1] | gap])
     last = ok & np.concatenate([~ok[1:] | gap, [True]])
     return [slice(int(a), int(b)) for a, b in zip(np.flatnonzero(first),

@@ -7,7 +7,11 @@ write the deflection the other way round; with this convention every residual is
 model holds and the sensors are right.
 
 Each generator is stateful (its filters) and processes a chunk of samples (arrays) or one sample
-(floats) with the same code; chunking does not change the output. ``inputs`` names the
+(floats) with the same code; chunking does not change the output. ``rate_scale`` is the sample
+rate over the nominal one the filters are discretised at (from the joint's
+:class:`~sea_diagnostics.core.clock.SampleClock`): a differentiator's output is a difference
+over one nominal period, so multiplying it by the ratio gives the derivative per real second,
+and the filter pairs keep their matched cutoffs, both moved by the ratio. ``inputs`` names the
 signals it reads, ``settling_time_s`` how long its filters take to forget a start that was not
 in steady state. :meth:`restart` forgets the filter states.
 """
@@ -18,8 +22,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .filters import (SosFilter, differentiator_sos, first_order_lowpass_sos, settling_time_s,
-                      tustin_sos)
+from .filters import (RateTrackingFilter, SosFilter, differentiator_sos,
+                      first_order_lowpass_sos, settling_time_s, tustin_sos)
 from .params import JointParams, MonitorSettings
 
 __all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring"]
@@ -43,7 +47,7 @@ class TorsionalSpring:
     def restart(self) -> None:
         """Nothing to forget: the constraint is algebraic."""
 
-    def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
+    def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
         """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
         return self._k_eq * (x["theta_m"] / self._g_r - x["theta_l"]) - x["tau_sea"]
 
@@ -54,12 +58,18 @@ class JointDynamics:
 
     ``r2 = tau_sea - H_i(s) i_m + H_l(s) theta_l``  [N·m] with
     ``H_i = K_T G_r K_SEA / (J s^2 + B s + K_SEA)`` and
-    ``H_l = K_SEA (J s^2 + B s) / (J s^2 + B s + K_SEA)``, each discretised by Tustin at the
-    nominal sample rate. Both start in steady state: ``H_i`` at ``K_T G_r i_m[0]``, ``H_l`` at 0.
+    ``H_l = K_SEA (J s^2 + B s) / (J s^2 + B s + K_SEA)``. With
+    ``P = K_SEA / (J s^2 + B s + K_SEA)`` these are ``H_i = K_T G_r P`` and
+    ``H_l = K_SEA (1 - P)``, so ``r2 = tau_sea + K_SEA theta_l - P (K_T G_r i_m + K_SEA
+    theta_l)``: one filter, which starts in steady state (``r2 = tau_sea - K_T G_r i_m`` at
+    the first sample, as eq. (8) at rest). ``P`` is the joint's lightly damped resonance, so it is
+    discretised (Tustin) at the rate the samples really come at
+    (:class:`~sea_diagnostics.core.filters.RateTrackingFilter`): at the nominal rate, a driver 2 %
+    off would move the resonance by 2 %.
 
     With a Coulomb friction ``F_c > 0`` the gearbox output also feels
     ``-F_c tanh(w_g / w_c)`` beside the motor torque ``K_T G_r i_m``, eq. (4) extended, so
-    ``H_i`` reads ``i_m - F_c tanh(w_g / w_c) / (K_T G_r)``. The gearbox output velocity
+    ``i_m`` reads ``i_m - F_c tanh(w_g / w_c) / (K_T G_r)``. The gearbox output velocity
     ``w_g`` is the band-limited derivative of ``theta_l + tau_sea / K_SEA`` (the
     electrical constraint's differentiator), so the constraint still reads only
     ``theta_l``, ``tau_sea`` and ``i_m``. ``F_c = 0`` is the paper's model, computed as before.
@@ -71,33 +81,40 @@ class JointDynamics:
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         fs = settings.sample_rate_hz
         j, b, k = joint.inertia, joint.damping, joint.k_sea
-        den = [j, b, k]
-        self._h_i = SosFilter(tustin_sos([joint.k_t * joint.gear_ratio * k], den, fs))
-        self._h_l = SosFilter(tustin_sos([k * j, k * b, 0.0], den, fs))
-        self._filters = [self._h_i, self._h_l]
+        self._p = RateTrackingFilter([k], [j, b, k], fs)
         self._k_sea = k
+        self._k_i = joint.k_t * joint.gear_ratio  # output torque per ampere [N·m/A]
         # The current that balances F_c [A], and the velocity estimate it needs.
-        self._friction_a = joint.coulomb_friction / (joint.k_t * joint.gear_ratio)
+        self._friction_a = joint.coulomb_friction / self._k_i
         self._w_c = joint.coulomb_velocity_rad_s
         self._velocity = None
+        sos = [tustin_sos([k], [j, b, k], fs)]
         if self._friction_a > 0.0:
             self._velocity = SosFilter(differentiator_sos(settings.differentiator_cutoff_hz, fs))
-            self._filters.append(self._velocity)
-        self.settling_time_s = max(settling_time_s(f.sos, fs) for f in self._filters)
+            sos.append(self._velocity.sos)
+        self.settling_time_s = max(settling_time_s(f, fs) for f in sos)
 
     def restart(self) -> None:
         """Forget the filter states; the next sample starts them in steady state."""
-        for f in self._filters:
-            f.restart()
+        self._p.restart()
+        if self._velocity is not None:
+            self._velocity.restart()
 
-    def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
+    def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
+        """
+        Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float.
+
+        ``rate_scale`` (a float or shape (n,)) is the rate over nominal: the resonance's
+        discretisation follows it, and it scales the friction term's velocity.
+        """
         i_m = x["i_m"]
         if self._velocity is not None:
-            w_g = self._velocity(x["theta_l"] + x["tau_sea"] / self._k_sea) / self._w_c
+            w_g = self._velocity(x["theta_l"] + x["tau_sea"] / self._k_sea)
+            w_g = rate_scale * w_g / self._w_c
             i_m = i_m - self._friction_a * (math.tanh(w_g) if isinstance(w_g, float)
                                             else np.tanh(w_g))
-        return x["tau_sea"] - self._h_i(i_m) + self._h_l(x["theta_l"])
+        spring = self._k_sea * x["theta_l"]
+        return x["tau_sea"] + spring - self._p(self._k_i * i_m + spring, rate_scale)
 
 
 class ElectricalMotor:
@@ -132,8 +149,12 @@ class ElectricalMotor:
         self._lowpass.restart()
         self._derivative.restart()
 
-    def residual(self, x: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
+    def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
+        """
+        Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float.
+
+        ``rate_scale`` (a float or shape (n,)) scales the derivative.
+        """
         i_m = x["i_m"]
         if self._measured:
             static = x["v_m"] - self._r * i_m - self._k_e * x["dtheta_m"]
@@ -142,7 +163,7 @@ class ElectricalMotor:
             static = x["v_m"] - self._r * i_m
             # d/dt (L i_m + K_e theta_m): one differentiator serves both terms.
             flux = self._l * i_m + self._k_e * x["theta_m"]
-        return self._lowpass(static) - self._derivative(flux)
+        return self._lowpass(static) - rate_scale * self._derivative(flux)
 
 
 GENERATORS = {c.name: c for c in (TorsionalSpring, JointDynamics, ElectricalMotor)}

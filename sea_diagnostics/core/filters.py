@@ -15,8 +15,8 @@ import math
 import numpy as np
 from scipy import signal
 
-__all__ = ["SosFilter", "butter_lowpass_sos", "differentiator_sos", "first_order_lowpass_sos",
-           "settling_time_s", "tustin_sos"]
+__all__ = ["RateTrackingFilter", "SosFilter", "butter_lowpass_sos", "differentiator_sos",
+           "first_order_lowpass_sos", "settling_time_s", "tustin_sos"]
 
 
 def tustin_sos(num, den, fs: float) -> np.ndarray:
@@ -195,3 +195,162 @@ class SosFilter:
             x = y
             k += 2
         return x
+
+
+def _char_poly(m: np.ndarray) -> np.ndarray:
+    """``det(zI - m)`` as coefficients, highest power first (closed form up to order 2)."""
+    if m.shape == (1, 1):
+        return np.array([1.0, -m[0, 0]])
+    if m.shape == (2, 2):
+        return np.array([1.0, -(m[0, 0] + m[1, 1]), m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]])
+    return np.poly(m)
+
+
+class RateTrackingFilter:
+    """
+    A continuous-time filter discretised (Tustin) at the rate the samples really come at.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Transfer function in s, highest power first; proper.
+    fs : float
+        Nominal sample rate [Hz].
+    tolerance : float
+        The discretisation is redone when the rate moves by more than this fraction from the
+        one it was done at. 1e-4 moves a resonance of damping ratio 0.016 by a third of a
+        percent of its bandwidth.
+
+    Notes
+    -----
+    The state is that of a continuous-time realisation (``scipy.signal.tf2ss``), stepped by
+    the trapezoidal rule over the sample period ``1 / (fs rate_scale)``; with a constant period
+    that is the bilinear transform of the transfer function, as :func:`tustin_sos` gives. The
+    continuous state means the same thing at any period, so it carries over when the period
+    changes: the output stays continuous where re-designing a direct-form filter would step.
+    Short inputs (up to 32 samples) run sample by sample, as :class:`SosFilter` does.
+    For a lightly damped resonance (the joint's spring and inertia), a 2 % rate error
+    discretised away moves the resonance by 2 %, which the residual would read as a model error.
+
+    Between changes of the discretisation a chunk runs through :func:`scipy.signal.lfilter`;
+    one sample runs the same recursion in plain Python. Chunks of any size give one pass, to
+    rounding.
+
+    Examples
+    --------
+    A second-order low-pass at 30 Hz, fed a 2 Hz sine sampled at 980 Hz by a "1 kHz" driver,
+    matches the filter discretised at 980 Hz itself:
+
+    >>> import numpy as np
+    >>> x = np.sin(2 * np.pi * 2.0 * np.arange(2000) / 980.0)
+    >>> w = 2 * np.pi * 30.0
+    >>> tracked = RateTrackingFilter([w * w], [1.0, 0.2 * w, w * w], 1000.0)
+    >>> y = tracked.process(x, np.full(x.size, 0.98))
+    >>> exact = SosFilter(tustin_sos([w * w], [1.0, 0.2 * w, w * w], 980.0))(x)
+    >>> bool(np.allclose(y, exact, rtol=0, atol=1e-9))
+    True
+
+    """
+
+    def __init__(self, num, den, fs: float, tolerance: float = 1e-4):
+        self._a, self._b, self._c, self._d = (np.atleast_2d(m) for m in
+                                              signal.tf2ss(np.atleast_1d(num),
+                                                           np.atleast_1d(den)))
+        self._fs = float(fs)
+        self.tolerance = float(tolerance)
+        self._order = self._a.shape[0]
+        self._s = None  # discrete state, a list of order floats, or None before the first sample
+        self._design(1.0)
+
+    def _design(self, rate_scale: float) -> None:
+        """Discretise at ``fs rate_scale`` and keep what running and converting need."""
+        n = self._order
+        h = 1.0 / (self._fs * rate_scale)
+        m = np.linalg.inv(np.eye(n) - 0.5 * h * self._a)
+        phi = m @ (np.eye(n) + 0.5 * h * self._a)
+        gamma = 0.5 * h * (m @ self._b)
+        # Trapezoidal s_{k+1} = phi s_k + gamma (u_k + u_{k+1}) with y_k = C s_k + D u_k is, in
+        # the state shat = s - gamma u, the discrete system (phi, (phi + I) gamma, C, C gamma + D).
+        self._ad, self._bd = phi, (phi + np.eye(n)) @ gamma
+        self._cd, self._dd = self._c, self._c @ gamma + self._d
+        self._gamma = gamma[:, 0]
+        # SISO: det(zI - A + B C) = det(zI - A) (1 + C (zI - A)^-1 B), so the numerator is
+        # that polynomial plus (D - 1) times the denominator.
+        den = _char_poly(self._ad)
+        self._num = _char_poly(self._ad - self._bd @ self._cd) + (self._dd[0, 0] - 1.0) * den
+        self._den = den
+        # lfilter's state z = T O shat: O the observability matrix, T Toeplitz in den.
+        obs = np.vstack([self._cd @ np.linalg.matrix_power(self._ad, i) for i in range(n)])
+        toeplitz = np.array([[den[i - j] if i >= j else 0.0 for j in range(n)]
+                             for i in range(n)])
+        self._to_z = toeplitz @ obs
+        self._from_z = np.linalg.inv(self._to_z)
+        self._steady = np.linalg.solve(np.eye(n) - self._ad, self._bd[:, 0]).tolist()  # per unit
+        self._step = ([tuple(r) for r in self._ad.tolist()], self._bd[:, 0].tolist(),
+                      self._cd[0].tolist(), float(self._dd[0, 0]))
+        self.rate_scale = rate_scale
+
+    def restart(self) -> None:
+        """Forget the state; the next sample starts the filter in steady state again."""
+        self._s = None
+
+    def _follow(self, rate_scale: float, u: float) -> None:
+        """Re-discretise at ``rate_scale`` before input ``u``, keeping the continuous state."""
+        if self._s is not None:
+            s = np.array(self._s) + self._gamma * u  # the continuous state at this sample
+            self._design(rate_scale)
+            self._s = (s - self._gamma * u).tolist()
+        else:
+            self._design(rate_scale)
+
+    def _moved(self, rate_scale: np.ndarray) -> np.ndarray:
+        return np.abs(rate_scale / self.rate_scale - 1.0) > self.tolerance
+
+    def step(self, u: float, rate_scale: float = 1.0) -> float:
+        """Filter one sample, taken ``1 / (fs rate_scale)`` after the previous one."""
+        if abs(rate_scale / self.rate_scale - 1.0) > self.tolerance:
+            self._follow(rate_scale, u)
+        s = self._s
+        if s is None:
+            s = [g * u for g in self._steady]
+        ad, bd, cd, dd = self._step
+        if self._order == 2:  # unrolled: the joint's resonance, once per sample in the node
+            s0, s1 = s
+            (a00, a01), (a10, a11) = ad
+            self._s = [a00 * s0 + a01 * s1 + bd[0] * u, a10 * s0 + a11 * s1 + bd[1] * u]
+            return cd[0] * s0 + cd[1] * s1 + dd * u
+        y = sum(c * v for c, v in zip(cd, s)) + dd * u
+        self._s = [sum(a * v for a, v in zip(row, s)) + b * u for row, b in zip(ad, bd)]
+        return y
+
+    def process(self, u: np.ndarray, rate_scale) -> np.ndarray:
+        """
+        Filter a chunk: ``u`` shape (n,), ``rate_scale`` a float or shape (n,).
+
+        Returns
+        -------
+        y : ndarray, shape (n,)
+
+        """
+        u = np.asarray(u, dtype=float)
+        scale = np.broadcast_to(np.asarray(rate_scale, dtype=float), u.shape)
+        if u.size <= _SHORT_CHUNK:
+            return np.array([self.step(a, b) for a, b in zip(u.tolist(), scale.tolist())])
+        y = np.empty_like(u)
+        i = 0
+        while i < u.size:
+            if abs(scale[i] / self.rate_scale - 1.0) > self.tolerance:
+                self._follow(float(scale[i]), float(u[i]))
+            moved = self._moved(scale[i:])
+            stop = u.size if not moved.any() else i + int(np.argmax(moved))
+            if self._s is None:
+                self._s = [g * float(u[i]) for g in self._steady]
+            y[i:stop], zf = signal.lfilter(self._num, self._den, u[i:stop],
+                                           zi=self._to_z @ np.array(self._s))
+            self._s = (self._from_z @ zf).tolist()
+            i = stop
+        return y
+
+    def __call__(self, u, rate_scale=1.0):
+        """Filter a float (one sample) or an array (a chunk)."""
+        return self.step(u, rate_scale) if isinstance(u, float) else self.process(u, rate_scale)

@@ -6,6 +6,9 @@ offline tools (whole recordings) run. Invalid readings (NaN or inf) are a failed
 enabled constraint that reads that signal is *over* on that sample and raises its fault (latched
 when ``latch_faults``), and its residual is NaN there. Its filters skip invalid samples and
 restart in steady state at the next valid one, with a new warm-up, so a gap never rings them.
+Which stamps have samples missing between them, and how long a sample really is, come from the
+joint's :class:`~sea_diagnostics.core.clock.SampleClock`, so that stamp jitter and a rate off
+nominal are neither taken for lost samples nor for a faster or slower joint.
 """
 from __future__ import annotations
 
@@ -18,7 +21,7 @@ import numpy as np
 from .constraints import GENERATORS
 from .detector import Detector, DetectorState
 from .evaluation import ResidualEvaluator
-from .gaps import is_gap, missing_samples
+from .clock import SampleClock
 from .params import JointParams, MonitorSettings
 
 __all__ = ["ChannelOutput", "ConstraintChannel", "JointMonitor"]
@@ -69,9 +72,7 @@ class ConstraintChannel:
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
                                  settings.latch_faults, self.warmup_s)
-        self._fs = settings.sample_rate_hz
-        self._max_gap = round(settings.max_bridged_gap_s * self._fs)
-        self._last_t = math.nan
+        self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
         self._last_x = None  # inputs of the last sample if it was valid, else None
         self.bridged_samples = 0
         self.gap_restarts = 0
@@ -97,24 +98,25 @@ class ConstraintChannel:
         self.detector.restart_warmup()
         self._last_x = None
 
-    def _join(self, t: float, x: np.ndarray) -> None:
+    def _join(self, t: float, x: np.ndarray, missing: int, rate_scale: float) -> None:
         """
         Prepare the filters for the valid sample ``x`` (shape (len(inputs),)) at ``t`` [s].
 
         After an invalid sample, or at the start, the filters restart in steady state and a
-        warm-up begins. After missing samples (:mod:`.gaps`), up to
+        warm-up begins. After ``missing`` samples (found by the joint's clock), up to
         ``max_bridged_gap_s`` of them are bridged by feeding the filters the linear
         interpolation between the samples either side, so that a dropped message does not look
         like a step; a longer gap restarts the filters.
         """
         if self._last_x is not None:
-            missing = missing_samples(t - self._last_t, self._fs)
             if missing < 1:
                 return
             if missing <= self._max_gap:
                 frac = np.arange(1, missing + 1) / (missing + 1)
-                xs = self._last_x[:, None] + (x - self._last_x)[:, None] * frac
-                self.evaluator.process(self.generator.residual(dict(zip(self.inputs, xs))))
+                last, x = np.asarray(self._last_x), np.asarray(x)
+                xs = last[:, None] + (x - last)[:, None] * frac
+                self.evaluator.process(self.generator.residual(dict(zip(self.inputs, xs)),
+                                                               rate_scale))
                 self.bridged_samples += missing
                 return
             self.gap_restarts += 1
@@ -122,8 +124,24 @@ class ConstraintChannel:
         self.evaluator.restart()
         self.detector.start_warmup(t)
 
-    def process(self, t: np.ndarray, signals: Mapping[str, np.ndarray]) -> ChannelOutput:
-        """Process a chunk: ``t`` shape (n,) stamps [s], ``signals`` name -> shape (n,)."""
+    def process(self, t: np.ndarray, signals: Mapping[str, np.ndarray], steps: np.ndarray,
+                rate_scale: np.ndarray) -> ChannelOutput:
+        """
+        Process a chunk of samples.
+
+        Parameters
+        ----------
+        t : ndarray, shape (n,)
+            Stamps [s].
+        signals : Mapping[str, ndarray]
+            At least :attr:`inputs`, each shape (n,).
+        steps : ndarray of int, shape (n,)
+            Samples on from the previous stamp, from the joint's
+            :meth:`~sea_diagnostics.core.clock.SampleClock.process`.
+        rate_scale : ndarray, shape (n,)
+            Estimated rate over nominal; the derivative filters' outputs are multiplied by it.
+
+        """
         x = np.stack([np.atleast_1d(np.asarray(signals[k], dtype=float)) for k in self.inputs])
         n = t.size
         valid = np.isfinite(x).all(axis=0)
@@ -135,23 +153,25 @@ class ConstraintChannel:
             return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
         # Segments start where _join may act: the chunk's start, a valid sample after an
         # invalid one, and a valid sample after missing ones.
-        gap = is_gap(np.diff(t), self._fs)
+        gap = steps[1:] > 1
         starts = valid[1:] & (~valid[:-1] | (gap & valid[:-1]))
         bounds = np.concatenate([[0], 1 + np.flatnonzero(starts), [n]])
         for a, b in zip(bounds[:-1], bounds[1:]):
             stop = b if valid[a:b].all() else a + int(np.argmin(valid[a:b]))
             if stop > a:
-                self._join(float(t[a]), x[:, a])
-                r[a:stop] = self.generator.residual(dict(zip(self.inputs, x[:, a:stop])))
+                self._join(float(t[a]), x[:, a], int(steps[a]) - 1, float(rate_scale[a]))
+                r[a:stop] = self.generator.residual(dict(zip(self.inputs, x[:, a:stop])),
+                                                    rate_scale[a:stop])
                 e[a:stop] = self.evaluator.process(r[a:stop])
-                self._last_t, self._last_x = float(t[stop - 1]), x[:, stop - 1].copy()
+                self._last_x = x[:, stop - 1].copy()
             if stop < b:
                 self._last_x = None
             d = self.detector.process(t[a:b], e[a:b], ~valid[a:b])
             level[a:b], fault[a:b] = d.level, d.fault
         return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
 
-    def step(self, t: float, values: Mapping[str, float]) -> tuple:
+    def step(self, t: float, values: Mapping[str, float], steps: int,
+             rate_scale: float) -> tuple:
         """
         Process one sample: the rules of :meth:`process` in scalar form, for streaming.
 
@@ -161,6 +181,11 @@ class ConstraintChannel:
             Stamp [s].
         values : Mapping[str, float]
             At least :attr:`inputs`.
+        steps : int
+            Samples on from the previous stamp, from the joint's
+            :meth:`~sea_diagnostics.core.clock.SampleClock.step`.
+        rate_scale : float
+            Estimated rate over nominal.
 
         Returns
         -------
@@ -173,12 +198,11 @@ class ConstraintChannel:
         xs = [values[k] for k in self.inputs]
         valid = all(map(math.isfinite, xs))
         if valid:
-            x = np.array(xs)
-            if self._last_x is None or is_gap(t - self._last_t, self._fs):
-                self._join(t, x)
-            r = float(self.generator.residual(values))
+            if self._last_x is None or steps > 1:
+                self._join(t, xs, steps - 1, rate_scale)
+            r = float(self.generator.residual(values, rate_scale))
             e = float(self.evaluator.process(r))
-            self._last_t, self._last_x = t, x
+            self._last_x = xs
         else:
             r = e = math.nan
             self._last_x = None
@@ -229,6 +253,7 @@ class JointMonitor:
         self.settings = settings
         self.channels = {c: ConstraintChannel(c, joint, settings) for c in joint.constraints}
         self.inputs = tuple(dict.fromkeys(k for ch in self.channels.values() for k in ch.inputs))
+        self.clock = SampleClock(settings.sample_rate_hz)
 
     def process(self, t, signals: Mapping[str, np.ndarray]) -> dict[str, ChannelOutput]:
         """
@@ -248,7 +273,9 @@ class JointMonitor:
 
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        return {c: ch.process(t, signals) for c, ch in self.channels.items()}
+        steps, ratio = self.clock.process(t)
+        scale = 1.0 / ratio
+        return {c: ch.process(t, signals, steps, scale) for c, ch in self.channels.items()}
 
     def step(self, t: float, values: Mapping[str, float]) -> dict:
         """
@@ -260,7 +287,8 @@ class JointMonitor:
             Constraint name -> ``(r, e, level, fault)`` for the constraints evaluated.
 
         """
-        return {c: ch.step(t, values) for c, ch in self.channels.items()
+        steps, ratio = self.clock.step(t)
+        return {c: ch.step(t, values, steps, 1.0 / ratio) for c, ch in self.channels.items()
                 if all(k in values for k in ch.inputs)}
 
     @property
@@ -269,12 +297,14 @@ class JointMonitor:
         return any(ch.state.latched for ch in self.channels.values())
 
     def restart(self) -> None:
-        """Start every constraint afresh (new warm-up, faults cleared)."""
+        """Start every constraint and the clock afresh (new warm-up, faults cleared)."""
+        self.clock.restart()
         for ch in self.channels.values():
             ch.restart()
 
     def restart_filters(self) -> None:
-        """Start every constraint's filters and warm-up afresh, keeping latched faults."""
+        """Start the clock and every constraint's filters and warm-up afresh, keeping faults."""
+        self.clock.restart()
         for ch in self.channels.values():
             ch.restart_filters()
 

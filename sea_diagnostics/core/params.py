@@ -192,9 +192,11 @@ class MonitorSettings:
     stale_is_fault: bool = parameter(True, kind="bool",
                                      description="(node) a stale input raises sensor_fault "
                                                  "(fail-safe)")
-    sync_tolerance_s: float = parameter(0.0005, unit="s", low=0.0, low_inclusive=True,
-                                        description="(node) stamps this close belong to one "
-                                                    "sample")
+    sync_tolerance_s: float = parameter(5e-5, unit="s", low=0.0, low_inclusive=True,
+                                        description="(node) stamps this close (after the "
+                                                    "offset followed between topics' clocks) "
+                                                    "belong to one sample; keep it below the "
+                                                    "closest two cycles' stamps come")
     diagnostic_period_s: float = parameter(0.5, unit="s", low=0.0,
                                            description="(node) period of /diagnostics and of "
                                                        "sensor_fault")

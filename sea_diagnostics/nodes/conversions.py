@@ -24,7 +24,7 @@ def ns_to_stamp(t_ns: int) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
-def joint_state_messages(names, stamp: Time, values: dict) -> dict:
+def joint_state_messages(names, stamp, values: dict) -> dict:
     """
     One JointState per topic for all ``names`` at ``stamp``.
 
@@ -32,8 +32,8 @@ def joint_state_messages(names, stamp: Time, values: dict) -> dict:
     ----------
     names : sequence of str
         Joint names.
-    stamp : builtin_interfaces.msg.Time
-        Header stamp of every message.
+    stamp : builtin_interfaces.msg.Time or dict
+        Header stamp of every message, or topic -> stamp.
     values : dict
         Signal -> sequence of one float per joint; signals absent are not published.
 
@@ -50,7 +50,7 @@ def joint_state_messages(names, stamp: Time, values: dict) -> dict:
         msg = msgs.get(topic)
         if msg is None:
             msg = msgs[topic] = JointState()
-            msg.header.stamp = stamp
+            msg.header.stamp = stamp[topic] if isinstance(stamp, dict) else stamp
             msg.name = list(names)
         setattr(msg, field, [float(v) for v in values[signal]])
     return msgs

@@ -128,7 +128,7 @@ class MonitorNode(Node):
         for joint, why in missing.items():
             self.supervisors[joint].note_missing(topic, why)
         for joint, r in readings.items():
-            evaluated = self.supervisors[joint].add(stamp, r, now)
+            evaluated = self.supervisors[joint].add(stamp, r, now, topic)
             if evaluated:
                 self._publish_residuals(joint, evaluated)
         # Latched faults change here; staleness is the watchdog's (cheaper per message).

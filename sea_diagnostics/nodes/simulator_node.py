@@ -4,13 +4,15 @@
 Publishes ``joint_states``, ``motor_states``, ``sea_torque``, ``motor_current`` and
 ``motor_voltage`` at ``rate_hz`` with one stamp per cycle for all joints (``docs/design.md``).
 A timer catches the simulation up with the node's clock, so the stamps advance in steps of
-exactly ``1 / rate_hz`` however the timer jitters. Fault parameters (``<joint>.fault.*``) can be
-changed at runtime; the others are read-only.
+exactly ``1 / rate_hz`` however the timer jitters; ``timing.*`` (:mod:`..sim.timing`) adds
+the jitter, lost cycles and clock drift of a real driver on purpose. Fault parameters
+(``<joint>.fault.*``) can be changed at runtime; the others are read-only.
 """
 from __future__ import annotations
 
 import sys
 
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -20,6 +22,7 @@ from ..core.validation import ParameterError, require_joint_names
 from ..io.param_files import SIMULATOR_NODE
 from ..io.topics import TOPICS
 from ..sim.simulation import JOINTS_PARAM, Simulation, SimulationConfig, simulator_parameters
+from ..sim.timing import StampTiming, timing_seed
 from .conversions import joint_state_messages, ns_to_stamp
 from .parameters import declare, values
 from .spinning import run
@@ -52,6 +55,8 @@ class SimulatorNode(Node):
         self._names = ["joints", *table]
         self.config = SimulationConfig.from_mapping(values(self, self._names))
         self.sim = Simulation(self.config)
+        self._timing = StampTiming(self.config.timing, self.config.rate_hz,
+                                   timing_seed(self.config.seed))
         self.add_on_set_parameters_callback(self._on_set)
         qos = QoSProfile(depth=MAX_SAMPLES_PER_TICK, reliability=ReliabilityPolicy.RELIABLE)
         self._pubs = {t: self.create_publisher(JointState, t, qos) for t in TOPICS}
@@ -91,12 +96,12 @@ class SimulatorNode(Node):
             return
         chunks = self.sim.advance(n)
         names = list(chunks)
-        for k in range(n):
-            index = self._produced + k
-            stamp = ns_to_stamp(self._origin_ns + round(index * 1e9 / self.config.rate_hz))
+        offsets, kept = self._timing.cycles(self._produced + np.arange(n), TOPICS)
+        for k in np.flatnonzero(kept).tolist():
             readings = {s: [chunks[j].measured[s][k] for j in names]
                         for s in chunks[names[0]].measured}
-            for topic, msg in joint_state_messages(names, stamp, readings).items():
+            stamps = {t: ns_to_stamp(self._origin_ns + int(offsets[t][k])) for t in TOPICS}
+            for topic, msg in joint_state_messages(names, stamps, readings).items():
                 self._pubs[topic].publish(msg)
         self._produced += n
 

@@ -99,7 +99,7 @@ class JointSupervisor:
     def name(self) -> str:
         return self.joint.name
 
-    def add(self, stamp_s: float, readings: dict, received_s: float) -> list:
+    def add(self, stamp_s: float, readings: dict, received_s: float, source=None) -> list:
         """
         Take the readings of one message for this joint.
 
@@ -111,6 +111,8 @@ class JointSupervisor:
             Signal -> value in SI units.
         received_s : float
             Receive-clock time [s], for staleness.
+        source : hashable, optional
+            The topic, so that the joiner can follow the drift between topics' clocks.
 
         Returns
         -------
@@ -130,12 +132,12 @@ class JointSupervisor:
                 value = math.nan
             checked[signal] = value
         last = self.joiner.last_stamp_s
-        result = self.joiner.add(stamp_s, checked)
+        result = self.joiner.add(stamp_s, checked, source)
         if result.refused == "stamp_backwards":
             self._problem("stamp_restarts", f"stamp went back from {last:.6f} s to "
                                             f"{stamp_s:.6f} s: restarted, warming up")
             self.monitor.restart_filters()
-            result = self.joiner.add(stamp_s, checked)
+            result = self.joiner.add(stamp_s, checked, source)
         if result.refused:
             counter, message = {
                 "zero_stamp": ("zero_stamps", "message with a zero stamp"),
@@ -222,8 +224,11 @@ class JointSupervisor:
             r, e, level, fault = self._latest.get(c, (math.nan, math.nan, Level.WARMUP, False))
             stale = self.stale(c, now_s)
             warming = level == Level.WARMUP or math.isnan(st.warmup_end_s)
-            rate_off = not math.isnan(rate) and \
-                abs(rate - self.settings.sample_rate_hz) > RATE_TOLERANCE * \
+            # The clock's rate, once known, is the driver's: lost messages do not lower it.
+            clock = self.monitor.clock
+            driver_rate = clock.rate_hz if clock.locked else rate
+            rate_off = not math.isnan(driver_rate) and \
+                abs(driver_rate - self.settings.sample_rate_hz) > RATE_TOLERANCE * \
                 self.settings.sample_rate_hz
             if st.latched:
                 health, msg = Health.ERROR, (
@@ -244,7 +249,7 @@ class JointSupervisor:
             elif incomplete:
                 health, msg = Health.WARN, f"inputs out of sync: {incomplete} incomplete frames"
             elif rate_off:
-                health, msg = Health.WARN, (f"sample rate {rate:.1f} Hz, nominal "
+                health, msg = Health.WARN, (f"sample rate {driver_rate:.1f} Hz, nominal "
                                             f"{self.settings.sample_rate_hz:g} Hz")
             else:
                 health, msg = Health.OK, "ok"
@@ -261,6 +266,7 @@ class JointSupervisor:
                 ("warming_up", "true" if warming else "false"),
                 ("warmup [s]", f"{ch.warmup_s:.3f}"),
                 ("sample_rate [Hz]", _fmt(rate)),
+                ("clock_rate [Hz]", _fmt(clock.rate_hz) if clock.locked else "nan"),
             ]
             values += [("count.bridged_samples", str(ch.bridged_samples)),
                        ("count.gap_restarts", str(ch.gap_restarts))]

@@ -8,6 +8,16 @@ as it holds every signal the joint needs, together with any older frame still wa
 never complete: its missing signals are reported as such). The number of waiting frames is
 bounded, so memory stays flat whatever inputs go missing.
 
+Topics stamped by different clocks drift apart (a torque-sensor board that stamps with its own
+clock, 50 ppm off: half a millisecond in 10 s). The joiner therefore tracks, for each source
+(topic), how far its stamps are from the frames of the *reference* source, the first one heard
+from, and matches the source's stamps after taking that offset off. The offset starts at 0 (a
+source's first stamps must be within the tolerance of the reference's) and follows with the
+average of the matches, then an exponential average over :data:`OFFSET_MEMORY` matches, which
+follows a drift of 200 ppm (2e-4 s per second) at 500 Hz with a lag of 8 µs: far inside the
+tolerance, which must stay below the closest two cycles' stamps come (a tenth of a period for
+jitter of +-45 %). Frames carry the reference's stamps.
+
 Readings that cannot be placed are refused with a reason, never silently:
 
 - ``zero_stamp``: a stamp of 0 (a driver that does not stamp its messages);
@@ -20,7 +30,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["Frame", "JoinResult", "StampJoiner"]
+__all__ = ["Frame", "JoinResult", "OFFSET_MEMORY", "StampJoiner"]
+
+OFFSET_MEMORY = 20
+"""Matches over which a source's stamp offset is averaged."""
 
 
 @dataclass
@@ -29,6 +42,7 @@ class Frame:
 
     stamp_s: float
     values: dict = field(default_factory=dict)
+    source: object = None  # the source whose reading opened the frame
 
 
 @dataclass
@@ -65,6 +79,8 @@ class StampJoiner:
         self.restart_jump_s = float(restart_jump_s)
         self._pending: list[Frame] = []  # sorted by stamp
         self.last_stamp_s: float | None = None
+        self._offsets: dict = {}  # source -> (offset [s], matches)
+        self._reference = None
 
     @property
     def pending(self) -> int:
@@ -72,11 +88,17 @@ class StampJoiner:
         return len(self._pending)
 
     def restart(self) -> None:
-        """Forget waiting frames and the last stamp."""
+        """Forget waiting frames, the last stamp and the sources' offsets."""
         self._pending.clear()
         self.last_stamp_s = None
+        self._offsets.clear()
+        self._reference = None
 
-    def add(self, stamp_s: float, readings: dict) -> JoinResult:
+    def offset_s(self, source) -> float:
+        """Return how far ``source``'s stamps are tracked from the reference's [s]."""
+        return self._offsets.get(source, (0.0, 0))[0]
+
+    def add(self, stamp_s: float, readings: dict, source=None) -> JoinResult:
         """
         Add the readings of one message for this joint.
 
@@ -86,6 +108,8 @@ class StampJoiner:
             Header stamp [s].
         readings : dict
             Signal name -> value.
+        source : hashable, optional
+            Where the readings come from (the topic), for the offset between sources' clocks.
 
         Returns
         -------
@@ -95,6 +119,9 @@ class StampJoiner:
         """
         if stamp_s <= 0.0:
             return JoinResult(refused="zero_stamp")
+        if self._reference is None:
+            self._reference = source
+        stamp_s -= self.offset_s(source)
         tol = self.tolerance_s
         last = self.last_stamp_s
         if last is not None and stamp_s <= last + tol:
@@ -104,8 +131,14 @@ class StampJoiner:
             return JoinResult(refused="repeated_stamp" if stamp_s >= last - tol else "late")
         frame = self._find(stamp_s)
         if frame is None:
-            frame = Frame(stamp_s)
+            frame = Frame(stamp_s, source=source)
             self._insert(frame)
+        elif source != self._reference and frame.source == self._reference:
+            self._track(source, stamp_s - frame.stamp_s)
+        elif source == self._reference and frame.source != self._reference:
+            # The reference's stamp is the frame's; the source that opened it learns from it.
+            self._track(frame.source, frame.stamp_s - stamp_s)
+            frame.stamp_s, frame.source = stamp_s, source
         repeated = tuple(k for k in readings if k in frame.values)
         for k, v in readings.items():
             frame.values.setdefault(k, v)
@@ -120,6 +153,12 @@ class StampJoiner:
             result.frames.append(oldest)
             self.last_stamp_s = oldest.stamp_s
         return result
+
+    def _track(self, source, error_s: float) -> None:
+        """Move ``source``'s offset towards a match ``error_s`` [s] away from the reference."""
+        offset, matches = self._offsets.get(source, (0.0, 0))
+        matches += 1
+        self._offsets[source] = (offset + error_s / min(matches, OFFSET_MEMORY), matches)
 
     def _find(self, stamp_s: float) -> Frame | None:
         # Newest first: readings nearly always belong to one of the latest frames.

@@ -20,6 +20,7 @@ from ..core.validation import (ParameterError, flatten, refuse_unknown, require_
 from .faults import FaultInjector, FaultSpec
 from .plant import PlantParams, SeaPlant, SeaPlantBatch, Trajectory, substeps
 from .sensors import SensorBank, sensor_parameters
+from .timing import TimingParams
 
 __all__ = ["BatchSimulation", "Instruments", "JointSimConfig", "JointSimulation", "SimChunk",
            "Simulation", "SimulationConfig", "simulator_parameters"]
@@ -74,7 +75,8 @@ class SimulationConfig:
     """
     Node-wide simulator settings and the joints in order.
 
-    ``stamp_origin_s`` and ``wait_for_subscribers`` are used by the ROS node only.
+    ``stamp_origin_s``, ``wait_for_subscribers`` and ``timing`` (:mod:`.timing`) are used by
+    the ROS node only.
     """
 
     joints: tuple
@@ -93,6 +95,7 @@ class SimulationConfig:
     wait_for_subscribers: int = parameter(0, kind="int", low=0, read_only=True,
                                           description="(node) hold the simulation until every "
                                                       "topic has this many subscribers")
+    timing: TimingParams = field(default_factory=TimingParams)
 
     @classmethod
     def from_mapping(cls, mapping: Mapping) -> "SimulationConfig":
@@ -107,8 +110,10 @@ class SimulationConfig:
         """
         flat = flatten(mapping)
         names = require_joint_names(flat.get("joints"))
-        refuse_unknown(flat, {"joints", *keys_of(cls)}, names, "simulator")
+        refuse_unknown(flat, {"joints", *keys_of(cls), *keys_of(TimingParams)}, names,
+                       "simulator")
         values = build(cls, flat)
+        values["timing"] = TimingParams(**build(TimingParams, flat))
         # one a multiple of the other; the values as given, for the message
         substeps(*(flat.get(k, values[k]) for k in ("rate_hz", "internal_rate_hz")))
         return cls(joints=tuple(JointSimConfig.from_mapping(n, split_prefix(flat, n))
@@ -126,6 +131,7 @@ def simulator_parameters(joints) -> dict:
     """
     table = {"joints": JOINTS_PARAM}
     table.update((p.key, p) for p in params_of(SimulationConfig))
+    table.update((p.key, p) for p in params_of(TimingParams))
     groups = (("plant", params_of(PlantParams)), ("trajectory", params_of(Trajectory)),
               ("", tuple(sensor_parameters().values())), ("fault", params_of(FaultSpec)))
     for j in joints:

@@ -13,6 +13,7 @@ from sea_diagnostics.io.formats import read_recording
 from sea_diagnostics.io.recording import RecordingError
 
 from conftest import CONFIG
+from rounding import assert_close
 
 PARAMS = str(CONFIG / "paper_monitor.yaml")
 
@@ -50,7 +51,7 @@ def test_analyze_gives_the_streaming_answers(files, monitor_config):
     t, outs = outputs["sea_joint"]
     for r in reports:
         e = np.array([s[r.constraint][1] for s in steps])
-        np.testing.assert_allclose(e, outs[r.constraint].e, rtol=1e-9, equal_nan=True)
+        assert_close(e, outs[r.constraint].e)
         streamed = jm.channels[r.constraint].state.detection_s
         assert (math.isnan(streamed) and not r.fault) or streamed == r.detection_s
 

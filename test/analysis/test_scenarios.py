@@ -18,6 +18,7 @@ from sea_diagnostics.core.params import CONSTRAINTS
 from sea_diagnostics.sim.plant import Trajectory
 from sea_diagnostics.analysis.scenarios import Scenario, run_scenario
 from sea_diagnostics.sim.simulation import Simulation
+from rounding import assert_close
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +115,7 @@ def test_chunked_scenario_run_equals_one_pass(scenarios, simulator_config, monit
                      chunk_size=37)
     ref = results["tau_sea_stuck"]
     for c in CONSTRAINTS:
-        np.testing.assert_allclose(r.outputs[c].e, ref.outputs[c].e, rtol=1e-9, atol=1e-12)
+        assert_close(r.outputs[c].e, ref.outputs[c].e)
         np.testing.assert_array_equal(r.outputs[c].fault, ref.outputs[c].fault)
         assert r.summary[c].detection_s == ref.summary[c].detection_s or (
             math.isnan(r.summary[c].detection_s) and math.isnan(ref.summary[c].detection_s))

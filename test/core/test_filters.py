@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from sea_diagnostics.core.filters import (SosFilter, butter_lowpass_sos, differentiator_sos,
-                                          first_order_lowpass_sos, settling_time_s, tustin_sos)
+from sea_diagnostics.core.filters import (RateTrackingFilter, SosFilter, butter_lowpass_sos,
+                                          differentiator_sos, first_order_lowpass_sos,
+                                          settling_time_s, tustin_sos)
 
 FS = 1000.0
 
@@ -94,3 +95,53 @@ def test_settling_time_refuses_unstable_filter():
     with pytest.raises(ValueError, match=r"filter is not stable: pole radius 1\.5"):
         settling_time_s(np.array([[1.0, 0.0, 0.0, 1.0, -1.5, 0.0]]), FS)
     assert settling_time_s(np.array([[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]]), FS) == 0.0
+
+
+# -- RateTrackingFilter ---------------------------------------------------------------------
+
+def _resonance():
+    # The joint's spring and inertia: K / (J s^2 + B s + K), 28.8 Hz, damping ratio 0.016.
+    return [5729.58], [0.175375, 1.0205, 5729.58]
+
+
+def test_rate_tracking_filter_at_a_constant_rate_is_the_tustin_filter_at_that_rate():
+    num, den = _resonance()
+    x = np.random.default_rng(3).standard_normal(3000)
+    for scale in (1.0, 0.98, 1.02):
+        y = RateTrackingFilter(num, den, 1000.0).process(x, scale)
+        ref = SosFilter(tustin_sos(num, den, 1000.0 * scale))(x)
+        np.testing.assert_allclose(y, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+
+
+def test_rate_tracking_filter_chunks_and_steps_give_one_pass():
+    num, den = _resonance()
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal(4000)
+    scale = 1.0 + 0.01 * np.sin(np.arange(4000) / 300.0)  # many re-discretisations
+    one = RateTrackingFilter(num, den, 1000.0).process(x, scale)
+    f = RateTrackingFilter(num, den, 1000.0)
+    parts = [f.process(x[:5], scale[:5]), np.array([f.step(float(x[5]), float(scale[5]))]),
+             f.process(x[6:2500], scale[6:2500]), f.process(x[2500:], scale[2500:])]
+    np.testing.assert_allclose(np.concatenate(parts), one, rtol=1e-9, atol=1e-12)
+    g = RateTrackingFilter(num, den, 1000.0)
+    stepped = [g.step(float(v), float(s)) for v, s in zip(x, scale)]
+    np.testing.assert_allclose(stepped, one, rtol=1e-9, atol=1e-12)
+
+
+def test_a_rate_change_keeps_the_state_so_the_output_does_not_step():
+    # A constant input held for 1 s, then the rate estimate moves by 1 %: the continuous state
+    # carries over and the output stays at the input. A direct-form filter re-designed with its
+    # old state would ring (here by several percent of the input).
+    num, den = _resonance()
+    f = RateTrackingFilter(num, den, 1000.0)
+    y = f.process(np.full(2000, 3.0), np.r_[np.ones(1000), np.full(1000, 1.01)])
+    np.testing.assert_allclose(y, 3.0, rtol=1e-9)
+    assert f.rate_scale == 1.01
+
+
+def test_rate_tracking_filter_starts_in_steady_state_and_restarts():
+    num, den = _resonance()
+    f = RateTrackingFilter(num, den, 1000.0)
+    np.testing.assert_allclose(f.process(np.full(10, 2.5), 1.0), 2.5, rtol=1e-12)
+    f.restart()
+    assert f.step(-1.0) == pytest.approx(-1.0, rel=1e-12)

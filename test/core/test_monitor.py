@@ -8,6 +8,7 @@ from sea_diagnostics.core.detector import Level
 from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.core.monitor import ChannelOutput, JointMonitor
 from sea_diagnostics.sim.simulation import Simulation
+from rounding import assert_close as close
 
 
 @pytest.fixture(scope="module")
@@ -60,8 +61,8 @@ def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recor
     for other in (single, chunked):
         for c in whole:
             a, b = whole[c], other[c]
-            np.testing.assert_allclose(b.r, a.r, rtol=1e-9, atol=1e-9 * np.nanmax(abs(a.r)))
-            np.testing.assert_allclose(b.e, a.e, rtol=1e-9, atol=1e-9 * np.nanmax(abs(a.e)))
+            close(b.r, a.r)
+            close(b.e, a.e)
             np.testing.assert_array_equal(b.level, a.level)
             np.testing.assert_array_equal(b.fault, a.fault)
             np.testing.assert_array_equal(b.invalid, a.invalid)
@@ -136,8 +137,8 @@ def test_scalar_step_equals_batch(monitor_config, recording, mode, latch):
              for i, t in enumerate(recording.t)]
     for c, ref in whole.items():
         r, e, level, fault = (np.array(col) for col in zip(*(s[c] for s in steps)))
-        np.testing.assert_allclose(r, ref.r, rtol=1e-9, atol=1e-9 * np.nanmax(abs(ref.r)))
-        np.testing.assert_allclose(e, ref.e, rtol=1e-9, atol=1e-9 * np.nanmax(abs(ref.e)))
+        close(r, ref.r)
+        close(e, ref.e)
         np.testing.assert_array_equal(level, ref.level)
         np.testing.assert_array_equal(fault, ref.fault)
         assert jm.channels[c].state.detection_s == pytest.approx(
@@ -220,7 +221,7 @@ def test_dropped_samples_are_bridged_and_raise_nothing(monitor_config, simulator
              for i, tk in enumerate(t)]
     for c in full:
         e = np.array([s[c][1] for s in steps])
-        np.testing.assert_allclose(e, gappy[c].e, rtol=1e-9, atol=1e-12)
+        close(e, gappy[c].e)
 
 
 def test_a_long_gap_restarts_the_filters_with_a_warmup(monitor_config, simulator_config):
@@ -236,20 +237,32 @@ def test_a_long_gap_restarts_the_filters_with_a_warmup(monitor_config, simulator
         assert not out[c].fault.any()
 
 
-def test_stamp_jitter_under_a_quarter_period_is_not_a_gap(monitor_config, simulator_config):
-    # Gaps are found from consecutive stamps 1.5 periods or more apart, so jitter of each stamp
-    # under a quarter period can never look like one (README: Bad input).
-    rec = Simulation(simulator_config).joints["sea_joint"].advance(6000)
+@pytest.mark.parametrize("rate_hz", [980.0, 1020.0])
+def test_jitter_of_45_percent_off_a_driver_2_percent_off_rate_raises_nothing(
+        monitor_config, simulator_config, rate_hz):
+    # A "1 kHz" driver at 980 or 1020 Hz whose stamps jitter by +-45 % of a period, with 0.5 %
+    # of its samples lost and a burst of 20: the clock finds exactly the lost samples, and the
+    # derivatives, scaled to the real rate, leave the residuals where they are without jitter at
+    # the nominal rate (before this, +-30 % latched electrical_motor within a second).
+    sim = dataclasses.replace(simulator_config, rate_hz=rate_hz, internal_rate_hz=5 * rate_hz)
+    rec = Simulation(sim).joints["sea_joint"].advance(8000)
     rng = np.random.default_rng(9)
-    jittered = rec.t + rng.uniform(-0.24e-3, 0.24e-3, rec.t.size)  # +-0.24 ms at 1 kHz
-    t, measured, _ = drop(dataclasses.replace(rec, t=jittered), np.arange(2000, 2003))
+    jittered = rec.t + rng.uniform(-0.45, 0.45, rec.t.size) / rate_hz
+    idx = np.unique(np.concatenate([rng.choice(np.arange(2000, 7900), 30, replace=False),
+                                    np.arange(5000, 5020)]))
+    t, measured, keep = drop(dataclasses.replace(rec, t=jittered), idx)
     jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
     out = jm.process(t, measured)
+    # What a monitor told the true rate makes of the same samples with their true stamps.
+    exact = dataclasses.replace(monitor_config.settings, sample_rate_hz=rate_hz)
+    reference = JointMonitor(monitor_config.joints[0], exact).process(rec.t[keep], measured)
     js = JointMonitor(monitor_config.joints[0], monitor_config.settings)
     steps = [js.step(float(tk), {k: float(v[i]) for k, v in measured.items()})
              for i, tk in enumerate(t)]
     for c, ch in jm.channels.items():
         assert not out[c].fault.any(), c
-        assert ch.bridged_samples == 3 and ch.gap_restarts == 0  # only the real gap
-        e = np.array([s[c][1] for s in steps])
-        np.testing.assert_allclose(e, out[c].e, rtol=1e-9, atol=1e-12)
+        assert ch.bridged_samples == idx.size and ch.gap_restarts == 0  # only the lost ones
+        warm = t >= 3.0  # past every warm-up and the clock's acquisition
+        diff = np.abs(out[c].e[warm] - reference[c].e[warm])
+        assert diff.max() < 0.01 * ch.threshold, c
+        close(np.array([s[c][1] for s in steps]), out[c].e)

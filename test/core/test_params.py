@@ -152,11 +152,13 @@ def test_bad_setting_is_refused(key, value, match):
 
 
 def test_default_settings_are_the_contract():
+    # The contract of docs/design.md; sync_tolerance_s departs from the brief's 0.0005 s there
+    # (Departures from the first brief).
     s = MonitorSettings.from_mapping({})
     assert (s.sample_rate_hz, s.filter_cutoff_hz, s.filter_mode, s.warn_fraction,
             s.latch_faults, s.stale_timeout_s, s.stale_is_fault, s.sync_tolerance_s,
             s.diagnostic_period_s) == (1000.0, 5.0, "abs_then_filter", 0.8, True, 0.5, True,
-                                       0.0005, 0.5)
+                                       5e-5, 0.5)
 
 
 @pytest.mark.parametrize("joints, match", [

@@ -12,6 +12,7 @@ from sea_diagnostics.io.formats import read_recording
 from sea_diagnostics.io.mcap_files import read_mcap, write_mcap
 from sea_diagnostics.io.recording import JointRecord, Recording, RecordingError
 from sea_diagnostics.sim.simulation import Simulation
+from rounding import assert_close
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +44,9 @@ def test_mcap_and_csv_give_the_monitor_the_same_answers(tmp_path, recording, mon
         outs.append(JointMonitor(monitor_config.joints[0], monitor_config.settings)
                     .process(j.t, j.signals))
     for c in outs[0]:
-        np.testing.assert_allclose(outs[0][c].e, outs[1][c].e, rtol=1e-12, equal_nan=True)
+        # The two formats round stamps differently (ns, decimal text), and the clock's period
+        # estimate, which scales the derivatives, follows the stamps to that rounding.
+        assert_close(outs[0][c].e, outs[1][c].e)
         np.testing.assert_array_equal(outs[0][c].fault, outs[1][c].fault)
 
 

@@ -12,6 +12,7 @@ from sensor_msgs.msg import JointState
 
 from nodeutil import MONITOR_YAML, Feeder, Listener, kv, status_name
 from rosutil import ros_context, spin_until
+from rounding import assert_close
 from sea_diagnostics.analysis.analyze import analyze
 from sea_diagnostics.app.cli import main
 from sea_diagnostics.io.param_files import load_node_parameters
@@ -68,8 +69,8 @@ def test_monitor_node_and_analyze_agree_sample_by_sample(tmp_path):
     for c, out in offline.items():
         ns = np.rint(t * 1e9).astype(np.int64)
         got = np.array([online[(c, int(s))] for s in ns])
-        np.testing.assert_allclose(got[:, 0], out.r, rtol=1e-9, atol=1e-12, equal_nan=True)
-        np.testing.assert_allclose(got[:, 1], out.e, rtol=1e-9, atol=1e-12, equal_nan=True)
+        assert_close(got[:, 0], out.r)
+        assert_close(got[:, 1], out.e)
     by_name = {r.constraint: r for r in reports}
     assert by_name["torsional_spring"].fault and by_name["joint_dynamics"].fault
     assert not by_name["electrical_motor"].fault

@@ -74,3 +74,37 @@ def test_arrival_order_does_not_matter(order):
         frames += j.add(1.0, readings[k]).frames
     assert len(frames) == 1 and frames[0].values == {"theta_m": 1.0, "theta_l": 2.0,
                                                      "tau_sea": 3.0}
+
+
+def test_a_source_whose_clock_drifts_stays_joined():
+    # theta_m and theta_l come stamped by one clock, tau_sea by another that gains 200 ppm:
+    # after 20 s at 1 kHz its stamps are 4 ms (eight tolerances) ahead. The joiner follows the
+    # offset, so every frame is complete and carries the reference's stamp.
+    j = joiner(max_pending=100)
+    frames = []
+    for k in range(1, 20_001):
+        t = k * 0.001
+        frames += j.add(t, {"theta_m": 0.0, "theta_l": 0.0}, source="motor").frames
+        frames += j.add(t * (1 + 200e-6), {"tau_sea": float(k)}, source="torque").frames
+    assert len(frames) == 20_000
+    assert all(len(f.values) == 3 for f in frames)
+    assert frames[-1].stamp_s == pytest.approx(20.0)
+    assert j.offset_s("torque") == pytest.approx(20.0 * 200e-6, abs=1e-5)
+    assert j.offset_s("motor") == 0.0
+
+
+def test_the_reference_stamp_replaces_that_of_a_source_that_opened_the_frame():
+    j = joiner()
+    j.add(1.000, {"theta_m": 0.0, "theta_l": 0.0}, source="motor")  # motor is the reference
+    j.add(1.0013, {"tau_sea": 0.0}, source="torque")  # opens the next frame before motor
+    r = j.add(1.001, {"theta_m": 0.0, "theta_l": 0.0}, source="motor")
+    assert [f.stamp_s for f in r.frames] == [1.000, 1.001]
+    assert j.offset_s("torque") == pytest.approx(0.0003)
+
+
+def test_a_source_offset_beyond_the_tolerance_at_the_start_is_not_joined():
+    # The offset is learnt from matches, so it must start within the tolerance.
+    j = joiner(max_pending=2)
+    j.add(1.000, {"theta_m": 0.0, "theta_l": 0.0}, source="motor")
+    j.add(1.0008, {"tau_sea": 0.0}, source="torque")
+    assert j.pending == 2 and j.offset_s("torque") == 0.0
