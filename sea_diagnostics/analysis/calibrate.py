@@ -91,6 +91,9 @@ class CalibrationOptions:
         for name in ("false_alarms_per_hour", "max_relative_ci"):
             if not getattr(self, name) > 0.0:
                 raise ParameterError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("min_fit_s", "min_heldout_s"):
+            if not getattr(self, name) > 0.0:
+                raise ParameterError(f"{name} must be > 0 s, got {getattr(self, name)}")
         if not self.margin >= 0.0:
             raise ParameterError(f"the margin must be >= 0, got {self.margin}")
         unknown = [p for p in self.fixed if p not in UNITS]

@@ -12,7 +12,7 @@ Derivatives are not taken from the noisy signals directly. Every term of a relat
 through the same 4th-order Butterworth low-pass ``F`` (``sF`` and ``s²F`` where a derivative is
 needed; the *state-variable filter* method), which leaves a linear relation intact and
 removes the noise above the identification band. Each stretch of finite, gap-free samples is
-filtered on its own, and its first settling time is dropped.
+filtered on its own, and its first settling time is dropped unless it starts at rest.
 
 The confidence interval of each coefficient is from the Newey-West (Bartlett kernel)
 heteroscedasticity- and autocorrelation-consistent covariance, because the filtered fit
@@ -38,7 +38,7 @@ from ..core.spec import params_of
 __all__ = ["Estimate", "FRICTION", "IdentificationError", "RELATION_PARAMETERS", "RelationFit",
            "StateVariableFilter", "UNITS", "Z95", "filtered_terms", "finite_stretches",
            "fit_relation", "identify_dynamics", "identify_electrical", "identify_torsional",
-           "linear_fit"]
+           "linear_fit", "starts_at_rest"]
 
 Z95 = 1.959963984540054
 """Two-sided 95 % quantile of the standard normal distribution."""
@@ -259,22 +259,45 @@ def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
     stretches : list of dict
         Each maps signal names to arrays of one finite, gap-free stretch.
     svf : StateVariableFilter
-        The filter applied; its first ``settle_samples`` outputs of each stretch are dropped.
+        The filter applied; its first ``settle_samples`` outputs of each stretch are dropped,
+        unless the stretch starts at rest (:func:`starts_at_rest`).
     terms : dict
         Term name -> (function of a stretch giving the signal, derivative order).
 
     Returns
     -------
     dict
-        Term name -> filtered samples, shape (n,), the first ``svf.settle_samples`` of each
-        stretch left out.
+        Term name -> filtered samples, shape (n,).
 
     """
     out = {k: [] for k in terms}
     for s in stretches:
+        drop = 0 if starts_at_rest(s, svf, terms) else svf.settle_samples
         for k, (make, order) in terms.items():
-            out[k].append(svf(make(s), order)[svf.settle_samples:])
+            out[k].append(svf(make(s), order)[drop:])
     return {k: np.concatenate(v) if v else np.empty(0) for k, v in out.items()}
+
+
+def starts_at_rest(stretch: dict, svf: StateVariableFilter, terms: dict) -> bool:
+    """
+    Whether every differentiated signal of ``stretch`` is still over its first samples.
+
+    The filters start in steady state, as if each signal had been constant before the
+    stretch: exact for a joint at rest, a transient for one in motion, which the caller then
+    drops. At rest means: over the first tenth of the filter's settling time, each signal
+    that ``terms`` differentiates moves by less than 1e-3 of its range over the stretch. A
+    log that starts with the joint at rest thus keeps its first acceleration, which may be
+    shorter than the settling time.
+    """
+    probe = max(2, svf.settle_samples // 10)
+    for make, order in terms.values():
+        if order == 0:
+            continue
+        x = make(stretch)
+        span = float(np.ptp(x)) if x.size else 0.0
+        if x.size <= probe or (span > 0.0 and np.ptp(x[:probe]) > 1e-3 * span):
+            return False
+    return True
 
 
 def _summarise(y, residual) -> tuple:

@@ -108,12 +108,21 @@ def _record(args) -> int:
     return 0
 
 
+def _reader(args):
+    """Return a function that reads a recording: by its suffix, or by ``--layout``."""
+    if not args.layout:
+        from ..io.formats import read_recording
+        return read_recording
+    from ..io.layouts import load_layout, read_with_layout
+    layout = load_layout(args.layout)
+    return lambda path: read_with_layout(path, layout)
+
+
 def _analyze(args) -> int:
     from ..analysis.analyze import analyze, format_reports
-    from ..io.formats import read_recording
 
     config = load_monitor_config(args.params)
-    recording = read_recording(args.recording)
+    recording = _reader(args)(args.recording)
     reports, outputs = analyze(recording, config, source=str(args.recording))
     print(format_reports(reports))
     if args.plots:
@@ -129,7 +138,6 @@ def _analyze(args) -> int:
 def _calibrate(args) -> int:
     from ..analysis.calibrate import (CalibrationOptions, calibrate, calibrated_parameters,
                                       format_calibration)
-    from ..io.formats import read_recording
     from ..io.param_files import dump_node_parameters
 
     out = Path(args.out)
@@ -141,8 +149,10 @@ def _calibrate(args) -> int:
         identification_cutoff_hz=args.identification_cutoff_hz,
         holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
         margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed,
-        strict=args.strict, friction=args.friction)
-    recordings = [(str(p), read_recording(p)) for p in args.recordings]
+        strict=args.strict, friction=args.friction, min_fit_s=args.min_fit_s,
+        min_heldout_s=args.min_heldout_s)
+    read = _reader(args)
+    recordings = [(str(p), read(p)) for p in args.recordings]
     results = calibrate(recordings, config, options)
     table = format_calibration(results, options)
     print(table)
@@ -155,6 +165,11 @@ def _calibrate(args) -> int:
     _write_atomically(out, lambda path: path.write_text(text, encoding="utf-8"))
     print(f"wrote {out}")
     return 0
+
+
+LAYOUT_HELP = ("read the recordings as CSV logs in the column layout this YAML file describes "
+               "(docs/recordings.md; config/kinova_gen3_layout.yaml is one) instead of by "
+               "their suffix")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -211,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("recording", help=".mcap or .csv recording")
     ana.add_argument("--params", required=True, help="monitor parameter file (joints.yaml)")
     ana.add_argument("--plots", help="folder for one figure per joint")
+    ana.add_argument("--layout", help=LAYOUT_HELP)
     ana.set_defaults(func=_analyze)
 
     cal = sub.add_parser(
@@ -251,6 +267,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="identify a Coulomb friction F_c in the joint dynamics, written as "
                           "coulomb_friction (done anyway when --params gives "
                           "coulomb_friction > 0)")
+    for part, what in (("fit", "healthy data for identification"),
+                       ("heldout", "held-out data for the thresholds")):
+        cal.add_argument(f"--min-{part}-s", type=float, default=10.0,
+                         help=f"least usable {what}, per joint [s] (default 10)")
+    cal.add_argument("--layout", help=LAYOUT_HELP)
     cal.add_argument("--strict", action="store_true",
                      help="refuse, and write nothing, when a parameter is not identifiable, "
                           "instead of keeping its value from --params")

@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..core.params import monitor_parameters
+from ..core.params import READS, monitor_parameters
 from ..core.spec import REQUIRED
 from ..io.param_files import MONITOR_NODE, SIMULATOR_NODE
 from ..sim.simulation import simulator_parameters
@@ -35,11 +35,20 @@ def _value(v) -> str:
     return str(v)
 
 
+def _default(name: str, p) -> str:
+    """Return the default column: for a required joint parameter, the constraints needing it."""
+    key = name.split(".", 1)[-1]
+    users = [c for c, keys in READS.items() if key in keys]
+    if p.default is REQUIRED and users and name.startswith(JOINT + "."):
+        return "required by " + ", ".join(users)
+    return _value(p.default)
+
+
 def _table(rows) -> list:
     lines = ["| parameter | type | default | unit | allowed | read-only | description |",
              "|---|---|---|---|---|---|---|"]
     for name, p in rows:
-        cells = (f"`{name}`", _TYPES[p.kind], _value(p.default), p.unit or "-", p.allowed(),
+        cells = (f"`{name}`", _TYPES[p.kind], _default(name, p), p.unit or "-", p.allowed(),
                  "yes" if p.read_only else "no", p.description)
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return lines

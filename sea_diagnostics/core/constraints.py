@@ -73,6 +73,13 @@ class JointDynamics:
     ``w_g`` is the band-limited derivative of ``theta_l + tau_sea / K_SEA`` (the
     electrical constraint's differentiator), so the constraint still reads only
     ``theta_l``, ``tau_sea`` and ``i_m``. ``F_c = 0`` is the paper's model, computed as before.
+
+    A **rigid** joint (``transmission: rigid``: a gearbox with a torque sensor at its output,
+    no series spring) is the limit ``K_SEA -> inf``, where ``theta_l`` is the gearbox output
+    angle and eq. (8) reads ``tau_sea = K_T G_r i_m - J theta_l'' - B theta_l'``. Without the
+    spring's resonance to filter it, every term passes through one 2nd-order Butterworth
+    low-pass ``L`` at ``dynamics.cutoff_hz``: ``r2 = L (tau_sea - K_T G_r i_m) + (J s^2 + B s)
+    L theta_l``, each filter discretised at the rate the samples come at.
     """
 
     name = "joint_dynamics"
@@ -81,14 +88,22 @@ class JointDynamics:
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         fs = settings.sample_rate_hz
         j, b, k = joint.inertia, joint.damping, joint.k_sea
-        self._p = RateTrackingFilter([k], [j, b, k], fs)
+        self._rigid = joint.transmission == "rigid"
+        if self._rigid:
+            w = 2.0 * math.pi * settings.dynamics_cutoff_hz
+            den = [1.0, math.sqrt(2.0) * w, w * w]
+            self._p = RateTrackingFilter([w * w], den, fs)
+            self._acc = RateTrackingFilter([j * w * w, b * w * w, 0.0], den, fs)
+            sos = [tustin_sos([w * w], den, fs)]
+        else:
+            self._p = RateTrackingFilter([k], [j, b, k], fs)
+            sos = [tustin_sos([k], [j, b, k], fs)]
         self._k_sea = k
         self._k_i = joint.k_t * joint.gear_ratio  # output torque per ampere [N·m/A]
         # The current that balances F_c [A], and the velocity estimate it needs.
         self._friction_a = joint.coulomb_friction / self._k_i
         self._w_c = joint.coulomb_velocity_rad_s
         self._velocity = None
-        sos = [tustin_sos([k], [j, b, k], fs)]
         if self._friction_a > 0.0:
             self._velocity = SosFilter(differentiator_sos(settings.differentiator_cutoff_hz, fs))
             sos.append(self._velocity.sos)
@@ -97,6 +112,8 @@ class JointDynamics:
     def restart(self) -> None:
         """Forget the filter states; the next sample starts them in steady state."""
         self._p.restart()
+        if self._rigid:
+            self._acc.restart()
         if self._velocity is not None:
             self._velocity.restart()
 
@@ -113,6 +130,9 @@ class JointDynamics:
             w_g = rate_scale * w_g / self._w_c
             i_m = i_m - self._friction_a * (math.tanh(w_g) if isinstance(w_g, float)
                                             else np.tanh(w_g))
+        if self._rigid:
+            return (self._p(x["tau_sea"] - self._k_i * i_m, rate_scale)
+                    + self._acc(x["theta_l"], rate_scale))
         spring = self._k_sea * x["theta_l"]
         return x["tau_sea"] + spring - self._p(self._k_i * i_m + spring, rate_scale)
 

@@ -12,6 +12,7 @@ value given and what is allowed, e.g. ``joint1.k_eq must be > 0 N·m/rad, got -3
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -21,8 +22,8 @@ from .validation import (ParameterError, flatten, refuse_unknown, require_choice
                          require_joint_names, split_prefix)
 
 __all__ = ["CONSTRAINTS", "FILTER_MODES", "JOINTS_PARAM", "JointParams", "MonitorConfig",
-           "MonitorSettings", "RESIDUAL_UNITS", "VELOCITY_SOURCES", "monitor_parameters",
-           "threshold_param"]
+           "MonitorSettings", "READS", "RESIDUAL_UNITS", "TRANSMISSIONS", "VELOCITY_SOURCES",
+           "monitor_parameters", "threshold_param"]
 
 CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
 """Names of the three constraints, eqs. (12), (13), (14)."""
@@ -34,6 +35,14 @@ RESIDUAL_UNITS = MappingProxyType(
 
 FILTER_MODES = ("abs_then_filter", "filter_then_abs")
 VELOCITY_SOURCES = ("differentiate", "measured")
+TRANSMISSIONS = ("series_elastic", "rigid")
+
+READS = MappingProxyType({
+    "torsional_spring": ("gear_ratio", "k_eq"),
+    "joint_dynamics": ("gear_ratio", "k_sea", "inertia", "damping", "k_t"),
+    "electrical_motor": ("resistance", "k_e"),
+})
+"""The required model parameters each constraint reads; the others need not be given."""
 
 
 def threshold_param(constraint: str) -> Param:
@@ -61,6 +70,13 @@ class JointParams:
     velocity_source : str
         ``differentiate`` (dtheta_m from a filtered differentiator of theta_m) or ``measured``
         (dtheta_m from ``motor_states.velocity``).
+    transmission : str
+        ``series_elastic`` (the paper's joint) or ``rigid`` (a gearbox with a torque sensor at
+        its output, no series spring: ``k_sea`` is infinite, ``theta_l`` is the gearbox output
+        angle, and ``torsional_spring`` cannot be enabled).
+
+    A model parameter that no enabled constraint reads (:data:`READS`) need not be given; it
+    is NaN then (``k_sea`` of a rigid joint is inf).
 
     """
 
@@ -69,7 +85,8 @@ class JointParams:
                                   low=0.0)
     k_eq: float = parameter(description="K_eq, stiffness of spring and gear train in series, "
                                         "eq. (3)", unit="N·m/rad", low=0.0)
-    k_sea: float = parameter(description="K_SEA, stiffness of the series spring, eqs. (4)-(8)",
+    k_sea: float = parameter(description="K_SEA, stiffness of the series spring, eqs. (4)-(8); "
+                                         "not given for a rigid joint",
                              unit="N·m/rad", low=0.0)
     inertia: float = parameter(description="J, inertia of rotor and gearbox at the gearbox "
                                            "output", unit="kg·m²", low=0.0)
@@ -97,6 +114,10 @@ class JointParams:
     velocity_source: str = parameter("differentiate", kind="choice", choices=VELOCITY_SOURCES,
                                      description="dtheta_m from a differentiator of theta_m, "
                                                  "or the motor_states velocity")
+    transmission: str = parameter("series_elastic", kind="choice", choices=TRANSMISSIONS,
+                                  description="the paper's series elastic joint, or a rigid "
+                                              "gearbox with an output torque sensor (no "
+                                              "spring: k_sea infinite, torsional_spring off)")
 
     @classmethod
     def from_mapping(cls, name: str, mapping: Mapping) -> "JointParams":
@@ -125,9 +146,23 @@ class JointParams:
         if unknown:
             raise ParameterError(f"{name}.{unknown[0]} is not a joint parameter; allowed: "
                                  f"{', '.join(sorted(allowed))}")
-        values = build(cls, {k: v for k, v in flat.items() if k != "constraints"}, f"{name}.")
-        values["constraints"] = enabled = _constraints(f"{name}.constraints",
-                                                       flat.get("constraints", CONSTRAINTS))
+        enabled = _constraints(f"{name}.constraints", flat.get("constraints", CONSTRAINTS))
+        rigid = flat.get("transmission") == "rigid"
+        if rigid and "torsional_spring" in enabled:
+            raise ParameterError(f"{name}.constraints must not hold torsional_spring for "
+                                 f"transmission rigid: a rigid joint has no series spring; "
+                                 f"got {list(flat.get('constraints', CONSTRAINTS))!r}")
+        read = {k for c in enabled for k in READS[c]}
+        unused = {k: math.nan for ks in READS.values() for k in ks if k not in read}
+        if rigid:
+            if "k_sea" in flat:
+                raise ParameterError(f"{name}.k_sea must not be given for transmission rigid: "
+                                     f"a rigid joint has no series spring; got "
+                                     f"{flat['k_sea']!r}")
+            unused["k_sea"] = math.inf
+        values = build(cls, {k: v for k, v in flat.items() if k != "constraints"}, f"{name}.",
+                       unused)
+        values["constraints"] = enabled
         thresholds = {}
         for c in enabled:
             p = threshold_param(c)
@@ -176,6 +211,11 @@ class MonitorSettings:
         100.0, key="differentiator.cutoff_hz", unit="Hz", low=0.0, high_of=_nyquist,
         high_text="sample_rate_hz / 2",
         description="band limit of the differentiator in the electrical constraint")
+    dynamics_cutoff_hz: float = parameter(
+        20.0, key="dynamics.cutoff_hz", unit="Hz", low=0.0, high_of=_nyquist,
+        high_text="sample_rate_hz / 2",
+        description="cutoff of the 2nd-order Butterworth low-pass that every term of a rigid "
+                    "joint's dynamics passes through (its acceleration is taken through it)")
     warn_fraction: float = parameter(0.8, low=0.0, high=1.0,
                                      description="WARN above this fraction of the threshold")
     latch_faults: bool = parameter(True, kind="bool",

@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Callable, Mapping
+from types import MappingProxyType
 
 from .validation import (ParameterError, describe_range, flatten, require_bool,
                          require_choice, require_float, require_int)
@@ -221,18 +222,22 @@ def keys_of(cls) -> tuple:
     return tuple(p.key for p in params_of(cls))
 
 
-def build(cls, flat: Mapping, prefix: str = "") -> dict:
+def build(cls, flat: Mapping, prefix: str = "", unused: Mapping = MappingProxyType({})) -> dict:
     """
     Validate the parameters of ``cls`` in ``flat`` (dotted keys): attribute -> value.
 
     Absent keys take their defaults; a :data:`REQUIRED` one that is absent, and any value
     out of its range, raise :class:`ParameterError` named ``prefix + key``. Keys of ``flat``
     that are not parameters of ``cls`` are ignored: the caller decides what else is allowed.
+    ``unused`` maps the keys of required parameters that nothing will read (a constraint that
+    is off) to the value they take when absent; given, they are still checked.
     """
     values = {}
     for p in params_of(cls):
         if p.key in flat:
             values[p.attribute] = p.check(flat[p.key], prefix + p.key, values)
+        elif p.required and p.key in unused:
+            values[p.attribute] = unused[p.key]
         elif p.required:
             raise ParameterError(p.missing_message(prefix + p.key))
         else:

@@ -29,4 +29,5 @@ def test_every_parameter_of_both_nodes_has_a_row():
     assert set(monitor_parameters(["<joint>"])) <= rows
     assert set(simulator_parameters(["<joint>"])) <= rows
     # units and bounds come through: K_eq > 0 N·m/rad, required
-    assert "| `<joint>.k_eq` | double | required | N·m/rad | > 0 N·m/rad | no |" in text
+    assert ("| `<joint>.k_eq` | double | required by torsional_spring | N·m/rad | > 0 N·m/rad "
+            "| no |") in text

@@ -140,3 +140,32 @@ def test_reset_restarts_generators_in_steady_state(joint):
         held = {k: np.full(100, v[-1]) for k, v in x.items()}
         r = g.residual(held)
         assert np.ptp(r) < 1e-9  # constant input from a fresh steady state: constant output
+
+
+# -- rigid joints ---------------------------------------------------------------------------
+
+def rigid_joint(joint, **kw):
+    return dataclasses.replace(joint, transmission="rigid", k_sea=math.inf, k_eq=math.nan,
+                               constraints=("joint_dynamics",), **kw)
+
+
+def rigid_signals(joint, w=2 * math.pi * 0.5):
+    """Return a rigid joint's signals on eq. (8) with K_SEA -> inf (tau = K_i i - J a - B v)."""
+    theta = 0.3 + 0.8 * np.sin(w * T)
+    i_m = 1.0 + 0.5 * np.sin(3 * w * T + 0.2)
+    tau = (joint.k_t * joint.gear_ratio * i_m + joint.inertia * w * w * 0.8 * np.sin(w * T)
+           - joint.damping * 0.8 * w * np.cos(w * T))
+    return {"theta_l": theta, "tau_sea": tau, "i_m": i_m}
+
+
+def test_a_rigid_joint_residual_vanishes_on_its_dynamics_and_sees_a_torque_bias(joint):
+    rigid = rigid_joint(joint)
+    x = rigid_signals(rigid)
+    settings = MonitorSettings()
+    warm = T > 1.0  # past the 20 Hz low-pass's settling
+    r = JointDynamics(rigid, settings).residual(x)
+    # The terms reach K_T G_r i_m = 11 N·m; the residual is their discretisation error.
+    assert np.abs(r[warm]).max() < 1e-3
+    # The low-pass has unit gain at DC: a 0.5 N·m torque bias reads as r2 = 0.5 N·m.
+    biased = JointDynamics(rigid, settings).residual(dict(x, tau_sea=x["tau_sea"] + 0.5))
+    np.testing.assert_allclose(biased[warm], 0.5, atol=1e-3)

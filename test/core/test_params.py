@@ -187,3 +187,24 @@ def test_unknown_node_parameter_is_refused(monitor_params):
     params = dict(monitor_params, use_sim_time=False)
     params["qos_overrides./diagnostics.publisher.depth"] = 10
     MonitorConfig.from_mapping(params)
+
+
+def test_rigid_joint_parameters(monitor_params):
+    section = {k: v for k, v in joint_section(monitor_params).items()
+               if k not in ("k_eq", "k_sea", "resistance", "k_e", "inductance")}
+    section.update(transmission="rigid", constraints=["joint_dynamics"],
+                   threshold={"joint_dynamics": 3.0})
+    j = JointParams.from_mapping("arm_4", section)
+    assert j.k_sea == math.inf and math.isnan(j.k_eq) and math.isnan(j.resistance)
+    with pytest.raises(ParameterError, match=r"arm_4\.constraints must not hold "
+                                             r"torsional_spring for transmission rigid"):
+        JointParams.from_mapping("arm_4", dict(section, constraints=["torsional_spring",
+                                                                     "joint_dynamics"]))
+    with pytest.raises(ParameterError, match=r"arm_4\.k_sea must not be given for "
+                                             r"transmission rigid"):
+        JointParams.from_mapping("arm_4", dict(section, k_sea=5000.0))
+    # A series elastic joint still needs every parameter of the constraints it evaluates.
+    with pytest.raises(ParameterError, match=r"arm_4\.k_sea is missing"):
+        JointParams.from_mapping("arm_4", dict(section, transmission="series_elastic"))
+    with pytest.raises(ParameterError, match=r"arm_4\.inertia is missing"):
+        JointParams.from_mapping("arm_4", {k: v for k, v in section.items() if k != "inertia"})
