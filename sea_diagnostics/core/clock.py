@@ -127,8 +127,8 @@ class SampleClock:
         self._lock = len(self._alphas)
         self._b_low, self._b_high = 1.0 / (1.0 + MAX_RATE_OFFSET), 1.0 + MAX_RATE_OFFSET
         a, b = self._alpha, self._beta
-        # The steady filter, x = (tau, b): x_k = F x_{k-1} + G y_k, as two transfer functions.
-        self._f = np.array([[1.0 - a, 1.0 - a], [-b, 1.0 - b]])
+        # The steady filter, x = (tau, b): x_k = F x_{k-1} + G y_k with
+        # F = [[1 - a, 1 - a], [-b, 1 - b]] and G = (a, b), as two transfer functions.
         self._den = np.array([1.0, -(2.0 - a - b), 1.0 - a])
         self._num_tau = np.array([a, b - a, 0.0])
         self._num_b = np.array([b, -b, 0.0])
@@ -249,12 +249,15 @@ class SampleClock:
         the state is left after the last of them.
         """
         y = (t - self._anchor) * self.nominal_rate_hz
-        x = np.array([self._tau, self._b])
-        fx = self._f @ x
-        ffx = self._f @ fx
-        a1 = self._den[1]
-        tau = signal.lfilter(self._num_tau, self._den, y, zi=[fx[0], ffx[0] + a1 * fx[0]])[0]
-        b = signal.lfilter(self._num_b, self._den, y, zi=[fx[1], ffx[1] + a1 * fx[1]])[0]
+        # The filter is linear and follows its own prediction, the line tau + b k, exactly:
+        # filter only the stamps' departure from that line, from a zero state, and add the
+        # line back. The departure is jitter-sized, so rounding stays that of a few periods
+        # however long the run, where filtering y itself (grid times of millions of periods,
+        # through poles at 1 - alpha) would lose digits.
+        line = self._tau + self._b * np.arange(1, t.size + 1)
+        departure = y - line
+        tau = line + signal.lfilter(self._num_tau, self._den, departure)
+        b = self._b + signal.lfilter(self._num_b, self._den, departure)
         u = (y - np.concatenate([[self._tau], tau[:-1]])) / np.concatenate([[self._b], b[:-1]])
         bad = (u >= 1.5) | (b < 1.0 / (1.0 + MAX_RATE_OFFSET)) | (b > 1.0 + MAX_RATE_OFFSET)
         bad |= np.diff(t, prepend=self._last_t) <= 0.0

@@ -88,11 +88,15 @@ class StampJoiner:
         return len(self._pending)
 
     def restart(self) -> None:
-        """Forget waiting frames, the last stamp and the sources' offsets."""
+        """
+        Forget waiting frames and the last stamp.
+
+        The sources' offsets and the reference stay: they describe the clocks, which a
+        publisher's restart (or one stale message) does not change, and a source whose offset
+        has grown beyond the tolerance could not be matched again from 0.
+        """
         self._pending.clear()
         self.last_stamp_s = None
-        self._offsets.clear()
-        self._reference = None
 
     def offset_s(self, source) -> float:
         """Return how far ``source``'s stamps are tracked from the reference's [s]."""

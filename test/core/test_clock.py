@@ -68,13 +68,12 @@ def test_chunks_and_single_stamps_give_one_pass(sizes):
         i += size
     np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), one[0])
     # The steady filter runs vectorised over blocks that depend on the chunks: the period
-    # estimates agree to rounding, that of grid times of 2e4 periods through poles at
-    # 1 - alpha (1e-8 of the period moves a derivative by 1e-8).
-    np.testing.assert_allclose(np.concatenate([p[1] for p in parts]), one[1], rtol=1e-8)
+    # estimates agree to rounding.
+    np.testing.assert_allclose(np.concatenate([p[1] for p in parts]), one[1], rtol=1e-10)
     stepped = SampleClock(1000.0)
     seq = [stepped.step(float(x)) for x in t]
     np.testing.assert_array_equal([s for s, _ in seq], one[0])
-    np.testing.assert_allclose([r for _, r in seq], one[1], rtol=1e-8)
+    np.testing.assert_allclose([r for _, r in seq], one[1], rtol=1e-10)
 
 
 def test_a_stamp_not_later_than_the_last_restarts_the_clock():
@@ -134,3 +133,16 @@ def test_the_clock_locks_within_a_thousand_samples():
     assert not clock.locked
     clock.process((900 + np.arange(200)) / 1000.0)
     assert clock.locked
+
+
+def test_a_long_run_keeps_the_vectorised_filter_with_the_sequential_one():
+    # 1e6 stamps (17 min at 1 kHz): the vectorised filter works on the stamps' departure from
+    # its own prediction, so its rounding does not grow with the grid time (filtering the grid
+    # times themselves drifted to 2e-7 of the period after 4e6 samples).
+    t, true = stamps(990.0, 1_000_000, JITTER_LIMIT, seed=8, loss_probability=1e-4)
+    steps, ratio = SampleClock(1000.0).process(t)
+    np.testing.assert_array_equal(steps[1:], true)
+    stepped = SampleClock(1000.0)
+    last = [stepped.step(float(x)) for x in t][-1]
+    assert last[0] == steps[-1]
+    assert last[1] == pytest.approx(ratio[-1], rel=1e-11)

@@ -108,3 +108,25 @@ def test_a_source_offset_beyond_the_tolerance_at_the_start_is_not_joined():
     j.add(1.000, {"theta_m": 0.0, "theta_l": 0.0}, source="motor")
     j.add(1.0008, {"tau_sea": 0.0}, source="torque")
     assert j.pending == 2 and j.offset_s("torque") == 0.0
+
+
+def test_a_stale_message_restarts_the_joiner_but_keeps_the_offsets():
+    # A reading 2 s old restarts the joiner (a publisher restart, as far as it can tell), but
+    # the torque clock's offset, by then beyond the tolerance, is kept: joining goes on.
+    j = joiner(max_pending=100)
+    for k in range(1, 3001):
+        t = k * 0.001
+        j.add(t, {"theta_m": 0.0, "theta_l": 0.0}, source="motor")
+        j.add(t * (1 + 200e-6), {"tau_sea": 0.0}, source="torque")
+    offset = j.offset_s("torque")
+    assert offset > j.tolerance_s
+    assert j.add(1.0, {"theta_m": 0.0, "theta_l": 0.0}, source="motor").refused == \
+        "stamp_backwards"
+    assert j.offset_s("torque") == offset
+    frames = []
+    for k in range(1, 101):
+        t = 1.0 + k * 0.001
+        frames += j.add(t, {"theta_m": 0.0, "theta_l": 0.0}, source="motor").frames
+        frames += j.add(t * (1 + 200e-6) + offset - 1.0 * 200e-6, {"tau_sea": 0.0},
+                        source="torque").frames
+    assert len(frames) == 100 and all(len(f.values) == 3 for f in frames)
