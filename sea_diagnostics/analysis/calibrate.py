@@ -24,7 +24,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..core.clock import estimate_rate_hz
+from ..core.clock import place_on_grid
 from ..core.detector import Level
 from ..core.filters import differentiator_sos
 from ..core.monitor import JointMonitor
@@ -134,12 +134,12 @@ def _split(record, fraction: float) -> tuple:
     return (record.t[:cut], head), (record.t[cut:], tail)
 
 
-def _stretches(parts, inputs, fs: float, min_samples: int) -> list:
+def _stretches(parts, grids, inputs, min_samples: int) -> list:
     out = []
-    for t, signals in parts:
+    for (_, signals), (steps, _) in zip(parts, grids):
         x = np.stack([signals[k] for k in inputs])
-        out += [{k: signals[k][s] for k in inputs} for s in finite_stretches(t, x, fs,
-                                                                             min_samples)]
+        out += [{k: signals[k][s] for k in inputs}
+                for s in finite_stretches(steps, x, min_samples)]
     return out
 
 
@@ -215,7 +215,8 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
     driver off its nominal rate gives the derivatives per real second, as the monitor takes
     them (``docs/method.md``, Timing).
     """
-    fs = float(np.median([estimate_rate_hz(t, settings.sample_rate_hz) for t, _ in fit_parts]))
+    grids = [place_on_grid(t, settings.sample_rate_hz) for t, _ in fit_parts]  # once per part
+    fs = float(np.median([rate for _, rate in grids]))
     channels = JointMonitor(joint, settings).channels  # for the signals each constraint reads
     svf = StateVariableFilter(options.identification_cutoff_hz, fs)
     min_samples = svf.settle_samples + int(fs)  # at least 1 s left after settling
@@ -223,7 +224,7 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
     for c in CONSTRAINTS:
         if c not in joint.constraints:
             continue
-        stretches = _stretches(fit_parts, channels[c].inputs, fs, min_samples)
+        stretches = _stretches(fit_parts, grids, channels[c].inputs, min_samples)
         usable_s = sum(next(iter(s.values())).size - svf.settle_samples for s in stretches) / fs
         if usable_s < options.min_fit_s:
             raise IdentificationError(

@@ -31,7 +31,6 @@ import numpy as np
 from scipy import signal
 
 from ..core.filters import SosFilter, settling_time_s, tustin_sos
-from ..core.clock import SampleClock
 from ..core.params import JointParams
 from ..core.spec import params_of
 
@@ -151,26 +150,24 @@ class StateVariableFilter:
         return SosFilter(self._sos[derivative]).process(x)
 
 
-def finite_stretches(t: np.ndarray, x: np.ndarray, fs: float, min_samples: int) -> list:
+def finite_stretches(steps: np.ndarray, x: np.ndarray, min_samples: int) -> list:
     """
     Slices of stretches with every row of ``x`` finite and no missing sample.
 
     Parameters
     ----------
-    t : ndarray, shape (n,)
-        Stamps [s].
+    steps : ndarray of int, shape (n,)
+        The stamps' steps on their grid (:func:`~sea_diagnostics.core.clock.place_on_grid`,
+        as the monitor finds them): a step other than 1 (missing samples, or a stamp not
+        later than the one before) breaks a stretch.
     x : ndarray, shape (k, n)
         Signals needed.
-    fs : float
-        Nominal sample rate [Hz]; missing samples (found by
-        :class:`~sea_diagnostics.core.clock.SampleClock`, as the monitor finds them), a
-        repeated stamp or one going backwards break a stretch.
     min_samples : int
         Shorter stretches are left out.
 
     """
     ok = np.isfinite(x).all(axis=0)
-    gap = SampleClock(fs).process(t)[0][1:] != 1  # between sample k and k + 1; or backwards
+    gap = steps[1:] != 1  # between sample k and k + 1
     first = ok & np.concatenate([[True], ~ok[:-1] | gap])
     last = ok & np.concatenate([~ok[1:] | gap, [True]])
     return [slice(int(a), int(b)) for a, b in zip(np.flatnonzero(first),

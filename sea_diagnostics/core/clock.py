@@ -30,7 +30,8 @@ import math
 import numpy as np
 from scipy import linalg, signal
 
-__all__ = ["JITTER_LIMIT", "MAX_RATE_OFFSET", "SampleClock", "estimate_rate_hz"]
+__all__ = ["JITTER_LIMIT", "MAX_RATE_OFFSET", "SampleClock", "estimate_rate_hz",
+           "place_on_grid"]
 
 JITTER_LIMIT = 0.45
 """Largest stamp jitter the clock is built for, as a fraction of the period (either way)."""
@@ -270,13 +271,24 @@ class SampleClock:
         return k
 
 
-def estimate_rate_hz(t, nominal_rate_hz: float) -> float:
+def place_on_grid(t, nominal_rate_hz: float) -> tuple[np.ndarray, float]:
     """
-    Return the sample rate [Hz] that stamps ``t`` (shape (n,), [s]) were taken at.
+    Place stamps ``t`` (shape (n,), [s]) on their grid with a fresh clock.
 
-    The clock's estimate after the last stamp, or ``nominal_rate_hz`` for stamps too few for
-    the clock to lock (their rate is not known better than the nominal one).
+    Returns
+    -------
+    steps : ndarray of int64, shape (n,)
+        As :meth:`SampleClock.process` gives them.
+    rate_hz : float
+        The clock's rate estimate after the last stamp, or ``nominal_rate_hz`` for stamps too
+        few for the clock to lock (their rate is not known better than the nominal one).
+
     """
     clock = SampleClock(nominal_rate_hz)
-    clock.process(t)
-    return clock.rate_hz if clock.locked else float(nominal_rate_hz)
+    steps, _ = clock.process(t)
+    return steps, clock.rate_hz if clock.locked else float(nominal_rate_hz)
+
+
+def estimate_rate_hz(t, nominal_rate_hz: float) -> float:
+    """Return the sample rate [Hz] that stamps ``t`` were taken at (see :func:`place_on_grid`)."""
+    return place_on_grid(t, nominal_rate_hz)[1]

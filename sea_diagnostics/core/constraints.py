@@ -23,7 +23,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .filters import (RateTrackingFilter, SosFilter, differentiator_sos,
-                      first_order_lowpass_sos, settling_time_s, tustin_sos)
+                      first_order_lowpass_sos, settling_time_s)
 from .params import JointParams, MonitorSettings
 
 __all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring"]
@@ -94,10 +94,10 @@ class JointDynamics:
             den = [1.0, math.sqrt(2.0) * w, w * w]
             self._p = RateTrackingFilter([w * w], den, fs)
             self._acc = RateTrackingFilter([j * w * w, b * w * w, 0.0], den, fs)
-            sos = [tustin_sos([w * w], den, fs)]
+            self._filters = [self._p, self._acc]
         else:
             self._p = RateTrackingFilter([k], [j, b, k], fs)
-            sos = [tustin_sos([k], [j, b, k], fs)]
+            self._filters = [self._p]
         self._k_sea = k
         self._k_i = joint.k_t * joint.gear_ratio  # output torque per ampere [N·m/A]
         # The current that balances F_c [A], and the velocity estimate it needs.
@@ -106,16 +106,13 @@ class JointDynamics:
         self._velocity = None
         if self._friction_a > 0.0:
             self._velocity = SosFilter(differentiator_sos(settings.differentiator_cutoff_hz, fs))
-            sos.append(self._velocity.sos)
-        self.settling_time_s = max(settling_time_s(f, fs) for f in sos)
+            self._filters.append(self._velocity)
+        self.settling_time_s = max(settling_time_s(f.sos, fs) for f in self._filters)
 
     def restart(self) -> None:
         """Forget the filter states; the next sample starts them in steady state."""
-        self._p.restart()
-        if self._rigid:
-            self._acc.restart()
-        if self._velocity is not None:
-            self._velocity.restart()
+        for f in self._filters:
+            f.restart()
 
     def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
         """

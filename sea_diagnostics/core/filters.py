@@ -290,6 +290,11 @@ class RateTrackingFilter:
                       self._cd[0].tolist(), float(self._dd[0, 0]))
         self.rate_scale = rate_scale
 
+    @property
+    def sos(self) -> np.ndarray:
+        """Return the current discretisation in second-order sections, shape (n, 6)."""
+        return signal.tf2sos(self._num, self._den)
+
     def restart(self) -> None:
         """Forget the state; the next sample starts the filter in steady state again."""
         self._s = None

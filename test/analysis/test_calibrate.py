@@ -14,6 +14,7 @@ from sea_diagnostics.core.params import CONSTRAINTS, MonitorConfig
 from sea_diagnostics.io.csv_files import write_csv
 from sea_diagnostics.io.formats import read_recording
 from sea_diagnostics.io.recording import JointRecord, Recording
+from sea_diagnostics.core.clock import place_on_grid
 
 PARAMS = str(CONFIG / "paper_monitor.yaml")
 FIX_L = ["--fix", "inductance"]  # 60 s of slow motion cannot identify L (tested below)
@@ -96,9 +97,10 @@ def test_finite_stretches_split_at_nan_and_missing_samples():
     t = np.concatenate([t[:60], t[63:]])  # 2 samples lost after index 59
     x = np.ones((2, t.size))
     x[1, 20:25] = np.nan
-    got = ident.finite_stretches(t, x, fs, min_samples=10)
+    steps, _ = place_on_grid(t, fs)
+    got = ident.finite_stretches(steps, x, min_samples=10)
     assert got == [slice(0, 20), slice(25, 60), slice(60, 97)]
-    assert ident.finite_stretches(t, x, fs, min_samples=30) == [slice(25, 60), slice(60, 97)]
+    assert ident.finite_stretches(steps, x, min_samples=30) == [slice(25, 60), slice(60, 97)]
 
 
 def test_torsional_identification_is_exact_on_noise_free_data_and_honours_fixed_values():
