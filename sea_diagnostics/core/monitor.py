@@ -74,6 +74,7 @@ class ConstraintChannel:
                                  settings.latch_faults, self.warmup_s)
         self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
         self._last_x = None  # inputs of the last sample if it was valid, else None
+        self._unseen = 0  # samples the clock counted that this channel was not given
         self.bridged_samples = 0
         self.gap_restarts = 0
 
@@ -97,6 +98,11 @@ class ConstraintChannel:
         self.evaluator.restart()
         self.detector.restart_warmup()
         self._last_x = None
+        self._unseen = 0
+
+    def skip(self, steps: int) -> None:
+        """Count ``steps`` samples this channel is not given (a frame without its inputs)."""
+        self._unseen += steps
 
     def _join(self, t: float, x: np.ndarray, missing: int, rate_scale: float) -> None:
         """
@@ -195,6 +201,8 @@ class ConstraintChannel:
         fault : bool
 
         """
+        # Samples skipped since the last call are missing to this channel's filters.
+        steps, self._unseen = steps + self._unseen, 0
         xs = [values[k] for k in self.inputs]
         valid = all(map(math.isfinite, xs))
         if valid:
@@ -288,8 +296,13 @@ class JointMonitor:
 
         """
         steps, ratio = self.clock.step(t)
-        return {c: ch.step(t, values, steps, 1.0 / ratio) for c, ch in self.channels.items()
-                if all(k in values for k in ch.inputs)}
+        out = {}
+        for c, ch in self.channels.items():
+            if all(k in values for k in ch.inputs):
+                out[c] = ch.step(t, values, steps, 1.0 / ratio)
+            else:
+                ch.skip(steps)  # the next sample it is given bridges this one
+        return out
 
     @property
     def fault(self) -> bool:

@@ -156,6 +156,24 @@ def test_step_evaluates_only_constraints_whose_inputs_are_there(monitor_config):
     assert set(out) == {"torsional_spring"}
 
 
+def test_a_frame_without_a_constraints_inputs_is_a_sample_it_bridges(monitor_config,
+                                                                      simulator_config):
+    # Frames that lack tau_sea (a topic's message lost) still move the joint's clock on; the
+    # constraints that read tau_sea bridge those samples when they next get one, as if lost;
+    # the electrical constraint, which does not read it, sees every sample.
+    rec = Simulation(simulator_config).joints["sea_joint"].advance(3000)
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    lacking = set(range(1500, 3000, 100))
+    for i, tk in enumerate(rec.t):
+        values = {k: float(v[i]) for k, v in rec.measured.items()
+                  if not (k == "tau_sea" and i in lacking)}
+        jm.step(float(tk), values)
+    ch = jm.channels
+    assert ch["torsional_spring"].bridged_samples == len(lacking)
+    assert ch["joint_dynamics"].bridged_samples == len(lacking)
+    assert ch["electrical_motor"].bridged_samples == 0
+
+
 def test_filters_restart_after_a_gap_so_its_end_raises_nothing(monitor_config, simulator_config):
     # Unlatched, so that what happens after the gap is visible: once readings are back the
     # filters restart in steady state with a new warm-up, instead of being fed a step.
