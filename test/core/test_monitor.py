@@ -156,8 +156,8 @@ def test_step_evaluates_only_constraints_whose_inputs_are_there(monitor_config):
     assert set(out) == {"torsional_spring"}
 
 
-def test_a_frame_without_a_constraints_inputs_is_a_sample_it_bridges(monitor_config,
-                                                                      simulator_config):
+def test_a_frame_without_a_constraints_inputs_is_a_sample_it_bridges(
+        monitor_config, simulator_config):
     # Frames that lack tau_sea (a topic's message lost) still move the joint's clock on; the
     # constraints that read tau_sea bridge those samples when they next get one, as if lost;
     # the electrical constraint, which does not read it, sees every sample.
