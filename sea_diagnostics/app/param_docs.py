@@ -14,6 +14,7 @@ from pathlib import Path
 from ..core.params import READS, monitor_parameters
 from ..core.spec import REQUIRED
 from ..io.param_files import MONITOR_NODE, SIMULATOR_NODE
+from ..sim.sensors import SENSOR_GROUPS
 from ..sim.simulation import simulator_parameters
 
 __all__ = ["main", "render"]
@@ -94,7 +95,7 @@ def render() -> str:
         (f"Per joint: trajectory, under `{JOINT}.trajectory.`",
          lambda k: k.startswith("trajectory.")),
         (f"Per joint: sensors, under `{JOINT}.`",
-         lambda k: k.startswith(("noise.", "quantum."))),
+         lambda k: k.split(".", 1)[0] in SENSOR_GROUPS),
         (f"Per joint: fault, under `{JOINT}.fault.`", lambda k: k.startswith("fault."))])
     return "\n".join(lines) + "\n"
 

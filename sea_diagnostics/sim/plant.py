@@ -12,6 +12,16 @@ Physics, in the package's sign convention (``tau_sea > 0`` drives the load towar
   ``tau_s = K1 (theta_m / G_r - theta_l) + K2 (theta_m / G1 - theta_l)^2``;
 - a load with inertia, viscous damping and gravity:
   ``J_l ddtheta_l = tau_s - B_l dtheta_l - m g l sin(theta_l)``;
+- optional nuisances the monitor's model leaves out, all off by default
+  (``docs/simulator.md`` gives the source of each realistic magnitude):
+
+  - winding heating: ``R = R_20 (1 + alpha dT)`` with the winding's temperature rise ``dT``
+    following ``tau_th d(dT)/dt = R_th i^2 R - dT`` (one thermal time constant);
+  - gear backlash: the spring's deflection passes through a dead zone of ``backlash_rad``;
+  - torque ripple: ``ripple_torque sin(ripple_cycles_per_rev theta_m)`` on the rotor, seen at
+    the gearbox output;
+  - a payload change: ``J_l`` and ``m g l`` step by ``payload_inertia`` and
+    ``payload_gravity_torque`` at ``payload_start_s``, unknown to the controller;
 - a cascade controller: a PD on the gearbox output angle with trajectory, gravity and
   spring-deflection feed-forward at the sample rate, and a PI current loop with back-EMF
   feed-forward, voltage and current limits, at the internal rate.
@@ -22,14 +32,15 @@ never the motion: what the monitor sees of a fault is the fault alone.
 Integration: the linear part is stepped exactly (zero-order-hold matrix exponential) at the
 internal rate ``internal_rate_hz`` (default 5 kHz, five steps per 1 kHz sample; halving
 the step to 10 kHz changes tau_sea by about 1e-3 N·m); the nonlinear
-torques (eq. (15)'s quadratic term, Coulomb friction, gravity) and the voltage are held over each
-internal step.
+torques (eq. (15)'s quadratic term, backlash, Coulomb friction, ripple, gravity), the voltage
+and the heated winding's extra drop are held over each internal step; the temperature is
+stepped exactly once per sample with the sample's copper loss held.
 """
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import expm
@@ -84,6 +95,40 @@ class PlantParams:
     position_kp: float = _p(800.0, "N·m/rad", "position controller stiffness")
     position_kd: float = _p(30.0, "N·m·s/rad", "position controller damping", low_inclusive=True)
     current_bandwidth_hz: float = _p(500.0, "Hz", "bandwidth of the PI current loop")
+    thermal_resistance_k_per_w: float = _p(
+        0.0, "K/W", "R_th, winding to ambient; 0: the winding does not heat",
+        low_inclusive=True)
+    thermal_time_constant_s: float = _p(300.0, "s", "tau_th, the winding's thermal time "
+                                                    "constant")
+    resistance_temp_coeff_per_k: float = _p(
+        0.00393, "1/K", "alpha, the resistance's rise per kelvin (copper at 20 °C)",
+        low_inclusive=True)
+    initial_temperature_rise_k: float = _p(
+        0.0, "K", "the winding's temperature above the one `resistance` is given at, at start",
+        low=-200.0, low_inclusive=True)
+    backlash_rad: float = _p(0.0, "rad", "total gear backlash at the gearbox output (dead zone "
+                                         "of the deflection)", low_inclusive=True)
+    ripple_torque: float = _p(0.0, "N·m", "amplitude of the torque ripple on the rotor, seen at "
+                                          "the gearbox output", low_inclusive=True)
+    ripple_cycles_per_rev: float = _p(6.0, "", "ripple periods per motor revolution",
+                                      low_inclusive=True)
+    payload_start_s: float = _p(30.0, "s", "when the payload change happens",
+                                low_inclusive=True)
+    payload_inertia: float = _p(0.0, "kg·m²", "added to J_l at payload_start_s (negative: a "
+                                              "payload dropped)", low=None)
+    payload_gravity_torque: float = _p(0.0, "N·m", "added to m g l at payload_start_s",
+                                       low=None)
+
+    def __post_init__(self):
+        """Refuse a payload change that leaves a load without inertia or with negative m g l."""
+        if self.load_inertia + self.payload_inertia <= 0.0:
+            raise ParameterError(
+                f"load_inertia + payload_inertia must be > 0 kg·m², got "
+                f"{self.load_inertia:g} + {self.payload_inertia:g}")
+        if self.gravity_torque + self.payload_gravity_torque < 0.0:
+            raise ParameterError(
+                f"gravity_torque + payload_gravity_torque must be >= 0 N·m, got "
+                f"{self.gravity_torque:g} + {self.payload_gravity_torque:g}")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, prefix: str = "plant.") -> "PlantParams":
@@ -100,10 +145,23 @@ class PlantParams:
         """B, viscous damping of rotor and gearbox seen at the gearbox output [N·m·s/rad]."""
         return self.rotor_damping * self.gear_ratio ** 2 + self.gear_damping
 
+    @property
+    def has_payload_change(self) -> bool:
+        """Whether the load changes at ``payload_start_s``."""
+        return bool(self.payload_inertia or self.payload_gravity_torque)
+
+    def after_payload(self) -> "PlantParams":
+        """Return the plant after the payload change (``self``'s equal when there is none)."""
+        return replace(self, load_inertia=self.load_inertia + self.payload_inertia,
+                       gravity_torque=self.gravity_torque + self.payload_gravity_torque,
+                       payload_inertia=0.0, payload_gravity_torque=0.0)
+
     def spring_torque(self, theta_m, theta_l):
-        """Eq. (15) in the package's sign convention [N·m]; arrays or floats."""
-        return (self.k1 * (theta_m / self.gear_ratio - theta_l)
-                + self.k2 * (theta_m / self.g1 - theta_l) ** 2)
+        """Eq. (15), through the backlash's dead zone, in the package's convention [N·m]."""
+        d = theta_m / self.gear_ratio - theta_l
+        half = 0.5 * self.backlash_rad
+        return self.k1 * (d - np.clip(d, -half, half)) + self.k2 * (theta_m / self.g1
+                                                                    - theta_l) ** 2
 
 
 @dataclass(frozen=True)
@@ -217,24 +275,37 @@ def _discretise(p: PlantParams, h: float) -> tuple:
     return tuple(map(float, phi[:5, :5].ravel())) + tuple(map(float, phi[:5, 5:].ravel()))
 
 
-def _coefficients(p: PlantParams, h: float) -> tuple:
-    """Everything the integration loop reads of one plant, as floats (see :func:`_integrate`)."""
+def _coefficients(p: PlantParams, h: float, substeps: int) -> tuple:
+    """
+    Everything the integration loop reads of one plant, as floats (see :func:`_integrate`).
+
+    ``h`` is the internal step [s], ``substeps`` the internal steps per sample.
+    """
     w_ci = 2.0 * math.pi * p.current_bandwidth_hz
     return _discretise(p, h) + (
         p.gear_ratio, p.k1, p.k2, p.g1, p.position_kp, p.position_kd, p.k_t * p.gear_ratio,
         p.resistance, p.k_e, p.inductance * w_ci, p.resistance * w_ci * h, p.voltage_limit,
-        p.current_limit, p.coulomb_friction, p.coulomb_velocity_rad_s, p.gravity_torque)
+        p.current_limit, p.coulomb_friction, p.coulomb_velocity_rad_s, p.gravity_torque,
+        0.5 * p.backlash_rad, p.ripple_torque, p.ripple_cycles_per_rev * p.gear_ratio,
+        p.resistance * p.resistance_temp_coeff_per_k, p.thermal_resistance_k_per_w,
+        math.exp(-h * substeps / p.thermal_time_constant_s))
 
 
 def _equilibrium(p: PlantParams, theta_l: float) -> list:
-    """State [i, theta_g, dtheta_g, theta_l, dtheta_l] at rest holding gravity."""
+    """
+    State at rest holding gravity, as :func:`_integrate` takes it.
+
+    ``[i, theta_g, dtheta_g, theta_l, dtheta_l, current-loop integrator, temperature rise]``.
+    """
     tau = p.gravity_torque * math.sin(theta_l)
-    theta_g = theta_l + tau / p.k1
+    # Outside the backlash's dead zone, on the side the load pulls to.
+    theta_g = theta_l + tau / p.k1 + math.copysign(0.5 * p.backlash_rad, tau)
     for _ in range(20):  # Newton on eq. (15); its quadratic term is tiny
         q = p.gear_ratio * theta_g / p.g1 - theta_l
-        f = p.k1 * (theta_g - theta_l) + p.k2 * q * q - tau
+        f = p.spring_torque(p.gear_ratio * theta_g, theta_l) - tau
         theta_g -= f / (p.k1 + 2.0 * p.k2 * q * p.gear_ratio / p.g1)
-    return [tau / (p.k_t * p.gear_ratio), theta_g, 0.0, theta_l, 0.0]
+    return [tau / (p.k_t * p.gear_ratio), float(theta_g), 0.0, theta_l, 0.0, 0.0,
+            p.initial_temperature_rise_k]
 
 
 def _feedforward(p: PlantParams, trajectory: Trajectory, t: np.ndarray) -> tuple:
@@ -271,13 +342,14 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
     coef : tuple
         :func:`_coefficients`.
     state : list
-        ``[i, theta_g, dtheta_g, theta_l, dtheta_l, current-loop integrator]``.
+        ``[i, theta_g, dtheta_g, theta_l, dtheta_l, current-loop integrator, temperature
+        rise]``.
     refs : tuple
         ``u_ff, theta_g_d, dtheta_d``, each indexed by sample.
     ops : tuple
         ``sin, tanh, minimum, maximum``.
-    out : ndarray, shape (6, n) or (6, n, m)
-        Filled with ``theta_m, dtheta_m, theta_l, tau_sea, i_m, v_m``.
+    out : ndarray, shape (7, n) or (7, n, m)
+        Filled with :data:`TRUE_SIGNALS`.
 
     Returns
     -------
@@ -289,49 +361,90 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
     (a00, a01, a02, a03, a04, a10, a11, a12, a13, a14, a20, a21, a22, a23, a24,
      a30, a31, a32, a33, a34, a40, a41, a42, a43, a44,
      b00, b01, b02, b10, b11, b12, b20, b21, b22, b30, b31, b32, b40, b41, b42,
-     gr, k1, k2, g1, kp, kd, kti, r, ke, kpi, kii_h, vmax, imax, fc, wc, grav) = coef
+     gr, k1, k2, g1, kp, kd, kti, r, ke, kpi, kii_h, vmax, imax, fc, wc, grav,
+     half_bl, ripple, ripple_w, dr_k, rth, decay) = coef
     sin, tanh, minimum, maximum = ops
     u_ff, theta_g_d, dtheta_d = refs
-    i, thg, wg, thl, wl, z = state
+    i, thg, wg, thl, wl, z, temp = state
     for k in range(n):
         u = u_ff[k] + kp * (theta_g_d[k] - thg) + kd * (dtheta_d[k] - wg)
         i_cmd = maximum(minimum(u / kti, imax), -imax)
-        q = gr * thg / g1 - thl
-        tau_nl = k2 * q * q
+        dr = dr_k * temp  # the hot winding's extra resistance, held over the sample
+        i0 = i
         out[0, k] = gr * thg
         out[1, k] = gr * wg
         out[2, k] = thl
-        out[3, k] = k1 * (thg - thl) + tau_nl
         out[4, k] = i
+        out[6, k] = temp
         for s in range(substeps):
-            if s:
-                q = gr * thg / g1 - thl
-                tau_nl = k2 * q * q
+            q = gr * thg / g1 - thl
+            # eq. (15)'s quadratic term, and the backlash's dead zone cancelling the linear
+            # spring inside it
+            tau_nl = k2 * q * q - k1 * maximum(minimum(thg - thl, half_bl), -half_bl)
+            if s == 0:
+                out[3, k] = k1 * (thg - thl) + tau_nl
             err = i_cmd - i
             v_pi = r * i_cmd + ke * gr * wg + kpi * err + z
             v = maximum(minimum(v_pi, vmax), -vmax)
             z = z + kii_h * err * (v == v_pi)  # integrate only when not saturated (anti-windup)
             if s == 0:
                 out[5, k] = v
-            dm = -tau_nl - fc * tanh(wg / wc)
+            dm = -tau_nl - fc * tanh(wg / wc) - ripple * sin(ripple_w * thg)
             dl = tau_nl - grav * sin(thl)
+            ve = v - dr * i  # what drives the nominal RL circuit once the winding is hot
             i, thg, wg, thl, wl = (
                 a00 * i + a01 * thg + a02 * wg + a03 * thl + a04 * wl
-                + b00 * v + b01 * dm + b02 * dl,
+                + b00 * ve + b01 * dm + b02 * dl,
                 a10 * i + a11 * thg + a12 * wg + a13 * thl + a14 * wl
-                + b10 * v + b11 * dm + b12 * dl,
+                + b10 * ve + b11 * dm + b12 * dl,
                 a20 * i + a21 * thg + a22 * wg + a23 * thl + a24 * wl
-                + b20 * v + b21 * dm + b22 * dl,
+                + b20 * ve + b21 * dm + b22 * dl,
                 a30 * i + a31 * thg + a32 * wg + a33 * thl + a34 * wl
-                + b30 * v + b31 * dm + b32 * dl,
+                + b30 * ve + b31 * dm + b32 * dl,
                 a40 * i + a41 * thg + a42 * wg + a43 * thl + a44 * wl
-                + b40 * v + b41 * dm + b42 * dl,
+                + b40 * ve + b41 * dm + b42 * dl,
             )
-    return [i, thg, wg, thl, wl, z]
+        # First-order thermal model, stepped exactly with the sample's copper loss held.
+        rise = rth * i0 * i0 * (r + dr)
+        temp = rise + (temp - rise) * decay
+    return [i, thg, wg, thl, wl, z, temp]
 
 
-TRUE_SIGNALS = ("theta_m", "dtheta_m", "theta_l", "tau_sea", "i_m", "v_m")
-"""What :meth:`SeaPlant.advance` returns besides ``t`` and ``theta_d``, in this order."""
+def _run(k0: int, n: int, substeps: int, coefs: tuple, switch, state: list, refs: tuple,
+         ops: tuple, out: np.ndarray) -> list:
+    """
+    :func:`_integrate` samples ``k0 .. k0 + n - 1``, switching to the after-payload plant.
+
+    ``coefs`` is ``(before, after)`` coefficient tuples; ``switch`` the first sample that uses
+    ``after`` (an int, or an int array of one per member when ``ops`` are numpy's).
+    """
+    switch = np.asarray(switch)
+    cuts = {0, n, *(int(c) - k0 for c in switch.ravel() if k0 < c < k0 + n)}
+    bounds = sorted(cuts)
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        after = switch <= k0 + a
+        if switch.ndim:
+            coef = tuple(np.where(after, y, x) for x, y in zip(*coefs))
+        else:
+            coef = coefs[bool(after)]
+        state = _integrate(b - a, substeps, coef, state, tuple(r[a:b] for r in refs), ops,
+                           out[:, a:b])
+    return state
+
+
+def _switch_sample(p: PlantParams, fs: float) -> int:
+    """Return the first sample [index] the payload change acts on; never, when there is none."""
+    if not p.has_payload_change:
+        return 1 << 62
+    return int(math.ceil(p.payload_start_s * fs - 1e-9))
+
+
+TRUE_SIGNALS = ("theta_m", "dtheta_m", "theta_l", "tau_sea", "i_m", "v_m",
+                "temperature_rise_k")
+"""
+What :meth:`SeaPlant.advance` returns besides ``t`` and ``theta_d``, in this order: the true
+value of every sensed signal, and the winding's temperature rise [K].
+"""
 
 
 class SeaPlant:
@@ -361,9 +474,12 @@ class SeaPlant:
         self.trajectory = trajectory
         self.substeps = substeps(sample_rate_hz, internal_rate_hz)
         self.sample_rate_hz = fs = float(sample_rate_hz)
-        self._coef = _coefficients(params, 1.0 / (fs * self.substeps))
+        h = 1.0 / (fs * self.substeps)
+        self._coefs = (_coefficients(params, h, self.substeps),
+                       _coefficients(params.after_payload(), h, self.substeps))
+        self._switch = _switch_sample(params, fs)
         self._k = 0
-        self._state = _equilibrium(params, trajectory.start) + [0.0]
+        self._state = _equilibrium(params, trajectory.start)
 
     @property
     def time_s(self) -> float:
@@ -377,15 +493,15 @@ class SeaPlant:
         Returns
         -------
         dict
-            ``t`` [s] and the true ``theta_m``, ``dtheta_m``, ``theta_l``, ``tau_sea``, ``i_m``,
-            ``v_m``, and the desired ``theta_d`` [rad]; each an array of shape (n,).
+            ``t`` [s], the desired ``theta_d`` [rad] and :data:`TRUE_SIGNALS`; each an array
+            of shape (n,).
 
         """
         t = (self._k + np.arange(n)) / self.sample_rate_hz
         theta_d, *refs = _feedforward(self.params, self.trajectory, t)
-        out = np.empty((6, n))
-        self._state = _integrate(n, self.substeps, self._coef, self._state, tuple(refs),
-                                 _SCALAR_OPS, out)
+        out = np.empty((len(TRUE_SIGNALS), n))
+        self._state = _run(self._k, n, self.substeps, self._coefs, self._switch, self._state,
+                           tuple(refs), _SCALAR_OPS, out)
         self._k += n
         result = {"t": t, "theta_d": theta_d}
         result.update(zip(TRUE_SIGNALS, out))
@@ -413,10 +529,13 @@ class SeaPlantBatch:
         self.substeps = substeps(sample_rate_hz, internal_rate_hz)
         self.sample_rate_hz = fs = float(sample_rate_hz)
         h = 1.0 / (fs * self.substeps)
-        per_member = [_coefficients(p, h) for p, _ in self.members]
-        self._coef = tuple(np.array(c) for c in zip(*per_member))
+        self._coefs = tuple(
+            tuple(np.array(c) for c in zip(*(_coefficients(q, h, self.substeps) for q in ps)))
+            for ps in ([p for p, _ in self.members],
+                       [p.after_payload() for p, _ in self.members]))
+        self._switch = np.array([_switch_sample(p, fs) for p, _ in self.members], dtype=np.int64)
         self._k = 0
-        start = [_equilibrium(p, tr.start) + [0.0] for p, tr in self.members]
+        start = [_equilibrium(p, tr.start) for p, tr in self.members]
         self._state = [np.array(x) for x in zip(*start)]
 
     def advance(self, n: int) -> dict:
@@ -433,9 +552,9 @@ class SeaPlantBatch:
         t = (self._k + np.arange(n)) / self.sample_rate_hz
         per_member = [_feedforward(p, tr, t) for p, tr in self.members]
         theta_d, *refs = (np.stack(x, axis=1) for x in zip(*per_member))
-        out = np.empty((6, n, len(self.members)))
-        self._state = _integrate(n, self.substeps, self._coef, self._state, tuple(refs),
-                                 _ARRAY_OPS, out)
+        out = np.empty((len(TRUE_SIGNALS), n, len(self.members)))
+        self._state = _run(self._k, n, self.substeps, self._coefs, self._switch, self._state,
+                           tuple(refs), _ARRAY_OPS, out)
         self._k += n
         result = {"t": t, "theta_d": theta_d}
         result.update(zip(TRUE_SIGNALS, out))

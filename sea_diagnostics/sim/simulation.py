@@ -3,8 +3,8 @@ The faultable SEA joints of the simulator: plant, sensors and faults, built from
 
 The mapping is shaped like the simulator's ``ros__parameters`` (``docs/parameters.md``):
 ``joints``, ``rate_hz``, ``seed``, ``internal_rate_hz``, and per joint ``plant.*``,
-``trajectory.*``, ``noise.<signal>``, ``quantum.<signal>`` and
-``fault.{sensor, kind, start_s, magnitude}``.
+``trajectory.*``, ``noise.<signal>``, ``quantum.<signal>``, ``drift.<signal>``,
+``hysteresis.<signal>`` and ``fault.{sensor, kind, start_s, magnitude}``.
 Everything is seeded: the same mapping gives the same readings, in chunks of any size.
 """
 from __future__ import annotations
@@ -19,13 +19,13 @@ from ..core.validation import (ParameterError, flatten, refuse_unknown, require_
                                split_prefix)
 from .faults import FaultInjector, FaultSpec
 from .plant import PlantParams, SeaPlant, SeaPlantBatch, Trajectory, substeps
-from .sensors import SensorBank, sensor_parameters
+from .sensors import SENSOR_GROUPS, SensorBank, sensor_parameters
 from .timing import TimingParams
 
 __all__ = ["BatchSimulation", "Instruments", "JointSimConfig", "JointSimulation", "SimChunk",
            "Simulation", "SimulationConfig", "simulator_parameters"]
 
-_JOINT_GROUPS = ("plant", "trajectory", "noise", "quantum", "fault")
+_JOINT_GROUPS = ("plant", "trajectory", *SENSOR_GROUPS, "fault")
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class JointSimConfig:
             if key.split(".", 1)[0] not in _JOINT_GROUPS:
                 raise ParameterError(f"{name}.{key} is not a simulator joint parameter; allowed "
                                      f"groups: {', '.join(_JOINT_GROUPS)}")
-        sensor_keys = {k: v for k, v in flat.items() if k.split(".", 1)[0] in ("noise", "quantum")}
+        sensor_keys = {k: v for k, v in flat.items() if k.split(".", 1)[0] in SENSOR_GROUPS}
         return cls(
             name=name,
             plant=PlantParams.from_mapping(split_prefix(flat, "plant"), f"{name}.plant."),
@@ -149,9 +149,10 @@ def _read_only(p: Param) -> Param:
 class Instruments:
     """The sensors and the fault of one simulated joint: true signals in, readings out."""
 
-    def __init__(self, config: JointSimConfig, seed_sequence: np.random.SeedSequence):
+    def __init__(self, config: JointSimConfig, seed_sequence: np.random.SeedSequence,
+                 rate_hz: float):
         sensor_seq, fault_seq = seed_sequence.spawn(2)
-        self.sensors = SensorBank(config.sensors, sensor_seq)
+        self.sensors = SensorBank(config.sensors, sensor_seq, rate_hz)
         self.faults = FaultInjector([config.fault], fault_seq)
 
     def measure(self, true: dict) -> "SimChunk":
@@ -175,7 +176,7 @@ class JointSimulation:
                  seed_sequence: np.random.SeedSequence):
         self.config = config
         self.plant = SeaPlant(config.plant, config.trajectory, rate_hz, internal_rate_hz)
-        self.instruments = Instruments(config, seed_sequence)
+        self.instruments = Instruments(config, seed_sequence, rate_hz)
 
     def set_fault(self, fault: FaultSpec) -> None:
         """Replace the joint's fault (takes effect from the next sample)."""
@@ -211,7 +212,8 @@ class BatchSimulation:
                              f"{len(seed_sequences)}")
         self.plant = SeaPlantBatch([(c.plant, c.trajectory) for c in self.configs], rate_hz,
                                    internal_rate_hz)
-        self.instruments = [Instruments(c, s) for c, s in zip(self.configs, seed_sequences)]
+        self.instruments = [Instruments(c, s, rate_hz)
+                            for c, s in zip(self.configs, seed_sequences)]
 
     def advance(self, n: int) -> list:
         """Simulate the next ``n`` samples of every member: a :class:`SimChunk` each."""

@@ -54,6 +54,25 @@ def test_publishes_five_topics_with_one_stamp_per_cycle():
             sim.destroy_node()
 
 
+def test_realistic_profile_runs_in_the_node():
+    # config/realistic_simulator.yaml: every nuisance on, the node's timing among them.
+    with ros_context("--params-file", str(CONFIG / "realistic_simulator.yaml")) as (ctx,
+                                                                                   executor):
+        sim = SimulatorNode(context=ctx)
+        executor.add_node(sim)
+        listener, got = listen(ctx, executor)
+        try:
+            assert spin_until(executor, lambda: len(got["sea_torque"]) >= 300)
+            assert sim.get_parameter("sea_joint.hysteresis.tau_sea").value == 0.1
+            assert sim.get_parameter("sea_joint.plant.backlash_rad").value == 2.9e-4
+            ns = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                  for m in got["sea_torque"][:300]]
+            assert len(set(np.diff(ns))) > 10  # jittered, not on the exact grid
+        finally:
+            listener.destroy_node()
+            sim.destroy_node()
+
+
 def test_fault_changes_at_runtime_and_bad_changes_are_refused():
     with ros_context("--params-file", PARAMS) as (ctx, executor):
         sim = SimulatorNode(context=ctx)
