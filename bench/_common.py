@@ -87,11 +87,13 @@ def random_joint(base, rng, fault, loads=True, noise=True):
                                trajectory=random_trajectory(base.trajectory, rng))
 
 
-def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
+def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000, timing=None):
     """
     Simulate ``joints`` and monitor each with every config of ``monitors`` (latching off).
 
-    Simulation and monitoring go ``chunk`` samples at a time.
+    Simulation and monitoring go ``chunk`` samples at a time. With ``timing``
+    (:class:`~sea_diagnostics.sim.timing.TimingParams`), each member's stamps jitter and its
+    samples are lost as the simulator node's would be (one seeded stream per member).
 
     Returns
     -------
@@ -101,7 +103,8 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
         Number of fault rises before ``starts`` (all of them for a healthy trial with
         ``starts`` = inf).
     peak : ndarray, same shape
-        Largest filtered residual over threshold before ``starts``, after warm-up.
+        Largest filtered residual over the threshold it was compared with, before
+        ``starts``, after warm-up.
     counted_s : float
         Time per member after the longest warm-up [s].
 
@@ -113,6 +116,10 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
                  for m in monitors]
     sim = BatchSimulation(joints, seeds)
     mons = [[JointMonitor(cfg.joints[0], cfg.settings) for _ in joints] for cfg in unlatched]
+    clocks = None
+    if timing is not None:
+        from sea_diagnostics.sim.timing import StampTiming
+        clocks = [StampTiming(timing, 1000.0, s.spawn(1)[0]) for s in seeds]
     names = monitors[0].joints[0].constraints
     first = np.full((len(monitors), len(joints), len(names)), np.nan)
     early = np.zeros(first.shape, dtype=int)
@@ -121,6 +128,8 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
     n = int(round(duration_s * 1000.0))
     for done in range(0, n, chunk):
         pieces = sim.advance(min(chunk, n - done))
+        if clocks is not None:
+            pieces = [_retimed(p, clock, done) for p, clock in zip(pieces, clocks)]
         for c, row in enumerate(mons):
             for j, (jm, piece) in enumerate(zip(row, pieces)):
                 out = jm.process(piece.t, piece.measured)
@@ -134,9 +143,19 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000):
                     if after.size and math.isnan(first[c, j, k]):
                         first[c, j, k] = piece.t[after[0]]
                     prev[c, j, k] = bool(f[-1])
-                    e = o.e[before & (o.level != Level.WARMUP) & np.isfinite(o.e)]
-                    if e.size:
+                    sel = before & (o.level != Level.WARMUP) & np.isfinite(o.e)
+                    if sel.any():
                         peak[c, j, k] = max(peak[c, j, k],
-                                            float(e.max()) / jm.channels[name].threshold)
+                                            float(np.max(o.e[sel] / o.limit[sel])))
     warmup = max(ch.warmup_s for ch in mons[0][0].channels.values())
     return first, early, peak, duration_s - warmup
+
+
+def _retimed(piece, clock, done):
+    """Return ``piece`` with the stamps and losses ``clock`` gives its cycles."""
+    n = piece.t.size
+    offsets, kept = clock.cycles(np.arange(done, done + n), ["joint_states"])
+    return dataclasses.replace(piece, t=offsets["joint_states"][kept] * 1e-9,
+                               measured={k: v[kept] for k, v in piece.measured.items()},
+                               true={k: v[kept] for k, v in piece.true.items()},
+                               theta_d=piece.theta_d[kept])

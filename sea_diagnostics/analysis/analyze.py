@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.detector import Level
 from ..core.monitor import JointMonitor
-from ..core.params import RESIDUAL_UNITS, MonitorConfig
+from ..core.params import EXCITATION, RESIDUAL_UNITS, MonitorConfig
 from ..io.recording import Recording, RecordingError
 
 __all__ = ["ConstraintReport", "analyze", "format_reports", "joint_records"]
@@ -28,7 +28,9 @@ class ConstraintReport:
     Attributes
     ----------
     threshold : float
-        In the residual's unit.
+        In the residual's unit; the fixed part when it scales with the excitation.
+    gain : float
+        How the threshold grows with the excitation (``threshold_gain``); 0: fixed.
     detection_s : float
         Stamp of the first sample with a fault raised [s]; NaN when none.
     first_violation_s : float
@@ -38,6 +40,8 @@ class ConstraintReport:
         warm-up [s].
     peak : float
         Largest filtered residual after warm-up.
+    peak_ratio : float
+        Largest filtered residual over the threshold it was compared with, after warm-up.
 
     """
 
@@ -48,6 +52,8 @@ class ConstraintReport:
     first_violation_s: float
     over_s: float
     peak: float
+    gain: float = 0.0
+    peak_ratio: float = math.nan
 
     @property
     def fault(self) -> bool:
@@ -133,23 +139,28 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
         for c, o in out.items():
             st = jm.channels[c].state
             counted = (o.level != Level.WARMUP) & ~o.invalid
-            over = (o.invalid | (counted & (o.e > jm.channels[c].threshold)))
+            with np.errstate(invalid="ignore"):
+                over = o.invalid | (counted & (o.e > o.limit))
             reports.append(ConstraintReport(
                 joint=joint.name, constraint=c, threshold=jm.channels[c].threshold,
                 detection_s=st.detection_s, first_violation_s=st.first_violation_s,
                 over_s=float(np.count_nonzero(over)) * dt,
-                peak=float(np.nanmax(o.e[counted])) if counted.any() else math.nan))
+                peak=float(np.nanmax(o.e[counted])) if counted.any() else math.nan,
+                gain=jm.channels[c].gain, peak_ratio=st.peak_ratio))
     return reports, outputs
 
 
 def format_reports(reports) -> str:
     """Return a markdown table of the reports, one row per joint and constraint."""
     lines = ["| joint | constraint | fault | first violation [s] | detection [s] | "
-             "time over [s] | peak e | threshold |", "|" + "---|" * 8]
+             "time over [s] | peak e | threshold | peak e / threshold |", "|" + "---|" * 9]
     for r in reports:
         unit = RESIDUAL_UNITS[r.constraint]
         fmt = (lambda x: "-" if math.isnan(x) else f"{x:.3f}")
+        limit = f"{r.threshold:g} {unit}"
+        if r.gain:
+            limit += f" + {r.gain:g} x LPF abs({EXCITATION[r.constraint]})"
         lines.append(f"| {r.joint} | {r.constraint} | {'FAULT' if r.fault else 'ok'} | "
                      f"{fmt(r.first_violation_s)} | {fmt(r.detection_s)} | {r.over_s:.3f} | "
-                     f"{fmt(r.peak)} {unit} | {r.threshold:g} {unit} |")
+                     f"{fmt(r.peak)} {unit} | {limit} | {fmt(r.peak_ratio)} |")
     return "\n".join(lines)

@@ -28,13 +28,14 @@ from ..core.clock import place_on_grid
 from ..core.detector import Level
 from ..core.filters import differentiator_sos
 from ..core.monitor import JointMonitor
-from ..core.params import CONSTRAINTS, RESIDUAL_UNITS, JointParams, MonitorConfig
+from ..core.params import (CONSTRAINTS, EXCITATION, GAIN_UNITS, RESIDUAL_UNITS, JointParams,
+                           MonitorConfig)
 from ..core.validation import ParameterError
 from .analyze import joint_records
 from .identify import (ALLOWED_ZERO, FRICTION, RELATION_PARAMETERS, UNITS, Estimate,
                        IdentificationError, RelationFit, StateVariableFilter, finite_stretches,
                        identify_dynamics, identify_electrical, identify_torsional)
-from .thresholds import choose_threshold
+from .thresholds import choose_scaled_threshold, choose_threshold
 
 __all__ = ["CalibrationOptions", "JointCalibration", "calibrate", "calibrated_parameters",
            "format_calibration"]
@@ -66,6 +67,9 @@ class CalibrationOptions:
         parameters have ``coulomb_friction > 0``).
     min_fit_s, min_heldout_s : float
         Least usable healthy data for identification and for thresholds, per joint [s].
+    scaled : bool
+        Thresholds that scale with each constraint's excitation (``threshold_gain``), instead
+        of fixed ones.
 
     """
 
@@ -79,6 +83,7 @@ class CalibrationOptions:
     friction: bool = False
     min_fit_s: float = 10.0
     min_heldout_s: float = 10.0
+    scaled: bool = False
 
     def validate(self, fs: float) -> None:
         """Raise :class:`ParameterError` for an option out of range."""
@@ -244,18 +249,41 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
 
 
 def _heldout_residuals(joint: JointParams, settings, parts) -> dict:
-    """Constraint -> (r stretches, e stretches) after warm-up, over the held-out parts."""
-    out = {c: ([], []) for c in joint.constraints}
+    """
+    Constraint -> (r, e, a) stretches after warm-up, over the held-out parts.
+
+    ``a`` is the filtered magnitude of the constraint's excitation: the limit of a monitor
+    whose thresholds are 0 and gains 1 (:mod:`~..core.evaluation`), which the residuals do not
+    depend on.
+    """
+    probe = dataclasses.replace(
+        joint, thresholds=MappingProxyType(dict.fromkeys(joint.constraints, 0.0)),
+        **{f"threshold_gain_{c}": 1.0 for c in CONSTRAINTS})
+    out = {c: ([], [], []) for c in joint.constraints}
     for t, signals in parts:
-        outputs = JointMonitor(joint, settings).process(t, signals)
+        outputs = JointMonitor(probe, settings).process(t, signals)
         for c, o in outputs.items():
             ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
             edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
             for a, b in zip(edges[::2], edges[1::2]):
                 if b - a > 1:
-                    out[c][0].append(o.r[a:b])
-                    out[c][1].append(o.e[a:b])
+                    for k, x in enumerate((o.r, o.e, o.limit)):
+                        out[c][k].append(x[a:b])
     return out
+
+
+def _gain_from_intervals(c: str, fit: RelationFit) -> float:
+    """
+    Return the error per unit of excitation that the 95 % intervals of ``fit`` allow.
+
+    Spring: ``ci(K_eq) / K_eq`` of ``tau_sea``; dynamics: ``ci(K_T) / K_T + ci(G_r) / G_r``
+    of the motor torque; electrical: ``ci(R)`` volts per ampere.
+    """
+    est = fit.estimates
+    if c == "electrical_motor":
+        return est["resistance"].ci95 if "resistance" in est else 0.0
+    names = ("k_eq",) if c == "torsional_spring" else ("k_t", "gear_ratio")
+    return sum(est[p].relative_ci for p in names if p in est and est[p].ci95 > 0.0)
 
 
 def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) -> list:
@@ -298,22 +326,29 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
         joint = dataclasses.replace(prior, **values)
         residuals = _heldout_residuals(joint, config.settings, heldout)
         choices = {}
-        for c, (r_seg, e_seg) in residuals.items():
+        for c, (r_seg, e_seg, a_seg) in residuals.items():
             usable_s = sum(e.size for e in e_seg) / fs
             if usable_s < options.min_heldout_s:
                 raise IdentificationError(
                     f"{sources}: joint {prior.name} has {usable_s:.1f} s of held-out data "
                     f"after warm-up for the {c} threshold, at least {options.min_heldout_s:g} "
                     f"s needed; record more healthy operation or hold out a larger share")
-            choices[c] = choose_threshold(r_seg, e_seg, fs, config.settings.filter_cutoff_hz,
-                                          config.settings.filter_mode,
-                                          options.false_alarms_per_hour, options.margin)
+            if options.scaled:
+                choices[c] = choose_scaled_threshold(
+                    e_seg, a_seg, fs, options.false_alarms_per_hour, options.margin,
+                    _gain_from_intervals(c, fits[c]))
+            else:
+                choices[c] = choose_threshold(r_seg, e_seg, fs,
+                                              config.settings.filter_cutoff_hz,
+                                              config.settings.filter_mode,
+                                              options.false_alarms_per_hour, options.margin)
             if not choices[c].threshold > 0.0:
                 raise IdentificationError(
                     f"{sources}: joint {prior.name}: the held-out {c} residual is zero "
                     f"throughout, so no threshold can be set from it; are the readings real?")
         thresholds = {c: _round_up(ch.threshold) for c, ch in choices.items()}
-        joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds))
+        gains = {f"threshold_gain_{c}": _round_up(ch.gain) for c, ch in choices.items()}
+        joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds), **gains)
         results.append(JointCalibration(prior=prior, joint=joint, fits=fits,
                                         thresholds=choices))
     return results
@@ -336,6 +371,9 @@ def calibrated_parameters(flat: dict, results) -> dict:
             out[f"{j.name}.{p}"] = float(getattr(j, p))
         for c, v in j.thresholds.items():
             out[f"{j.name}.threshold.{c}"] = float(f"{v:.6g}")
+            key = f"{j.name}.threshold_gain.{c}"
+            if j.threshold_gains[c] or key in flat:  # fixed thresholds stay as they were written
+                out[key] = float(f"{j.threshold_gains[c]:.6g}")
     return out
 
 
@@ -362,14 +400,25 @@ def format_calibration(results, options: CalibrationOptions) -> str:
         for c, ch in res.thresholds.items():
             unit = RESIDUAL_UNITS[c]
             fit = res.fits.get(c)
+            new = f"{res.joint.thresholds[c]:.4g} {unit}"
+            if options.scaled:
+                new += (f" + {res.joint.threshold_gains[c]:.4g} x LPF abs({EXCITATION[c]}) "
+                        f"(intervals: {ch.gain_ci:.3g} {GAIN_UNITS[c]})")
             lines.append(
                 f"| {res.joint.name} | {c} | {fit.rms:.4g} {unit} | {fit.r2:.6f} | "
                 f"{res.prior.thresholds[c]:g} {unit} | {ch.peak:.4g} {unit} | "
-                f"{ch.rice:.4g} {unit} | {res.joint.thresholds[c]:.4g} {unit} |")
+                f"{ch.rice:.4g} {unit} | {new} |")
     lines.append("")
-    lines.append(f"Thresholds for {options.false_alarms_per_hour:g} false alarms per hour per "
-                 f"constraint (Rice's formula on the held-out filtered residual), and at least "
-                 f"{1 + options.margin:g} x the held-out peak.")
+    if options.scaled:
+        lines.append(f"Thresholds base + gain x excitation for {options.false_alarms_per_hour:g}"
+                     f" false alarms per hour per constraint: the gain with the lowest mean "
+                     f"threshold over the held-out data plus what the parameters' 95 % "
+                     f"intervals allow; the base from Rice's formula on e - gain x excitation,"
+                     f" and at least its held-out peak plus {options.margin:g} x its size.")
+    else:
+        lines.append(f"Thresholds for {options.false_alarms_per_hour:g} false alarms per hour "
+                     f"per constraint (Rice's formula on the held-out filtered residual), and "
+                     f"at least {1 + options.margin:g} x the held-out peak.")
     kept = [f"{res.joint.name}.{e.name}" for res in results for fit in res.fits.values()
             for e in fit.estimates.values() if e.kept]
     if kept:

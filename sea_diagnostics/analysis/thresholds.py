@@ -17,6 +17,16 @@ the threshold starts a violation, so ``nu(u)`` bounds the false-alarm rate from 
 A residual that is mostly model error (friction, say) is not Gaussian noise, and its tail is
 what the data showed. So the threshold is the larger of ``u_rice`` and the largest ``e`` seen
 in the held-out data times ``1 + margin``.
+
+**Scaled thresholds** (:func:`choose_scaled_threshold`). The limit is ``b + g a`` with ``a``
+the filtered magnitude of the constraint's excitation (:data:`~..core.params.EXCITATION`).
+For a gain ``g`` the process is ``z = e - g a`` (a violation starts where ``z`` crosses
+``b`` upwards), and ``b(g)`` is chosen from ``z`` as above (one-sided). The gain is the one
+of a grid over ``[0, max e / a]`` that gives the lowest mean limit ``b(g) + g mean(a)`` over
+the held-out data, the most sensitive threshold on average that still keeps the promise there,
+plus ``g_ci``: what the parameters' 95 % intervals say the error may be beyond what the
+held-out data showed (the data were fitted with the estimate, not with the truth). ``g = 0``
+is the fixed threshold when that is the best one.
 """
 from __future__ import annotations
 
@@ -27,7 +37,7 @@ import numpy as np
 
 from ..core.filters import SosFilter, butter_lowpass_sos
 
-__all__ = ["ThresholdChoice", "choose_threshold", "rice_level"]
+__all__ = ["ThresholdChoice", "choose_scaled_threshold", "choose_threshold", "rice_level"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +59,10 @@ class ThresholdChoice:
         ``nu0``, the up-crossing rate of the mean level, in 1/h.
     heldout_s : float
         Held-out time the statistics come from [s].
+    gain : float
+        Of a scaled threshold (``threshold`` is then its base); 0 for a fixed one.
+    gain_ci : float
+        The part of ``gain`` that comes from the parameters' confidence intervals.
 
     """
 
@@ -59,6 +73,8 @@ class ThresholdChoice:
     std: float
     crossings_per_hour_at_mean: float
     heldout_s: float
+    gain: float = 0.0
+    gain_ci: float = 0.0
 
 
 def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tuple:
@@ -122,3 +138,49 @@ def choose_threshold(r_segments, e_segments, fs: float, cutoff_hz: float, filter
     return ThresholdChoice(threshold=max(rice, (1.0 + margin) * peak), rice=rice, peak=peak,
                            mean=m, std=s, crossings_per_hour_at_mean=nu0,
                            heldout_s=sum(e.size for e in e_segments) / fs)
+
+
+def choose_scaled_threshold(e_segments, a_segments, fs: float, rate_per_hour: float,
+                            margin: float, gain_ci: float, grid: int = 41) -> ThresholdChoice:
+    """
+    Choose base and gain of a threshold that scales with the excitation (module notes).
+
+    Parameters
+    ----------
+    e_segments, a_segments : list of ndarray
+        Filtered residual magnitudes and filtered excitation magnitudes of the same finite,
+        warmed-up held-out stretches.
+    fs : float
+        Sample rate [Hz].
+    rate_per_hour : float
+        Target false-alarm rate [1/h].
+    margin : float
+        Relative margin over the held-out peak of ``e - g a``, >= 0.
+    gain_ci : float
+        Gain the parameters' confidence intervals add, >= 0.
+    grid : int
+        Gains tried between 0 and the largest ``e / a``.
+
+    """
+    e = np.concatenate(e_segments)
+    a = np.concatenate(a_segments)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = e / a
+    finite = ratios[np.isfinite(ratios)]
+    top = float(np.max(finite)) if finite.size else 0.0
+    best = None
+    for g in np.linspace(0.0, top, grid):
+        z = [es - g * as_ for es, as_ in zip(e_segments, a_segments)]
+        rice, m, s, nu0 = rice_level(z, fs, rate_per_hour, two_sided=False)
+        peak = float(max(np.max(zs) for zs in z))
+        base = max(rice, peak + margin * abs(peak))
+        cost = base + g * float(np.mean(a))
+        if base > 0.0 and (best is None or cost < best[0]):
+            best = (cost, g, base, rice, peak, m, s, nu0)
+    if best is None:  # nothing positive: the residual is zero throughout
+        return ThresholdChoice(threshold=0.0, rice=0.0, peak=0.0, mean=0.0, std=0.0,
+                               crossings_per_hour_at_mean=0.0, heldout_s=e.size / fs)
+    _, g, base, rice, peak, m, s, nu0 = best
+    return ThresholdChoice(threshold=base, rice=rice, peak=peak, mean=m, std=s,
+                           crossings_per_hour_at_mean=nu0, heldout_s=e.size / fs,
+                           gain=float(g) + gain_ci, gain_ci=gain_ci)

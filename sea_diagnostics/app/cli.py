@@ -149,7 +149,8 @@ def _calibrate(args) -> int:
         identification_cutoff_hz=args.identification_cutoff_hz,
         holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
         margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed,
-        strict=args.strict, friction=args.friction, min_fit_s=args.min_fit_s,
+        strict=args.strict, friction=args.friction, scaled=args.scaled_thresholds,
+        min_fit_s=args.min_fit_s,
         min_heldout_s=args.min_heldout_s)
     read = _reader(args)
     recordings = [(str(p), read(p)) for p in args.recordings]
@@ -272,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
         cal.add_argument(f"--min-{part}-s", type=float, default=10.0,
                          help=f"least usable {what}, per joint [s] (default 10)")
     cal.add_argument("--layout", help=LAYOUT_HELP)
+    cal.add_argument("--scaled-thresholds", action="store_true",
+                     help="thresholds that grow with each constraint's excitation (tau_sea, "
+                          "i_m), written as threshold_gain, instead of fixed ones")
     cal.add_argument("--strict", action="store_true",
                      help="refuse, and write nothing, when a parameter is not identifiable, "
                           "instead of keeping its value from --params")

@@ -105,7 +105,7 @@ def plot_analysis(outputs, reports, out_dir) -> list:
         for ax, (c, o) in zip(axes[:, 0], outs.items()):
             rep = next(r for r in reports if r.joint == joint and r.constraint == c)
             ax.plot(t - t[0], o.e, lw=1.0, label=f"filtered residual e ({c})")
-            ax.axhline(rep.threshold, color="r", ls="--", lw=1.0, label="threshold")
+            ax.plot(t - t[0], o.limit, color="r", ls="--", lw=1.0, label="threshold")
             if rep.fault:
                 ax.axvline(rep.detection_s - t[0], color="m", lw=1.0, label="detection")
             ax.set_ylabel(f"e [{RESIDUAL_UNITS[c]}]")

@@ -25,6 +25,7 @@ import numpy as np
 from .filters import (RateTrackingFilter, SosFilter, differentiator_sos,
                       first_order_lowpass_sos, settling_time_s)
 from .params import JointParams, MonitorSettings
+from .tracking import ParameterTracker
 
 __all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring"]
 
@@ -38,6 +39,7 @@ class TorsionalSpring:
 
     name = "torsional_spring"
     inputs = ("theta_m", "theta_l", "tau_sea")
+    tracker = None
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         self._k_eq = joint.k_eq
@@ -84,6 +86,7 @@ class JointDynamics:
 
     name = "joint_dynamics"
     inputs = ("theta_l", "tau_sea", "i_m")
+    tracker = None
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         fs = settings.sample_rate_hz
@@ -148,6 +151,13 @@ class ElectricalMotor:
     ``velocity_source: differentiate`` the motor velocity is the derivative of ``theta_m``;
     with ``measured`` it is the ``dtheta_m`` reading, low-passed with the other terms.
     ``L = 0`` gives eq. (11).
+
+    With ``tracking.resistance_time_constant_s`` > 0 the winding resistance is tracked as it
+    heats (:class:`~sea_diagnostics.core.tracking.ParameterTracker` on ``r3 = (R_true - R)
+    LPF{i_m}``, the same low-pass), the residual is corrected by the tracked value within
+    ``[resistance_min_ratio, resistance_max_ratio] x R``, and :attr:`tracked` holds the
+    estimate of each sample [Ω] (NaN without tracking); :attr:`out_of_range` whether it left
+    that range.
     """
 
     name = "electrical_motor"
@@ -157,14 +167,25 @@ class ElectricalMotor:
         self._r, self._l, self._k_e = joint.resistance, joint.inductance, joint.k_e
         self._measured = joint.velocity_source == "measured"
         self.inputs = ("dtheta_m" if self._measured else "theta_m", "i_m", "v_m")
-        self._lowpass = SosFilter(first_order_lowpass_sos(fc, fs))
+        sos = first_order_lowpass_sos(fc, fs)
+        self._lowpass = SosFilter(sos)
         self._derivative = SosFilter(differentiator_sos(fc, fs))
-        self.settling_time_s = settling_time_s(self._lowpass.sos, fs)
+        self._filters = [self._lowpass, self._derivative]
+        self.tracker = None
+        self.tracked = self.out_of_range = math.nan
+        if joint.resistance_tracking_s > 0.0:
+            r = joint.resistance
+            self.tracker = ParameterTracker(
+                joint.resistance_tracking_s, fs, r * (joint.resistance_min_ratio - 1.0),
+                r * (joint.resistance_max_ratio - 1.0), joint.resistance_tracking_current_a)
+            self._current = SosFilter(sos)
+            self._filters.append(self._current)
+        self.settling_time_s = settling_time_s(sos, fs)
 
     def restart(self) -> None:
-        """Forget the filter states; the next sample starts them in steady state."""
-        self._lowpass.restart()
-        self._derivative.restart()
+        """Forget the filter states, not the tracked resistance (a gap does not cool it)."""
+        for f in self._filters:
+            f.restart()
 
     def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
         """
@@ -180,7 +201,13 @@ class ElectricalMotor:
             static = x["v_m"] - self._r * i_m
             # d/dt (L i_m + K_e theta_m): one differentiator serves both terms.
             flux = self._l * i_m + self._k_e * x["theta_m"]
-        return self._lowpass(static) - rate_scale * self._derivative(flux)
+        r3 = self._lowpass(static) - rate_scale * self._derivative(flux)
+        if self.tracker is None:
+            return r3
+        r3, d = self.tracker.process(self._current(i_m), r3)
+        self.tracked = self._r + d
+        self.out_of_range = (d < self.tracker.low) | (d > self.tracker.high)
+        return r3
 
 
 GENERATORS = {c.name: c for c in (TorsionalSpring, JointDynamics, ElectricalMotor)}

@@ -12,7 +12,10 @@ Rules, for each sample ``k`` with stamp ``t[k]`` [s] and filtered residual ``e[k
   :meth:`Detector.start_warmup` (when the filters restart after invalid readings);
 - the sample is *over* when it is past warm-up and ``e > threshold`` (the paper prints ``<=`` in
   eqs. (12)-(14); it means a violation when the filtered residual exceeds the threshold), or when
-  its inputs were invalid (non-finite readings count at once, even during warm-up);
+  its inputs were invalid (non-finite readings count at once, even during warm-up). The
+  threshold is fixed, or given per sample (a limit that scales with the excitation,
+  :mod:`.evaluation`); a sample past warm-up may also be *forced* over (a tracked model
+  parameter outside its physical range, :mod:`.tracking`);
 - a fault is raised when the current run of *over* samples has lasted ``min_violation_s``
   (``0`` raises on the first sample over);
 - with ``latch`` the fault stays raised until :meth:`Detector.clear_fault`, otherwise it
@@ -58,7 +61,10 @@ class DetectorState:
     first_violation_s: float = math.nan
     detection_s: float = math.nan
     peak: float = math.nan
+    peak_ratio: float = math.nan
     last_e: float = math.nan
+    last_limit: float = math.nan
+    last_forced: bool = False
     last_invalid: bool = False
     last_t: float = math.nan
 
@@ -93,7 +99,7 @@ class Detector:
     def __init__(self, threshold: float, warn_fraction: float, min_violation_s: float,
                  latch: bool, warmup_s: float):
         self.threshold = float(threshold)
-        self.warn_level = float(warn_fraction) * self.threshold
+        self.warn_fraction = float(warn_fraction)
         self.min_violation_s = float(min_violation_s)
         self.latch = bool(latch)
         self.warmup_s = float(warmup_s)
@@ -103,7 +109,8 @@ class Detector:
         """Forget everything, latched faults included; the next sample starts a warm-up."""
         self.state = DetectorState()
 
-    def process(self, t: np.ndarray, e: np.ndarray, invalid: np.ndarray) -> Decisions:
+    def process(self, t: np.ndarray, e: np.ndarray, invalid: np.ndarray, limit=None,
+                forced=None) -> Decisions:
         """
         Decide a chunk.
 
@@ -115,6 +122,10 @@ class Detector:
             Filtered residual magnitudes; ignored where ``invalid``.
         invalid : ndarray of bool, shape (n,)
             Samples whose inputs were not all finite.
+        limit : ndarray, shape (n,), optional
+            Threshold of each sample; :attr:`threshold` when not given.
+        forced : ndarray of bool, shape (n,), optional
+            Samples over whatever ``e`` is, once past warm-up.
 
         Returns
         -------
@@ -125,12 +136,16 @@ class Detector:
         n = t.size
         if n == 0:
             return Decisions(np.zeros(0, dtype=np.int8), np.zeros(0, dtype=bool))
+        if limit is None:
+            limit = np.full(n, self.threshold)
+        if forced is None:
+            forced = np.zeros(n, dtype=bool)
         if math.isnan(st.warmup_end_s) and not invalid.all():
             self.start_warmup(float(t[np.argmax(~invalid)]))
         warm = t >= st.warmup_end_s  # all False while warmup_end_s is NaN
         with np.errstate(invalid="ignore"):
-            above = e > self.threshold
-            warn = e > self.warn_level
+            above = (e > limit) | forced
+            warn = e > self.warn_fraction * limit
         over = (warm & above) | invalid
 
         # Start stamp of the run of over-samples each sample belongs to.
@@ -162,17 +177,24 @@ class Detector:
         if counted.any():
             chunk_peak = float(np.max(e[counted]))
             st.peak = chunk_peak if math.isnan(st.peak) else max(st.peak, chunk_peak)
+            ratio = float(np.max(e[counted] / limit[counted]))
+            st.peak_ratio = ratio if math.isnan(st.peak_ratio) else max(st.peak_ratio, ratio)
         st.last_over = bool(over[-1])
         st.run_start_s = float(run_start[-1])
         st.latched = bool(fault[-1])
         st.last_e = float(e[-1])
+        st.last_limit = float(limit[-1])
+        st.last_forced = bool(forced[-1])
         st.last_invalid = bool(invalid[-1])
         st.last_t = float(t[-1])
         return Decisions(level=level, fault=fault)
 
-    def step(self, t: float, e: float, invalid: bool) -> tuple[int, bool]:
+    def step(self, t: float, e: float, invalid: bool, limit: float = None,
+             forced: bool = False) -> tuple[int, bool]:
         """
         Decide one sample: the rules of :meth:`process` in scalar form, for streaming.
+
+        ``limit`` is the sample's threshold (:attr:`threshold` when ``None``).
 
         Returns
         -------
@@ -182,10 +204,12 @@ class Detector:
 
         """
         st = self.state
+        if limit is None:
+            limit = self.threshold
         if not invalid and math.isnan(st.warmup_end_s):
             self.start_warmup(t)
         warm = t >= st.warmup_end_s
-        over = (warm and e > self.threshold) or invalid
+        over = (warm and (e > limit or forced)) or invalid
         if over:
             if not st.last_over:
                 st.run_start_s = t
@@ -203,15 +227,20 @@ class Detector:
             level = Level.WARN
         elif not warm:
             level = Level.WARMUP
-        elif e > self.warn_level:
+        elif e > self.warn_fraction * limit:
             level = Level.WARN
         else:
             level = Level.OK
-        if warm and not invalid and not e <= st.peak:  # also when peak is NaN
-            st.peak = e
+        if warm and not invalid:
+            if not e <= st.peak:  # also when peak is NaN
+                st.peak = e
+            if not e / limit <= st.peak_ratio:
+                st.peak_ratio = e / limit
         st.last_over = over
         st.latched = fault
         st.last_e = e
+        st.last_limit = limit
+        st.last_forced = forced
         st.last_invalid = invalid
         st.last_t = t
         return level, fault
@@ -246,9 +275,12 @@ class Detector:
         st = self.state
         if st.last_invalid:
             return False, "inputs still invalid (non-finite readings)"
-        if st.last_over or st.last_e > self.threshold:
+        if st.last_forced:
+            return False, "a tracked model parameter is still outside its physical range"
+        limit = self.threshold if math.isnan(st.last_limit) else st.last_limit
+        if st.last_over or st.last_e > limit:
             return False, (f"filtered residual {st.last_e:.6g} still above threshold "
-                           f"{self.threshold:.6g}")
+                           f"{limit:.6g}")
         if st.latched and not st.last_t >= st.warmup_end_s:
             # The filters are not settled yet, so "under threshold" means nothing.
             return False, "still warming up; the fault can be reset once decisions resume"
@@ -257,5 +289,6 @@ class Detector:
         st.first_violation_s = math.nan
         st.detection_s = math.nan
         st.peak = math.nan
+        st.peak_ratio = math.nan
         st.run_start_s = math.nan
         return True, "fault cleared" if was else "no fault latched"

@@ -12,6 +12,7 @@ nominal are neither taken for lost samples nor for a faster or slower joint.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from .constraints import GENERATORS
 from .detector import Detector, DetectorState
 from .evaluation import ResidualEvaluator
 from .clock import SampleClock
-from .params import JointParams, MonitorSettings
+from .params import EXCITATION, JointParams, MonitorSettings
 
 __all__ = ["ChannelOutput", "ConstraintChannel", "JointMonitor"]
 
@@ -44,6 +45,12 @@ class ChannelOutput:
         Whether a fault is raised (latched or current) at each sample.
     invalid : ndarray of bool
         Whether some input of the constraint was not finite.
+    limit : ndarray
+        The threshold ``e`` was compared with at each sample (fixed, or scaled with the
+        excitation).
+    tracked : ndarray
+        The tracked model parameter (the winding resistance [Ω]) at each sample; NaN without
+        tracking or where ``r`` is.
 
     """
 
@@ -52,12 +59,14 @@ class ChannelOutput:
     level: np.ndarray
     fault: np.ndarray
     invalid: np.ndarray
+    limit: np.ndarray
+    tracked: np.ndarray
 
     @classmethod
     def concatenate(cls, parts: list["ChannelOutput"]) -> "ChannelOutput":
         """Join the outputs of consecutive chunks."""
-        return cls(*(np.concatenate([getattr(p, f) for p in parts])
-                     for f in ("r", "e", "level", "fault", "invalid")))
+        return cls(*(np.concatenate([getattr(p, f.name) for p in parts])
+                     for f in dataclasses.fields(cls)))
 
 
 class ConstraintChannel:
@@ -66,9 +75,11 @@ class ConstraintChannel:
     def __init__(self, name: str, joint: JointParams, settings: MonitorSettings):
         self.name = name
         self.threshold = joint.thresholds[name]
+        self.gain = joint.threshold_gains[name]
         self.generator = GENERATORS[name](joint, settings)
-        self.evaluator = ResidualEvaluator(settings)
+        self.evaluator = ResidualEvaluator(settings, self.threshold, self.gain)
         self.inputs = tuple(self.generator.inputs)
+        self._excitation = self.inputs.index(EXCITATION[name])
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
                                  settings.latch_faults, self.warmup_s)
@@ -87,6 +98,8 @@ class ConstraintChannel:
         """Start afresh at the next sample: filters in steady state, warm-up, no fault."""
         self.restart_filters()
         self.detector.restart()
+        if self.generator.tracker is not None:
+            self.generator.tracker.forget()
 
     def restart_filters(self) -> None:
         """
@@ -122,7 +135,7 @@ class ConstraintChannel:
                 last, x = np.asarray(self._last_x), np.asarray(x)
                 xs = last[:, None] + (x - last)[:, None] * frac
                 self.evaluator.process(self.generator.residual(dict(zip(self.inputs, xs)),
-                                                               rate_scale))
+                                                               rate_scale), xs[self._excitation])
                 self.bridged_samples += missing
                 return
             self.gap_restarts += 1
@@ -153,10 +166,15 @@ class ConstraintChannel:
         valid = np.isfinite(x).all(axis=0)
         r = np.full(n, np.nan)
         e = np.full(n, np.nan)
+        limit = np.full(n, self.threshold)
+        tracked = np.full(n, np.nan)
+        forced = np.zeros(n, dtype=bool)
         level = np.empty(n, dtype=np.int8)
         fault = np.empty(n, dtype=bool)
+        out = ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid, limit=limit,
+                            tracked=tracked)
         if n == 0:
-            return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
+            return out
         # Segments start where _join may act: the chunk's start, a valid sample after an
         # invalid one, and a valid sample after missing ones.
         gap = steps[1:] > 1
@@ -168,13 +186,17 @@ class ConstraintChannel:
                 self._join(float(t[a]), x[:, a], int(steps[a]) - 1, float(rate_scale[a]))
                 r[a:stop] = self.generator.residual(dict(zip(self.inputs, x[:, a:stop])),
                                                     rate_scale[a:stop])
-                e[a:stop] = self.evaluator.process(r[a:stop])
+                if self.generator.tracker is not None:
+                    tracked[a:stop] = self.generator.tracked
+                    forced[a:stop] = self.generator.out_of_range
+                e[a:stop], limit[a:stop] = self.evaluator.process(r[a:stop],
+                                                                  x[self._excitation, a:stop])
                 self._last_x = x[:, stop - 1].copy()
             if stop < b:
                 self._last_x = None
-            d = self.detector.process(t[a:b], e[a:b], ~valid[a:b])
+            d = self.detector.process(t[a:b], e[a:b], ~valid[a:b], limit[a:b], forced[a:b])
             level[a:b], fault[a:b] = d.level, d.fault
-        return ChannelOutput(r=r, e=e, level=level, fault=fault, invalid=~valid)
+        return out
 
     def step(self, t: float, values: Mapping[str, float], steps: int,
              rate_scale: float) -> tuple:
@@ -199,23 +221,31 @@ class ConstraintChannel:
             Residual and filtered magnitude, NaN when invalid.
         level : int
         fault : bool
+        limit : float
+            The threshold ``e`` was compared with.
+        tracked : float
+            The tracked parameter, NaN without tracking or when invalid.
 
         """
         # Samples skipped since the last call are missing to this channel's filters.
         steps, self._unseen = steps + self._unseen, 0
         xs = [values[k] for k in self.inputs]
         valid = all(map(math.isfinite, xs))
+        limit, tracked, forced = self.threshold, math.nan, False
         if valid:
             if self._last_x is None or steps > 1:
                 self._join(t, xs, steps - 1, rate_scale)
             r = float(self.generator.residual(values, rate_scale))
-            e = float(self.evaluator.process(r))
+            if self.generator.tracker is not None:
+                tracked = float(self.generator.tracked)
+                forced = bool(self.generator.out_of_range)
+            e, limit = map(float, self.evaluator.process(r, xs[self._excitation]))
             self._last_x = xs
         else:
             r = e = math.nan
             self._last_x = None
-        level, fault = self.detector.step(t, e, not valid)
-        return r, e, level, fault
+        level, fault = self.detector.step(t, e, not valid, limit, forced)
+        return r, e, level, fault, limit, tracked
 
 
 class JointMonitor:
@@ -243,7 +273,7 @@ class JointMonitor:
     ...            "v_m": joint.resistance * i_m}
     >>> for k in range(3000):  # 3 s: past every constraint's warm-up
     ...     out = monitor.step(k / 1000.0, at_rest)
-    >>> {c: Level(level).name for c, (r, e, level, fault) in out.items()}
+    >>> {c: Level(level).name for c, (r, e, level, *_) in out.items()}
     {'torsional_spring': 'OK', 'joint_dynamics': 'OK', 'electrical_motor': 'OK'}
     >>> for k in range(3000, 3200):
     ...     out = monitor.step(k / 1000.0, dict(at_rest, tau_sea=tau + 15.0))
@@ -292,7 +322,8 @@ class JointMonitor:
         Returns
         -------
         dict
-            Constraint name -> ``(r, e, level, fault)`` for the constraints evaluated.
+            Constraint name -> ``(r, e, level, fault, limit, tracked)`` for the constraints
+            evaluated (:meth:`ConstraintChannel.step`).
 
         """
         steps, ratio = self.clock.step(t)

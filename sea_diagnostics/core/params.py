@@ -21,9 +21,9 @@ from .spec import REQUIRED, Param, build, keys_of, parameter, params_of
 from .validation import (ParameterError, flatten, refuse_unknown, require_choice,
                          require_joint_names, split_prefix)
 
-__all__ = ["CONSTRAINTS", "FILTER_MODES", "JOINTS_PARAM", "JointParams", "MonitorConfig",
-           "MonitorSettings", "READS", "RESIDUAL_UNITS", "TRANSMISSIONS", "VELOCITY_SOURCES",
-           "monitor_parameters", "threshold_param"]
+__all__ = ["CONSTRAINTS", "EXCITATION", "FILTER_MODES", "GAIN_UNITS", "JOINTS_PARAM",
+           "JointParams", "MonitorConfig", "MonitorSettings", "READS", "RESIDUAL_UNITS",
+           "TRANSMISSIONS", "VELOCITY_SOURCES", "monitor_parameters", "threshold_param"]
 
 CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
 """Names of the three constraints, eqs. (12), (13), (14)."""
@@ -32,6 +32,22 @@ RESIDUAL_UNITS = MappingProxyType(
     {"torsional_spring": "N·m", "joint_dynamics": "N·m", "electrical_motor": "V"}
 )
 """Unit of each constraint's residual and threshold."""
+
+EXCITATION = MappingProxyType(
+    {"torsional_spring": "tau_sea", "joint_dynamics": "tau_sea", "electrical_motor": "i_m"}
+)
+"""
+The signal each constraint's threshold may scale with: what its main parameters multiply.
+
+A relative error of ``K_eq`` leaves that share of ``tau_sea`` in the spring's residual, one of
+``K_T G_r`` that share of the motor torque (``tau_sea`` when the joint is not accelerating
+hard) in the dynamics', and an error of ``R`` that many volts per ampere of ``i_m`` in the
+electrical one.
+"""
+GAIN_UNITS = MappingProxyType(
+    {"torsional_spring": "N·m/N·m", "joint_dynamics": "N·m/N·m", "electrical_motor": "Ω"}
+)
+"""Unit of ``threshold_gain.<constraint>``: the residual's per unit of its excitation."""
 
 FILTER_MODES = ("abs_then_filter", "filter_then_abs")
 VELOCITY_SOURCES = ("differentiate", "measured")
@@ -66,7 +82,17 @@ class JointParams:
     constraints : tuple of str
         Enabled constraints, a subset of :data:`CONSTRAINTS`, in that order.
     thresholds : Mapping[str, float]
-        Threshold of each enabled constraint, in :data:`RESIDUAL_UNITS`.
+        Threshold of each enabled constraint, in :data:`RESIDUAL_UNITS`: the base of
+        ``threshold + threshold_gain x LPF{|excitation|}`` (:data:`EXCITATION`).
+    threshold_gain_torsional_spring, threshold_gain_joint_dynamics, \
+threshold_gain_electrical_motor : float
+        How the threshold grows with the excitation (:attr:`threshold_gains`); 0: a fixed
+        threshold, as in the paper.
+    resistance_tracking_s, resistance_min_ratio, resistance_max_ratio, \
+resistance_tracking_current_a : float
+        Slow tracking of the winding resistance in the electrical constraint (0 s: off), the
+        physical range of the tracked value relative to ``resistance``, and the current below
+        which the estimate relaxes back to ``resistance``.
     velocity_source : str
         ``differentiate`` (dtheta_m from a filtered differentiator of theta_m) or ``measured``
         (dtheta_m from ``motor_states.velocity``).
@@ -110,6 +136,32 @@ class JointParams:
                                                           "sign (F_c tanh(w / w_c))")
     constraints: tuple = parameter(CONSTRAINTS, kind="choice_list", choices=CONSTRAINTS,
                                    description="the constraints evaluated")
+    threshold_gain_torsional_spring: float = parameter(
+        0.0, key="threshold_gain.torsional_spring", unit="N·m/N·m", low=0.0,
+        low_inclusive=True,
+        description="the spring's threshold grows by this times LPF{|tau_sea|}; 0: fixed")
+    threshold_gain_joint_dynamics: float = parameter(
+        0.0, key="threshold_gain.joint_dynamics", unit="N·m/N·m", low=0.0, low_inclusive=True,
+        description="the dynamics' threshold grows by this times LPF{|tau_sea|}; 0: fixed")
+    threshold_gain_electrical_motor: float = parameter(
+        0.0, key="threshold_gain.electrical_motor", unit="Ω", low=0.0, low_inclusive=True,
+        description="the electrical threshold grows by this times LPF{|i_m|}; 0: fixed")
+    resistance_tracking_s: float = parameter(
+        0.0, key="tracking.resistance_time_constant_s", unit="s", low=0.0, low_inclusive=True,
+        description="memory of the winding-resistance tracking (minutes: as the winding "
+                    "heats); 0: R is fixed")
+    resistance_min_ratio: float = parameter(
+        0.7, key="tracking.resistance_min_ratio", low=0.0, high=1.0, high_inclusive=True,
+        description="lowest tracked R over `resistance` before a winding_resistance fault "
+                    "(copper at -55 °C against 20 °C)")
+    resistance_max_ratio: float = parameter(
+        1.7, key="tracking.resistance_max_ratio", low=1.0, low_inclusive=True,
+        description="highest tracked R over `resistance` before a winding_resistance fault "
+                    "(copper at 200 °C against 20 °C)")
+    resistance_tracking_current_a: float = parameter(
+        0.2, key="tracking.min_current_a", unit="A", low=0.0,
+        description="RMS current below which the tracked R relaxes to `resistance` rather "
+                    "than follow noise")
     thresholds: Mapping = field(default_factory=lambda: MappingProxyType({}))
     velocity_source: str = parameter("differentiate", kind="choice", choices=VELOCITY_SOURCES,
                                      description="dtheta_m from a differentiator of theta_m, "
@@ -118,6 +170,11 @@ class JointParams:
                                   description="the paper's series elastic joint, or a rigid "
                                               "gearbox with an output torque sensor (no "
                                               "spring: k_sea infinite, torsional_spring off)")
+
+    @property
+    def threshold_gains(self) -> Mapping:
+        """``threshold_gain.<constraint>`` of every constraint, in :data:`GAIN_UNITS`."""
+        return MappingProxyType({c: getattr(self, f"threshold_gain_{c}") for c in CONSTRAINTS})
 
     @classmethod
     def from_mapping(cls, name: str, mapping: Mapping) -> "JointParams":

@@ -8,6 +8,7 @@ For each scenario the ``monitor`` and the ``simulator`` run as separate processe
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
@@ -176,9 +177,12 @@ def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
         name = f"{joint}/{c}"
         e = np.array([m.velocity[list(m.name).index(name)] if name in m.name else math.nan
                       for m in rec.res])
+        limit = np.array([m.effort[list(m.name).index(name)] if name in m.name else math.nan
+                          for m in rec.res])
         zeros = np.zeros(e.size, dtype=bool)
-        outputs[c] = ChannelOutput(r=np.full(e.size, math.nan), e=e,
-                                   level=zeros.astype(np.int8), fault=zeros, invalid=zeros)
+        nan = np.full(e.size, math.nan)
+        outputs[c] = ChannelOutput(r=nan, e=e, level=zeros.astype(np.int8), fault=zeros,
+                                   invalid=zeros, limit=limit, tracked=nan)
         kv = statuses.get(c, {})
         unit = "V" if c == "electrical_motor" else "N·m"
         warm = res_t >= float(kv.get("warmup [s]", "0"))
@@ -192,8 +196,8 @@ def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
     readings = np.array(sorted(rec.readings)) if rec.readings else np.zeros((0, 2))
     order = np.argsort(res_t)
     res_t = res_t[order]
-    outputs = {c: ChannelOutput(*(getattr(o, k)[order] for k in
-                                  ("r", "e", "level", "fault", "invalid")))
+    outputs = {c: ChannelOutput(**{f.name: getattr(o, f.name)[order]
+                                   for f in dataclasses.fields(ChannelOutput)})
                for c, o in outputs.items()}
     sensor = rec.sensor
     samples = SimChunk(t=readings[:, 0] - STAMP_ORIGIN_S, true={},

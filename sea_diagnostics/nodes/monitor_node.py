@@ -149,7 +149,7 @@ class MonitorNode(Node):
             msg.name = [f"{joint}/{c}" for c in out]
             msg.position = [v[0] for v in out.values()]  # residual r
             msg.velocity = [v[1] for v in out.values()]  # filtered residual e
-            msg.effort = [self.supervisors[joint].monitor.channels[c].threshold for c in out]
+            msg.effort = [v[4] for v in out.values()]  # the threshold e is compared with
             self._residual_pub.publish(msg)
         self._decimation_count[joint] = count
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from ..core.detector import Level
 from ..core.monitor import JointMonitor
-from ..core.params import RESIDUAL_UNITS, JointParams, MonitorSettings
+from ..core.params import GAIN_UNITS, RESIDUAL_UNITS, JointParams, MonitorSettings
 from ..core.signals import UNITS
 from .sync import StampJoiner
 
@@ -92,7 +92,7 @@ class JointSupervisor:
         self.counters = Counter()
         self.last_problem = ""
         self._last_received = {}  # signal -> receive time [s]
-        self._latest = {}  # constraint -> (r, e, level, fault)
+        self._latest = {}  # constraint -> (r, e, level, fault, limit, tracked)
         self._window = _RateWindow()
 
     @property
@@ -117,7 +117,8 @@ class JointSupervisor:
         Returns
         -------
         list
-            ``(stamp_s, {constraint: (r, e, level, fault)})`` of each sample evaluated.
+            ``(stamp_s, {constraint: (r, e, level, fault, limit, tracked)})`` of each sample
+            evaluated.
 
         """
         checked = {}
@@ -138,14 +139,13 @@ class JointSupervisor:
                                             f"{stamp_s:.6f} s: restarted, warming up")
             self.monitor.restart_filters()
             result = self.joiner.add(stamp_s, checked, source)
-        if result.refused:
-            counter, message = {
-                "zero_stamp": ("zero_stamps", "message with a zero stamp"),
-                "repeated_stamp": ("repeated_stamps", f"repeated stamp {stamp_s:.6f} s"),
-                "late": ("late_readings", f"late reading at {stamp_s:.6f} s (after "
-                                          f"{last:.6f} s)"),
-            }[result.refused]
-            self._problem(counter, message)
+        if result.refused == "zero_stamp":
+            self._problem("zero_stamps", "message with a zero stamp")
+        elif result.refused == "repeated_stamp":
+            self._problem("repeated_stamps", f"repeated stamp {stamp_s:.6f} s")
+        elif result.refused == "late":
+            self._problem("late_readings", f"late reading at {stamp_s:.6f} s (after "
+                                           f"{last:.6f} s)")
         if result.refused is None:
             # Only readings the joiner took count as fresh: a frozen or zero stamp goes stale.
             for signal in checked:
@@ -221,7 +221,8 @@ class JointSupervisor:
         for c, ch in self.monitor.channels.items():
             unit = RESIDUAL_UNITS[c]
             st = ch.state
-            r, e, level, fault = self._latest.get(c, (math.nan, math.nan, Level.WARMUP, False))
+            r, e, level, fault, limit, tracked = self._latest.get(
+                c, (math.nan, math.nan, Level.WARMUP, False, ch.threshold, math.nan))
             stale = self.stale(c, now_s)
             warming = level == Level.WARMUP or math.isnan(st.warmup_end_s)
             # The clock's rate, once known, is the driver's: lost messages do not lower it.
@@ -232,7 +233,8 @@ class JointSupervisor:
                 self.settings.sample_rate_hz
             if st.latched:
                 health, msg = Health.ERROR, (
-                    f"fault latched: filtered residual above {ch.threshold:g} {unit} since "
+                    f"fault latched: filtered residual above "
+                    f"{_fmt(st.last_limit if ch.gain else ch.threshold)} {unit} since "
                     f"{_fmt(st.first_violation_s, '.6f')} s")
             elif stale:
                 health, msg = Health.STALE, (f"stale: no {', '.join(stale)} for more than "
@@ -258,7 +260,7 @@ class JointSupervisor:
             values = [
                 (f"filtered_residual [{unit}]", _fmt(e)),
                 (f"residual [{unit}]", _fmt(r)),
-                (f"threshold [{unit}]", f"{ch.threshold:g}"),
+                (f"threshold [{unit}]", _fmt(limit)),
                 (f"peak_since_reset [{unit}]", _fmt(st.peak)),
                 ("latched", "true" if st.latched else "false"),
                 ("first_violation_stamp [s]", _fmt(st.first_violation_s, ".6f")),
@@ -268,12 +270,37 @@ class JointSupervisor:
                 ("sample_rate [Hz]", _fmt(rate)),
                 ("clock_rate [Hz]", _fmt(clock.rate_hz) if clock.locked else "nan"),
             ]
+            if ch.gain:
+                values += [(f"threshold_base [{unit}]", f"{ch.threshold:g}"),
+                           (f"threshold_gain [{GAIN_UNITS[c]}]", f"{ch.gain:g}"),
+                           ("peak_over_threshold", _fmt(st.peak_ratio))]
             values += [("count.bridged_samples", str(ch.bridged_samples)),
                        ("count.gap_restarts", str(ch.gap_restarts))]
             values += [(f"count.{k}", str(v)) for k, v in sorted(self.counters.items())]
             out.append(Status(self.name, c, health, msg, values))
+            if ch.generator.tracker is not None:
+                out.append(self._tracking_status(ch, tracked))
         self.last_problem = ""  # each period's messages tell that period's input problems
         return out
+
+    def _tracking_status(self, ch, tracked: float) -> Status:
+        """Return the tracked winding resistance's own status: ERROR outside its range."""
+        tracker, nominal = ch.generator.tracker, self.joint.resistance
+        low, high = nominal + tracker.low, nominal + tracker.high
+        if math.isnan(tracked):
+            health, msg = Health.WARN, "no estimate yet"
+        elif not low <= tracked <= high:
+            health, msg = Health.ERROR, (
+                f"winding resistance {tracked:.4g} Ω outside its physical range "
+                f"[{low:.4g}, {high:.4g}] Ω: the electrical model no longer holds")
+        else:
+            health, msg = Health.OK, "ok"
+        values = [("winding_resistance [Ω]", _fmt(tracked)),
+                  ("resistance_calibrated [Ω]", f"{nominal:g}"),
+                  ("relative_change", _fmt(tracked / nominal - 1.0)),
+                  ("range_low [Ω]", f"{low:.6g}"), ("range_high [Ω]", f"{high:.6g}"),
+                  ("time_constant [s]", f"{self.joint.resistance_tracking_s:g}")]
+        return Status(self.name, "winding_resistance", health, msg, values)
 
 
 class _RateWindow:

@@ -119,12 +119,14 @@ class StampTiming:
         kept = np.ones(n, dtype=bool)
         if p.loss_probability:
             starts = self._loss_rng.random(n) < p.loss_probability
-            for k in range(n):  # a burst may run on into the next call
-                if self._burst_left == 0 and starts[k]:
-                    self._burst_left = p.loss_burst
-                if self._burst_left:
-                    kept[k] = False
-                    self._burst_left -= 1
+            # A burst may run on from the last call; a start inside a burst is no new one.
+            end = min(self._burst_left, n)
+            kept[:end] = False
+            for k in np.flatnonzero(starts).tolist():
+                if k >= end:
+                    kept[k:k + p.loss_burst] = False
+                    end = k + p.loss_burst
+            self._burst_left = max(self._burst_left - n, end - n, 0)
         offsets = {}
         for topic in topics:
             drift = p.drift_ppm * 1e-6 * grid_ns if topic == p.drift_topic else 0.0

@@ -361,3 +361,41 @@ def test_calibrate_refuses_an_unwritable_output(healthy, tmp_path, capsys):
     assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L]) == 2
     err = capsys.readouterr().err
     assert "j.yaml: cannot write: No such file or directory" in err and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------- scaled thresholds
+
+
+def test_scaled_threshold_finds_the_gain_a_relative_error_leaves():
+    # e = 0.2 a + noise, a the excitation varying 5..40: the best limit b + g a has g near 0.2
+    # and a base far below the fixed threshold, which must cover 0.2 x 40.
+    from sea_diagnostics.analysis.thresholds import choose_scaled_threshold
+    rng = np.random.default_rng(4)
+    t = np.arange(60_000) / 1000.0
+    a = 22.5 + 17.5 * np.sin(2 * np.pi * 0.2 * t)
+    e = 0.2 * a + SosFilter(butter_lowpass_sos(5.0, 1000.0)).process(
+        0.3 * rng.standard_normal(t.size)) + 0.5
+    fixed = choose_threshold([e], [e], 1000.0, 5.0, "abs_then_filter", 1e-3, 0.5)
+    scaled = choose_scaled_threshold([e], [a], 1000.0, 1e-3, 0.5, gain_ci=0.01, grid=81)
+    assert scaled.gain - scaled.gain_ci == pytest.approx(0.2, abs=0.02)
+    assert scaled.gain_ci == 0.01
+    assert scaled.threshold < 0.25 * fixed.threshold
+    assert np.all(e < scaled.threshold + scaled.gain * a)  # the held-out data stays under
+    # A residual that does not grow with the excitation keeps a nearly fixed threshold: the
+    # gain moves it by less than a fifth over the whole excitation range.
+    flat = choose_scaled_threshold([e - 0.2 * a], [a], 1000.0, 1e-3, 0.5, gain_ci=0.0)
+    assert flat.gain * 40.0 < 0.2 * flat.threshold
+
+
+def test_calibrate_scaled_writes_gains_and_the_analysis_uses_them(healthy, tmp_path):
+    out = tmp_path / "scaled.yaml"
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L,
+                 "--fix", "k_eq,gear_ratio", "--scaled-thresholds"]) == 0
+    flat = load_node_parameters(out, "sea_monitor")
+    # K_eq and G_r kept (80 N·m/deg against the plant's 100; alone, G_r would absorb it): the
+    # spring's residual is about 0.2 tau_sea, and the gain takes it (the base is what is left).
+    assert flat["sea_joint.threshold_gain.torsional_spring"] == pytest.approx(0.2, abs=0.04)
+    assert flat["sea_joint.threshold.torsional_spring"] < 2.0
+    assert set(k for k in flat if ".threshold_gain." in k) == {
+        f"sea_joint.threshold_gain.{c}" for c in CONSTRAINTS}
+    assert main(["analyze", str(healthy / "other.csv"), "--params", str(out)]) == 0

@@ -37,15 +37,21 @@ def run_chunks(monitor_config, rec, sizes):
     return {c: ChannelOutput.concatenate([o[c] for o in outs]) for c in outs[0]}
 
 
-@pytest.mark.parametrize("mode, latch, friction", [
-    ("abs_then_filter", True, 0.0), ("filter_then_abs", True, 0.0),
-    ("abs_then_filter", False, 0.0), ("filter_then_abs", True, 0.3)])
+SCALED = dict(threshold_gain_torsional_spring=0.05, threshold_gain_joint_dynamics=0.05,
+              threshold_gain_electrical_motor=0.1, resistance_tracking_s=2.0)
+"""Thresholds scaled with the excitation and a (fast, for a test) tracked resistance."""
+
+
+@pytest.mark.parametrize("mode, latch, friction, extra", [
+    ("abs_then_filter", True, 0.0, {}), ("filter_then_abs", True, 0.0, {}),
+    ("abs_then_filter", False, 0.0, {}), ("filter_then_abs", True, 0.3, {}),
+    ("abs_then_filter", True, 0.0, SCALED)])
 def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recording, mode,
-                                                           latch, friction):
+                                                           latch, friction, extra):
     cfg = dataclasses.replace(
         monitor_config, settings=dataclasses.replace(monitor_config.settings, filter_mode=mode,
                                                      min_violation_s=0.01, latch_faults=latch),
-        joints=tuple(dataclasses.replace(j, coulomb_friction=friction)
+        joints=tuple(dataclasses.replace(j, coulomb_friction=friction, **extra)
                      for j in monitor_config.joints))
     recording = dataclasses.replace(recording, measured=dict(recording.measured))
     recording.measured["i_m"] = recording.measured["i_m"].copy()
@@ -63,6 +69,8 @@ def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recor
             a, b = whole[c], other[c]
             close(b.r, a.r)
             close(b.e, a.e)
+            close(b.limit, a.limit)
+            close(b.tracked, a.tracked)
             np.testing.assert_array_equal(b.level, a.level)
             np.testing.assert_array_equal(b.fault, a.fault)
             np.testing.assert_array_equal(b.invalid, a.invalid)
@@ -121,12 +129,15 @@ def test_inputs_are_the_union_of_the_enabled_constraints(monitor_config):
     assert JointMonitor(j, monitor_config.settings).inputs == ("theta_m", "i_m", "v_m")
 
 
-@pytest.mark.parametrize("mode, latch", [("abs_then_filter", True), ("filter_then_abs", False)])
-def test_scalar_step_equals_batch(monitor_config, recording, mode, latch):
+@pytest.mark.parametrize("mode, latch, extra", [
+    ("abs_then_filter", True, {}), ("filter_then_abs", False, {}),
+    ("filter_then_abs", True, SCALED)])
+def test_scalar_step_equals_batch(monitor_config, recording, mode, latch, extra):
     # The streaming path (floats, plain Python) against the batch path (arrays, scipy).
     cfg = dataclasses.replace(
         monitor_config, settings=dataclasses.replace(monitor_config.settings, filter_mode=mode,
-                                                     min_violation_s=0.01, latch_faults=latch))
+                                                     min_violation_s=0.01, latch_faults=latch),
+        joints=tuple(dataclasses.replace(j, **extra) for j in monitor_config.joints))
     measured = dict(recording.measured)
     measured["i_m"] = measured["i_m"].copy()
     measured["i_m"][:3] = np.nan
@@ -136,9 +147,12 @@ def test_scalar_step_equals_batch(monitor_config, recording, mode, latch):
     steps = [jm.step(float(t), {k: float(v[i]) for k, v in measured.items()})
              for i, t in enumerate(recording.t)]
     for c, ref in whole.items():
-        r, e, level, fault = (np.array(col) for col in zip(*(s[c] for s in steps)))
+        r, e, level, fault, limit, tracked = (np.array(col)
+                                              for col in zip(*(s[c] for s in steps)))
         close(r, ref.r)
         close(e, ref.e)
+        close(limit, ref.limit)
+        close(tracked, ref.tracked)
         np.testing.assert_array_equal(level, ref.level)
         np.testing.assert_array_equal(fault, ref.fault)
         assert jm.channels[c].state.detection_s == pytest.approx(

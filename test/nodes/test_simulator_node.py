@@ -56,8 +56,8 @@ def test_publishes_five_topics_with_one_stamp_per_cycle():
 
 def test_realistic_profile_runs_in_the_node():
     # config/realistic_simulator.yaml: every nuisance on, the node's timing among them.
-    with ros_context("--params-file", str(CONFIG / "realistic_simulator.yaml")) as (ctx,
-                                                                                   executor):
+    realistic = str(CONFIG / "realistic_simulator.yaml")
+    with ros_context("--params-file", realistic) as (ctx, executor):
         sim = SimulatorNode(context=ctx)
         executor.add_node(sim)
         listener, got = listen(ctx, executor)

@@ -29,3 +29,10 @@ def test_frozen_stamps_go_stale(sup, monitor_config):
     assert sup.any_stale(2.9)
     st = {s.constraint: s for s in sup.statuses(2.9)}
     assert st["torsional_spring"].level == Health.STALE
+
+
+def test_a_zero_stamp_before_any_other_is_counted_not_a_crash(sup, monitor_config):
+    # (the refusal messages were all formatted eagerly, the late one with no last stamp yet)
+    assert sup.add(0.0, frame(monitor_config.joints[0]), received_s=0.0) == []
+    assert sup.counters["zero_stamps"] == 1
+    assert sup.last_problem == "message with a zero stamp"
