@@ -16,6 +16,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <!-- Recordings (MCAP) also need the PyPI packages mcap and mcap-ros2-support, which have no
        rosdep key: `pip install mcap mcap-ros2-support` (README, "On a ROS 2 Jazzy install"). -->
 

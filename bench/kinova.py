@@ -91,6 +91,8 @@ def run(path) -> str:
     lines += ["", "| figure | value |", "|---|---|",
               f"| fit RMS (filtered residual, fit part) | {fit.rms:.3f} N·m |",
               f"| fit R² | {fit.r2:.4f} |",
+              f"| monitor residual RMS, threshold part over fit part | "
+              f"{res.heldout_ratio['joint_dynamics']:.2f} (refused above 5) |",
               f"| held-out peak of e (threshold part) | {choice.peak:.3f} N·m |",
               f"| threshold | {res.joint.thresholds['joint_dynamics']:.3f} N·m |",
               f"| peak of e on the evaluation part | {peak_eval:.3f} N·m |",

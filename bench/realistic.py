@@ -98,9 +98,8 @@ def configurations(paper, recordings):
 def describe(cfg) -> str:
     """Return a configuration's thresholds, as a table cell."""
     j = cfg.joints[0]
-    return ", ".join(f"{j.thresholds[c]:.3g}" + (f" + {j.threshold_gains[c]:.3g} x"
-                                                   if j.threshold_gains[c] else "")
-                     for c in j.constraints)
+    gain = {c: f" + {g:.3g} x" if g else "" for c, g in j.threshold_gains.items()}
+    return ", ".join(f"{j.thresholds[c]:.3g}{gain[c]}" for c in j.constraints)
 
 
 def main() -> int:

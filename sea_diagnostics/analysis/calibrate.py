@@ -1,10 +1,14 @@
 """
 ``calibrate``: model parameters and thresholds of each joint from healthy recordings.
 
-Each recording of each joint is split in time: the first ``1 - holdout_fraction`` identifies
-the model (:mod:`.identify`), the rest is held out; the monitor's own pipeline, with the
-identified model, runs over the held-out part, and each threshold comes from those filtered
-residuals (:mod:`.thresholds`). Parameters are identified in the order the relations need
+With several recordings, some identify the model (:mod:`.identify`) and the others are held
+out whole (:func:`split_parts`); a single recording is split in time, its end held out. The
+monitor's own pipeline, with the identified model, runs over the held-out part, and each
+threshold comes from those filtered residuals (:mod:`.thresholds`); what it promises is
+reported with the spread over the held-out parts. A model that explains too little of the
+data (``min_r2``), or explains the fit part but not the held-out one
+(``max_heldout_ratio``), is refused with what to check or record, instead of thresholds that
+would trip. Parameters are identified in the order the relations need
 them: the torsional spring first (``G_r`` enters the dynamics), then the joint dynamics
 (with ``K_SEA`` as given), then the electrical motor.
 
@@ -26,7 +30,7 @@ import numpy as np
 
 from ..core.clock import place_on_grid
 from ..core.detector import Level
-from ..core.filters import differentiator_sos
+from ..core.filters import SosFilter, butter_lowpass_sos, differentiator_sos
 from ..core.monitor import JointMonitor
 from ..core.params import (CONSTRAINTS, EXCITATION, GAIN_UNITS, RESIDUAL_UNITS, JointParams,
                            MonitorConfig)
@@ -35,10 +39,14 @@ from .analyze import joint_records
 from .identify import (ALLOWED_ZERO, FRICTION, RELATION_PARAMETERS, UNITS, Estimate,
                        IdentificationError, RelationFit, StateVariableFilter, finite_stretches,
                        identify_dynamics, identify_electrical, identify_torsional)
-from .thresholds import choose_scaled_threshold, choose_threshold
+from .thresholds import choose_scaled_threshold, choose_threshold, promise
 
-__all__ = ["CalibrationOptions", "JointCalibration", "calibrate", "calibrated_parameters",
-           "format_calibration"]
+__all__ = ["CalibrationOptions", "FIT_HINTS", "JointCalibration", "SPLITS", "calibrate",
+           "calibrate_joint", "calibrated_parameters", "format_calibration", "split_parts"]
+
+
+SPLITS = ("auto", "recording", "time")
+"""How the data is split between identification and thresholds (:func:`split_parts`)."""
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,13 @@ class CalibrationOptions:
     scaled : bool
         Thresholds that scale with each constraint's excitation (``threshold_gain``), instead
         of fixed ones.
+    split : str
+        ``auto`` (by recording when there are two or more, else by time), ``recording`` or
+        ``time`` (:func:`split_parts`).
+    min_r2 : float
+        Least share of the variance each relation's fit must explain, in [0, 1).
+    max_heldout_ratio : float
+        Largest held-out residual RMS over the fit part's, >= 1.
 
     """
 
@@ -84,6 +99,9 @@ class CalibrationOptions:
     min_fit_s: float = 10.0
     min_heldout_s: float = 10.0
     scaled: bool = False
+    split: str = "auto"
+    min_r2: float = 0.9
+    max_heldout_ratio: float = 5.0
 
     def validate(self, fs: float) -> None:
         """Raise :class:`ParameterError` for an option out of range."""
@@ -101,6 +119,14 @@ class CalibrationOptions:
                 raise ParameterError(f"{name} must be > 0 s, got {getattr(self, name)}")
         if not self.margin >= 0.0:
             raise ParameterError(f"the margin must be >= 0, got {self.margin}")
+        if self.split not in SPLITS:
+            raise ParameterError(f"the split must be one of {', '.join(SPLITS)}, got "
+                                 f"{self.split!r}")
+        if not 0.0 <= self.min_r2 < 1.0:
+            raise ParameterError(f"min_r2 must be >= 0 and < 1, got {self.min_r2}")
+        if not self.max_heldout_ratio >= 1.0:
+            raise ParameterError(f"max_heldout_ratio must be >= 1, got "
+                                 f"{self.max_heldout_ratio}")
         unknown = [p for p in self.fixed if p not in UNITS]
         if unknown:
             raise ParameterError(f"cannot fix {', '.join(unknown)}; fixable: "
@@ -122,6 +148,14 @@ class JointCalibration:
         Constraint name -> :class:`~.identify.RelationFit`.
     thresholds : dict
         Constraint name -> :class:`~.thresholds.ThresholdChoice`.
+    promises : dict
+        Constraint name -> ``(pooled, lowest, highest)`` false alarms per hour that the
+        written threshold promises (:func:`~.thresholds.promise`).
+    heldout_ratio : dict
+        Constraint name -> the monitor's residual RMS on the held-out data over that on the
+        fit part.
+    heldout_h : float
+        Held-out time the thresholds come from [h].
 
     """
 
@@ -129,6 +163,9 @@ class JointCalibration:
     joint: JointParams
     fits: dict
     thresholds: dict
+    promises: dict = dataclasses.field(default_factory=dict)
+    heldout_h: float = math.nan
+    heldout_ratio: dict = dataclasses.field(default_factory=dict)
 
 
 def _split(record, fraction: float) -> tuple:
@@ -248,9 +285,9 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
     return values, fits
 
 
-def _heldout_residuals(joint: JointParams, settings, parts) -> dict:
+def _monitor_residuals(joint: JointParams, settings, parts) -> dict:
     """
-    Constraint -> (r, e, a) stretches after warm-up, over the held-out parts.
+    Constraint -> per part, (r, e, a) stretches after warm-up.
 
     ``a`` is the filtered magnitude of the constraint's excitation: the limit of a monitor
     whose thresholds are 0 and gains 1 (:mod:`~..core.evaluation`), which the residuals do not
@@ -259,17 +296,29 @@ def _heldout_residuals(joint: JointParams, settings, parts) -> dict:
     probe = dataclasses.replace(
         joint, thresholds=MappingProxyType(dict.fromkeys(joint.constraints, 0.0)),
         **{f"threshold_gain_{c}": 1.0 for c in CONSTRAINTS})
-    out = {c: ([], [], []) for c in joint.constraints}
+    out = {c: [] for c in joint.constraints}
     for t, signals in parts:
         outputs = JointMonitor(probe, settings).process(t, signals)
         for c, o in outputs.items():
             ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
             edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+            part = ([], [], [])
             for a, b in zip(edges[::2], edges[1::2]):
                 if b - a > 1:
                     for k, x in enumerate((o.r, o.e, o.limit)):
-                        out[c][k].append(x[a:b])
+                        part[k].append(x[a:b])
+            out[c].append(part)
     return out
+
+
+def _pooled(per_part) -> tuple:
+    """Join the (r, e, a) stretches of every part."""
+    return tuple([seg for part in per_part for seg in part[k]] for k in range(3))
+
+
+def _rms(segments) -> float:
+    n = sum(seg.size for seg in segments)
+    return math.sqrt(sum(float(np.dot(seg, seg)) for seg in segments) / n) if n else math.nan
 
 
 def _gain_from_intervals(c: str, fit: RelationFit) -> float:
@@ -286,7 +335,129 @@ def _gain_from_intervals(c: str, fit: RelationFit) -> float:
     return sum(est[p].relative_ci for p in names if p in est and est[p].ci95 > 0.0)
 
 
-def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) -> list:
+FIT_HINTS = MappingProxyType({
+    "torsional_spring": "check that tau_sea and the deflection theta_m / G_r - theta_l follow "
+                        "the package's sign convention in N·m and rad (docs/method.md); a "
+                        "spring that is not linear over this range is not in the model",
+    "joint_dynamics": "check the signs and units of i_m (A) and tau_sea (N·m) and the gear "
+                      "ratio; dry friction needs --friction, a joint without a series spring "
+                      "transmission: rigid; record motion through the joint's speed range",
+    "electrical_motor": "check that v_m is the motor's terminal voltage and i_m its current, "
+                        "in V and A, and that velocity_source says where dtheta_m comes from",
+})
+"""What to check when a constraint's model does not explain the data."""
+
+
+def _check_fit(joint: str, c: str, fit: RelationFit, options, sources: str) -> None:
+    if not fit.r2 >= options.min_r2:
+        raise IdentificationError(
+            f"{sources}: joint {joint}: the {c} model explains only {max(fit.r2, 0.0):.1%} of "
+            f"the variance in this data (R² {fit.r2:.3f}, at least {options.min_r2:g} "
+            f"needed; fit RMS {fit.rms:.4g} {RESIDUAL_UNITS[c]}), so its thresholds would "
+            f"either trip or see nothing; {FIT_HINTS[c]}. --min-r2 lowers the bar")
+
+
+def _check_generalises(joint: str, c: str, fit_rms: float, held_rms: float, options,
+                       sources: str) -> None:
+    if held_rms > options.max_heldout_ratio * fit_rms:
+        raise IdentificationError(
+            f"{sources}: joint {joint}: the {c} model fitted here does not carry over to the "
+            f"held-out data: residual RMS {held_rms:.4g} {RESIDUAL_UNITS[c]} held out against "
+            f"{fit_rms:.4g} on the fit part (more than {options.max_heldout_ratio:g}x); "
+            f"record the conditions of the held-out part (loads, speeds, temperatures) in the "
+            f"fit part too, or {FIT_HINTS[c]}")
+
+
+def _promise_parts(parts) -> list:
+    """Return the stretches of each held-out part; one part is cut into quarters in time."""
+    if len(parts) == 1:
+        quarters = [np.array_split(seg, 4) for seg in parts[0]]
+        parts = [[q[k] for q in quarters if q[k].size] for k in range(4)]
+    return parts
+
+
+def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
+                    options: CalibrationOptions, sources: str) -> "JointCalibration":
+    """
+    Calibrate one joint: identify on ``fit_parts``, set thresholds on ``heldout_parts``.
+
+    Each part is ``(t, signals)``; see :func:`calibrate`, which calls this once per joint
+    (in another process, or on a Dask worker, when it is given a ``map``).
+    """
+    fs = settings.sample_rate_hz
+    values, fits = _identify(prior, settings, fit_parts, options, sources)
+    for c, fit in fits.items():
+        _check_fit(prior.name, c, fit, options, sources)
+    joint = dataclasses.replace(prior, **values)
+    held = _monitor_residuals(joint, settings, heldout_parts)
+    fitted = _monitor_residuals(joint, settings, fit_parts)
+    choices, promises, ratios = {}, {}, {}
+    for c, per_part in held.items():
+        r_seg, e_seg, a_seg = _pooled(per_part)
+        usable_s = sum(e.size for e in e_seg) / fs
+        if usable_s < options.min_heldout_s:
+            raise IdentificationError(
+                f"{sources}: joint {prior.name} has {usable_s:.1f} s of held-out data after "
+                f"warm-up for the {c} threshold, at least {options.min_heldout_s:g} s needed; "
+                f"record more healthy operation or hold out a larger share")
+        fit_rms, held_rms = _rms(_pooled(fitted[c])[0]), _rms(r_seg)
+        ratios[c] = held_rms / fit_rms
+        _check_generalises(prior.name, c, fit_rms, held_rms, options, sources)
+        if options.scaled:
+            choices[c] = choose_scaled_threshold(
+                e_seg, a_seg, fs, options.false_alarms_per_hour, options.margin,
+                _gain_from_intervals(c, fits[c]))
+        else:
+            choices[c] = choose_threshold(r_seg, e_seg, fs, settings.filter_cutoff_hz,
+                                          settings.filter_mode, options.false_alarms_per_hour,
+                                          options.margin)
+        if not choices[c].threshold > 0.0:
+            raise IdentificationError(
+                f"{sources}: joint {prior.name}: the held-out {c} residual is zero "
+                f"throughout, so no threshold can be set from it; are the readings real?")
+    thresholds = {c: _round_up(ch.threshold) for c, ch in choices.items()}
+    gains = {c: _round_up(ch.gain) for c, ch in choices.items()}
+    for c, per_part in held.items():
+        # The written threshold's rate; the Rice process of a scaled one is e - gain a,
+        # and filter_then_abs's fixed one is the signed filtered residual.
+        if options.scaled:
+            z = [[e - gains[c] * a for e, a in zip(part[1], part[2])] for part in per_part]
+            two_sided = False
+        elif settings.filter_mode == "filter_then_abs":
+            sos = butter_lowpass_sos(settings.filter_cutoff_hz, fs)
+            z = [[SosFilter(sos).process(r) for r in part[0]] for part in per_part]
+            two_sided = True
+        else:
+            z, two_sided = [part[1] for part in per_part], False
+        promises[c] = promise(_promise_parts(z), fs, thresholds[c], two_sided)
+    joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds),
+                                **{f"threshold_gain_{c}": g for c, g in gains.items()})
+    heldout_h = sum(t.size for t, _ in heldout_parts) / fs / 3600.0
+    return JointCalibration(prior=prior, joint=joint, fits=fits, thresholds=choices,
+                            promises=promises, heldout_h=heldout_h, heldout_ratio=ratios)
+
+
+def split_parts(records, options: CalibrationOptions) -> tuple:
+    """
+    ``(fit parts, held-out parts, how)`` of one joint's records, each part ``(t, signals)``.
+
+    By recording (``split`` ``recording``, or ``auto`` with two or more): the last
+    ``round(n x holdout_fraction)`` recordings, at least one and at most ``n - 1``, are held
+    out whole. By time (``time``, or ``auto`` with one): the end of each recording.
+    """
+    n = len(records)
+    if options.split == "recording" or (options.split == "auto" and n >= 2):
+        if n < 2:
+            raise ParameterError("--split recording needs at least 2 recordings, got 1")
+        held = min(n - 1, max(1, round(n * options.holdout_fraction)))
+        parts = [(r.t, r.signals) for r in records]
+        return parts[:n - held], parts[n - held:], "recording"
+    pairs = [_split(r, options.holdout_fraction) for r in records]
+    return [f for f, _ in pairs], [h for _, h in pairs], "time"
+
+
+def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions,
+              map_fn=map) -> list:
     """
     Calibrate every joint of ``config`` from healthy ``recordings``.
 
@@ -298,6 +469,10 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
         The parameters to start from: structure, settings, fixed values.
     options : CalibrationOptions
         How to calibrate; range-checked first, the cutoff against the sample rate of ``config``.
+    map_fn : callable
+        ``map_fn(function, *iterables)``, as the built-in ``map`` (the default, in this
+        process); the joints are calibrated through it, so a process pool's or a Dask client's
+        map runs them in parallel with the same results.
 
     Returns
     -------
@@ -307,8 +482,9 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
     Raises
     ------
     RecordingError, IdentificationError, ParameterError
-        For a recording that does not fit the parameters, too little data, a parameter that
-        is not identifiable, or an option out of range.
+        For a recording that does not fit the parameters, too little data, a model that does
+        not explain the data, a parameter that is not identifiable, or an option out of
+        range.
 
     """
     fs = config.settings.sample_rate_hz
@@ -317,41 +493,12 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions) ->
     per_joint = {j.name: [] for j in config.joints}
     for source, rec in recordings:
         for joint, record, _ in joint_records(rec, config, source):
-            per_joint[joint.name].append(_split(record, options.holdout_fraction))
-    results = []
-    for prior in config.joints:
-        fit_parts = [f for f, _ in per_joint[prior.name]]
-        heldout = [h for _, h in per_joint[prior.name]]
-        values, fits = _identify(prior, config.settings, fit_parts, options, sources)
-        joint = dataclasses.replace(prior, **values)
-        residuals = _heldout_residuals(joint, config.settings, heldout)
-        choices = {}
-        for c, (r_seg, e_seg, a_seg) in residuals.items():
-            usable_s = sum(e.size for e in e_seg) / fs
-            if usable_s < options.min_heldout_s:
-                raise IdentificationError(
-                    f"{sources}: joint {prior.name} has {usable_s:.1f} s of held-out data "
-                    f"after warm-up for the {c} threshold, at least {options.min_heldout_s:g} "
-                    f"s needed; record more healthy operation or hold out a larger share")
-            if options.scaled:
-                choices[c] = choose_scaled_threshold(
-                    e_seg, a_seg, fs, options.false_alarms_per_hour, options.margin,
-                    _gain_from_intervals(c, fits[c]))
-            else:
-                choices[c] = choose_threshold(r_seg, e_seg, fs,
-                                              config.settings.filter_cutoff_hz,
-                                              config.settings.filter_mode,
-                                              options.false_alarms_per_hour, options.margin)
-            if not choices[c].threshold > 0.0:
-                raise IdentificationError(
-                    f"{sources}: joint {prior.name}: the held-out {c} residual is zero "
-                    f"throughout, so no threshold can be set from it; are the readings real?")
-        thresholds = {c: _round_up(ch.threshold) for c, ch in choices.items()}
-        gains = {f"threshold_gain_{c}": _round_up(ch.gain) for c, ch in choices.items()}
-        joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds), **gains)
-        results.append(JointCalibration(prior=prior, joint=joint, fits=fits,
-                                        thresholds=choices))
-    return results
+            per_joint[joint.name].append(record)
+    splits = [split_parts(per_joint[j.name], options) for j in config.joints]
+    n = len(config.joints)
+    return list(map_fn(calibrate_joint, config.joints, [config.settings] * n,
+                       [f for f, _, _ in splits], [h for _, h, _ in splits], [options] * n,
+                       [sources] * n))
 
 
 def _round_up(x: float, digits: int = 4) -> float:
@@ -377,6 +524,10 @@ def calibrated_parameters(flat: dict, results) -> dict:
     return out
 
 
+def _rate(x: float) -> str:
+    return "< 1e-06" if x < 1e-6 else f"{x:.2g}"
+
+
 def format_calibration(results, options: CalibrationOptions) -> str:
     """Markdown tables: parameters given and identified, then thresholds."""
     lines = ["| joint | parameter | given | identified | 95 % interval | status |",
@@ -394,8 +545,9 @@ def format_calibration(results, options: CalibrationOptions) -> str:
                 lines.append(
                     f"| {res.joint.name} | {e.name} [{unit or '-'}] | "
                     f"{getattr(res.prior, e.name):.6g} | {e.value:.6g} | " + status)
-    lines += ["", "| joint | constraint | fit RMS | R² | threshold given | held-out peak | "
-                  "Rice level | new threshold |", "|---|---|---|---|---|---|---|---|"]
+    lines += ["", "| joint | constraint | fit RMS | R² | held-out / fit RMS | threshold given "
+                  "| held-out peak | Rice level | new threshold | promised false alarms per hour "
+                  "(held-out parts) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         for c, ch in res.thresholds.items():
             unit = RESIDUAL_UNITS[c]
@@ -404,11 +556,20 @@ def format_calibration(results, options: CalibrationOptions) -> str:
             if options.scaled:
                 new += (f" + {res.joint.threshold_gains[c]:.4g} x LPF abs({EXCITATION[c]}) "
                         f"(intervals: {ch.gain_ci:.3g} {GAIN_UNITS[c]})")
+            pooled, low, high = res.promises[c]
             lines.append(
                 f"| {res.joint.name} | {c} | {fit.rms:.4g} {unit} | {fit.r2:.6f} | "
-                f"{res.prior.thresholds[c]:g} {unit} | {ch.peak:.4g} {unit} | "
-                f"{ch.rice:.4g} {unit} | {new} |")
+                f"{res.heldout_ratio[c]:.2f} | {res.prior.thresholds[c]:g} {unit} | "
+                f"{ch.peak:.4g} {unit} | "
+                f"{ch.rice:.4g} {unit} | {new} | {_rate(pooled)} ({_rate(low)} to "
+                f"{_rate(high)}) |")
     lines.append("")
+    held = min(res.heldout_h for res in results)
+    lines.append(f"Promised: Rice's rate at the written threshold from all held-out data, and "
+                 f"from each held-out part alone (each recording, or quarters of one). The "
+                 f"held-out data ({held:.2g} h) shows no crossing, which alone bounds the rate "
+                 f"only below {3.0 / held:.2g} per hour (95 %): the promise rests on the "
+                 f"Gaussian model of the residual.")
     if options.scaled:
         lines.append(f"Thresholds base + gain x excitation for {options.false_alarms_per_hour:g}"
                      f" false alarms per hour per constraint: the gain with the lowest mean "

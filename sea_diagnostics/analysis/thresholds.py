@@ -37,7 +37,8 @@ import numpy as np
 
 from ..core.filters import SosFilter, butter_lowpass_sos
 
-__all__ = ["ThresholdChoice", "choose_scaled_threshold", "choose_threshold", "rice_level"]
+__all__ = ["ThresholdChoice", "choose_scaled_threshold", "choose_threshold", "process_statistics",
+           "promise", "rice_level", "rice_rate"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,30 @@ class ThresholdChoice:
     gain_ci: float = 0.0
 
 
+def process_statistics(segments, fs: float) -> tuple:
+    """``(m, s, nu0 [1/h])`` of the process given as finite ``segments`` sampled at ``fs``."""
+    z = np.concatenate(segments)
+    m = float(np.mean(z))
+    s = float(np.std(z))
+    dz = np.concatenate([np.diff(seg) for seg in segments]) * fs
+    s_dot = float(np.sqrt(np.mean(dz * dz))) if dz.size else 0.0
+    nu0 = s_dot / (2.0 * math.pi * s) * 3600.0 if s > 0 else 0.0
+    return m, s, nu0
+
+
+def rice_rate(stats: tuple, level: float, two_sided: bool) -> float:
+    """
+    Up-crossing rate [1/h] of ``level`` by a Gaussian process of statistics ``stats``.
+
+    ``stats`` is :func:`process_statistics`; with ``two_sided``, crossings of ``|z|``.
+    """
+    m, s, nu0 = stats
+    if not s > 0.0:
+        return 0.0 if level > abs(m) else math.inf
+    centre = abs(m) if two_sided else m
+    return (2.0 if two_sided else 1.0) * nu0 * math.exp(-0.5 * ((level - centre) / s) ** 2)
+
+
 def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tuple:
     """
     ``(u_rice, m, s, nu0 [1/h])`` for the process given as finite ``segments``.
@@ -93,12 +118,7 @@ def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tu
         Whether ``|z|`` is compared (see the module notes).
 
     """
-    z = np.concatenate(segments)
-    m = float(np.mean(z))
-    s = float(np.std(z))
-    dz = np.concatenate([np.diff(seg) for seg in segments]) * fs
-    s_dot = float(np.sqrt(np.mean(dz * dz))) if dz.size else 0.0
-    nu0 = s_dot / (2.0 * math.pi * s) * 3600.0 if s > 0 else 0.0
+    m, s, nu0 = process_statistics(segments, fs)
     base = 2.0 * nu0 if two_sided else nu0
     centre = abs(m) if two_sided else m
     if base <= rate_per_hour:
@@ -184,3 +204,19 @@ def choose_scaled_threshold(e_segments, a_segments, fs: float, rate_per_hour: fl
     return ThresholdChoice(threshold=base, rice=rice, peak=peak, mean=m, std=s,
                            crossings_per_hour_at_mean=nu0, heldout_s=e.size / fs,
                            gain=float(g) + gain_ci, gain_ci=gain_ci)
+
+
+def promise(parts, fs: float, level: float, two_sided: bool) -> tuple:
+    """
+    Return what a threshold promises: ``(pooled, lowest, highest)`` false alarms per hour.
+
+    ``parts`` is the process of each held-out part (a list of segment lists: per recording,
+    or quarters of one); ``pooled`` is Rice's rate at ``level`` from all of them, the others
+    the range of the rates each part's own statistics give, so that a part unlike the others
+    shows. A part of fewer than two samples is left out.
+    """
+    parts = [p for p in parts if sum(seg.size for seg in p) > 1]
+    pooled = rice_rate(process_statistics([seg for p in parts for seg in p], fs), level,
+                       two_sided)
+    each = [rice_rate(process_statistics(p, fs), level, two_sided) for p in parts]
+    return pooled, min(each), max(each)

@@ -109,30 +109,62 @@ def _record(args) -> int:
 
 
 def _reader(args):
-    """Return a function that reads a recording: by its suffix, or by ``--layout``."""
+    """Return a picklable function that reads a recording: by its suffix, or by ``--layout``."""
     if not args.layout:
         from ..io.formats import read_recording
         return read_recording
+    import functools
+
     from ..io.layouts import load_layout, read_with_layout
-    layout = load_layout(args.layout)
-    return lambda path: read_with_layout(path, layout)
+    return functools.partial(read_with_layout, layout=load_layout(args.layout))
+
+
+def _runner(args):
+    from .parallel import Runner
+    return Runner(jobs=args.jobs, scheduler=args.scheduler)
+
+
+def _analyze_one(path, read, config, plots) -> tuple:
+    """
+    Analyse one recording: ``(text, exit code)``; a bad input is reported, not raised.
+
+    A task of :class:`~.parallel.Runner`, so that recordings run in parallel.
+    """
+    from ..analysis.analyze import analyze, format_reports
+
+    try:
+        reports, outputs = analyze(read(path), config, source=str(path))
+    except (ParameterError, RecordingError) as exc:
+        return f"error: {exc}", 2
+    lines = [format_reports(reports)]
+    if plots:
+        from .report import plot_analysis
+        lines += [f"wrote {p}" for p in plot_analysis(outputs, reports, Path(plots))]
+    faults = [r for r in reports if r.fault]
+    lines.append(f"{len(faults)} of {len(reports)} constraints raised a fault" if faults
+                 else "healthy: no constraint raised a fault")
+    return "\n".join(lines), 1 if faults else 0
 
 
 def _analyze(args) -> int:
-    from ..analysis.analyze import analyze, format_reports
-
     config = load_monitor_config(args.params)
-    recording = _reader(args)(args.recording)
-    reports, outputs = analyze(recording, config, source=str(args.recording))
-    print(format_reports(reports))
-    if args.plots:
-        from .report import plot_analysis
-        for path in plot_analysis(outputs, reports, Path(args.plots)):
-            print(f"wrote {path}")
-    faults = [r for r in reports if r.fault]
-    print(f"{len(faults)} of {len(reports)} constraints raised a fault" if faults
-          else "healthy: no constraint raised a fault")
-    return 1 if faults else 0
+    paths = args.recordings
+    plots = [None] * len(paths) if not args.plots else (
+        [args.plots] if len(paths) == 1 else [str(Path(args.plots) / Path(p).stem)
+                                              for p in paths])
+    with _runner(args) as runner:
+        done = runner.map(_analyze_one, paths, [_reader(args)] * len(paths),
+                          [config] * len(paths), plots, label="recordings")
+    if len(paths) == 1:
+        text, code = done[0]
+        print(text, file=sys.stderr if code == 2 else sys.stdout)
+        return code
+    for path, (text, _) in zip(paths, done):
+        print(f"### {path}\n\n{text}\n")
+    codes = [code for _, code in done]
+    print(f"{len(paths)} recordings: {codes.count(0)} healthy, {codes.count(1)} with a fault, "
+          f"{codes.count(2)} not analysed (bad input)")
+    return max(codes)
 
 
 def _calibrate(args) -> int:
@@ -150,11 +182,14 @@ def _calibrate(args) -> int:
         holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
         margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed,
         strict=args.strict, friction=args.friction, scaled=args.scaled_thresholds,
-        min_fit_s=args.min_fit_s,
-        min_heldout_s=args.min_heldout_s)
-    read = _reader(args)
-    recordings = [(str(p), read(p)) for p in args.recordings]
-    results = calibrate(recordings, config, options)
+        min_fit_s=args.min_fit_s, min_heldout_s=args.min_heldout_s, split=args.split,
+        min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio)
+    paths = [str(p) for p in args.recordings]
+    with _runner(args) as runner:
+        read = runner.map(_reader(args), paths, label="reading")
+        recordings = list(zip(paths, read))
+        results = calibrate(recordings, config, options,
+                            map_fn=lambda fn, *it: runner.map(fn, *it, label="joints"))
     table = format_calibration(results, options)
     print(table)
     new = calibrated_parameters(flat, results)
@@ -224,10 +259,12 @@ def build_parser() -> argparse.ArgumentParser:
                     "over threshold and the peak filtered residual against the threshold. "
                     "Exits 0 when healthy, 1 when a fault is found, 2 on a bad input, so it "
                     "can gate a test pipeline.")
-    ana.add_argument("recording", help=".mcap or .csv recording")
+    ana.add_argument("recordings", nargs="+", help=".mcap or .csv recordings")
     ana.add_argument("--params", required=True, help="monitor parameter file (joints.yaml)")
-    ana.add_argument("--plots", help="folder for one figure per joint")
+    ana.add_argument("--plots", help="folder for one figure per joint (with several "
+                                     "recordings, a folder per recording in it)")
     ana.add_argument("--layout", help=LAYOUT_HELP)
+    _parallel_arguments(ana, "recordings")
     ana.set_defaults(func=_analyze)
 
     cal = sub.add_parser(
@@ -236,11 +273,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "recordings (K_eq and G_r from the torsional spring, J, B and K_T from the "
                     "joint dynamics with K_SEA as given, R, L and K_e from the electrical "
                     "motor), each with a 95 %% confidence interval, and set each threshold "
-                    "from the filtered residuals of held-out healthy data (the end of each "
-                    "recording) for a target false-alarm rate. Writes a parameter file that "
+                    "from the filtered residuals of held-out healthy data (whole recordings "
+                    "when there are several, else the end of the one) for a target "
+                    "false-alarm rate, with what it promises. Writes a parameter file that "
                     "the monitor loads unchanged. A parameter the data cannot identify keeps "
                     "its value from --params and is marked 'kept: not identifiable' (with "
-                    "--strict nothing is written instead); too little data writes nothing. "
+                    "--strict nothing is written instead); too little data, or a model "
+                    "that cannot explain the data, writes nothing. "
                     "Exits 0 on success, 2 on a bad input.")
     cal.add_argument("recordings", nargs="+", help="healthy .mcap or .csv recordings")
     cal.add_argument("--out", required=True, help="parameter file to write (joints.yaml)")
@@ -253,8 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="keep thresholds at least (1 + margin) x the held-out peak, for "
                           "motions the recordings do not show (default 0.5)")
     cal.add_argument("--holdout-fraction", type=float, default=0.5,
-                     help="share of each recording, at its end, held out for the thresholds "
-                          "(default 0.5)")
+                     help="share held out for the thresholds: of the recordings, or of each "
+                          "recording at its end (--split; default 0.5)")
     cal.add_argument("--fix", action="append", metavar="PARAM[,PARAM...]",
                      help="keep these parameters from --params instead of identifying them "
                           "(k_eq, gear_ratio, inertia, damping, k_t, resistance, inductance, "
@@ -279,8 +318,29 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--strict", action="store_true",
                      help="refuse, and write nothing, when a parameter is not identifiable, "
                           "instead of keeping its value from --params")
+    cal.add_argument("--split", choices=("auto", "recording", "time"), default="auto",
+                     help="hold out whole recordings (the last --holdout-fraction of them), "
+                          "or the end of each; auto: by recording when there are two or more "
+                          "(default)")
+    cal.add_argument("--min-r2", type=float, default=0.9,
+                     help="refuse when a constraint's model explains less of the variance "
+                          "(default 0.9)")
+    cal.add_argument("--max-heldout-ratio", type=float, default=5.0,
+                     help="refuse when a residual's RMS on the held-out data is more than "
+                          "this times the fit part's (default 5)")
+    _parallel_arguments(cal, "recordings read, then joints")
     cal.set_defaults(func=_calibrate)
     return parser
+
+
+def _parallel_arguments(parser, what: str) -> None:
+    parser.add_argument("--jobs", type=int, default=None,
+                        help=f"local processes for the {what} (default: one per core; 1: "
+                             f"all in this process)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help=f"run the {what} on a Dask cluster (dask.distributed) whose "
+                             f"scheduler is at ADDRESS (tcp://host:8786); its workers must "
+                             f"see the recordings' paths")
 
 
 def main(argv=None) -> int:

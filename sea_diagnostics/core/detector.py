@@ -177,7 +177,8 @@ class Detector:
         if counted.any():
             chunk_peak = float(np.max(e[counted]))
             st.peak = chunk_peak if math.isnan(st.peak) else max(st.peak, chunk_peak)
-            ratio = float(np.max(e[counted] / limit[counted]))
+            with np.errstate(invalid="ignore", divide="ignore"):  # a limit of 0 (probes)
+                ratio = float(np.max(e[counted] / limit[counted]))
             st.peak_ratio = ratio if math.isnan(st.peak_ratio) else max(st.peak_ratio, ratio)
         st.last_over = bool(over[-1])
         st.run_start_s = float(run_start[-1])
@@ -234,7 +235,7 @@ class Detector:
         if warm and not invalid:
             if not e <= st.peak:  # also when peak is NaN
                 st.peak = e
-            if not e / limit <= st.peak_ratio:
+            if limit > 0.0 and not e / limit <= st.peak_ratio:
                 st.peak_ratio = e / limit
         st.last_over = over
         st.latched = fault

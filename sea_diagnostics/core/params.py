@@ -12,6 +12,7 @@ value given and what is allowed, e.g. ``joint1.k_eq must be > 0 N·m/rad, got -3
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -171,6 +172,12 @@ resistance_tracking_current_a : float
                                               "gearbox with an output torque sensor (no "
                                               "spring: k_sea infinite, torsional_spring off)")
 
+    def __reduce__(self):
+        """Pickle as a plain mapping of fields (a mappingproxy does not pickle)."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        values["thresholds"] = dict(self.thresholds)
+        return _rebuild_joint, (values,)
+
     @property
     def threshold_gains(self) -> Mapping:
         """``threshold_gain.<constraint>`` of every constraint, in :data:`GAIN_UNITS`."""
@@ -227,6 +234,10 @@ resistance_tracking_current_a : float
                 raise ParameterError(p.missing_message(f"{name}.{p.key}"))
             thresholds[c] = p.check(flat[p.key], f"{name}.{p.key}")
         return cls(name=name, thresholds=MappingProxyType(thresholds), **values)
+
+
+def _rebuild_joint(values: dict) -> JointParams:
+    return JointParams(**dict(values, thresholds=MappingProxyType(values["thresholds"])))
 
 
 def _constraints(name: str, value) -> tuple:

@@ -1,5 +1,6 @@
 """calibrate: identification, thresholds, the parameter file it writes, and its bad inputs."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from sea_diagnostics.io.csv_files import write_csv
 from sea_diagnostics.io.formats import read_recording
 from sea_diagnostics.io.recording import JointRecord, Recording
 from sea_diagnostics.core.clock import place_on_grid
+from sea_diagnostics.core.validation import ParameterError
 
 PARAMS = str(CONFIG / "paper_monitor.yaml")
 FIX_L = ["--fix", "inductance"]  # 60 s of slow motion cannot identify L (tested below)
@@ -326,7 +328,7 @@ def test_unknown_joint_missing_file_and_bad_options(healthy, tmp_path, capsys):
 def test_r2_is_relative_to_the_relation_even_with_fixed_parameters(healthy, tmp_path, capsys):
     out = tmp_path / "j.yaml"
     assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L,
-                 "--fix", "k_eq,gear_ratio"]) == 0
+                 "--fix", "k_eq,gear_ratio", "--min-r2", "0"]) == 0
     table = capsys.readouterr().out
     row = next(line for line in table.splitlines() if "| torsional_spring |" in line
                and "R²" not in line)
@@ -390,7 +392,7 @@ def test_scaled_threshold_finds_the_gain_a_relative_error_leaves():
 def test_calibrate_scaled_writes_gains_and_the_analysis_uses_them(healthy, tmp_path):
     out = tmp_path / "scaled.yaml"
     assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L,
-                 "--fix", "k_eq,gear_ratio", "--scaled-thresholds"]) == 0
+                 "--fix", "k_eq,gear_ratio", "--scaled-thresholds", "--min-r2", "0"]) == 0
     flat = load_node_parameters(out, "sea_monitor")
     # K_eq and G_r kept (80 N·m/deg against the plant's 100; alone, G_r would absorb it): the
     # spring's residual is about 0.2 tau_sea, and the gain takes it (the base is what is left).
@@ -399,3 +401,72 @@ def test_calibrate_scaled_writes_gains_and_the_analysis_uses_them(healthy, tmp_p
     assert set(k for k in flat if ".threshold_gain." in k) == {
         f"sea_joint.threshold_gain.{c}" for c in CONSTRAINTS}
     assert main(["analyze", str(healthy / "other.csv"), "--params", str(out)]) == 0
+
+
+# ----------------------------------------------------------------------------- split, promise, fit
+
+
+def test_several_recordings_are_held_out_whole(healthy):
+    from sea_diagnostics.analysis.calibrate import CalibrationOptions, calibrate
+    config = MonitorConfig.from_mapping(load_node_parameters(PARAMS, "sea_monitor"))
+    recs = [(str(healthy / n), read_recording(healthy / n)) for n in ("healthy.csv",
+                                                                      "other.csv")]
+    options = CalibrationOptions(fixed=("inductance",))
+    by_recording = calibrate(recs, config, options)[0]
+    assert by_recording.heldout_h == pytest.approx(30.0 / 3600.0, rel=1e-3)  # other.csv
+    by_time = calibrate(recs, config, CalibrationOptions(fixed=("inductance",),
+                                                         split="time"))[0]
+    assert by_time.heldout_h == pytest.approx(45.0 / 3600.0, rel=1e-3)  # half of each
+    for res in (by_recording, by_time):
+        for c, (pooled, low, high) in res.promises.items():
+            assert low <= high and pooled <= 1e-3, c  # at most the rate asked for
+    with pytest.raises(ParameterError, match=r"--split recording needs at least 2 "
+                                             r"recordings, got 1"):
+        calibrate(recs[:1], config, CalibrationOptions(split="recording"))
+    with pytest.raises(ParameterError, match=r"the split must be one of auto, recording, "
+                                             r"time, got 'random'"):
+        calibrate(recs, config, CalibrationOptions(split="random"))
+
+
+def test_promise_is_rice_at_the_level_pooled_and_per_part():
+    from sea_diagnostics.analysis.thresholds import process_statistics, promise, rice_rate
+    rng = np.random.default_rng(8)
+    quiet = SosFilter(butter_lowpass_sos(5.0, 1000.0)).process(rng.standard_normal(60_000))
+    loud = 2.0 * SosFilter(butter_lowpass_sos(5.0, 1000.0)).process(
+        rng.standard_normal(60_000))
+    pooled, low, high = promise([[quiet], [loud]], 1000.0, 0.5, two_sided=False)
+    assert low == pytest.approx(rice_rate(process_statistics([quiet], 1000.0), 0.5, False))
+    assert high == pytest.approx(rice_rate(process_statistics([loud], 1000.0), 0.5, False))
+    assert low < pooled < high
+    # Rice: nu0 exp(-(u - m)² / 2 s²), nu0 = s' / (2 pi s)
+    m, s, nu0 = process_statistics([quiet], 1000.0)
+    assert rice_rate((m, s, nu0), m + 2 * s, False) == pytest.approx(nu0 * math.exp(-2.0))
+    assert rice_rate((m, s, nu0), m + 2 * s, True) == pytest.approx(2 * nu0 * math.exp(-2.0))
+
+
+def test_a_model_that_cannot_explain_the_data_is_refused(healthy, tmp_path, capsys):
+    out = tmp_path / "j.yaml"
+    # K_eq and G_r forced to the paper's 80 N·m/deg: the spring relation explains 62 %.
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(out), *FIX_L,
+                 "--fix", "k_eq,gear_ratio"]) == 2
+    err = capsys.readouterr().err
+    assert "the torsional_spring model explains only 6" in err
+    assert "at least 0.9 needed" in err and "--min-r2 lowers the bar" in err
+    assert not out.exists()
+
+
+def test_a_model_that_does_not_carry_over_to_the_held_out_recording_is_refused(
+        healthy, tmp_path, capsys):
+    # The held-out recording's torque sensor reads 60 %: fitted on the first, the spring's
+    # residual there is many times the fit's.
+    odd = tmp_path / "odd.csv"
+    assert main(["record", str(odd), "--duration-s", "30", "--seed", "3", "--fault-sensor",
+                 "tau_sea", "--fault-kind", "gain", "--fault-magnitude", "0.6"]) == 0
+    out = tmp_path / "j.yaml"
+    assert main(["calibrate", str(healthy / "healthy.csv"), str(odd), "--out", str(out),
+                 *FIX_L]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"the torsional_spring model fitted here does not carry over to the "
+                     r"held-out data: residual RMS [\d.]+ N·m held out against [\d.]+ on the "
+                     r"fit part \(more than 5x\)", err)
+    assert not out.exists()
