@@ -110,11 +110,11 @@ def main() -> int:
     ap.add_argument("--cal-s", type=float, default=150.0, help="length of each [s]")
     ap.add_argument("--seed", type=int, default=2027)
     ap.add_argument("--quick", action="store_true",
-                    help="2 calibration runs of 60 s, 0.2 h healthy, 2 trials per case")
+                    help="2 calibration runs of 40 s, 0.02 h healthy, 1 trial per case")
     ap.add_argument("--out", help="also write the tables to this markdown file")
     args = ap.parse_args()
     if args.quick:
-        args.hours, args.trials, args.cal_runs, args.cal_s = 0.2, 2, 2, 60.0
+        args.hours, args.trials, args.cal_runs, args.cal_s = 0.02, 1, 2, 40.0
     text = run(args)
     print(text)
     if args.out:

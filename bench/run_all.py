@@ -49,6 +49,14 @@ SECTIONS = (
      "as the start-up is paid once)."),
     ("Calibration payoff", "calibration_payoff.py", [], ["--quick"],
      "What `calibrate` on 60 s of healthy data changes on the paper's plant."),
+    ("Calibration speed", "calibrate_speed.py", [], ["--minutes", "0.5"],
+     "The whole `sea-diagnostics calibrate` command on an hour of 7 joints at 1 kHz, in one "
+     "process and in one per core, from one recording and from four; the target is under a "
+     "minute."),
+    ("Realistic profile", "realistic.py", [], ["--quick"],
+     "config/realistic_simulator.yaml with random trajectories, loads, payloads, warm "
+     "starts and the node's stamp timing: calibrated on some joints, evaluated on 100 h of "
+     "others and on bias and stuck faults; nothing tuned on the evaluation streams."),
 )
 
 

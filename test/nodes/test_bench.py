@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_run_all_quick_writes_every_section(tmp_path):
     out = tmp_path / "bench.md"
     done = subprocess.run([sys.executable, str(ROOT / "bench" / "run_all.py"), "--quick",
-                           "--out", str(out)], capture_output=True, text=True, timeout=600)
+                           "--out", str(out)], capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     text = out.read_text(encoding="utf-8")
     assert "- machine: " in text and "ros-jazzy-rclpy" in text
@@ -19,6 +19,8 @@ def test_run_all_quick_writes_every_section(tmp_path):
             ("### Monitor throughput and latency", "| 7 | "),
             ("### Detection statistics", "| tau_sea | bias | 5 N·m |"),
             ("### Offline analysis", "| `sea-diagnostics analyze`, whole command"),
-            ("### Calibration payoff", "| torsional stiffness K_eq")):
+            ("### Calibration payoff", "| torsional stiffness K_eq"),
+            ("### Calibration speed", "| one recording | 1 | "),
+            ("### Realistic profile", "| calibrated, scaled, R tracked | ")):
         assert heading in text and row in text, (heading, row)
     assert "faults) |" in text  # a latency was measured
