@@ -205,7 +205,7 @@ class JointSupervisor:
                 st.latched, st.first_violation_s, st.detection_s = True, ps.first_violation_s, \
                     ps.detection_s
             if prev is not None:
-                ch.state.peak = prev.state.peak
+                ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
         self.counters = old.counters
         self.last_problem = old.last_problem
         self._last_received = dict(old._last_received)
