@@ -32,6 +32,7 @@ import numpy as np
 
 from _common import CONFIG, random_joint, run_batch
 from sea_diagnostics.analysis.calibrate import CalibrationOptions, calibrate
+from sea_diagnostics.app.parallel import Runner
 from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.core.signals import SENSORS, UNITS
 from sea_diagnostics.io.param_files import load_monitor_config, load_simulation_config
@@ -109,6 +110,8 @@ def main() -> int:
     ap.add_argument("--cal-runs", type=int, default=6, help="calibration recordings")
     ap.add_argument("--cal-s", type=float, default=150.0, help="length of each [s]")
     ap.add_argument("--seed", type=int, default=2027)
+    ap.add_argument("--jobs", type=int, default=None,
+                    help="processes for the batches (default: one per core)")
     ap.add_argument("--quick", action="store_true",
                     help="2 calibration runs of 40 s, 0.02 h healthy, 1 trial per case")
     ap.add_argument("--out", help="also write the tables to this markdown file")
@@ -138,24 +141,23 @@ def run(args) -> str:
     reads = {c: set(JointMonitor(paper.joints[0], paper.settings).channels[c].inputs)
              for c in constraints}
 
-    # healthy hours: batches of 100 joints, so memory stays bounded
+    # healthy hours: batches of 100 joints (memory stays bounded), one process per core; the
+    # joints and seeds are drawn here in order, so the results do not depend on the processes
     rng = np.random.default_rng(int(healthy_seed))
     root = np.random.SeedSequence(int(healthy_seed))
     duration = min(HEALTHY_S, args.hours * 3600.0)
     members = max(1, int(math.ceil(args.hours * 3600.0 / duration)))
-    fa = np.zeros((len(monitors), len(constraints)), dtype=int)
-    peak = np.zeros((len(monitors), len(constraints)))
-    counted_h = 0.0
-    for start in range(0, members, 100):
-        size = min(100, members - start)
-        joints = [realistic_joint(base, rng, FaultSpec(), duration) for _ in range(size)]
-        _, early, pk, counted_s = run_batch(joints, root.spawn(size), monitors, duration,
-                                            [math.inf] * size, chunk=5000, timing=timing)
-        fa += early.sum(axis=1)
-        peak = np.maximum(peak, pk.max(axis=1))
-        counted_h += size * counted_s / 3600.0
-        print(f"healthy: {start + size}/{members} runs, {time.perf_counter() - t0:.0f} s",
-              file=sys.stderr, flush=True)
+    sizes = [min(100, members - start) for start in range(0, members, 100)]
+    batches = [[realistic_joint(base, rng, FaultSpec(), duration) for _ in range(size)]
+               for size in sizes]
+    seeds = [root.spawn(size) for size in sizes]
+    runner = Runner(jobs=args.jobs, progress=True)
+    done = runner.map(run_batch, batches, seeds, [monitors] * len(sizes), [duration] * len(sizes),
+                      [[math.inf] * size for size in sizes], [5000] * len(sizes),
+                      [timing] * len(sizes), label="healthy batches")
+    fa = sum(early.sum(axis=1) for _, early, _, _ in done)
+    peak = np.max([pk.max(axis=1) for _, _, pk, _ in done], axis=0)
+    counted_h = sum(size * counted_s / 3600.0 for size, (*_, counted_s) in zip(sizes, done))
     t_healthy = time.perf_counter() - t0 - t_cal
 
     # fault trials
@@ -171,8 +173,12 @@ def run(args) -> str:
                                           TRIAL_S))
             starts.append(t_f)
             index.append(ci)
-    first, _, _, _ = run_batch(joints, root.spawn(len(joints)), monitors, TRIAL_S, starts,
-                               timing=timing)
+    seeds = root.spawn(len(joints))
+    halves = [slice(0, len(joints) // 2), slice(len(joints) // 2, len(joints))]
+    done = runner.map(run_batch, [joints[h] for h in halves], [seeds[h] for h in halves],
+                      [monitors] * 2, [TRIAL_S] * 2, [starts[h] for h in halves], [1000] * 2,
+                      [timing] * 2, label="fault trials")
+    first = np.concatenate([f for f, _, _, _ in done], axis=1)
     index, starts = np.array(index), np.array(starts)
 
     lines = [f"Realistic profile, seed {args.seed}: calibration on {args.cal_runs} recordings "
