@@ -16,9 +16,21 @@ initial winding temperature (0-40 K above calibration) and the node's stamp timi
   ``TRIAL_S`` each with the fault from a random time in 4-6 s; detected when a constraint
   that reads the sensor raises a fault at or after its start.
 
-Configurations: the paper's parameters; calibrated with fixed thresholds; calibrated with
-thresholds scaled with the excitation; each calibrated one also with the winding resistance
-tracked (300 s). Nothing is tuned on the evaluation streams.
+Configurations, every calibrated one with the winding resistance tracked (300 s):
+
+* **paper**: config/paper_monitor.yaml as it is;
+* **paper's model, scaled**: its three relations calibrated, thresholds scaled with the
+  excitation (the best of issue 10's first measurement);
+* **full model, fixed** and **full model, scaled** (the recommended settings): calibrated
+  with ``--friction --backlash --ripple-cycles-per-rev 24`` (the plant's ripple harmonic is
+  the motor's, known from its data sheet), the paper's evaluation (``abs_then_filter``);
+* **full model, scaled, filter_then_abs, margin 1**: the same model with the residual
+  low-passed before its magnitude is taken, which leaves noise out and a bias in, and a wider
+  margin (thresholds at least 2x the held-out peak), for the smallest faults.
+
+The recommended settings and the last configuration were chosen on a development run (10 h
+of other joints, seed 99) before this benchmark ran; nothing is tuned on its evaluation
+streams.
 
 Run: .venv/bin/python bench/realistic.py [--hours 100] [--trials 20] [--quick]
 """
@@ -50,6 +62,7 @@ BIAS = {  # per sensor, from below the calibrated reach to above the paper's
 TRIAL_S, HEALTHY_S = 8.0, 600.0
 RATE = 1e-3  # false alarms per hour per constraint asked of calibrate
 TRACK_S = 300.0  # memory of the resistance tracking: the winding's thermal time constant
+FULL = dict(friction=True, backlash=True, ripple_cycles_per_rev=24.0)  # the full model
 
 
 def realistic_joint(base, rng, fault, duration_s):
@@ -82,15 +95,19 @@ def calibration_set(base, timing, runs, seconds, seed):
 
 def configurations(paper, recordings):
     """Return the labelled monitor configurations, all calibrated from ``recordings``."""
-    tracked_prior = dataclasses.replace(paper, joints=tuple(
+    tracked = dataclasses.replace(paper, joints=tuple(
         dataclasses.replace(j, resistance_tracking_s=TRACK_S) for j in paper.joints))
+    signed = dataclasses.replace(tracked, settings=dataclasses.replace(
+        tracked.settings, filter_mode="filter_then_abs"))
     out = [("paper", paper)]
-    for label, prior, scaled in (("calibrated, fixed", paper, False),
-                                 ("calibrated, scaled", paper, True),
-                                 ("calibrated, fixed, R tracked", tracked_prior, False),
-                                 ("calibrated, scaled, R tracked", tracked_prior, True)):
+    for label, prior, extra in (
+            ("paper's model, scaled", tracked, dict(scaled=True)),
+            ("full model, fixed", tracked, dict(FULL, scaled=False)),
+            ("full model, scaled (recommended)", tracked, dict(FULL, scaled=True)),
+            ("full model, scaled, filter_then_abs, margin 1", signed,
+             dict(FULL, scaled=True, margin=1.0))):
         options = CalibrationOptions(fixed=("inductance",), false_alarms_per_hour=RATE,
-                                     scaled=scaled)
+                                     **extra)
         joints = tuple(r.joint for r in calibrate(recordings, prior, options))
         out.append((label, dataclasses.replace(prior, joints=joints)))
     return out
@@ -146,7 +163,10 @@ def run(args) -> str:
     rng = np.random.default_rng(int(healthy_seed))
     root = np.random.SeedSequence(int(healthy_seed))
     duration = min(HEALTHY_S, args.hours * 3600.0)
-    members = max(1, int(math.ceil(args.hours * 3600.0 / duration)))
+    warmup = max(ch.warmup_s for cfg in monitors
+                 for ch in JointMonitor(cfg.joints[0], cfg.settings).channels.values())
+    # enough runs that the time counted after warm-up is at least the hours asked for
+    members = max(1, int(math.ceil(args.hours * 3600.0 / max(duration - warmup, 1.0))))
     sizes = [min(100, members - start) for start in range(0, members, 100)]
     batches = [[realistic_joint(base, rng, FaultSpec(), duration) for _ in range(size)]
                for size in sizes]
@@ -201,7 +221,7 @@ def run(args) -> str:
     lines += ["", "| sensor | fault | size | " + " | ".join(
         f"{lab}: detected, median / p95 [ms]" for lab in labels) + " |",
               "|---|---|---|" + "---|" * len(labels)]
-    smallest = {lab: {} for lab in labels}
+    full = {lab: {} for lab in labels}  # sensor -> [(size, detected in every trial)]
     for ci, (sensor, kind, mag, label) in enumerate(cases):
         sel = index == ci
         watch = [k for k, c in enumerate(constraints) if sensor in reads[c]]
@@ -214,9 +234,10 @@ def run(args) -> str:
             timing_cell = (f"{np.median(delay_ms):.0f} / {np.percentile(delay_ms, 95):.0f}"
                            if hit.any() else "-")
             cells.append(f"{hit.sum()}/{sel.sum()}, {timing_cell}")
-            if kind == "bias" and hit.all() and sensor not in smallest[lab]:
-                smallest[lab][sensor] = label
+            if kind == "bias":
+                full[lab].setdefault(sensor, []).append((label, bool(hit.all())))
         lines.append(f"| {sensor} | {kind} | {label} | " + " | ".join(cells) + " |")
+    smallest = {lab: {s: _smallest(rows) for s, rows in full[lab].items()} for lab in labels}
     lines += ["", "| sensor | " + " | ".join(f"smallest bias detected in every trial: {lab}"
                                              for lab in labels) + " |",
               "|---|" + "---|" * len(labels)]
@@ -224,6 +245,16 @@ def run(args) -> str:
         lines.append(f"| {s} | " + " | ".join(smallest[lab].get(s, "> grid")
                                               for lab in labels) + " |")
     return "\n".join(lines)
+
+
+def _smallest(rows) -> str:
+    """Return the smallest size from which every larger one was detected in every trial."""
+    best = "> grid"
+    for label, every in reversed(rows):
+        if not every:
+            break
+        best = label
+    return best
 
 
 if __name__ == "__main__":

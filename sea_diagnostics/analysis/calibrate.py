@@ -14,10 +14,16 @@ them: the torsional spring first (``G_r`` enters the dynamics), then the joint d
 
 A parameter counts as identifiable when its estimate is finite and allowed (``> 0``;
 ``>= 0`` for damping and inductance) and its 95 % confidence interval is within
-``max_relative_ci`` of it. One that is not is kept from the given parameters, its relation is
-fitted again with it fixed, and the table marks it ``kept: not identifiable`` with the
-estimate the data gave. With ``strict``, nothing is written instead: the error names it and
-says how to go on (more varied motion, or ``fixed`` to keep its value on purpose).
+``max_relative_ci`` of it (of the ripple's amplitude, for its two signed parts). One that
+is not is kept from the given parameters, its relation is fitted again with it fixed, and
+the table marks it ``kept: not identifiable`` with the estimate the data gave. With
+``strict``, nothing is written instead: the error names it and says how to go on (more
+varied motion, or ``fixed`` to keep its value on purpose).
+
+Beyond the paper's model, ``friction`` adds a Coulomb term to the joint dynamics,
+``backlash`` the gear train's play to the spring, and ``ripple_cycles_per_rev`` a torque
+ripple periodic in the motor angle, fitted to the dynamics residual once the rest of that
+relation is identified (:func:`~.identify.identify_ripple`).
 """
 from __future__ import annotations
 
@@ -34,16 +40,24 @@ from ..core.filters import SosFilter, butter_lowpass_sos, differentiator_sos
 from ..core.monitor import JointMonitor
 from ..core.params import (CONSTRAINTS, EXCITATION, GAIN_UNITS, RESIDUAL_UNITS, JointParams,
                            MonitorConfig)
+from ..core.spec import params_of
 from ..core.validation import ParameterError
 from .analyze import joint_records
-from .identify import (ALLOWED_ZERO, FRICTION, RELATION_PARAMETERS, UNITS, Estimate,
-                       IdentificationError, RelationFit, StateVariableFilter, finite_stretches,
-                       identify_dynamics, identify_electrical, identify_torsional)
+from .identify import (ALLOWED_ZERO, BACKLASH, FRICTION, RELATION_PARAMETERS, RIPPLE, SIGNED,
+                       UNITS, Estimate, IdentificationError, RelationFit, StateVariableFilter,
+                       finite_stretches, identify_dynamics, identify_electrical, identify_ripple,
+                       identify_torsional)
 from .thresholds import choose_scaled_threshold, choose_threshold, promise
 
 __all__ = ["CalibrationOptions", "FIT_HINTS", "JointCalibration", "SPLITS", "calibrate",
            "calibrate_joint", "calibrated_parameters", "format_calibration", "split_parts"]
 
+
+RIPPLE_FIT = "ripple"
+"""The joint dynamics' torque ripple, fitted after the rest of its relation."""
+
+KEYS = MappingProxyType({p.attribute: p.key for p in params_of(JointParams)})
+"""Parameter key of each joint parameter attribute (``ripple_sin`` -> ``ripple.sin``)."""
 
 SPLITS = ("auto", "recording", "time")
 """How the data is split between identification and thresholds (:func:`split_parts`)."""
@@ -73,6 +87,13 @@ class CalibrationOptions:
     friction : bool
         Identify a Coulomb friction ``F_c`` in the joint dynamics (also done when the given
         parameters have ``coulomb_friction > 0``).
+    backlash : bool
+        Identify the gear train's play ``backlash_rad`` in the spring (also done when the
+        given parameters have ``backlash_rad > 0``).
+    ripple_cycles_per_rev : float
+        ``n`` > 0: identify a torque ripple ``a sin(n theta_m) + c cos(n theta_m)`` in the
+        joint dynamics (written with ``ripple.cycles_per_rev`` n); 0: as the given
+        parameters say (identified when theirs is > 0).
     min_fit_s, min_heldout_s : float
         Least usable healthy data for identification and for thresholds, per joint [s].
     scaled : bool
@@ -96,6 +117,8 @@ class CalibrationOptions:
     fixed: tuple = ()
     strict: bool = False
     friction: bool = False
+    backlash: bool = False
+    ripple_cycles_per_rev: float = 0.0
     min_fit_s: float = 10.0
     min_heldout_s: float = 10.0
     scaled: bool = False
@@ -117,6 +140,9 @@ class CalibrationOptions:
         for name in ("min_fit_s", "min_heldout_s"):
             if not getattr(self, name) > 0.0:
                 raise ParameterError(f"{name} must be > 0 s, got {getattr(self, name)}")
+        if not (math.isfinite(self.ripple_cycles_per_rev) and self.ripple_cycles_per_rev >= 0.0):
+            raise ParameterError(f"the ripple's periods per motor revolution must be >= 0 (0: "
+                                 f"none), got {self.ripple_cycles_per_rev}")
         if not self.margin >= 0.0:
             raise ParameterError(f"the margin must be >= 0, got {self.margin}")
         if self.split not in SPLITS:
@@ -191,8 +217,14 @@ def _unidentifiable(fit: RelationFit, options) -> list:
     for e in fit.estimates.values():
         if e.fixed:
             continue
-        low_ok = e.value >= 0.0 if e.name in ALLOWED_ZERO else e.value > 0.0
-        if not (math.isfinite(e.value) and low_ok and e.relative_ci <= options.max_relative_ci):
+        if e.name in SIGNED:  # either sign, judged against the amplitude of the pair
+            size = math.hypot(*(fit.estimates[p].value for p in RIPPLE))
+            ok = math.isfinite(e.value) and e.ci95 <= options.max_relative_ci * size
+        else:
+            low_ok = e.value >= 0.0 if e.name in ALLOWED_ZERO else e.value > 0.0
+            ok = (math.isfinite(e.value) and low_ok
+                  and e.relative_ci <= options.max_relative_ci)
+        if not ok:
             bad.append(e)
     return bad
 
@@ -210,11 +242,19 @@ def _not_identifiable(joint: str, bad, options, sources: str) -> IdentificationE
         f"keep the value from --params with --fix {','.join(e.name for e in bad)}")
 
 
-def _fit(c: str, joint: JointParams, stretches, svf, fixed: dict, values: dict,
-         friction) -> RelationFit:
-    """Fit the relation of constraint ``c``, with the parameters of ``fixed`` as given."""
+def _fit(c: str, joint: JointParams, settings, stretches, svf, fixed: dict, values: dict,
+         friction, optional) -> RelationFit:
+    """
+    Fit the relation of constraint ``c``, with the parameters of ``fixed`` as given.
+
+    ``c`` ``ripple`` is the joint dynamics' torque ripple, fitted to the dynamics residual
+    of the parameters identified so far (``values``).
+    """
+    if c == RIPPLE_FIT:
+        return identify_ripple(stretches, dataclasses.replace(joint, **values), settings, fixed)
     if c == "torsional_spring":
-        return identify_torsional(stretches, svf, fixed)
+        return identify_torsional(stretches, svf, fixed, joint.gear_ratio,
+                                  BACKLASH in optional and BACKLASH not in fixed)
     if c == "joint_dynamics":
         return identify_dynamics(stretches, svf, fixed,
                                  values.get("gear_ratio", joint.gear_ratio), joint.k_sea,
@@ -222,8 +262,19 @@ def _fit(c: str, joint: JointParams, stretches, svf, fixed: dict, values: dict,
     return identify_electrical(stretches, svf, fixed, joint.velocity_source == "measured")
 
 
-def _fit_keeping(c: str, joint: JointParams, stretches, svf, options, values, sources,
-                 friction=None) -> RelationFit:
+def _optional(c: str, joint: JointParams, options) -> tuple:
+    """Return the parameters beyond the paper's model that ``c``'s relation identifies."""
+    if c == "torsional_spring" and (options.backlash or joint.backlash_rad > 0.0):
+        return (BACKLASH,)
+    if c == "joint_dynamics" and (options.friction or joint.coulomb_friction > 0.0):
+        return (FRICTION,)
+    if c == RIPPLE_FIT:
+        return RIPPLE
+    return ()
+
+
+def _fit_keeping(c: str, joint: JointParams, settings, stretches, svf, options, values,
+                 sources, friction=None) -> RelationFit:
     """
     Fit the relation of ``c``, keeping the given value of each parameter it cannot identify.
 
@@ -231,11 +282,12 @@ def _fit_keeping(c: str, joint: JointParams, stretches, svf, options, values, so
     fitted again, until every estimated parameter is identifiable; each kept one is marked
     with the estimate that made it so. With ``options.strict`` the first one raises.
     """
-    names = RELATION_PARAMETERS[c] + ((FRICTION,) if friction is not None else ())
+    optional = _optional(c, joint, options)
+    names = RELATION_PARAMETERS.get(c, ()) + optional
     fixed = {p: getattr(joint, p) for p in names if p in options.fixed}
     kept = {}
     while True:
-        fit = _fit(c, joint, stretches, svf, fixed, values, friction)
+        fit = _fit(c, joint, settings, stretches, svf, fixed, values, friction, optional)
         bad = _unidentifiable(fit, options)
         if not bad:
             break
@@ -276,11 +328,17 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
                 f"{options.min_fit_s:g} s needed; record more healthy operation or hold out a "
                 f"smaller share")
         friction = None
-        if c == "joint_dynamics" and (options.friction or joint.coulomb_friction > 0.0):
+        if c == "joint_dynamics" and FRICTION in _optional(c, joint, options):
             friction = (differentiator_sos(settings.differentiator_cutoff_hz, fs),
                         joint.coulomb_velocity_rad_s)
-        fit = _fit_keeping(c, joint, stretches, svf, options, values, sources, friction)
+        fit = _fit_keeping(c, joint, settings, stretches, svf, options, values, sources,
+                           friction)
         values.update({p: e.value for p, e in fit.estimates.items()})
+        if c == "joint_dynamics" and joint.ripple_cycles_per_rev > 0.0:
+            ripple = _fit_keeping(RIPPLE_FIT, joint, settings, stretches, svf, options, values,
+                                  sources)
+            values.update({p: e.value for p, e in ripple.estimates.items()})
+            fit = dataclasses.replace(fit, estimates={**fit.estimates, **ripple.estimates})
         fits[c] = fit
     return values, fits
 
@@ -385,6 +443,8 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
     (in another process, or on a Dask worker, when it is given a ``map``).
     """
     fs = settings.sample_rate_hz
+    if options.ripple_cycles_per_rev > 0.0:
+        prior = dataclasses.replace(prior, ripple_cycles_per_rev=options.ripple_cycles_per_rev)
     values, fits = _identify(prior, settings, fit_parts, options, sources)
     for c, fit in fits.items():
         _check_fit(prior.name, c, fit, options, sources)
@@ -515,7 +575,9 @@ def calibrated_parameters(flat: dict, results) -> dict:
     for res in results:
         j = res.joint
         for p in (p for fit in res.fits.values() for p in fit.estimates):
-            out[f"{j.name}.{p}"] = float(getattr(j, p))
+            out[f"{j.name}.{KEYS[p]}"] = float(getattr(j, p))
+        if j.ripple_cycles_per_rev > 0.0:
+            out[f"{j.name}.ripple.cycles_per_rev"] = float(j.ripple_cycles_per_rev)
         for c, v in j.thresholds.items():
             out[f"{j.name}.threshold.{c}"] = float(f"{v:.6g}")
             key = f"{j.name}.threshold_gain.{c}"

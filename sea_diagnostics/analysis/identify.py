@@ -23,6 +23,7 @@ do not cover a model that is wrong (Coulomb friction, say), which shows in the f
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -30,13 +31,16 @@ from types import MappingProxyType
 import numpy as np
 from scipy import signal
 
+from ..core.constraints import JointDynamics
 from ..core.filters import SosFilter, settling_time_s, tustin_sos
 from ..core.params import JointParams
 from ..core.spec import params_of
 
-__all__ = ["Estimate", "FRICTION", "IdentificationError", "RELATION_PARAMETERS", "RelationFit",
+__all__ = ["BACKLASH", "Estimate", "FRICTION", "IdentificationError", "RELATION_PARAMETERS",
+           "RIPPLE", "RelationFit", "SIGNED",
            "StateVariableFilter", "UNITS", "Z95", "filtered_terms", "finite_stretches",
-           "fit_relation", "identify_dynamics", "identify_electrical", "identify_torsional",
+           "fit_relation", "identify_dynamics", "identify_electrical", "identify_ripple",
+           "identify_torsional",
            "linear_fit", "starts_at_rest"]
 
 Z95 = 1.959963984540054
@@ -51,13 +55,19 @@ RELATION_PARAMETERS = {
 
 FRICTION = "coulomb_friction"
 """The joint-dynamics parameter identified only when friction is asked for."""
+BACKLASH = "backlash_rad"
+"""The spring parameter identified only when backlash is asked for."""
+RIPPLE = ("ripple_sin", "ripple_cos")
+"""The joint-dynamics parameters identified when the ripple's harmonic is given."""
 
-_JOINT = {p.key: p for p in params_of(JointParams)}
+_JOINT = {p.attribute: p for p in params_of(JointParams)}
 UNITS = MappingProxyType({k: _JOINT[k].unit for k in (
-    *(k for ps in RELATION_PARAMETERS.values() for k in ps), FRICTION)})
+    *(k for ps in RELATION_PARAMETERS.values() for k in ps), FRICTION, BACKLASH, *RIPPLE)})
 """Unit of each identifiable joint parameter, from its definition."""
-ALLOWED_ZERO = tuple(k for k in UNITS if _JOINT[k].low_inclusive)
-"""Identifiable parameters that may be 0 (``>= 0``); the others must be > 0."""
+SIGNED = RIPPLE
+"""Identifiable parameters of either sign: judged against the ripple's amplitude."""
+ALLOWED_ZERO = tuple(k for k in UNITS if k not in SIGNED and _JOINT[k].low_inclusive)
+"""Identifiable parameters that may be 0 (``>= 0``); the others (but :data:`SIGNED`) > 0."""
 
 
 class IdentificationError(ValueError):
@@ -343,25 +353,49 @@ def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> Relati
     return RelationFit(estimates, rms, r2, y.size, lag)
 
 
-def identify_torsional(stretches, svf, fixed: dict) -> RelationFit:
-    """Eq. (3) as ``tau_sea = c1 theta_m - K_eq theta_l``; ``fixed`` may hold k_eq, gear_ratio."""
-    f = filtered_terms(stretches, svf, {k: (lambda s, k=k: s[k], 0)
-                                        for k in ("theta_m", "theta_l", "tau_sea")})
+def identify_torsional(stretches, svf, fixed: dict, gear_ratio: float,
+                       backlash: bool = False) -> RelationFit:
+    """
+    Fit eq. (3) as ``tau_sea = c1 theta_m - K_eq theta_l - d sign(theta_m / G_r - theta_l)``.
+
+    ``c1 = K_eq / G_r``; ``d = K_eq b / 2`` is the gear train's play (``backlash_rad`` b)
+    outside its dead zone, fitted only with ``backlash``. ``fixed`` may hold k_eq,
+    gear_ratio and backlash_rad; a fixed play ``b`` is taken out of the motor angle first
+    (``theta_m - G_r b / 2 sign``, with ``gear_ratio`` [-], the given G_r, for the sign and
+    for that correction), as the monitor takes it out of the deflection.
+    """
+    def sign(s):
+        return np.sign(s["theta_m"] / gear_ratio - s["theta_l"])
+
+    play = 0.0 if backlash else fixed.get(BACKLASH, 0.0)
+    terms = {"tau_sea": (lambda s: s["tau_sea"], 0), "theta_l": (lambda s: s["theta_l"], 0),
+             "theta_m": (lambda s: s["theta_m"] - 0.5 * play * gear_ratio * sign(s), 0)}
+    if backlash:
+        terms["sign"] = (sign, 0)
+    f = filtered_terms(stretches, svf, terms)
     y, th_m, th_l = f["tau_sea"], f["theta_m"], f["theta_l"]
     if "k_eq" in fixed and "gear_ratio" in fixed:
-        fit = fit_relation(y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}, {},
-                           lhs=y)
+        y_fit, columns = y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}
+        params = {}
     elif "gear_ratio" in fixed:
-        fit = fit_relation(y, {"k_eq": th_m / fixed["gear_ratio"] - th_l},
-                           {"k_eq": lambda c: c["k_eq"]}, lhs=y)
+        y_fit, columns = y, {"k_eq": th_m / fixed["gear_ratio"] - th_l}
+        params = {"k_eq": lambda c: c["k_eq"]}
     elif "k_eq" in fixed:
-        fit = fit_relation(y + fixed["k_eq"] * th_l, {"c1": th_m},
-                           {"gear_ratio": lambda c: fixed["k_eq"] / c["c1"]}, lhs=y)
+        y_fit, columns = y + fixed["k_eq"] * th_l, {"c1": th_m}
+        params = {"gear_ratio": lambda c: fixed["k_eq"] / c["c1"]}
     else:
-        fit = fit_relation(y, {"c1": th_m, "k_eq": -th_l},
-                           {"k_eq": lambda c: c["k_eq"],
-                            "gear_ratio": lambda c: c["k_eq"] / c["c1"]})
-    return _with_fixed(fit, fixed, RELATION_PARAMETERS["torsional_spring"])
+        y_fit, columns = y, {"c1": th_m, "k_eq": -th_l}
+        params = {"k_eq": lambda c: c["k_eq"], "gear_ratio": lambda c: c["k_eq"] / c["c1"]}
+    names = RELATION_PARAMETERS["torsional_spring"]
+    if backlash:
+        columns["d"] = -f["sign"]
+        params[BACKLASH] = (lambda c: 2.0 * c["d"] / c["k_eq"]) if "k_eq" in columns \
+            else (lambda c: 2.0 * c["d"] / fixed["k_eq"])
+        names = names + (BACKLASH,)
+    fit = fit_relation(y_fit, columns, params, lhs=y)
+    if not backlash and BACKLASH in fixed:
+        names = names + (BACKLASH,)
+    return _with_fixed(fit, fixed, names)
 
 
 def _linear_relation(y, columns: dict, fixed: dict, scale: dict, names) -> RelationFit:
@@ -409,6 +443,52 @@ def identify_dynamics(stretches, svf, fixed: dict, gear_ratio: float, k_sea: flo
     if friction is not None:
         columns[FRICTION] = -f["sign"]
     return _linear_relation(f["tau_sea"], columns, fixed, {"k_t": gear_ratio}, names)
+
+
+def identify_ripple(stretches, joint: JointParams, settings, fixed: dict) -> RelationFit:
+    """
+    Fit the torque ripple ``a sin(n theta_m) + c cos(n theta_m)`` to the dynamics residual.
+
+    The ripple is periodic in the motor angle, so in motion it lies far above the
+    identification band, and it matters where the joint's resonance amplifies it. It is
+    therefore fitted to what it leaves in the monitor's own residual, over the full band:
+    ``r2`` is linear in ``(a, c)``, ``r2(a, c) = r2(0, 0) - a P{sin} - c P{cos}``, so the
+    columns are the residual's change for ``a = 1`` and for ``c = 1``, computed by the
+    monitor's generator itself (:class:`~sea_diagnostics.core.constraints.JointDynamics`, with
+    ``joint``'s other parameters). Each stretch drops the generator's settling time.
+
+    Parameters
+    ----------
+    stretches : list of dict
+        Finite, gap-free stretches of ``theta_m``, ``theta_l``, ``tau_sea``, ``i_m``.
+    joint : JointParams
+        The identified joint, with ``ripple_cycles_per_rev`` n > 0.
+    settings : MonitorSettings
+        The filters' rate and the differentiator.
+    fixed : dict
+        ``ripple_sin`` or ``ripple_cos`` to keep at a given value instead of fitting.
+
+    Returns
+    -------
+    RelationFit
+        ``ripple_sin`` (a) and ``ripple_cos`` (c) [N·m]; ``rms`` and ``r2`` of the residual
+        that remains, relative to the residual without ripple.
+
+    """
+    def residual(a, c, stretch):
+        model = JointDynamics(dataclasses.replace(joint, ripple_sin=a, ripple_cos=c), settings)
+        drop = int(math.ceil(model.settling_time_s * settings.sample_rate_hz))
+        return model.residual(stretch)[drop:]
+
+    y, cols = [], ([], [])
+    for s in stretches:
+        base = residual(0.0, 0.0, s)
+        y.append(base)
+        cols[0].append(base - residual(1.0, 0.0, s))
+        cols[1].append(base - residual(0.0, 1.0, s))
+    y = np.concatenate(y) if y else np.empty(0)
+    columns = {p: np.concatenate(c) if c else np.empty(0) for p, c in zip(RIPPLE, cols)}
+    return _linear_relation(y, columns, fixed, {}, RIPPLE)
 
 
 def identify_electrical(stretches, svf, fixed: dict, measured_velocity: bool) -> RelationFit:

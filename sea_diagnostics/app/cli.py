@@ -181,7 +181,8 @@ def _calibrate(args) -> int:
         identification_cutoff_hz=args.identification_cutoff_hz,
         holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
         margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed,
-        strict=args.strict, friction=args.friction, scaled=args.scaled_thresholds,
+        strict=args.strict, friction=args.friction, backlash=args.backlash,
+        ripple_cycles_per_rev=args.ripple_cycles_per_rev, scaled=args.scaled_thresholds,
         min_fit_s=args.min_fit_s, min_heldout_s=args.min_heldout_s, split=args.split,
         min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio)
     paths = [str(p) for p in args.recordings]
@@ -307,6 +308,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="identify a Coulomb friction F_c in the joint dynamics, written as "
                           "coulomb_friction (done anyway when --params gives "
                           "coulomb_friction > 0)")
+    cal.add_argument("--backlash", action="store_true",
+                     help="identify the gear train's play in the spring constraint, written as "
+                          "backlash_rad (done anyway when --params gives backlash_rad > 0)")
+    cal.add_argument("--ripple-cycles-per-rev", type=float, default=0.0, metavar="N",
+                     help="identify a torque ripple a sin(N theta_m) + c cos(N theta_m) in the "
+                          "joint dynamics, N periods per motor revolution (cogging: the slot "
+                          "count; commutation: 6 x the pole pairs), written as ripple.* "
+                          "(default 0: as --params says)")
     for part, what in (("fit", "healthy data for identification"),
                        ("heldout", "held-out data for the thresholds")):
         cal.add_argument(f"--min-{part}-s", type=float, default=10.0,

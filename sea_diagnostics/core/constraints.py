@@ -27,7 +27,7 @@ from .filters import (RateTrackingFilter, SosFilter, differentiator_sos,
 from .params import JointParams, MonitorSettings
 from .tracking import ParameterTracker
 
-__all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring"]
+__all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring", "dead_zone"]
 
 
 class TorsionalSpring:
@@ -35,6 +35,12 @@ class TorsionalSpring:
     Torsional spring constraint, eqs. (3)/(12).
 
     ``r1 = K_eq (theta_m / G_r - theta_l) - tau_sea``  [N·m]
+
+    With a gear train's lost motion ``b = backlash_rad`` > 0, the deflection passes through
+    a dead zone of half-width ``b / 2`` first: ``r1 = K_eq D(theta_m / G_r - theta_l) -
+    tau_sea`` with ``D(d) = sign(d) max(|d| - b / 2, 0)``. Under a load of one sign (gravity)
+    the dead zone is a constant offset of ``K_eq b / 2``, which the linear model would
+    otherwise fold into a lower ``K_eq`` and a residual growing with ``tau_sea``.
     """
 
     name = "torsional_spring"
@@ -44,6 +50,7 @@ class TorsionalSpring:
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         self._k_eq = joint.k_eq
         self._g_r = joint.gear_ratio
+        self._half_play = 0.5 * joint.backlash_rad
         self.settling_time_s = 0.0
 
     def restart(self) -> None:
@@ -51,7 +58,21 @@ class TorsionalSpring:
 
     def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
         """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
-        return self._k_eq * (x["theta_m"] / self._g_r - x["theta_l"]) - x["tau_sea"]
+        d = x["theta_m"] / self._g_r - x["theta_l"]
+        if self._half_play > 0.0:
+            d = dead_zone(d, self._half_play)
+        return self._k_eq * d - x["tau_sea"]
+
+
+def dead_zone(d, half_width: float):
+    """
+    ``sign(d) max(|d| - half_width, 0)``: a deflection ``d`` through a gear train's play.
+
+    ``d`` is a float or an array [rad]; returned in the same form.
+    """
+    if isinstance(d, float):
+        return math.copysign(max(abs(d) - half_width, 0.0), d)
+    return np.sign(d) * np.maximum(np.abs(d) - half_width, 0.0)
 
 
 class JointDynamics:
@@ -76,6 +97,13 @@ class JointDynamics:
     electrical constraint's differentiator), so the constraint still reads only
     ``theta_l``, ``tau_sea`` and ``i_m``. ``F_c = 0`` is the paper's model, computed as before.
 
+    With a torque ripple (``ripple.cycles_per_rev`` ``n`` > 0) the motor torque at the
+    gearbox output gains ``a sin(n theta_m) + c cos(n theta_m)`` (cogging and commutation
+    ripple are periodic in the motor angle), so ``i_m`` reads ``i_m + (a sin(n theta_m) + c
+    cos(n theta_m)) / (K_T G_r)``, and the constraint reads ``theta_m`` too. The ripple
+    matters where its frequency ``n |theta_m'| / 2 pi`` comes near the joint's resonance,
+    which ``P`` amplifies: each reversal of the motion sweeps through it.
+
     A **rigid** joint (``transmission: rigid``: a gearbox with a torque sensor at its output,
     no series spring) is the limit ``K_SEA -> inf``, where ``theta_l`` is the gearbox output
     angle and eq. (8) reads ``tau_sea = K_T G_r i_m - J theta_l'' - B theta_l'``. Without the
@@ -85,11 +113,16 @@ class JointDynamics:
     """
 
     name = "joint_dynamics"
-    inputs = ("theta_l", "tau_sea", "i_m")
     tracker = None
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         fs = settings.sample_rate_hz
+        self._ripple_n = joint.ripple_cycles_per_rev
+        # The ripple's current equivalent [A] at sin and cos of n theta_m.
+        self._ripple_a = (joint.ripple_sin / (joint.k_t * joint.gear_ratio),
+                          joint.ripple_cos / (joint.k_t * joint.gear_ratio))
+        ripple_input = ("theta_m",) if self._ripple_n > 0.0 else ()
+        self.inputs = ripple_input + ("theta_l", "tau_sea", "i_m")
         j, b, k = joint.inertia, joint.damping, joint.k_sea
         self._rigid = joint.transmission == "rigid"
         if self._rigid:
@@ -125,6 +158,10 @@ class JointDynamics:
         discretisation follows it, and it scales the friction term's velocity.
         """
         i_m = x["i_m"]
+        if self._ripple_n > 0.0:
+            phase = self._ripple_n * x["theta_m"]
+            sin, cos = (math.sin, math.cos) if isinstance(phase, float) else (np.sin, np.cos)
+            i_m = i_m + self._ripple_a[0] * sin(phase) + self._ripple_a[1] * cos(phase)
         if self._velocity is not None:
             w_g = self._velocity(x["theta_l"] + x["tau_sea"] / self._k_sea)
             w_g = rate_scale * w_g / self._w_c

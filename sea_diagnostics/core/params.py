@@ -80,6 +80,10 @@ class JointParams:
         Joint name, as in ``JointState.name``.
     gear_ratio, k_eq, k_sea, inertia, damping, k_t, resistance, inductance, k_e : float
         The model parameters; see their definitions below (and ``docs/parameters.md``).
+    coulomb_friction, coulomb_velocity_rad_s, backlash_rad, ripple_cycles_per_rev, \
+ripple_sin, ripple_cos : float
+        The optional terms beyond the paper's model: dry friction and torque ripple in the
+        joint dynamics, the gear train's lost motion in the spring; 0: off.
     constraints : tuple of str
         Enabled constraints, a subset of :data:`CONSTRAINTS`, in that order.
     thresholds : Mapping[str, float]
@@ -135,6 +139,20 @@ resistance_tracking_current_a : float
                                               description="w_c, the gearbox output velocity "
                                                           "over which the friction changes "
                                                           "sign (F_c tanh(w / w_c))")
+    backlash_rad: float = parameter(0.0, unit="rad", low=0.0, low_inclusive=True,
+                                    description="b, total lost motion of the gear train at its "
+                                                "output, a dead zone of the deflection in the "
+                                                "spring constraint; 0: none, as in the paper")
+    ripple_cycles_per_rev: float = parameter(
+        0.0, key="ripple.cycles_per_rev", low=0.0, low_inclusive=True,
+        description="n, periods of the motor's torque ripple (cogging, commutation) per motor "
+                    "revolution in the joint dynamics; 0: none, as in the paper")
+    ripple_sin: float = parameter(0.0, key="ripple.sin", unit="N·m",
+                                  description="a, the ripple a sin(n theta_m) + c cos(n "
+                                              "theta_m) adds to the motor torque at the "
+                                              "gearbox output")
+    ripple_cos: float = parameter(0.0, key="ripple.cos", unit="N·m",
+                                  description="c, its cosine part")
     constraints: tuple = parameter(CONSTRAINTS, kind="choice_list", choices=CONSTRAINTS,
                                    description="the constraints evaluated")
     threshold_gain_torsional_spring: float = parameter(

@@ -113,14 +113,83 @@ def test_torsional_identification_is_exact_on_noise_free_data_and_honours_fixed_
     th_m = 100.0 * (th_l + tau / 6000.0)
     svf = ident.StateVariableFilter(10.0, 1000.0)
     s = [{"theta_m": th_m, "theta_l": th_l, "tau_sea": tau}]
-    est = ident.identify_torsional(s, svf, {}).estimates
+    est = ident.identify_torsional(s, svf, {}, 100.0).estimates
     assert est["k_eq"].value == pytest.approx(6000.0, rel=1e-6)
     assert est["gear_ratio"].value == pytest.approx(100.0, rel=1e-8)
-    est = ident.identify_torsional(s, svf, {"gear_ratio": 100.0}).estimates
+    est = ident.identify_torsional(s, svf, {"gear_ratio": 100.0}, 100.0).estimates
     assert est["k_eq"].value == pytest.approx(6000.0, rel=1e-6)
     assert est["gear_ratio"].fixed and est["gear_ratio"].value == 100.0
-    est = ident.identify_torsional(s, svf, {"k_eq": 6000.0}).estimates
+    est = ident.identify_torsional(s, svf, {"k_eq": 6000.0}, 100.0).estimates
     assert est["gear_ratio"].value == pytest.approx(100.0, rel=1e-8)
+
+
+def test_torsional_identification_finds_the_play_of_a_gear_train():
+    # theta_m / G_r - theta_l = tau / K + (b / 2) sign(tau) outside the dead zone: the load
+    # changes sign here, so the play is not an offset of the torque reading.
+    rng = np.random.default_rng(3)
+    n, k, g, b = 8000, 6000.0, 100.0, 3e-4
+    th_l = np.cumsum(rng.standard_normal(n)) * 1e-3
+    tau = 2.0 + 10.0 * np.sin(np.arange(n) / 300.0)
+    th_m = g * (th_l + tau / k + 0.5 * b * np.sign(tau))
+    svf = ident.StateVariableFilter(10.0, 1000.0)
+    s = [{"theta_m": th_m, "theta_l": th_l, "tau_sea": tau}]
+    plain = ident.identify_torsional(s, svf, {}, g)
+    fit = ident.identify_torsional(s, svf, {}, g, backlash=True)
+    assert fit.estimates["backlash_rad"].value == pytest.approx(b, rel=0.02)
+    assert fit.estimates["k_eq"].value == pytest.approx(k, rel=0.01)
+    assert fit.rms < 0.1 * plain.rms
+    # Given instead of fitted, the play is taken out of the deflection as the monitor does.
+    held = ident.identify_torsional(s, svf, {"backlash_rad": b}, g)
+    assert held.estimates["backlash_rad"].fixed
+    assert held.estimates["k_eq"].value == pytest.approx(k, rel=0.01)
+    assert held.rms < 0.1 * plain.rms
+
+
+@pytest.fixture(scope="module")
+def realistic(tmp_path_factory):
+    """60 s of the realistic profile's joint (config/realistic_simulator.yaml) as CSV."""
+    d = tmp_path_factory.mktemp("real")
+    assert main(["record", str(d / "real.csv"), "--duration-s", "60", "--params",
+                 str(CONFIG / "realistic_simulator.yaml")]) == 0
+    return d / "real.csv"
+
+
+def test_backlash_ripple_and_friction_are_identified_from_the_realistic_profile(
+        realistic, tmp_path, capsys):
+    out = tmp_path / "full.yaml"
+    assert main(["calibrate", str(realistic), "--out", str(out), *FIX_L, "--friction",
+                 "--backlash", "--ripple-cycles-per-rev", "24"]) == 0
+    text = capsys.readouterr().out
+    j = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    # The plant: K1 = 5729.58 N·m/rad, 1 arcmin = 2.909e-4 rad of play, a ripple of
+    # -0.5 sin(24 theta_m) N·m at the output (the plant subtracts 0.5 sin), F_c = 0.3 N·m.
+    assert j.k_eq == pytest.approx(5729.58, rel=0.005)
+    assert j.backlash_rad == pytest.approx(2.909e-4, rel=0.05)
+    assert j.ripple_cycles_per_rev == 24.0
+    # The ripple is fitted to the dynamics residual, where the resonance amplifies it: the
+    # identified damping (some 5 % high, with the unmodelled smoothing of the friction) lowers
+    # that peak, and the amplitude makes up for it, so it is only within 25 % here.
+    assert j.ripple_sin == pytest.approx(-0.5, rel=0.25)
+    assert abs(j.ripple_cos) < 0.1
+    assert j.coulomb_friction == pytest.approx(0.3, rel=0.2)
+    assert re.search(r"\| sea_joint \| ripple_sin \[N·m\] \| 0 \| -0\.[456]\d* \| .* \| "
+                     r"identified \|", text)
+    written = out.read_text(encoding="utf-8")
+    assert "cycles_per_rev: 24.0" in written and "backlash_rad:" in written
+    # The paper's linear spring folds the one-signed play into a lower K_eq instead.
+    plain = tmp_path / "plain.yaml"
+    assert main(["calibrate", str(realistic), "--out", str(plain), *FIX_L]) == 0
+    p = MonitorConfig.from_mapping(load_node_parameters(plain, "sea_monitor")).joints[0]
+    assert p.k_eq < 0.97 * 5729.58
+    assert p.thresholds["torsional_spring"] > 1.5 * j.thresholds["torsional_spring"]
+
+
+def test_a_negative_ripple_harmonic_is_refused(healthy, tmp_path, capsys):
+    assert main(["calibrate", str(healthy / "healthy.csv"), "--out", str(tmp_path / "x.yaml"),
+                 "--ripple-cycles-per-rev", "-6"]) == 2
+    assert re.search(r"periods per motor revolution must be >= 0 \(0: none\), got -6",
+                     capsys.readouterr().err)
+    assert not (tmp_path / "x.yaml").exists()
 
 
 # ----------------------------------------------------------------------------- thresholds

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from sea_diagnostics.core.constraints import ElectricalMotor, JointDynamics, TorsionalSpring
+from sea_diagnostics.core.constraints import (ElectricalMotor, JointDynamics, TorsionalSpring,
+                                              dead_zone)
 from sea_diagnostics.core.params import MonitorSettings
 
 FS = 1000.0
@@ -30,6 +31,55 @@ def test_torsional_residual_is_eq_3(joint):
     np.testing.assert_allclose(
         g.residual({"theta_m": theta_m, "theta_l": theta_l, "tau_sea": tau + 2.0}), -2.0,
         atol=1e-9)
+
+
+def test_dead_zone_of_a_gear_trains_play():
+    np.testing.assert_allclose(dead_zone(np.array([-3e-4, -1e-4, 0.0, 1e-4, 2.5e-4]), 1.5e-4),
+                               [-1.5e-4, 0.0, 0.0, 0.0, 1e-4], atol=1e-15)
+    assert dead_zone(-2e-4, 1.5e-4) == pytest.approx(-0.5e-4)
+    assert dead_zone(1e-4, 1.5e-4) == 0.0
+
+
+def test_torsional_residual_with_backlash_vanishes_through_the_dead_zone(joint):
+    # The deflection the encoders see is tau / K_eq plus half the play on the side the load
+    # pulls to; inside the play (tau = 0) anything within +-b/2 is healthy.
+    b = 3e-4
+    g = TorsionalSpring(dataclasses.replace(joint, backlash_rad=b), MonitorSettings())
+    theta_l = np.array([0.3, 0.3, 0.3, 0.3])
+    tau = np.array([20.0, -5.0, 0.0, 0.0])
+    deflection = tau / joint.k_eq + 0.5 * b * np.sign(tau) + np.array([0, 0, 1e-4, -1.4e-4])
+    x = {"theta_m": joint.gear_ratio * (theta_l + deflection), "theta_l": theta_l,
+         "tau_sea": tau}
+    np.testing.assert_allclose(g.residual(x), 0.0, atol=1e-9)
+    one = {k: float(v[0]) for k, v in x.items()}
+    assert g.residual(one) == pytest.approx(0.0, abs=1e-9)
+    # Without the play in the model, the same healthy joint leaves K_eq b / 2 = 0.69 N·m.
+    plain = TorsionalSpring(joint, MonitorSettings()).residual(x)
+    assert plain[0] == pytest.approx(0.5 * b * joint.k_eq)
+
+
+def test_joint_dynamics_with_torque_ripple_reads_theta_m_and_explains_the_ripple(joint):
+    # The motor torque at the output gains a sin(n theta_m) + c cos(n theta_m), so the current
+    # that eq. (4) needs is smaller by that over K_T G_r.
+    n, a, c = 24.0, -0.5, 0.2
+    x = dynamics_signals(joint)
+    x["theta_m"] = joint.gear_ratio * (x["theta_l"] + x["tau_sea"] / joint.k_sea)
+    ripple = a * np.sin(n * x["theta_m"]) + c * np.cos(n * x["theta_m"])
+    x["i_m"] = x["i_m"] - ripple / (joint.k_t * joint.gear_ratio)
+    plain = JointDynamics(joint, MonitorSettings())
+    ripply = dataclasses.replace(joint, ripple_cycles_per_rev=n, ripple_sin=a, ripple_cos=c)
+    model = JointDynamics(ripply, MonitorSettings())
+    assert model.inputs == ("theta_m", "theta_l", "tau_sea", "i_m")
+    assert plain.inputs == ("theta_l", "tau_sea", "i_m")
+    late = T >= 2 * model.settling_time_s
+    r = model.residual(x)
+    rms_plain = np.sqrt(np.mean(plain.residual(x)[late] ** 2))
+    assert rms_plain > 0.1  # the ripple seen through P, which filters most of it here
+    assert np.max(np.abs(r[late])) < 2e-3
+    # One sample at a time gives the same residual as the whole array.
+    step = JointDynamics(ripply, MonitorSettings())
+    one = [step.residual({k: float(v[i]) for k, v in x.items()}) for i in range(300)]
+    np.testing.assert_allclose(one, r[:300], rtol=1e-12, atol=1e-9)
 
 
 def dynamics_signals(joint, w=2 * math.pi * 0.7):
