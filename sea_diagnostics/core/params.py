@@ -24,6 +24,7 @@ from .validation import (ParameterError, flatten, refuse_unknown, require_choice
 
 __all__ = ["CONSTRAINTS", "EXCITATION", "FILTER_MODES", "GAIN_UNITS", "JOINTS_PARAM",
            "JointParams", "MonitorConfig", "MonitorSettings", "READS", "RESIDUAL_UNITS",
+           "RUNTIME_CHANGE_POLICIES",
            "TRANSMISSIONS", "VELOCITY_SOURCES", "monitor_parameters", "threshold_param"]
 
 CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
@@ -51,6 +52,8 @@ GAIN_UNITS = MappingProxyType(
 """Unit of ``threshold_gain.<constraint>``: the residual's per unit of its excitation."""
 
 FILTER_MODES = ("abs_then_filter", "filter_then_abs")
+RUNTIME_CHANGE_POLICIES = ("locked", "tighten_only", "open")
+"""The node's runtime-change policies, strictest first (:mod:`~..online.policy`)."""
 VELOCITY_SOURCES = ("differentiate", "measured")
 TRANSMISSIONS = ("series_elastic", "rigid")
 
@@ -332,6 +335,11 @@ class MonitorSettings:
     residual_decimation: int = parameter(10, kind="int", low=1,
                                          description="(node) publish every n-th sample on "
                                                      "~/residuals")
+    runtime_change_policy: str = parameter(
+        "locked", kind="choice", choices=RUNTIME_CHANGE_POLICIES, read_only=True,
+        description="(node) which parameter changes a running monitor accepts: locked, only "
+                    "those that cannot decide a fault; tighten_only, also those that make "
+                    "detection stricter; open, all (commissioning)")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping) -> "MonitorSettings":

@@ -5,8 +5,11 @@ Subscribes (best effort, depth ``qos_depth``) to ``joint_states``, ``motor_state
 ``sea_torque``, ``motor_current`` and ``motor_voltage``; publishes ``/diagnostics`` every
 ``diagnostic_period_s``, ``sensor_fault`` (reliable, transient local) on every change and every
 period, and ``~/residuals`` (every ``residual_decimation``-th sample); serves
-``~/reset_faults``. All logic lives in :mod:`sea_diagnostics.online.supervisor` and below;
-this node only translates.
+``~/reset_faults``. A parameter change is judged by the runtime-change policy
+(:mod:`sea_diagnostics.online.policy`; ``runtime_change_policy``, read-only, ``locked`` by
+default, whose parameters are declared read-only), and every accepted change and reset is
+logged at WARN and counted in the ``<node>: audit`` status. All logic lives in
+:mod:`sea_diagnostics.online` and below; this node only translates.
 """
 from __future__ import annotations
 
@@ -22,10 +25,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from ..core.params import JOINTS_PARAM, MonitorConfig, monitor_parameters
+from ..core.params import JOINTS_PARAM, MonitorConfig, MonitorSettings, monitor_parameters
 from ..core.validation import ParameterError, require_joint_names
 from ..io.param_files import MONITOR_NODE
 from ..io.topics import TOPICS
+from ..online.policy import (LOOSENING, NEUTRAL_KEYS, POLICY_PARAM, Change, describe,
+                             direction, review)
 from ..online.supervisor import Health, JointSupervisor
 from .conversions import ns_to_stamp, split_joint_state, stamp_to_s
 from .parameters import declare, values
@@ -61,8 +66,14 @@ class MonitorNode(Node):
         joints = require_joint_names(self.get_parameter("joints").value)
         table = monitor_parameters(joints)
         del table["joints"]
-        declare(self, table)
-        self._names = ["joints", *table]
+        declare(self, {POLICY_PARAM: table.pop(POLICY_PARAM)})
+        self.policy = MonitorSettings.from_mapping(
+            {POLICY_PARAM: self.get_parameter(POLICY_PARAM).value}).runtime_change_policy
+        locked = {n for n in table if n not in NEUTRAL_KEYS} if self.policy == "locked" \
+            else set()
+        declare(self, table, locked)
+        self._names = ["joints", POLICY_PARAM, *table]
+        self._joint_names = tuple(joints)
         self.config = MonitorConfig.from_mapping(values(self, self._names))
         self.supervisors = {j.name: JointSupervisor(j, self.config.settings)
                             for j in self.config.joints}
@@ -73,6 +84,12 @@ class MonitorNode(Node):
         self._decimation_count = {}
         self._fault_flag = None
         self._stale = False
+        # the audit trail: counts, the last change, and a loosening not yet acknowledged
+        self.changes_accepted = self.changes_refused = self.resets = 0
+        self.resets_by_joint = dict.fromkeys(self.supervisors, 0)
+        self._last_change = ""
+        self._loosened = ""
+        self.add_pre_set_parameters_callback(self._audit_read_only)
         self.add_on_set_parameters_callback(self._on_set)
 
         s = self.config.settings
@@ -172,30 +189,96 @@ class MonitorNode(Node):
                     KeyValue(key="count.unknown_joints", value=str(self.unknown_joints))])
         self._last_unknown = ""
         arr.status.append(inputs)
+        arr.status.append(self._audit_status(node))
         self._diag_pub.publish(arr)
         self._publish_fault_if_changed(always=True)
 
+    def _audit_status(self, node: str) -> DiagnosticStatus:
+        """The monitor's own status: the policy, what was changed and reset, and how often."""
+        if self._loosened:
+            level, message = DiagnosticStatus.WARN, (
+                f"detection loosened at run time ({self._loosened}); ~/reset_faults "
+                f"acknowledges it")
+        else:
+            level, message = DiagnosticStatus.OK, f"{POLICY_PARAM} {self.policy}"
+        pairs = [(POLICY_PARAM, self.policy),
+                 ("count.changes_accepted", str(self.changes_accepted)),
+                 ("count.changes_refused", str(self.changes_refused)),
+                 ("last_change", self._last_change or "none"),
+                 ("count.resets", str(self.resets))]
+        pairs += [(f"count.resets.{j}", str(n)) for j, n in self.resets_by_joint.items()]
+        return DiagnosticStatus(level=level, name=f"{node}: audit", hardware_id=node,
+                                message=message,
+                                values=[KeyValue(key=k, value=v) for k, v in pairs])
+
     def _on_reset(self, request, response):
+        latched = {n: {c for c, ch in sup.monitor.channels.items() if ch.state.latched}
+                   for n, sup in self.supervisors.items()}
         answers = [sup.clear_faults() for sup in self.supervisors.values()]
         response.success = all(ok for ok, _ in answers)
         response.message = "; ".join(why for ok, why in answers if not ok) or "faults cleared"
+        cleared = {n: sorted(c for c in cs if not self.supervisors[n].monitor.channels[c]
+                             .state.latched) for n, cs in latched.items()}
+        cleared = {n: cs for n, cs in cleared.items() if cs}
+        for n in cleared:
+            self.resets_by_joint[n] += 1
+        if response.success:
+            self.resets += 1
+            what = "; ".join(f"{n}: {', '.join(cs)}" for n, cs in cleared.items()) or "none"
+            ack = f"; acknowledged: {self._loosened}" if self._loosened else ""
+            self._loosened = ""
+            self.get_logger().warning(f"~/reset_faults accepted; latched faults cleared: "
+                                      f"{what}{ack}")
+        else:
+            self.get_logger().warning(f"~/reset_faults refused: {response.message}")
         self._publish_fault_if_changed()
         return response
 
+    def _audit_read_only(self, params):
+        """Log and count the attempts on read-only parameters, which rclpy refuses next."""
+        for p in params:
+            if self.has_parameter(p.name) and self.describe_parameter(p.name).read_only:
+                old = self.get_parameter(p.name).value
+                self.changes_refused += 1
+                self.get_logger().warning(
+                    f"parameter change refused: {p.name} is read-only ({POLICY_PARAM} "
+                    f"{self.policy}): {old!r} -> {p.value!r}")
+        return params
+
     def _on_set(self, params) -> SetParametersResult:
-        # rclpy has refused changes to read-only parameters (joints, qos_depth) already.
+        # rclpy has refused changes to read-only parameters already (joints, qos_depth, and
+        # every parameter that decides a fault under the locked policy).
+        changes = [Change(p.name, self.get_parameter(p.name).value, p.value,
+                          direction(p.name, self.get_parameter(p.name).value, p.value,
+                                    self._joint_names))
+                   for p in params if self.has_parameter(p.name)]
+        ok, reason = review(self.policy, changes)
+        if not ok:
+            return self._refuse(reason)
         try:
             config = MonitorConfig.from_mapping(values(self, self._names, params))
         except ParameterError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
+            return self._refuse(str(exc))
         for joint in config.joints:
             for c, ch in self.supervisors[joint.name].monitor.channels.items():
                 if ch.state.latched and c not in joint.constraints:
-                    return SetParametersResult(successful=False, reason=(
-                        f"{joint.name}.constraints: {c} has a latched fault; reset it before "
-                        f"disabling the constraint"))
+                    return self._refuse(f"{joint.name}.constraints: {c} has a latched fault; "
+                                        f"reset it before disabling the constraint")
         self._apply(config)
+        for c in changes:
+            if c.old == c.new:
+                continue
+            self.changes_accepted += 1
+            self._last_change = describe(c)
+            self.get_logger().warning(f"parameter changed at run time: {describe(c)}")
+            if c.direction in LOOSENING:
+                self._loosened = describe(c)
         return SetParametersResult(successful=True)
+
+    def _refuse(self, reason: str) -> SetParametersResult:
+        self.changes_refused += 1
+        self.get_logger().warning(f"parameter change refused: {reason}")
+        return SetParametersResult(successful=False, reason=reason)
 
     def _apply(self, config: MonitorConfig) -> None:
         """Re-initialise only what the change touches, keeping latched faults."""

@@ -44,21 +44,24 @@ def descriptor(param: Param, read_only: bool | None = None) -> ParameterDescript
     return d
 
 
-def declare(node: Node, table: dict) -> None:
+def declare(node: Node, table: dict, locked=frozenset()) -> None:
     """
     Declare every ``name: Param`` of ``table`` on ``node``, with its default.
 
     A required parameter is declared without a value (the core reports it missing if the
     parameter file does not give it). A value from the parameter file outside the
     descriptor's range is declared without the range, so that the core's validation, which
-    runs next, refuses it with a message naming the parameter and what is allowed.
+    runs next, refuses it with a message naming the parameter and what is allowed. The names
+    in ``locked`` are declared read-only whatever their definition says (the runtime-change
+    policy's).
     """
     for name, param in table.items():
         default = None if param.required else _ros_value(param.default)
+        read_only = True if name in locked else None
         try:
-            node.declare_parameter(name, default, descriptor(param))
+            node.declare_parameter(name, default, descriptor(param, read_only))
         except InvalidParameterValueException:
-            plain = descriptor(param)
+            plain = descriptor(param, read_only)
             plain.floating_point_range, plain.integer_range = [], []
             node.declare_parameter(name, default, plain)
 

@@ -178,7 +178,7 @@ def test_two_joints_the_hardware_id_tells_which_is_faulty(tmp_path):
 
 def test_runtime_change_refused_with_reason_or_applied_to_that_joint_only(tmp_path):
     mon, _ = two_joint_files(tmp_path)
-    with ros_context("--params-file", mon) as (ctx, ex):
+    with ros_context("--params-file", mon, "-p", "runtime_change_policy:=open") as (ctx, ex):
         (monitor,) = start(ctx, ex, sim=False)
         try:
             before = dict(monitor.supervisors)
@@ -213,7 +213,7 @@ def test_runtime_change_refused_with_reason_or_applied_to_that_joint_only(tmp_pa
 
 def test_disabling_a_constraint_with_a_latched_fault_is_refused(tmp_path):
     mon, _ = two_joint_files(tmp_path)
-    with ros_context("--params-file", mon) as (ctx, ex):
+    with ros_context("--params-file", mon, "-p", "runtime_change_policy:=open") as (ctx, ex):
         (monitor,) = start(ctx, ex, sim=False)
         try:
             monitor.supervisors["elbow"].monitor.channels["torsional_spring"].state.latched = True

@@ -43,7 +43,10 @@ def test_monitor_descriptors_carry_units_ranges_and_read_only():
     assert k_eq.additional_constraints == "> 0 N·m/rad"
     (r,) = k_eq.floating_point_range
     assert (r.from_value, r.to_value, r.step) == (0.0, math.inf, 0.0)
-    assert not k_eq.read_only
+    # Under the default runtime-change policy (locked), what decides a fault is read-only;
+    # the WARN fraction cannot decide one.
+    assert k_eq.read_only and d["sea_joint.threshold.torsional_spring"].read_only
+    assert not d["warn_fraction"].read_only
     (r,) = d["warn_fraction"].floating_point_range
     assert (r.from_value, r.to_value) == (0.0, 1.0)
     cutoff = d["filter.cutoff_hz"]
