@@ -67,6 +67,7 @@ class DetectorState:
     last_forced: bool = False
     last_invalid: bool = False
     last_t: float = math.nan
+    last_over_s: float = math.nan
 
 
 @dataclass
@@ -93,16 +94,20 @@ class Detector:
         Keep a raised fault until :meth:`clear_fault`.
     warmup_s : float
         Time after the first sample during which no threshold decision is made [s], >= 0.
+    reset_hold_s : float
+        How long the filtered residual must have stayed under threshold (and the inputs
+        valid, past warm-up) before :meth:`clear_fault` clears a latched fault [s], >= 0.
 
     """
 
     def __init__(self, threshold: float, warn_fraction: float, min_violation_s: float,
-                 latch: bool, warmup_s: float):
+                 latch: bool, warmup_s: float, reset_hold_s: float = 0.0):
         self.threshold = float(threshold)
         self.warn_fraction = float(warn_fraction)
         self.min_violation_s = float(min_violation_s)
         self.latch = bool(latch)
         self.warmup_s = float(warmup_s)
+        self.reset_hold_s = float(reset_hold_s)
         self.state = DetectorState()
 
     def restart(self) -> None:
@@ -181,6 +186,8 @@ class Detector:
                 ratio = float(np.max(e[counted] / limit[counted]))
             st.peak_ratio = ratio if math.isnan(st.peak_ratio) else max(st.peak_ratio, ratio)
         st.last_over = bool(over[-1])
+        if over.any():
+            st.last_over_s = float(t[n - 1 - int(np.argmax(over[::-1]))])
         st.run_start_s = float(run_start[-1])
         st.latched = bool(fault[-1])
         st.last_e = float(e[-1])
@@ -238,6 +245,8 @@ class Detector:
             if limit > 0.0 and not e / limit <= st.peak_ratio:
                 st.peak_ratio = e / limit
         st.last_over = over
+        if over:
+            st.last_over_s = t
         st.latched = fault
         st.last_e = e
         st.last_limit = limit
@@ -285,6 +294,13 @@ class Detector:
         if st.latched and not st.last_t >= st.warmup_end_s:
             # The filters are not settled yet, so "under threshold" means nothing.
             return False, "still warming up; the fault can be reset once decisions resume"
+        # Under threshold since the last sample over it, or since decisions resumed.
+        since = max(x for x in (st.last_over_s, st.warmup_end_s, -math.inf)
+                    if not math.isnan(x))
+        if st.latched and self.reset_hold_s > 0.0 and \
+                not st.last_t - since >= self.reset_hold_s - _TIME_EPS_S:
+            return False, (f"under threshold for {st.last_t - since:.3f} s only; reset_hold_s "
+                           f"asks {self.reset_hold_s:g} s")
         was = st.latched
         st.latched = False
         st.first_violation_s = math.nan

@@ -82,7 +82,7 @@ class ConstraintChannel:
         self._excitation = self.inputs.index(EXCITATION[name])
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
-                                 settings.latch_faults, self.warmup_s)
+                                 settings.latch_faults, self.warmup_s, settings.reset_hold_s)
         self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
         self._last_x = None  # inputs of the last sample if it was valid, else None
         self._unseen = 0  # samples the clock counted that this channel was not given

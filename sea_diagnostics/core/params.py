@@ -312,6 +312,10 @@ class MonitorSettings:
     min_violation_s: float = parameter(0.0, unit="s", low=0.0, low_inclusive=True,
                                        description="how long a violation must last before a "
                                                    "fault")
+    reset_hold_s: float = parameter(0.0, unit="s", low=0.0, low_inclusive=True,
+                                    description="a latched fault is reset only after its "
+                                                "constraint stayed under threshold this long; "
+                                                "0: as soon as it is under")
     max_bridged_gap_s: float = parameter(0.02, unit="s", low=0.0, low_inclusive=True,
                                          description="missing samples up to this long are "
                                                      "interpolated; a longer gap restarts the "

@@ -8,8 +8,8 @@ by what it does to whether a fault is raised (:func:`direction`):
 - ``neutral``: it cannot change a fault (the diagnostics' period, the residual topic's
   decimation, the WARN fraction);
 - ``tighter``: it can only make detection stricter (a lower threshold or threshold gain, a
-  constraint enabled, a shorter stale timeout or minimum violation time, latching or the stale
-  fail-safe switched on);
+  constraint enabled, a shorter stale timeout or minimum violation time, a longer reset hold,
+  latching or the stale fail-safe switched on);
 - ``looser``: the reverse of a tighter change;
 - ``undetermined``: neither can be said (a model parameter, a filter, the tracking, a
   constraint swapped for another): it may loosen detection.
@@ -46,6 +46,7 @@ NEUTRAL_KEYS = frozenset({"diagnostic_period_s", "residual_decimation", "warn_fr
 _LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.")
 _LOWER_IS_TIGHTER_KEYS = frozenset({"stale_timeout_s", "min_violation_s"})
 _TRUE_IS_TIGHTER_KEYS = frozenset({"latch_faults", "stale_is_fault"})
+_HIGHER_IS_TIGHTER_KEYS = frozenset({"reset_hold_s"})
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,8 @@ def direction(name: str, old, new, joints=()) -> str:
         return "neutral"
     if key.startswith(_LOWER_IS_TIGHTER) or key in _LOWER_IS_TIGHTER_KEYS:
         return _ordered(old, new, lower_is_tighter=True)
+    if key in _HIGHER_IS_TIGHTER_KEYS:
+        return _ordered(old, new, lower_is_tighter=False)
     if key in _TRUE_IS_TIGHTER_KEYS:
         return _ordered(bool(old) if old is not None else None,
                         bool(new) if new is not None else None, lower_is_tighter=False)

@@ -204,6 +204,7 @@ class JointSupervisor:
                 st, ps = ch.state, prev.state
                 st.latched, st.first_violation_s, st.detection_s = True, ps.first_violation_s, \
                     ps.detection_s
+                st.last_over_s = ps.last_over_s  # a reset hold counts from the real last
             if prev is not None:
                 ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
         self.counters = old.counters

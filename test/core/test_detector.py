@@ -49,6 +49,33 @@ def test_latched_fault_stays_and_reset_is_refused_while_violated():
     assert det.clear_fault() == (True, "no fault latched")
 
 
+@pytest.mark.parametrize("streaming", [False, True])
+def test_reset_hold_waits_until_the_residual_stayed_under_threshold_long_enough(streaming):
+    det = Detector(10.0, 0.8, 0.0, latch=True, warmup_s=0.0, reset_hold_s=0.004)
+    e = [1, 11, 12, 1, 1, 1]  # over at 1 and 2 ms, under from 3 ms: 3 ms under by 5 ms
+    if streaming:
+        for k, x in enumerate(e):
+            det.step(k / FS, float(x), False)
+    else:
+        run(det, e)
+    assert det.state.last_over_s == pytest.approx(0.002)
+    assert det.clear_fault() == (False, "under threshold for 0.003 s only; reset_hold_s asks "
+                                        "0.004 s")
+    run(det, [1], t0=0.006)
+    assert det.clear_fault() == (True, "fault cleared")
+
+
+def test_reset_hold_counts_from_the_end_of_a_warm_up_when_nothing_was_over_since():
+    # A latched fault taken over by a re-initialised joint: its filters warmed up afresh.
+    det = Detector(10.0, 0.8, 0.0, latch=True, warmup_s=0.002, reset_hold_s=0.003)
+    det.state.latched = True
+    run(det, [1, 1, 1, 1])  # warm until 2 ms, under since
+    assert det.clear_fault() == (False, "under threshold for 0.001 s only; reset_hold_s asks "
+                                        "0.003 s")
+    run(det, [1, 1], t0=0.004)
+    assert det.clear_fault() == (True, "fault cleared")
+
+
 def test_unlatched_fault_follows_the_residual():
     det = Detector(10.0, 0.8, 0.0, latch=False, warmup_s=0.0)
     d = run(det, [1, 11, 12, 1, 11])

@@ -61,7 +61,7 @@ def test_bias_fault_latches_and_reset_waits_for_the_residual():
     fault = ["-p", f"{J}.fault.sensor:=tau_sea", "-p", f"{J}.fault.kind:=bias",
              "-p", f"{J}.fault.start_s:=1.0", "-p", f"{J}.fault.magnitude:=15.0"]
     with ros_context("--params-file", SIMULATOR_YAML, "--params-file", MONITOR_YAML,
-                     *fault) as (ctx, ex):
+                     *fault, "-p", "reset_hold_s:=3.0") as (ctx, ex):
         monitor, sim = start(ctx, ex)
         lis = Listener(ctx, ex)
         try:
@@ -85,11 +85,22 @@ def test_bias_fault_latches_and_reset_waits_for_the_residual():
                            and ch.state.last_t >= ch.state.warmup_end_s
                            for ch in monitor.supervisors[J].monitor.channels.values())
             assert spin_until(ex, settled, 8.0)
-            answer = lis.reset()
-            assert answer.success, answer.message
+            # reset_hold_s: the residual must have stayed under threshold for 3 s first.
+            answers = [lis.reset()]
+            assert not answers[0].success and "reset_hold_s asks 3 s" in answers[0].message
+
+            def accepted():
+                if not answers[-1].success:
+                    answers.append(lis.reset())
+                return answers[-1].success
+            assert spin_until(ex, accepted, 8.0), answers[-1].message
+            assert monitor.resets_by_joint == {J: 1} and monitor.resets == 1
             assert spin_until(ex, lambda: lis.flags[-1].data is False)
             st = lis.wait_status(name, lambda s: s.level != DiagnosticStatus.ERROR)
             assert kv(st)["latched"] == "false"
+            audit = lis.wait_status("sea_monitor: audit",
+                                    lambda s: kv(s)["count.resets"] == "1")
+            assert kv(audit)[f"count.resets.{J}"] == "1"
         finally:
             for n in (monitor, sim, lis.node):
                 n.destroy_node()

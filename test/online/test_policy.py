@@ -15,6 +15,7 @@ J = ("elbow",)
     ("stale_timeout_s", 0.5, 0.2, "tighter"),
     ("min_violation_s", 0.0, 0.1, "looser"),
     ("latch_faults", True, False, "looser"),
+    ("reset_hold_s", 0.0, 2.0, "tighter"),
     ("stale_is_fault", False, True, "tighter"),
     ("elbow.constraints", ["joint_dynamics"], ["torsional_spring", "joint_dynamics"], "tighter"),
     ("elbow.constraints", ["torsional_spring", "joint_dynamics"], ["joint_dynamics"], "looser"),
