@@ -91,6 +91,8 @@ class JointSupervisor:
                                   max_pending=settings.qos_depth, restart_jump_s=RESTART_JUMP_S)
         self.counters = Counter()
         self.last_problem = ""
+        self._bad_reading = {}  # signal -> what was wrong with its last failed reading
+        self._cause = {}  # constraint -> the failed readings that latched its fault
         self._last_received = {}  # signal -> receive time [s]
         self._latest = {}  # constraint -> (r, e, level, fault, limit, tracked)
         self._window = _RateWindow()
@@ -124,12 +126,13 @@ class JointSupervisor:
         checked = {}
         for signal, value in readings.items():
             if not math.isfinite(value):
-                self._problem(f"non_finite.{signal}", f"{signal} reading is {value}")
+                self._bad_reading[signal] = f"{signal} reading is {value}"
+                self._problem(f"non_finite.{signal}", self._bad_reading[signal])
                 value = math.nan
             elif abs(value) > ABSURD_LIMITS[signal]:
-                self._problem(f"absurd.{signal}",
-                              f"{signal} reading {value:g} {UNITS[signal]} is beyond "
-                              f"+-{ABSURD_LIMITS[signal]:g}")
+                self._bad_reading[signal] = (f"{signal} reading {value:g} {UNITS[signal]} is "
+                                             f"beyond +-{ABSURD_LIMITS[signal]:g}")
+                self._problem(f"absurd.{signal}", self._bad_reading[signal])
                 value = math.nan
             checked[signal] = value
         last = self.joiner.last_stamp_s
@@ -168,7 +171,18 @@ class JointSupervisor:
         if missing:
             self.counters["incomplete_frames"] += 1
             self._window.incomplete += 1
+        channels = self.monitor.channels
+        was = [c for c, ch in channels.items() if ch.state.latched]
         out = self.monitor.step(frame.stamp_s, frame.values)
+        for c, o in out.items():
+            if o[3] and c not in was and channels[c].state.latched:
+                # Raised by this sample: if by a failed reading, say which and when.
+                bad = [s for s in channels[c].inputs
+                       if s in frame.values and math.isnan(frame.values[s])]
+                if bad:
+                    self._cause[c] = "; ".join(
+                        f"{self._bad_reading.get(s, f'{s} reading is nan')} at "
+                        f"{frame.stamp_s:.3f} s" for s in bad)
         self._latest.update(out)
         self._window.add(frame.stamp_s)
         return frame.stamp_s, out
@@ -209,11 +223,16 @@ class JointSupervisor:
                 ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
         self.counters = old.counters
         self.last_problem = old.last_problem
+        self._cause = {c: why for c, why in old._cause.items()
+                       if c in self.monitor.channels and self.monitor.channels[c].state.latched}
         self._last_received = dict(old._last_received)
 
     def clear_faults(self) -> tuple[bool, str]:
         """Clear latched faults that are back under threshold (see JointMonitor.clear_faults)."""
-        return self.monitor.clear_faults()
+        answer = self.monitor.clear_faults()
+        self._cause = {c: why for c, why in self._cause.items()
+                       if self.monitor.channels[c].state.latched}
+        return answer
 
     def statuses(self, now_s: float) -> list:
         """One :class:`Status` per enabled constraint; closes the rate and sync window."""
@@ -232,7 +251,9 @@ class JointSupervisor:
             rate_off = not math.isnan(driver_rate) and \
                 abs(driver_rate - self.settings.sample_rate_hz) > RATE_TOLERANCE * \
                 self.settings.sample_rate_hz
-            if st.latched:
+            if st.latched and c in self._cause:
+                health, msg = Health.ERROR, f"fault latched: {self._cause[c]}"
+            elif st.latched:
                 health, msg = Health.ERROR, (
                     f"fault latched: filtered residual above "
                     f"{_fmt(st.last_limit if ch.gain else ch.threshold)} {unit} since "

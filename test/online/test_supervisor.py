@@ -36,3 +36,30 @@ def test_a_zero_stamp_before_any_other_is_counted_not_a_crash(sup, monitor_confi
     assert sup.add(0.0, frame(monitor_config.joints[0]), received_s=0.0) == []
     assert sup.counters["zero_stamps"] == 1
     assert sup.last_problem == "message with a zero stamp"
+
+
+@pytest.mark.parametrize("bad, text", [
+    (float("nan"), "tau_sea reading is nan at 1700000003.000 s"),
+    (3e5, "tau_sea reading 300000 N·m is beyond +-100000 at 1700000003.000 s"),
+])
+def test_a_fault_latched_by_a_failed_reading_says_which_and_when(sup, monitor_config, bad, text):
+    values = frame(monitor_config.joints[0])
+    t0 = 1700000000.0
+    for k in range(3000):  # 3 s at rest, past every warm-up
+        sup.add(t0 + k / 1000.0, values, received_s=k / 1000.0)
+    sup.add(t0 + 3.0, dict(values, tau_sea=bad), received_s=3.0)
+    st = {s.constraint: s for s in sup.statuses(3.0)}
+    for c in ("torsional_spring", "joint_dynamics"):  # the two that read tau_sea
+        assert st[c].level == Health.ERROR
+        # (the period's input problems follow, as on every status)
+        assert st[c].message.startswith(f"fault latched: {text}; last input problem: ")
+    assert st["electrical_motor"].level == Health.OK
+    # Healed and reset: the cause goes with the fault; a later residual fault says its level.
+    for k in range(1, 3001):  # the filters restarted after the failed reading: warm up again
+        sup.add(t0 + 3.0 + k / 1000.0, values, received_s=3.0 + k / 1000.0)
+    assert sup.clear_faults() == (True, "faults cleared")
+    for k in range(1, 101):  # 0.1 s of a 50 N·m bias
+        sup.add(t0 + 6.0 + k / 1000.0, dict(values, tau_sea=values["tau_sea"] + 50.0),
+                received_s=6.0 + k / 1000.0)
+    st = {s.constraint: s for s in sup.statuses(6.1)}
+    assert st["torsional_spring"].message.startswith("fault latched: filtered residual above")
