@@ -13,6 +13,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/sros2", glob("config/sros2/*.xml")),
     ],
     # numpy, scipy, PyYAML and matplotlib come from rosdep (package.xml) on a ROS install
     # and from requirements.txt in the virtual environment; rclpy is never a pip dependency.
