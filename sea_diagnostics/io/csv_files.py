@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.signals import SIGNALS
-from .recording import JointRecord, Recording, RecordingError
+from .recording import JointRecord, Recording, RecordingError, reading_text
 
 __all__ = ["CSV_COLUMNS", "read_csv", "write_csv"]
 
@@ -40,30 +40,28 @@ def read_csv(path) -> Recording:
     Raises
     ------
     RecordingError
-        For a missing file, a wrong header, or a row that is not numbers.
+        For a missing file, one that is not UTF-8 text, a wrong header, or a row that is not
+        numbers.
 
     """
     path = Path(path)
     rows = {}
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            if header is None or tuple(header) != CSV_COLUMNS:
-                raise RecordingError(f"{path}: the header must be {','.join(CSV_COLUMNS)}; "
-                                     f"got {','.join(header or [])!r}")
-            for line, row in enumerate(reader, start=2):
-                if len(row) != len(CSV_COLUMNS):
-                    raise RecordingError(f"{path}:{line}: {len(row)} columns, expected "
-                                         f"{len(CSV_COLUMNS)}")
-                try:
-                    values = [float(v) if v != "" else math.nan for v in row[2:]]
-                    t = float(row[0])
-                except ValueError:
-                    raise RecordingError(f"{path}:{line}: not a number in {row!r}") from None
-                rows.setdefault(row[1], []).append([t] + values)
-    except OSError as exc:
-        raise RecordingError(f"{path}: cannot read: {exc.strerror}") from None
+    with reading_text(path), open(path, newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None or tuple(header) != CSV_COLUMNS:
+            raise RecordingError(f"{path}: the header must be {','.join(CSV_COLUMNS)}; "
+                                 f"got {','.join(header or [])!r}")
+        for line, row in enumerate(reader, start=2):
+            if len(row) != len(CSV_COLUMNS):
+                raise RecordingError(f"{path}:{line}: {len(row)} columns, expected "
+                                     f"{len(CSV_COLUMNS)}")
+            try:
+                values = [float(v) if v != "" else math.nan for v in row[2:]]
+                t = float(row[0])
+            except ValueError:
+                raise RecordingError(f"{path}:{line}: not a number in {row!r}") from None
+            rows.setdefault(row[1], []).append([t] + values)
     if not rows:
         raise RecordingError(f"{path}: no samples")
     rec = Recording()

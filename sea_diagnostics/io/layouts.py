@@ -30,7 +30,7 @@ import yaml
 
 from ..core.signals import SIGNALS
 from ..core.validation import ParameterError, require_joint_names
-from .recording import JointRecord, Recording, RecordingError
+from .recording import JointRecord, Recording, RecordingError, reading_text
 
 __all__ = ["Column", "Layout", "load_layout", "read_with_layout"]
 
@@ -137,6 +137,8 @@ def load_layout(path) -> Layout:
             content = yaml.safe_load(f)
     except OSError as exc:
         raise ParameterError(f"{path}: cannot read the layout: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"{path}: not UTF-8 text, so not a layout file") from None
     except yaml.YAMLError as exc:
         raise ParameterError(f"{path}: not YAML: {exc}") from None
     return Layout.from_mapping(content, str(path))
@@ -154,28 +156,25 @@ def read_with_layout(path, layout: Layout) -> Recording:
 
     """
     path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = [h.strip() for h in next(reader, [])]
-            missing = [c for c in layout.columns if c not in header]
-            if missing:
-                more = " ..." if len(header) > 12 else ""
-                raise RecordingError(f"{path}: no column {missing[0]!r} (the layout reads "
-                                     f"{', '.join(layout.columns)}); the header has "
-                                     f"{', '.join(header[:12])}{more}")
-            index = [header.index(c) for c in layout.columns]
-            rows = []
-            for line, row in enumerate(reader, start=2):
-                if not row:
-                    continue
-                try:
-                    rows.append([float(row[k]) if row[k].strip() else math.nan for k in index])
-                except (ValueError, IndexError):
-                    raise RecordingError(f"{path}:{line}: a cell of "
-                                         f"{', '.join(layout.columns)} is not a number") from None
-    except OSError as exc:
-        raise RecordingError(f"{path}: cannot read: {exc.strerror}") from None
+    with reading_text(path), open(path, newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = [h.strip() for h in next(reader, [])]
+        missing = [c for c in layout.columns if c not in header]
+        if missing:
+            more = " ..." if len(header) > 12 else ""
+            raise RecordingError(f"{path}: no column {missing[0]!r} (the layout reads "
+                                 f"{', '.join(layout.columns)}); the header has "
+                                 f"{', '.join(header[:12])}{more}")
+        index = [header.index(c) for c in layout.columns]
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            if not row:
+                continue
+            try:
+                rows.append([float(row[k]) if row[k].strip() else math.nan for k in index])
+            except (ValueError, IndexError):
+                raise RecordingError(f"{path}:{line}: a cell of "
+                                     f"{', '.join(layout.columns)} is not a number") from None
     data = np.array(rows, dtype=float).reshape(-1, len(index))
     table = dict(zip(layout.columns, data.T))
     t = layout.time.read(table)

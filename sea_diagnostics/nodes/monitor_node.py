@@ -194,7 +194,7 @@ class MonitorNode(Node):
         self._publish_fault_if_changed(always=True)
 
     def _audit_status(self, node: str) -> DiagnosticStatus:
-        """The monitor's own status: the policy, what was changed and reset, and how often."""
+        """Return the monitor's own status: the policy, what was changed and reset, how often."""
         if self._loosened:
             level, message = DiagnosticStatus.WARN, (
                 f"detection loosened at run time ({self._loosened}); ~/reset_faults "

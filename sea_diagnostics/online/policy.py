@@ -60,7 +60,7 @@ class Change:
 
 
 def _key(name: str, joints) -> str:
-    """The parameter's key without its ``<joint>.`` prefix."""
+    """Return the parameter's key without its ``<joint>.`` prefix."""
     head, _, rest = name.partition(".")
     return rest if rest and head in joints else name
 

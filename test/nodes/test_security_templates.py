@@ -23,7 +23,7 @@ NODE = "sea_monitor"
 
 
 def resolve(name: str) -> str:
-    """A policy name as the monitor in namespace / resolves it, without the leading /."""
+    """Resolve a policy name as the monitor in namespace / does, without the leading /."""
     if name.startswith("~/"):
         return f"{NODE}/{name[2:]}"
     return name.lstrip("/")

@@ -1,0 +1,110 @@
+"""
+A seeded fuzz of the monitor through real rclpy, on every input topic.
+
+3,000 malformed JointState messages (mismatched array lengths, no names, duplicate and unknown
+names, every float special, absurd stamps) spread over the five topics, then well-formed ones:
+no exception ever leaves a callback (the executor would raise it here), the diagnostics keep
+coming, and the monitor still detects a fault afterwards.
+"""
+import math
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from sensor_msgs.msg import JointState
+
+from nodeutil import MONITOR_YAML, Feeder, Listener, kv, resting_values, status_name
+from rosutil import ros_context, spin_until
+from sea_diagnostics.io.topics import TOPICS
+from sea_diagnostics.nodes.conversions import ns_to_stamp
+from sea_diagnostics.nodes.monitor_node import MonitorNode
+
+J = "sea_joint"
+SPECIALS = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -0.0, 1e12]
+MESSAGES = 3000
+
+
+def malformed(rng, k):
+    """One malformed JointState: which defect, and how, drawn from ``rng``."""
+    msg = JointState()
+    kind = rng.integers(7)
+    sec = int(rng.choice([0, 1, 1_000 + k // 1000, 2**31 - 1, -5, 1_700_000_000]))
+    msg.header.stamp.sec = sec
+    msg.header.stamp.nanosec = int(rng.integers(0, 2**32))
+    names = {0: [J], 1: [], 2: [J, J], 3: ["ghost"], 4: [J, "ghost", J],
+             5: ["x" * int(rng.integers(1, 200))], 6: [J]}[int(kind)]
+    msg.name = names
+    for field in ("position", "velocity", "effort"):
+        n = int(rng.integers(0, 4)) if kind in (0, 6) else len(names)
+        values = rng.choice(SPECIALS, n) if kind == 6 else rng.normal(0.0, 1e3, n)
+        setattr(msg, field, [float(v) for v in values])
+    return msg
+
+
+def test_malformed_messages_on_every_topic_leave_the_monitor_alive_and_detecting():
+    with ros_context("--params-file", MONITOR_YAML, "-p", "diagnostic_period_s:=0.1") as (
+            ctx, ex):
+        monitor = MonitorNode(context=ctx)
+        ex.add_node(monitor)
+        feeder, lis = Feeder(ctx, ex), Listener(ctx, ex)
+        rng = np.random.default_rng(2026)
+        try:
+            for k in range(1, MESSAGES + 1):
+                feeder.publish_raw(TOPICS[k % len(TOPICS)], malformed(rng, k))
+                if k % 10 == 0:  # in batches the best-effort queues (depth 100) can hold
+                    spin_until(ex, lambda: monitor.messages >= k, 2.0)
+            assert monitor.messages >= 0.99 * MESSAGES, monitor.messages
+            counters = monitor.supervisors[J].counters
+            assert sum(counters.values()) > 0 and monitor.unknown_joints > 0
+            n = len(lis.diags)
+            assert spin_until(ex, lambda: len(lis.diags) >= n + 3, 5.0)  # still publishing
+
+            # Then well-formed readings: the joint settles, a reset is accepted, and a
+            # 50 N·m torque bias is detected.
+            good = resting_values(monitor.config.joints[0])
+            t0_ns = 2_000_000 * 10**9  # after every fuzzed stamp but the absurd ones
+
+            def taken(stamp_s):  # the frame of this stamp was handed on
+                last = monitor.supervisors[J].joiner.last_stamp_s
+                return last is not None and abs(last - stamp_s) < 1e-6
+
+            def feed(first, count, values):
+                for k in range(first, first + count):
+                    feeder.publish(t0_ns + k * 10**6, [J], {s: [v] for s, v in values.items()})
+                    stamp_s = (t0_ns + k * 10**6) * 1e-9
+                    assert spin_until(ex, lambda: taken(stamp_s), 2.0), k
+            feed(0, 800, good)
+            answer = lis.reset()
+            assert answer.success, answer.message
+            assert not monitor.supervisors[J].fault
+            feed(800, 300, dict(good, tau_sea=good["tau_sea"] + 50.0))
+            st = lis.wait_status(status_name(J, "torsional_spring"),
+                                 lambda s: s.level == DiagnosticStatus.ERROR, 5.0)
+            assert st.level == DiagnosticStatus.ERROR, st.message
+            assert kv(st)["latched"] == "true"
+        finally:
+            for node in (monitor, feeder.node, lis.node):
+                node.destroy_node()
+
+
+def test_a_message_with_100000_names_is_counted_and_stalls_nothing():
+    # (its cost is measured by bench/abuse.py, not asserted here)
+    with ros_context("--params-file", MONITOR_YAML, "-p", "diagnostic_period_s:=0.1") as (
+            ctx, ex):
+        monitor = MonitorNode(context=ctx)
+        ex.add_node(monitor)
+        feeder, lis = Feeder(ctx, ex), Listener(ctx, ex)
+        try:
+            msg = JointState()
+            msg.header.stamp = ns_to_stamp(1_000 * 10**9)
+            msg.name = [f"joint_{k}" for k in range(100_000)]
+            msg.position = [0.0] * 100_000
+            for topic in TOPICS:
+                feeder.publish_raw(topic, msg)
+            assert spin_until(ex, lambda: monitor.messages >= len(TOPICS), 20.0)
+            assert monitor.unknown_joints == len(TOPICS)
+            n = len(lis.diags)
+            assert spin_until(ex, lambda: len(lis.diags) >= n + 2, 5.0)
+            assert kv(lis.status("sea_monitor: inputs"))["count.unknown_joints"] == "5"
+        finally:
+            for node in (monitor, feeder.node, lis.node):
+                node.destroy_node()
