@@ -36,10 +36,14 @@ from .conversions import ns_to_stamp, split_joint_state, stamp_to_s
 from .parameters import declare, values
 from .spinning import run
 
-__all__ = ["LEVELS", "MonitorNode", "main"]
+__all__ = ["LEVELS", "MAX_NAMES", "MonitorNode", "main"]
 
 LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
           Health.ERROR: DiagnosticStatus.ERROR, Health.STALE: DiagnosticStatus.STALE}
+
+MAX_NAMES = 1024
+"""A message naming more joints than this is ignored and counted, at a cost that does not
+grow with its size (a driver bug or an attack, not a robot)."""
 
 # Settings whose change needs no new pipeline: they are read where they are used.
 _LIVE_SETTINGS = {"stale_timeout_s", "stale_is_fault", "diagnostic_period_s",
@@ -79,6 +83,7 @@ class MonitorNode(Node):
                             for j in self.config.joints}
         self._wanted = self._signals_by_joint()
         self.unknown_joints = 0
+        self.oversized_messages = 0
         self.messages = 0
         self._last_unknown = ""
         self._decimation_count = {}
@@ -136,12 +141,18 @@ class MonitorNode(Node):
 
     def _on_message(self, topic: str, msg: JointState) -> None:
         self.messages += 1
+        if len(msg.name) > MAX_NAMES:
+            self.oversized_messages += 1
+            self._last_unknown = (f"{topic}: a message with {len(msg.name)} names, more than "
+                                  f"{MAX_NAMES}: ignored")
+            return
         now = self._now_s()
         stamp = stamp_to_s(msg.header.stamp)
         readings, missing, unknown = split_joint_state(msg, topic, self._wanted)
         if unknown:
             self.unknown_joints += 1
-            self._last_unknown = f"{topic}: unknown joints {', '.join(unknown)}"
+            more = f" ... ({len(unknown)} names)" if len(unknown) > 5 else ""
+            self._last_unknown = f"{topic}: unknown joints {', '.join(unknown[:5])}{more}"
         for joint, why in missing.items():
             self.supervisors[joint].note_missing(topic, why)
         for joint, r in readings.items():
@@ -186,7 +197,9 @@ class MonitorNode(Node):
             name=f"{node}: inputs", hardware_id=node,
             message=self._last_unknown or "ok",
             values=[KeyValue(key="count.messages", value=str(self.messages)),
-                    KeyValue(key="count.unknown_joints", value=str(self.unknown_joints))])
+                    KeyValue(key="count.unknown_joints", value=str(self.unknown_joints)),
+                    KeyValue(key="count.oversized_messages",
+                             value=str(self.oversized_messages))])
         self._last_unknown = ""
         arr.status.append(inputs)
         arr.status.append(self._audit_status(node))

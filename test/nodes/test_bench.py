@@ -21,6 +21,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
             ("### Offline analysis", "| `sea-diagnostics analyze`, whole command"),
             ("### Calibration payoff", "| torsional stiffness K_eq"),
             ("### Calibration speed", "| one recording | 1 | "),
-            ("### Realistic profile", "| calibrated, scaled, R tracked | ")):
+            ("### Realistic profile", "| full model, scaled (recommended) | "),
+            ("### Abusive input", "| 100,000 | ")):
         assert heading in text and row in text, (heading, row)
     assert "faults) |" in text  # a latency was measured

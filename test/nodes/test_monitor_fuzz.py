@@ -86,7 +86,7 @@ def test_malformed_messages_on_every_topic_leave_the_monitor_alive_and_detecting
                 node.destroy_node()
 
 
-def test_a_message_with_100000_names_is_counted_and_stalls_nothing():
+def test_a_message_with_100000_names_is_ignored_and_counted_and_stalls_nothing():
     # (its cost is measured by bench/abuse.py, not asserted here)
     with ros_context("--params-file", MONITOR_YAML, "-p", "diagnostic_period_s:=0.1") as (
             ctx, ex):
@@ -101,10 +101,23 @@ def test_a_message_with_100000_names_is_counted_and_stalls_nothing():
             for topic in TOPICS:
                 feeder.publish_raw(topic, msg)
             assert spin_until(ex, lambda: monitor.messages >= len(TOPICS), 20.0)
-            assert monitor.unknown_joints == len(TOPICS)
+            assert monitor.oversized_messages == len(TOPICS)
             n = len(lis.diags)
             assert spin_until(ex, lambda: len(lis.diags) >= n + 2, 5.0)
-            assert kv(lis.status("sea_monitor: inputs"))["count.unknown_joints"] == "5"
+            st = lis.wait_status("sea_monitor: inputs",
+                                 lambda s: kv(s)["count.oversized_messages"] == "5")
+            assert kv(st)["count.oversized_messages"] == "5"
+            warned = [s for arr in lis.diags for s in arr.status
+                      if s.name == "sea_monitor: inputs" and s.level == DiagnosticStatus.WARN]
+            assert warned[-1].message.endswith(
+                "a message with 100000 names, more than 1024: ignored")
+            # Fewer names are read, and the status names a few of the unknown ones.
+            msg.name, msg.position = msg.name[:1000], msg.position[:1000]
+            feeder.publish_raw("joint_states", msg)
+            expected = ("joint_states: unknown joints joint_0, joint_1, joint_2, joint_3, "
+                        "joint_4 ... (1000 names)")
+            assert spin_until(ex, lambda: any(s.message == expected for arr in lis.diags
+                                              for s in arr.status), 5.0)
         finally:
             for node in (monitor, feeder.node, lis.node):
                 node.destroy_node()
