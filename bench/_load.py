@@ -7,12 +7,14 @@ simulator node does), for ``--seconds``. ``--drop-topic`` leaves one topic out e
 second, to exercise the stamp-join buffers with missing inputs. ``--fault-every-s P`` adds
 a +100 N·m bias to joint 0's ``tau_sea`` for the first ``--fault-len-s`` of every period P
 (from 4 s on, after the warm-up); the publication times of those samples are printed as JSON
-after the count,
-for the latency measurement.
+after the count, for the latency measurement, and then each fault's first stamp and joint.
+``--fault-seed S`` biases a joint drawn at random (seeded) for each fault instead of joint 0.
 """
 import json
 import argparse
 import time
+
+import numpy as np
 
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -31,6 +33,7 @@ def main():
     ap.add_argument("--burst-s", type=float, default=0.01, help="pacing period [s]")
     ap.add_argument("--fault-every-s", type=float, default=0.0)
     ap.add_argument("--fault-len-s", type=float, default=0.03)
+    ap.add_argument("--fault-seed", type=int, default=-1, help="random faulty joints")
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("bench_load")
@@ -51,6 +54,9 @@ def main():
     sent = 0
     period_ns = round(1e9 / args.rate)
     faulty = {}  # stamp ns -> publication time ns, of the faulty samples
+    episodes = []  # [first stamp ns, joint] of each fault
+    rng = np.random.default_rng(args.fault_seed) if args.fault_seed >= 0 else None
+    joint, was_fault = 0, False
     healthy_tau = values["tau_sea"]
     while True:
         elapsed = time.monotonic() - start
@@ -64,8 +70,12 @@ def main():
             t_s = sent / args.rate
             fault = args.fault_every_s > 0 and t_s >= 4.0 and \
                 (t_s - 1.0) % args.fault_every_s < args.fault_len_s
-            values["tau_sea"] = [healthy_tau[0] + 100.0] + healthy_tau[1:] if fault \
-                else healthy_tau
+            if fault and not was_fault:
+                joint = int(rng.integers(args.joints)) if rng is not None else 0
+                episodes.append([stamp_ns, joint])
+            was_fault = fault
+            values["tau_sea"] = [v + 100.0 if k == joint and fault else v
+                                 for k, v in enumerate(healthy_tau)]
             if fault:
                 faulty[stamp_ns] = time.time_ns()
             for topic, msg in joint_state_messages(names, stamp, values).items():
@@ -76,6 +86,7 @@ def main():
     print(sent, flush=True)
     if args.fault_every_s > 0:
         print(json.dumps(faulty), flush=True)
+        print(json.dumps(episodes), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 

@@ -1,0 +1,179 @@
+"""
+Soak: the monitor for a long run at 7 joints and 1 kHz with everything a robot's life throws at it.
+
+The monitor (7 joints, the paper's parameters, the default ``locked`` runtime-change policy)
+runs in a process of its own. A load generator (``bench/_load.py``) publishes the five topics
+at 1 kHz with a +100 N·m torque bias on a random joint (seeded) for 0.3 s every 6 s, and is
+killed and restarted every ``--segment-s`` (a driver restart: its stamps jump ahead, the
+joints restart and warm up). This process, another node, resets latched faults 1 s after the
+fault flag rises (and every second while it stays up), and every few seconds sets a parameter
+the policy accepts (``diagnostic_period_s``) or one it refuses (a threshold raised, latching
+off). Run it on an otherwise idle machine: a controller starved of CPU resets late and reads
+the diagnostics late, which this harness would count as missed faults.
+
+Reported: the monitor's RSS at start (after the first minute), middle and end, and its
+largest; the faults injected and the ones detected (a latched status of that joint with its
+detection stamp within the fault, or up to 0.2 s after it); the parameter changes accepted
+and refused, the resets; and whether the monitor printed a traceback or died.
+
+Run: .venv/bin/python bench/soak.py [--minutes 60] [--quick] [--out FILE]
+"""
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from monitor_throughput import PY, ROOT, monitor_yaml, rss_mb
+
+FAULT_EVERY_S, FAULT_LEN_S, RESET_AFTER_S = 6.0, 0.3, 1.0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=60.0)
+    ap.add_argument("--segment-s", type=float, default=300.0,
+                    help="the load generator is restarted this often [s]")
+    ap.add_argument("--quick", action="store_true", help="2 minutes, segments of 40 s")
+    ap.add_argument("--out", help="also write the table to this markdown file")
+    args = ap.parse_args()
+    if args.quick:
+        args.minutes, args.segment_s = 2.0, 40.0
+    text = run(args)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text + "\n", encoding="utf-8")
+    return 0
+
+
+def run(args) -> str:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+
+    from sea_diagnostics.nodes.spinning import EventsExecutor
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(60 + os.getpid() % 40))
+    total_s = args.minutes * 60.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "m.yaml"
+        monitor_yaml(7, cfg)
+        proc = subprocess.Popen([PY, "-m", "sea_diagnostics.nodes.monitor_node", "--ros-args",
+                                 "--params-file", str(cfg)], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+        node = rclpy.create_node("soak_controller", context=ctx)
+        detections = set()  # (joint, detection stamp ns)
+        flag, reset_at = [False], []
+
+        def on_diag(arr):
+            for st in arr.status:
+                kv = {v.key: v.value for v in st.values}
+                if kv.get("latched") == "true" and kv.get("detection_stamp [s]", "nan") != "nan":
+                    detections.add((st.hardware_id,
+                                    round(float(kv["detection_stamp [s]"]) * 1e9)))
+
+        def on_flag(msg):
+            if msg.data and not flag[0]:
+                reset_at.append(time.monotonic() + RESET_AFTER_S)
+            flag[0] = msg.data
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
+        node.create_subscription(Bool, "sensor_fault", on_flag, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        reset = node.create_client(Trigger, "/sea_monitor/reset_faults")
+        params = AsyncParameterClient(node, "sea_monitor")
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        changes = {"accepted": 0, "refused": 0}
+        resets = {"accepted": 0, "refused": 0}
+        attempts = [Parameter("diagnostic_period_s", value=0.25),
+                    Parameter("j3.threshold.torsional_spring", value=1e9),
+                    Parameter("diagnostic_period_s", value=0.5),
+                    Parameter("latch_faults", value=False)]
+        episodes, rss = [], []
+        try:
+            time.sleep(2.0)  # imports and discovery
+            t0 = time.monotonic()
+            next_rss, next_change, k_change, seed = t0 + 60.0, t0 + 5.0, 0, 0
+            futures = []
+            while time.monotonic() - t0 < total_s:
+                left = total_s - (time.monotonic() - t0)
+                out_file = open(Path(tmp) / f"load{seed}.txt", "w+", encoding="utf-8")
+                load = subprocess.Popen(
+                    [PY, str(ROOT / "bench" / "_load.py"), "--joints", "7", "--rate", "1000",
+                     "--seconds", str(min(args.segment_s, left)), "--fault-every-s",
+                     str(FAULT_EVERY_S), "--fault-len-s", str(FAULT_LEN_S), "--fault-seed",
+                     str(seed)], env=env, stdout=out_file, text=True)
+                seed += 1
+                while load.poll() is None:  # (its output goes to a file: a pipe would fill)
+                    if proc.poll() is not None:
+                        load.kill()
+                        raise RuntimeError(f"the monitor exited: {proc.stderr.read()[-2000:]}")
+                    ex.spin_once(timeout_sec=0.05)
+                    now = time.monotonic()
+                    if reset_at and now >= reset_at[0]:
+                        # (again every second while the flag stays up: a reset is refused
+                        # while a residual is still over its threshold)
+                        reset_at[:] = [now + RESET_AFTER_S] if flag[0] else []
+                        futures.append(("reset", reset.call_async(Trigger.Request())))
+                    if now >= next_change:
+                        p = attempts[k_change % len(attempts)]
+                        futures.append(("change", params.set_parameters([p])))
+                        k_change, next_change = k_change + 1, now + 7.0
+                    if now >= next_rss:
+                        rss.append((now - t0, rss_mb(proc.pid)))
+                        next_rss += 30.0
+                    for what, f in [x for x in futures if x[1].done()]:
+                        futures.remove((what, f))
+                        if what == "reset":
+                            resets["accepted" if f.result().success else "refused"] += 1
+                        else:
+                            ok = f.result().results[0].successful
+                            changes["accepted" if ok else "refused"] += 1
+                out_file.seek(0)
+                lines = out_file.read().strip().splitlines()
+                out_file.close()
+                episodes += json.loads(lines[2]) if len(lines) > 2 else []
+            end = time.monotonic() + 3.0
+            while time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.05)
+            rss.append((time.monotonic() - t0, rss_mb(proc.pid)))
+            alive = proc.poll() is None
+        finally:
+            proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=30)
+            ex.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+    missed = [e for e in episodes if not any(
+        j == f"j{e[1]}" and e[0] <= d <= e[0] + (FAULT_LEN_S + 0.2) * 1e9
+        for j, d in detections)]
+    middle = min(rss, key=lambda r: abs(r[0] - total_s / 2.0))
+    return "\n".join([
+        f"Soak: {args.minutes:g} min at 7 joints and 1 kHz, the load generator restarted every "
+        f"{args.segment_s:g} s.", "",
+        "| quantity | value |", "|---|---|",
+        f"| monitor RSS at start (1 min) / middle / end / largest [MB] | {rss[0][1]:.1f} / "
+        f"{middle[1]:.1f} / {rss[-1][1]:.1f} / {max(r[1] for r in rss):.1f} |",
+        f"| faults injected / detected / missed | {len(episodes)} / "
+        f"{len(episodes) - len(missed)} / {len(missed)} |",
+        f"| parameter changes accepted / refused | {changes['accepted']} / "
+        f"{changes['refused']} |",
+        f"| resets accepted / refused | {resets['accepted']} / {resets['refused']} |",
+        f"| monitor alive at the end; tracebacks in its output | "
+        f"{'yes' if alive else 'no'}; {err.count('Traceback')} |"])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
