@@ -2,25 +2,28 @@
 Soak: the monitor for a long run at 7 joints and 1 kHz with everything a robot's life throws at it.
 
 The monitor (7 joints, the paper's parameters, the default ``locked`` runtime-change policy)
-runs in a process of its own. A load generator (``bench/_load.py``) publishes the five topics
-at 1 kHz with a +100 N·m torque bias on a random joint (seeded) for 0.3 s every 6 s, and is
-killed and restarted every ``--segment-s`` (a driver restart: its stamps jump ahead, the
-joints restart and warm up). This process, another node, resets latched faults 1 s after the
-fault flag rises (and every second while it stays up), and every few seconds sets a parameter
-the policy accepts (``diagnostic_period_s``) or one it refuses (a threshold raised, latching
-off). Run it on an otherwise idle machine: a controller starved of CPU resets late and reads
-the diagnostics late, which this harness would count as missed faults.
+runs in a process of its own, its log going to a file (an hour of WARN lines would fill a
+pipe nobody reads and block it). A load generator (``bench/_load.py``) publishes the five
+topics at 1 kHz with a +100 N·m torque bias on a random joint (seeded) for 0.3 s every 6 s;
+it stops and a new one starts every ``--segment-s`` (a driver restart: its stamps jump ahead,
+the joints restart and warm up). This process, another node, resets latched faults 1 s after
+the fault flag rises (and every second while it stays up), and every few seconds sets a
+parameter the policy accepts (``diagnostic_period_s``) or one it refuses (a threshold raised,
+latching off). Run it on an otherwise idle machine.
 
 Reported: the monitor's RSS at start (after the first minute), middle and end, and its
-largest; the faults injected and the ones detected (a latched status of that joint with its
-detection stamp within the fault, or up to 0.2 s after it); the parameter changes accepted
-and refused, the resets; and whether the monitor printed a traceback or died.
+largest; the faults injected and the ones detected, by the monitor's own record (its ERROR
+line when a fault latches, with the sample's stamp) and as a controller saw them (a latched
+status of that joint in ``/diagnostics``), each within the fault or up to 0.2 s after it; the
+largest delay of ``/diagnostics`` at the controller; the parameter changes accepted and
+refused, the resets; and whether the monitor printed a traceback or died.
 
 Run: .venv/bin/python bench/soak.py [--minutes 60] [--quick] [--out FILE]
 """
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -67,16 +70,20 @@ def run(args) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "m.yaml"
         monitor_yaml(7, cfg)
+        # (its log to a file: an hour of WARN lines would fill a pipe and block the monitor)
+        log = open(Path(tmp) / "monitor.log", "w+", encoding="utf-8")
         proc = subprocess.Popen([PY, "-m", "sea_diagnostics.nodes.monitor_node", "--ros-args",
-                                 "--params-file", str(cfg)], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+                                 "--params-file", str(cfg)], env=env, stdout=log,
+                                stderr=subprocess.STDOUT, text=True)
         ctx = Context()
         rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
         node = rclpy.create_node("soak_controller", context=ctx)
         detections = set()  # (joint, detection stamp ns)
-        flag, reset_at = [False], []
+        flag, reset_at, lag = [False], [], [0.0]
 
         def on_diag(arr):
+            sent_s = arr.header.stamp.sec + arr.header.stamp.nanosec * 1e-9
+            lag[0] = max(lag[0], time.time() - sent_s)
             for st in arr.status:
                 kv = {v.key: v.value for v in st.values}
                 if kv.get("latched") == "true" and kv.get("detection_stamp [s]", "nan") != "nan":
@@ -119,7 +126,8 @@ def run(args) -> str:
                 while load.poll() is None:  # (its output goes to a file: a pipe would fill)
                     if proc.poll() is not None:
                         load.kill()
-                        raise RuntimeError(f"the monitor exited: {proc.stderr.read()[-2000:]}")
+                        log.seek(0)
+                        raise RuntimeError(f"the monitor exited: {log.read()[-2000:]}")
                     ex.spin_once(timeout_sec=0.05)
                     now = time.monotonic()
                     if reset_at and now >= reset_at[0]:
@@ -152,13 +160,23 @@ def run(args) -> str:
             alive = proc.poll() is None
         finally:
             proc.send_signal(signal.SIGINT)
-            _, err = proc.communicate(timeout=30)
+            proc.wait(timeout=30)
+            log.seek(0)
+            err = log.read()
+            log.close()
             ex.shutdown()
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
-    missed = [e for e in episodes if not any(
-        j == f"j{e[1]}" and e[0] <= d <= e[0] + (FAULT_LEN_S + 0.2) * 1e9
-        for j, d in detections)]
+    # Detected: by the monitor's own record (its ERROR line when a fault latches), and as
+    # a controller saw it (a latched status in /diagnostics); within the fault or 0.2 s after.
+    latched = {(m[1], round(float(m[2]) * 1e9))
+               for m in re.finditer(r"\]: (j\d+)/\w+: fault latched at ([\d.]+) s", err)}
+    missed = [e for e in episodes if not _detected(e, latched)]
+    unseen = [e for e in episodes if not _detected(e, detections)]
+    if os.environ.get("SOAK_DEBUG"):
+        Path(os.environ["SOAK_DEBUG"]).write_text(json.dumps(
+            {"episodes": episodes, "latched": sorted(latched), "seen": sorted(detections),
+             "rss": rss, "log": err[-200000:]}))
     middle = min(rss, key=lambda r: abs(r[0] - total_s / 2.0))
     return "\n".join([
         f"Soak: {args.minutes:g} min at 7 joints and 1 kHz, the load generator restarted every "
@@ -166,13 +184,23 @@ def run(args) -> str:
         "| quantity | value |", "|---|---|",
         f"| monitor RSS at start (1 min) / middle / end / largest [MB] | {rss[0][1]:.1f} / "
         f"{middle[1]:.1f} / {rss[-1][1]:.1f} / {max(r[1] for r in rss):.1f} |",
-        f"| faults injected / detected / missed | {len(episodes)} / "
+        f"| faults injected / detected (the monitor's log) / missed | {len(episodes)} / "
         f"{len(episodes) - len(missed)} / {len(missed)} |",
+        f"| faults a controller saw latched in /diagnostics / did not | "
+        f"{len(episodes) - len(unseen)} / {len(unseen)} |",
+        f"| largest delay of /diagnostics at the controller [s] | {lag[0]:.2f} |",
         f"| parameter changes accepted / refused | {changes['accepted']} / "
         f"{changes['refused']} |",
         f"| resets accepted / refused | {resets['accepted']} / {resets['refused']} |",
         f"| monitor alive at the end; tracebacks in its output | "
         f"{'yes' if alive else 'no'}; {err.count('Traceback')} |"])
+
+
+def _detected(episode, detections) -> bool:
+    """Whether a ``(joint, stamp ns)`` of ``detections`` is within ``episode`` or 0.2 s after."""
+    start_ns, joint = episode
+    return any(j == f"j{joint}" and start_ns <= d <= start_ns + (FAULT_LEN_S + 0.2) * 1e9
+               for j, d in detections)
 
 
 if __name__ == "__main__":

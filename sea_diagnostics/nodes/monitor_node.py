@@ -156,9 +156,14 @@ class MonitorNode(Node):
         for joint, why in missing.items():
             self.supervisors[joint].note_missing(topic, why)
         for joint, r in readings.items():
-            evaluated = self.supervisors[joint].add(stamp, r, now, topic)
+            sup = self.supervisors[joint]
+            evaluated = sup.add(stamp, r, now, topic)
             if evaluated:
                 self._publish_residuals(joint, evaluated)
+            while sup.latches:
+                c, at_s = sup.latches.pop(0)
+                self.get_logger().error(f"{joint}/{c}: fault latched at {at_s:.6f} s: "
+                                        f"{sup.latch_reason(c)}")
         # Latched faults change here; staleness is the watchdog's (cheaper per message).
         if readings and (self._stale or any(s.fault for s in self.supervisors.values())) \
                 != self._fault_flag:

@@ -95,6 +95,7 @@ class JointSupervisor:
         self._cause = {}  # constraint -> the failed readings that latched its fault
         self._last_received = {}  # signal -> receive time [s]
         self._latest = {}  # constraint -> (r, e, level, fault, limit, tracked)
+        self.latches = []  # (constraint, stamp [s]) of faults latched since last drained
         self._window = _RateWindow()
 
     @property
@@ -183,6 +184,7 @@ class JointSupervisor:
                     self._cause[c] = "; ".join(
                         f"{self._bad_reading.get(s, f'{s} reading is nan')} at "
                         f"{frame.stamp_s:.3f} s" for s in bad)
+                self.latches.append((c, frame.stamp_s))
         self._latest.update(out)
         self._window.add(frame.stamp_s)
         return frame.stamp_s, out
@@ -234,6 +236,15 @@ class JointSupervisor:
                        if self.monitor.channels[c].state.latched}
         return answer
 
+    def latch_reason(self, constraint: str) -> str:
+        """Say why ``constraint``'s fault is latched: the failed reading, or the residual."""
+        if constraint in self._cause:
+            return self._cause[constraint]
+        ch = self.monitor.channels[constraint]
+        st = ch.state
+        return (f"filtered residual above {_fmt(st.last_limit if ch.gain else ch.threshold)} "
+                f"{RESIDUAL_UNITS[constraint]} since {_fmt(st.first_violation_s, '.6f')} s")
+
     def statuses(self, now_s: float) -> list:
         """One :class:`Status` per enabled constraint; closes the rate and sync window."""
         rate, incomplete = self._window.close()
@@ -251,13 +262,8 @@ class JointSupervisor:
             rate_off = not math.isnan(driver_rate) and \
                 abs(driver_rate - self.settings.sample_rate_hz) > RATE_TOLERANCE * \
                 self.settings.sample_rate_hz
-            if st.latched and c in self._cause:
-                health, msg = Health.ERROR, f"fault latched: {self._cause[c]}"
-            elif st.latched:
-                health, msg = Health.ERROR, (
-                    f"fault latched: filtered residual above "
-                    f"{_fmt(st.last_limit if ch.gain else ch.threshold)} {unit} since "
-                    f"{_fmt(st.first_violation_s, '.6f')} s")
+            if st.latched:
+                health, msg = Health.ERROR, f"fault latched: {self.latch_reason(c)}"
             elif stale:
                 health, msg = Health.STALE, (f"stale: no {', '.join(stale)} for more than "
                                              f"{self.settings.stale_timeout_s:g} s")

@@ -47,7 +47,12 @@ def test_a_fault_latched_by_a_failed_reading_says_which_and_when(sup, monitor_co
     t0 = 1700000000.0
     for k in range(3000):  # 3 s at rest, past every warm-up
         sup.add(t0 + k / 1000.0, values, received_s=k / 1000.0)
+    assert sup.latches == []
     sup.add(t0 + 3.0, dict(values, tau_sea=bad), received_s=3.0)
+    # each newly latched fault is queued once, for the node to log
+    assert sorted(sup.latches) == [("joint_dynamics", t0 + 3.0), ("torsional_spring", t0 + 3.0)]
+    assert sup.latch_reason("torsional_spring") == text
+    sup.latches.clear()
     st = {s.constraint: s for s in sup.statuses(3.0)}
     for c in ("torsional_spring", "joint_dynamics"):  # the two that read tau_sea
         assert st[c].level == Health.ERROR
@@ -63,3 +68,5 @@ def test_a_fault_latched_by_a_failed_reading_says_which_and_when(sup, monitor_co
                 received_s=6.0 + k / 1000.0)
     st = {s.constraint: s for s in sup.statuses(6.1)}
     assert st["torsional_spring"].message.startswith("fault latched: filtered residual above")
+    assert {c for c, _ in sup.latches} == {"torsional_spring", "joint_dynamics"}
+    assert all(t0 + 6.0 < at_s <= t0 + 6.1 for _, at_s in sup.latches)
