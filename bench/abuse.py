@@ -7,6 +7,8 @@ callback's own cost, without the middleware:
 
 * **a message with many names**: 10 to 100,000 names that are not monitored, then the same
   with the 7 monitored joints at its end; median callback time over repeats;
+* **malformed messages**: the fuzz test's generator (:mod:`sea_diagnostics.nodes.fuzz`,
+  seed 2026) on the five topics in turn; median, 99th percentile and worst callback time;
 * **floods**: RSS before and after messages naming random unknown joints (three fresh names
   each), and after frames that never complete (only ``joint_states``, increasing stamps, for
   all 7 joints); memory must not grow with their number.
@@ -21,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -30,7 +33,9 @@ import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from sea_diagnostics.io.topics import TOPICS  # noqa: E402
 from sea_diagnostics.nodes.conversions import ns_to_stamp  # noqa: E402
+from sea_diagnostics.nodes.fuzz import malformed_joint_state  # noqa: E402
 from sea_diagnostics.nodes.monitor_node import MonitorNode  # noqa: E402
 
 JOINTS = [f"j{k}" for k in range(7)]
@@ -80,14 +85,14 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repeats and smaller floods")
     ap.add_argument("--out", help="also write the tables to this markdown file")
     args = ap.parse_args()
-    repeats, flood = (3, 20_000) if args.quick else (20, 200_000)
+    repeats, flood, fuzz = (3, 20_000, 3_000) if args.quick else (20, 200_000, 30_000)
     with tempfile.TemporaryDirectory() as tmp:
         ctx = Context()
         rclpy.init(args=["abuse", "--ros-args", "--params-file", str(params_file(Path(tmp)))],
                    context=ctx)
         try:
             node = MonitorNode(context=ctx)
-            text = run(node, repeats, flood)
+            text = run(node, repeats, flood, fuzz)
             node.destroy_node()
         finally:
             rclpy.try_shutdown(context=ctx)
@@ -97,7 +102,7 @@ def main() -> int:
     return 0
 
 
-def run(node, repeats, flood) -> str:
+def run(node, repeats, flood, fuzz) -> str:
     lines = ["| names in one message | callback, unknown names only [µs] | the same with the 7 "
              "joints at its end [µs] |", "|---|---|---|"]
     stamp = [1_000 * 10**9]
@@ -115,6 +120,18 @@ def run(node, repeats, flood) -> str:
             node._on_message("joint_states", msg)
         lines.append(f"| {n:,} | {median_us(lambda: call(alone), repeats):,.0f} | "
                      f"{median_us(lambda: call(mixed), repeats):,.0f} |")
+
+    rng = np.random.default_rng(2026)
+    times = []
+    for k in range(1, fuzz + 1):
+        msg = malformed_joint_state(rng, JOINTS[k % len(JOINTS)], k)
+        t0 = time.perf_counter()
+        node._on_message(TOPICS[k % len(TOPICS)], msg)
+        times.append(time.perf_counter() - t0)
+    us = np.asarray(times) * 1e6
+    lines += ["", "| malformed messages | callback median / 99th percentile / worst [µs] |",
+              "|---|---|", f"| {fuzz:,} | {np.median(us):,.0f} / {np.percentile(us, 99):,.0f} / "
+                           f"{us.max():,.0f} |"]
 
     rows = [("start", rss_mb())]
     for k in range(flood):

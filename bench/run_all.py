@@ -58,8 +58,9 @@ SECTIONS = (
      "starts and the node's stamp timing: calibrated on some joints, evaluated on 100 h of "
      "others and on bias and stuck faults; nothing tuned on the evaluation streams."),
     ("Abusive input", "abuse.py", [], ["--quick"],
-     "The monitor's callback on messages with many names, and its memory under floods of "
-     "unknown joints and of frames that never complete."),
+     "The monitor's callback on messages with many names and on the fuzz test's malformed "
+     "messages, and its memory under floods of unknown joints and of frames that never "
+     "complete."),
 )
 
 

@@ -38,8 +38,8 @@ from ..core.clock import place_on_grid
 from ..core.detector import Level
 from ..core.filters import SosFilter, butter_lowpass_sos, differentiator_sos
 from ..core.monitor import JointMonitor
-from ..core.params import (CONSTRAINTS, EXCITATION, GAIN_UNITS, RESIDUAL_UNITS, JointParams,
-                           MonitorConfig)
+from ..core.params import (CONSTRAINTS, EXCITATION, GAIN_UNITS, PAPER_CONSTRAINTS,
+                           RESIDUAL_UNITS, JointParams, MonitorConfig)
 from ..core.spec import params_of
 from ..core.validation import ParameterError
 from .analyze import joint_records
@@ -315,7 +315,8 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
     svf = StateVariableFilter(options.identification_cutoff_hz, fs)
     min_samples = svf.settle_samples + int(fs)  # at least 1 s left after settling
     values, fits = {}, {}
-    for c in CONSTRAINTS:
+    # The paper's relations hold every model parameter; the constraints beyond them share them.
+    for c in PAPER_CONSTRAINTS:
         if c not in joint.constraints:
             continue
         stretches = _stretches(fit_parts, grids, channels[c].inputs, min_samples)

@@ -1,5 +1,5 @@
 """
-``docs/parameters.md``: the reference of every parameter, generated from its definition.
+``docs/parameters.md``: every parameter and the fault signatures, generated from the code.
 
 Run ``python -m sea_diagnostics.app.param_docs --write docs/parameters.md`` after changing a
 parameter; ``--check FILE`` exits 1 when the file is not what the definitions give (a test runs
@@ -8,12 +8,17 @@ it).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
+from types import MappingProxyType
 
-from ..core.params import READS, monitor_parameters
+from ..core.isolation import signature
+from ..core.monitor import JointMonitor
+from ..core.params import CONSTRAINTS, READS, monitor_parameters
 from ..core.spec import REQUIRED
-from ..io.param_files import MONITOR_NODE, SIMULATOR_NODE
+from ..io.package_files import config_dir
+from ..io.param_files import MONITOR_NODE, SIMULATOR_NODE, load_monitor_config
 from ..sim.sensors import SENSOR_GROUPS
 from ..sim.simulation import simulator_parameters
 
@@ -66,6 +71,31 @@ def _sections(table: dict, groups) -> list:
     return lines
 
 
+def _signatures() -> list:
+    """Markdown of the fault signatures, from the constraints' inputs (both velocity sources)."""
+    config = load_monitor_config(config_dir() / "paper_monitor.yaml")
+    lines = ["## Fault signatures", "",
+             "Which constraint reads which signal, so which residuals a fault of that signal "
+             "can move: derived from the residual generators' inputs "
+             "(`core/isolation.signature`), with every constraint enabled. Isolation "
+             "([method.md](method.md#isolation)) weighs more than these marks: how strongly, "
+             "and with what dynamics, each residual answers."]
+    for velocity in ("differentiate", "measured"):
+        names = [c for c in CONSTRAINTS if velocity == "measured" or c != "motor_velocity"]
+        joint = dataclasses.replace(config.joints[0], velocity_source=velocity,
+                                    constraints=tuple(names),
+                                    thresholds=MappingProxyType(dict.fromkeys(names, 1.0)))
+        sig = signature(JointMonitor(joint, config.settings).channels)
+        lines += ["", f"`velocity_source: {velocity}`:", "",
+                  "| signal | " + " | ".join(f"`{c}`" for c in names) + " |",
+                  "|---|" + "---|" * len(names)]
+        lines += [f"| `{s}` | " + " | ".join("x" if c in reads else "" for c in names) + " |"
+                  for s, reads in sig.items()]
+    lines += ["", "With a torque ripple (`ripple.cycles_per_rev` > 0) `joint_dynamics` reads "
+                  "`theta_m` too."]
+    return lines
+
+
 def render() -> str:
     """Render the whole of ``docs/parameters.md``."""
     lines = [
@@ -97,6 +127,7 @@ def render() -> str:
         (f"Per joint: sensors, under `{JOINT}.`",
          lambda k: k.split(".", 1)[0] in SENSOR_GROUPS),
         (f"Per joint: fault, under `{JOINT}.fault.`", lambda k: k.startswith("fault."))])
+    lines += [""] + _signatures()
     return "\n".join(lines) + "\n"
 
 

@@ -14,6 +14,13 @@ over one nominal period, so multiplying it by the ratio gives the derivative per
 and the filter pairs keep their matched cutoffs, both moved by the ratio. ``inputs`` names the
 signals it reads, ``settling_time_s`` how long its filters take to forget a start that was not
 in steady state. :meth:`restart` forgets the filter states.
+
+:meth:`fault_response` gives, for each input, the continuous-time transfer function from an
+additive error on that reading to the residual, its nonlinear terms (gear play, friction,
+ripple, resistance tracking) left out: the model isolation predicts residuals with
+(:mod:`~sea_diagnostics.core.isolation`). ``motor_dynamics`` and ``motor_velocity`` go beyond
+the paper's three, so that a fault of every sensor has a signature of its own
+(``docs/method.md``, Isolation).
 """
 from __future__ import annotations
 
@@ -27,7 +34,21 @@ from .filters import (RateTrackingFilter, SosFilter, differentiator_sos,
 from .params import JointParams, MonitorSettings
 from .tracking import ParameterTracker
 
-__all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "TorsionalSpring", "dead_zone"]
+__all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "MotorDynamics", "MotorVelocity",
+           "TorsionalSpring", "dead_zone"]
+
+_STATIC = np.array([1.0])
+
+
+def _tf(num, den=_STATIC) -> tuple:
+    """Return a transfer function in s as two float arrays, highest power first."""
+    return np.atleast_1d(np.asarray(num, dtype=float)), np.atleast_1d(np.asarray(den, dtype=float))
+
+
+def _lowpass2(cutoff_hz: float) -> tuple:
+    """``w^2 / (s^2 + sqrt(2) w s + w^2)``: the 2nd-order Butterworth of a rigid dynamics."""
+    w = 2.0 * math.pi * cutoff_hz
+    return [w * w], [1.0, math.sqrt(2.0) * w, w * w]
 
 
 class TorsionalSpring:
@@ -56,6 +77,11 @@ class TorsionalSpring:
     def restart(self) -> None:
         """Nothing to forget: the constraint is algebraic."""
 
+    def fault_response(self, signal: str) -> tuple:
+        """``(num, den)`` in s from an error on ``signal`` to ``r1`` (static; outside the play)."""
+        gain = {"theta_m": self._k_eq / self._g_r, "theta_l": -self._k_eq, "tau_sea": -1.0}
+        return _tf([gain[signal]])
+
     def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
         """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
         d = x["theta_m"] / self._g_r - x["theta_l"]
@@ -73,6 +99,48 @@ def dead_zone(d, half_width: float):
     if isinstance(d, float):
         return math.copysign(max(abs(d) - half_width, 0.0), d)
     return np.sign(d) * np.maximum(np.abs(d) - half_width, 0.0)
+
+
+class _MotorTorque:
+    """
+    The current whose ``K_T G_r`` multiple is the motor's torque at the gearbox output.
+
+    ``i_m`` with the torque ripple added, ``(a sin(n theta_m) + c cos(n theta_m)) / (K_T
+    G_r)``, and the Coulomb friction taken off, ``F_c tanh(w_g / w_c) / (K_T G_r)`` with
+    ``w_g`` the band-limited derivative of the gearbox output angle: both dynamics
+    constraints, which take that angle from different sensors, share it.
+    """
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        self._n = joint.ripple_cycles_per_rev
+        k_i = joint.k_t * joint.gear_ratio
+        # The ripple's current equivalent [A] at sin and cos of n theta_m.
+        self._ripple_a = (joint.ripple_sin / k_i, joint.ripple_cos / k_i)
+        # The current that balances F_c [A], and the velocity estimate it needs.
+        self._friction_a = joint.coulomb_friction / k_i
+        self._w_c = joint.coulomb_velocity_rad_s
+        self.velocity = None
+        if self._friction_a > 0.0:
+            self.velocity = SosFilter(differentiator_sos(settings.differentiator_cutoff_hz,
+                                                         settings.sample_rate_hz))
+
+    @property
+    def ripple(self) -> bool:
+        """Whether a ripple is modelled (and ``theta_m`` is read)."""
+        return self._n > 0.0
+
+    def current(self, x: Mapping[str, np.ndarray], theta_g, rate_scale=1.0):
+        """``i_m`` of ``x`` corrected [A]; ``theta_g`` is the gearbox output angle [rad]."""
+        i_m = x["i_m"]
+        if self._n > 0.0:
+            phase = self._n * x["theta_m"]
+            sin, cos = (math.sin, math.cos) if isinstance(phase, float) else (np.sin, np.cos)
+            i_m = i_m + self._ripple_a[0] * sin(phase) + self._ripple_a[1] * cos(phase)
+        if self.velocity is not None:
+            w_g = rate_scale * self.velocity(theta_g) / self._w_c
+            i_m = i_m - self._friction_a * (math.tanh(w_g) if isinstance(w_g, float)
+                                            else np.tanh(w_g))
+        return i_m
 
 
 class JointDynamics:
@@ -117,38 +185,46 @@ class JointDynamics:
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         fs = settings.sample_rate_hz
-        self._ripple_n = joint.ripple_cycles_per_rev
-        # The ripple's current equivalent [A] at sin and cos of n theta_m.
-        self._ripple_a = (joint.ripple_sin / (joint.k_t * joint.gear_ratio),
-                          joint.ripple_cos / (joint.k_t * joint.gear_ratio))
-        ripple_input = ("theta_m",) if self._ripple_n > 0.0 else ()
+        self._torque = _MotorTorque(joint, settings)
+        ripple_input = ("theta_m",) if self._torque.ripple else ()
         self.inputs = ripple_input + ("theta_l", "tau_sea", "i_m")
         j, b, k = joint.inertia, joint.damping, joint.k_sea
+        self._jbk = (j, b, k)
         self._rigid = joint.transmission == "rigid"
         if self._rigid:
-            w = 2.0 * math.pi * settings.dynamics_cutoff_hz
-            den = [1.0, math.sqrt(2.0) * w, w * w]
-            self._p = RateTrackingFilter([w * w], den, fs)
-            self._acc = RateTrackingFilter([j * w * w, b * w * w, 0.0], den, fs)
+            self._l2 = _lowpass2(settings.dynamics_cutoff_hz)
+            (w2,), den = self._l2
+            self._p = RateTrackingFilter([w2], den, fs)
+            self._acc = RateTrackingFilter([j * w2, b * w2, 0.0], den, fs)
             self._filters = [self._p, self._acc]
         else:
             self._p = RateTrackingFilter([k], [j, b, k], fs)
             self._filters = [self._p]
         self._k_sea = k
         self._k_i = joint.k_t * joint.gear_ratio  # output torque per ampere [N·m/A]
-        # The current that balances F_c [A], and the velocity estimate it needs.
-        self._friction_a = joint.coulomb_friction / self._k_i
-        self._w_c = joint.coulomb_velocity_rad_s
-        self._velocity = None
-        if self._friction_a > 0.0:
-            self._velocity = SosFilter(differentiator_sos(settings.differentiator_cutoff_hz, fs))
-            self._filters.append(self._velocity)
+        if self._torque.velocity is not None:
+            self._filters.append(self._torque.velocity)
         self.settling_time_s = max(settling_time_s(f.sos, fs) for f in self._filters)
 
     def restart(self) -> None:
         """Forget the filter states; the next sample starts them in steady state."""
         for f in self._filters:
             f.restart()
+
+    def fault_response(self, signal: str) -> tuple:
+        """
+        ``(num, den)`` in s from an error on ``signal`` to ``r2``, friction and ripple left out.
+
+        ``tau_sea``: 1; ``theta_l``: ``H_l``; ``i_m``: ``-H_i`` (rigid: ``L``, ``(J s^2 +
+        B s) L``, ``-K_T G_r L``); ``theta_m``, read by the ripple only: 0.
+        """
+        j, b, k = self._jbk
+        if self._rigid:
+            (w2,), den = self._l2
+            return _tf({"tau_sea": [w2], "theta_l": [j * w2, b * w2, 0.0],
+                        "i_m": [-self._k_i * w2], "theta_m": [0.0]}[signal], den)
+        return {"tau_sea": _tf([1.0]), "theta_l": _tf([k * j, k * b, 0.0], [j, b, k]),
+                "i_m": _tf([-self._k_i * k], [j, b, k]), "theta_m": _tf([0.0])}[signal]
 
     def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
         """
@@ -157,16 +233,7 @@ class JointDynamics:
         ``rate_scale`` (a float or shape (n,)) is the rate over nominal: the resonance's
         discretisation follows it, and it scales the friction term's velocity.
         """
-        i_m = x["i_m"]
-        if self._ripple_n > 0.0:
-            phase = self._ripple_n * x["theta_m"]
-            sin, cos = (math.sin, math.cos) if isinstance(phase, float) else (np.sin, np.cos)
-            i_m = i_m + self._ripple_a[0] * sin(phase) + self._ripple_a[1] * cos(phase)
-        if self._velocity is not None:
-            w_g = self._velocity(x["theta_l"] + x["tau_sea"] / self._k_sea)
-            w_g = rate_scale * w_g / self._w_c
-            i_m = i_m - self._friction_a * (math.tanh(w_g) if isinstance(w_g, float)
-                                            else np.tanh(w_g))
+        i_m = self._torque.current(x, x["theta_l"] + x["tau_sea"] / self._k_sea, rate_scale)
         if self._rigid:
             return (self._p(x["tau_sea"] - self._k_i * i_m, rate_scale)
                     + self._acc(x["theta_l"], rate_scale))
@@ -201,6 +268,7 @@ class ElectricalMotor:
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         fs, fc = settings.sample_rate_hz, settings.differentiator_cutoff_hz
+        self._w = 2.0 * math.pi * fc
         self._r, self._l, self._k_e = joint.resistance, joint.inductance, joint.k_e
         self._measured = joint.velocity_source == "measured"
         self.inputs = ("dtheta_m" if self._measured else "theta_m", "i_m", "v_m")
@@ -223,6 +291,18 @@ class ElectricalMotor:
         """Forget the filter states, not the tracked resistance (a gap does not cool it)."""
         for f in self._filters:
             f.restart()
+
+    def fault_response(self, signal: str) -> tuple:
+        """
+        ``(num, den)`` in s from an error on ``signal`` to ``r3``, the tracking left out.
+
+        ``v_m``: ``w / (s + w)``; ``i_m``: ``-(R + L s) w / (s + w)``; ``theta_m``: ``-K_e w s
+        / (s + w)``; ``dtheta_m``: ``-K_e w / (s + w)``.
+        """
+        w, den = self._w, [1.0, self._w]
+        num = {"v_m": [w], "i_m": [-self._l * w, -self._r * w], "theta_m": [-self._k_e * w, 0.0],
+               "dtheta_m": [-self._k_e * w]}[signal]
+        return _tf(num, den)
 
     def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
         """
@@ -247,5 +327,103 @@ class ElectricalMotor:
         return r3
 
 
-GENERATORS = {c.name: c for c in (TorsionalSpring, JointDynamics, ElectricalMotor)}
+class MotorDynamics:
+    """
+    Motor-side joint dynamics, eq. (4) with the gearbox output angle from the motor angle.
+
+    ``r4 = L (tau_sea - K_T G_r i_m) + (J s^2 + B s) L theta_m / G_r``  [N·m]
+
+    Eq. (4), ``J theta_G'' + B theta_G' + tau_sea = K_T G_r i_m``, with ``theta_G = theta_m /
+    G_r`` where :class:`JointDynamics` takes ``theta_G = theta_l + tau_sea / K_SEA`` (eq. (7)).
+    It reads ``theta_m``, ``tau_sea`` and ``i_m``, not ``theta_l``, so that a fault of the load
+    encoder and one of the torque sensor, which the paper's three constraints read alike, differ
+    here. With no spring resonance to filter it every term passes through the 2nd-order
+    Butterworth ``L`` at ``dynamics.cutoff_hz``, as a rigid joint's dynamics do; friction and
+    ripple enter as in :class:`JointDynamics`. Not one of the paper's constraints.
+    """
+
+    name = "motor_dynamics"
+    inputs = ("theta_m", "tau_sea", "i_m")
+    tracker = None
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        fs = settings.sample_rate_hz
+        self._torque = _MotorTorque(joint, settings)
+        self._g_r, self._k_i = joint.gear_ratio, joint.k_t * joint.gear_ratio
+        j, b = joint.inertia, joint.damping
+        self._l2 = _lowpass2(settings.dynamics_cutoff_hz)
+        (w2,), den = self._l2
+        self._jb = (j, b)
+        self._p = RateTrackingFilter([w2], den, fs)
+        self._acc = RateTrackingFilter([j * w2, b * w2, 0.0], den, fs)
+        self._filters = [self._p, self._acc]
+        if self._torque.velocity is not None:
+            self._filters.append(self._torque.velocity)
+        self.settling_time_s = max(settling_time_s(f.sos, fs) for f in self._filters)
+
+    def restart(self) -> None:
+        """Forget the filter states; the next sample starts them in steady state."""
+        for f in self._filters:
+            f.restart()
+
+    def fault_response(self, signal: str) -> tuple:
+        """``(num, den)`` in s from an error on ``signal`` to ``r4``, friction, ripple left out."""
+        (w2,), den = self._l2
+        j, b = self._jb
+        num = {"tau_sea": [w2], "i_m": [-self._k_i * w2],
+               "theta_m": [j * w2 / self._g_r, b * w2 / self._g_r, 0.0]}[signal]
+        return _tf(num, den)
+
+    def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
+        """Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float."""
+        theta_g = x["theta_m"] / self._g_r
+        i_m = self._torque.current(x, theta_g, rate_scale)
+        return (self._p(x["tau_sea"] - self._k_i * i_m, rate_scale)
+                + self._acc(theta_g, rate_scale))
+
+
+class MotorVelocity:
+    """
+    Consistency of the measured motor velocity with the motor angle.
+
+    ``r5 = w / (s + w) dtheta_m - w s / (s + w) theta_m``  [rad/s]
+
+    The measured velocity low-passed by the first-order filter that band-limits the derivative
+    of the angle (``differentiator.cutoff_hz``), so the two have the same delay. Only with
+    ``velocity_source: measured``; it separates a fault of ``dtheta_m`` from one of ``theta_m``.
+    Not one of the paper's constraints.
+    """
+
+    name = "motor_velocity"
+    inputs = ("theta_m", "dtheta_m")
+    tracker = None
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        fs, fc = settings.sample_rate_hz, settings.differentiator_cutoff_hz
+        self._w = 2.0 * math.pi * fc
+        self._lowpass = SosFilter(first_order_lowpass_sos(fc, fs))
+        self._derivative = SosFilter(differentiator_sos(fc, fs))
+        self.settling_time_s = settling_time_s(self._lowpass.sos, fs)
+
+    def restart(self) -> None:
+        """Forget the filter states; the next sample starts them in steady state."""
+        self._lowpass.restart()
+        self._derivative.restart()
+
+    def fault_response(self, signal: str) -> tuple:
+        """``(num, den)`` in s from an error on ``signal`` to ``r5``."""
+        w = self._w
+        return _tf({"dtheta_m": [w], "theta_m": [-w, 0.0]}[signal], [1.0, w])
+
+    def residual(self, x: Mapping[str, np.ndarray], rate_scale=1.0) -> np.ndarray:
+        """
+        Residual; ``x`` maps each of :attr:`inputs` to an array of shape (n,) or a float.
+
+        ``rate_scale`` (a float or shape (n,)) scales the derivative.
+        """
+        return self._lowpass(x["dtheta_m"]) - rate_scale * self._derivative(x["theta_m"])
+
+
+GENERATORS = {c.name: c for c in (TorsionalSpring, JointDynamics, ElectricalMotor, MotorDynamics,
+                                  MotorVelocity)}
 """Residual generator class of each constraint name."""

@@ -23,6 +23,7 @@ from .constraints import GENERATORS
 from .detector import Detector, DetectorState
 from .evaluation import ResidualEvaluator
 from .clock import SampleClock
+from .isolation import IsolationOutput, Isolator
 from .params import EXCITATION, JointParams, MonitorSettings
 
 __all__ = ["ChannelOutput", "ConstraintChannel", "JointMonitor"]
@@ -292,6 +293,9 @@ class JointMonitor:
         self.channels = {c: ConstraintChannel(c, joint, settings) for c in joint.constraints}
         self.inputs = tuple(dict.fromkeys(k for ch in self.channels.values() for k in ch.inputs))
         self.clock = SampleClock(settings.sample_rate_hz)
+        self.isolator = Isolator(self.channels, settings)
+        self.isolation = IsolationOutput(np.zeros(0, np.uint8), np.zeros(0, bool))
+        """The isolation of the last chunk :meth:`process` was given."""
 
     def process(self, t, signals: Mapping[str, np.ndarray]) -> dict[str, ChannelOutput]:
         """
@@ -313,7 +317,12 @@ class JointMonitor:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         steps, ratio = self.clock.process(t)
         scale = 1.0 / ratio
-        return {c: ch.process(t, signals, steps, scale) for c, ch in self.channels.items()}
+        outs = {c: ch.process(t, signals, steps, scale) for c, ch in self.channels.items()}
+        self.isolation = self.isolator.process(
+            t, {c: o.r for c, o in outs.items()}, {c: o.limit for c, o in outs.items()},
+            {c: o.level for c, o in outs.items()}, {c: o.fault for c, o in outs.items()},
+            {s: ~np.isfinite(np.asarray(signals[s], dtype=float)) for s in self.isolator.signals})
+        return outs
 
     def step(self, t: float, values: Mapping[str, float]) -> dict:
         """
@@ -333,7 +342,14 @@ class JointMonitor:
                 out[c] = ch.step(t, values, steps, 1.0 / ratio)
             else:
                 ch.skip(steps)  # the next sample it is given bridges this one
+        self.isolator.step(t, out, [s for s in self.isolator.signals
+                                    if s in values and not math.isfinite(values[s])])
         return out
+
+    @property
+    def suspects(self) -> tuple:
+        """Return the signals whose fault explains the raised faults (:mod:`~.isolation`)."""
+        return self.isolator.suspects
 
     @property
     def fault(self) -> bool:
@@ -345,6 +361,7 @@ class JointMonitor:
         self.clock.restart()
         for ch in self.channels.values():
             ch.restart()
+        self.isolator.restart()
 
     def restart_filters(self) -> None:
         """Start the clock and every constraint's filters and warm-up afresh, keeping faults."""
@@ -369,4 +386,6 @@ class JointMonitor:
             ok, why = ch.detector.clear_fault()
             if not ok:
                 refusals.append(f"{self.joint.name}/{name}: {why}")
+        if not self.fault:
+            self.isolator.clear()
         return (not refusals), "; ".join(refusals) if refusals else "faults cleared"

@@ -23,20 +23,25 @@ from .validation import (ParameterError, flatten, refuse_unknown, require_choice
                          require_joint_names, split_prefix)
 
 __all__ = ["CONSTRAINTS", "EXCITATION", "FILTER_MODES", "GAIN_UNITS", "JOINTS_PARAM",
-           "JointParams", "MonitorConfig", "MonitorSettings", "READS", "RESIDUAL_UNITS",
+           "JointParams", "MonitorConfig", "MonitorSettings", "PAPER_CONSTRAINTS", "READS",
+           "RESIDUAL_UNITS",
            "RUNTIME_CHANGE_POLICIES",
            "TRANSMISSIONS", "VELOCITY_SOURCES", "monitor_parameters", "threshold_param"]
 
-CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
-"""Names of the three constraints, eqs. (12), (13), (14)."""
+PAPER_CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
+"""The paper's three constraints, eqs. (12), (13), (14): enabled by default."""
+CONSTRAINTS = PAPER_CONSTRAINTS + ("motor_dynamics", "motor_velocity")
+"""Every constraint: the paper's three, then two for isolation (``docs/method.md``)."""
 
 RESIDUAL_UNITS = MappingProxyType(
-    {"torsional_spring": "N·m", "joint_dynamics": "N·m", "electrical_motor": "V"}
+    {"torsional_spring": "N·m", "joint_dynamics": "N·m", "electrical_motor": "V",
+     "motor_dynamics": "N·m", "motor_velocity": "rad/s"}
 )
 """Unit of each constraint's residual and threshold."""
 
 EXCITATION = MappingProxyType(
-    {"torsional_spring": "tau_sea", "joint_dynamics": "tau_sea", "electrical_motor": "i_m"}
+    {"torsional_spring": "tau_sea", "joint_dynamics": "tau_sea", "electrical_motor": "i_m",
+     "motor_dynamics": "tau_sea", "motor_velocity": "dtheta_m"}
 )
 """
 The signal each constraint's threshold may scale with: what its main parameters multiply.
@@ -44,10 +49,11 @@ The signal each constraint's threshold may scale with: what its main parameters 
 A relative error of ``K_eq`` leaves that share of ``tau_sea`` in the spring's residual, one of
 ``K_T G_r`` that share of the motor torque (``tau_sea`` when the joint is not accelerating
 hard) in the dynamics', and an error of ``R`` that many volts per ampere of ``i_m`` in the
-electrical one.
+electrical one; a scale error of the velocity sensor that share of ``dtheta_m``.
 """
 GAIN_UNITS = MappingProxyType(
-    {"torsional_spring": "N·m/N·m", "joint_dynamics": "N·m/N·m", "electrical_motor": "Ω"}
+    {"torsional_spring": "N·m/N·m", "joint_dynamics": "N·m/N·m", "electrical_motor": "Ω",
+     "motor_dynamics": "N·m/N·m", "motor_velocity": "(rad/s)/(rad/s)"}
 )
 """Unit of ``threshold_gain.<constraint>``: the residual's per unit of its excitation."""
 
@@ -61,6 +67,8 @@ READS = MappingProxyType({
     "torsional_spring": ("gear_ratio", "k_eq"),
     "joint_dynamics": ("gear_ratio", "k_sea", "inertia", "damping", "k_t"),
     "electrical_motor": ("resistance", "k_e"),
+    "motor_dynamics": ("gear_ratio", "inertia", "damping", "k_t"),
+    "motor_velocity": (),
 })
 """The required model parameters each constraint reads; the others need not be given."""
 
@@ -88,12 +96,14 @@ ripple_sin, ripple_cos : float
         The optional terms beyond the paper's model: dry friction and torque ripple in the
         joint dynamics, the gear train's lost motion in the spring; 0: off.
     constraints : tuple of str
-        Enabled constraints, a subset of :data:`CONSTRAINTS`, in that order.
+        Enabled constraints, a subset of :data:`CONSTRAINTS`, in that order; by default
+        the paper's three (:data:`PAPER_CONSTRAINTS`).
     thresholds : Mapping[str, float]
         Threshold of each enabled constraint, in :data:`RESIDUAL_UNITS`: the base of
         ``threshold + threshold_gain x LPF{|excitation|}`` (:data:`EXCITATION`).
     threshold_gain_torsional_spring, threshold_gain_joint_dynamics, \
-threshold_gain_electrical_motor : float
+threshold_gain_electrical_motor, threshold_gain_motor_dynamics, \
+threshold_gain_motor_velocity : float
         How the threshold grows with the excitation (:attr:`threshold_gains`); 0: a fixed
         threshold, as in the paper.
     resistance_tracking_s, resistance_min_ratio, resistance_max_ratio, \
@@ -156,7 +166,7 @@ resistance_tracking_current_a : float
                                               "gearbox output")
     ripple_cos: float = parameter(0.0, key="ripple.cos", unit="N·m",
                                   description="c, its cosine part")
-    constraints: tuple = parameter(CONSTRAINTS, kind="choice_list", choices=CONSTRAINTS,
+    constraints: tuple = parameter(PAPER_CONSTRAINTS, kind="choice_list", choices=CONSTRAINTS,
                                    description="the constraints evaluated")
     threshold_gain_torsional_spring: float = parameter(
         0.0, key="threshold_gain.torsional_spring", unit="N·m/N·m", low=0.0,
@@ -168,6 +178,15 @@ resistance_tracking_current_a : float
     threshold_gain_electrical_motor: float = parameter(
         0.0, key="threshold_gain.electrical_motor", unit="Ω", low=0.0, low_inclusive=True,
         description="the electrical threshold grows by this times LPF{|i_m|}; 0: fixed")
+    threshold_gain_motor_dynamics: float = parameter(
+        0.0, key="threshold_gain.motor_dynamics", unit="N·m/N·m", low=0.0, low_inclusive=True,
+        description="the motor-side dynamics' threshold grows by this times LPF{|tau_sea|}; "
+                    "0: fixed")
+    threshold_gain_motor_velocity: float = parameter(
+        0.0, key="threshold_gain.motor_velocity", unit="(rad/s)/(rad/s)", low=0.0,
+        low_inclusive=True,
+        description="the velocity check's threshold grows by this times LPF{|dtheta_m|}; "
+                    "0: fixed")
     resistance_tracking_s: float = parameter(
         0.0, key="tracking.resistance_time_constant_s", unit="s", low=0.0, low_inclusive=True,
         description="memory of the winding-resistance tracking (minutes: as the winding "
@@ -231,12 +250,17 @@ resistance_tracking_current_a : float
         if unknown:
             raise ParameterError(f"{name}.{unknown[0]} is not a joint parameter; allowed: "
                                  f"{', '.join(sorted(allowed))}")
-        enabled = _constraints(f"{name}.constraints", flat.get("constraints", CONSTRAINTS))
+        enabled = _constraints(f"{name}.constraints", flat.get("constraints", PAPER_CONSTRAINTS))
         rigid = flat.get("transmission") == "rigid"
         if rigid and "torsional_spring" in enabled:
             raise ParameterError(f"{name}.constraints must not hold torsional_spring for "
                                  f"transmission rigid: a rigid joint has no series spring; "
-                                 f"got {list(flat.get('constraints', CONSTRAINTS))!r}")
+                                 f"got {list(flat.get('constraints', PAPER_CONSTRAINTS))!r}")
+        if "motor_velocity" in enabled and flat.get("velocity_source") != "measured":
+            raise ParameterError(f"{name}.constraints must not hold motor_velocity unless "
+                                 f"velocity_source is measured: it checks the measured "
+                                 f"dtheta_m against theta_m; got velocity_source "
+                                 f"{flat.get('velocity_source', 'differentiate')!r}")
         read = {k for c in enabled for k in READS[c]}
         unused = {k: math.nan for ks in READS.values() for k in ks if k not in read}
         if rigid:
@@ -320,6 +344,18 @@ class MonitorSettings:
                                          description="missing samples up to this long are "
                                                      "interpolated; a longer gap restarts the "
                                                      "filters")
+    isolation_model_tolerance: float = parameter(
+        0.25, key="isolation.model_tolerance", low=0.0, low_inclusive=True, high=1.0,
+        description="relative model error allowed when a hypothesis' predicted residual is "
+                    "compared with the measured one (isolation)")
+    isolation_reject_s: float = parameter(
+        0.02, key="isolation.reject_s", unit="s", low=0.0,
+        description="how long the residuals must contradict a sensor's fault before it is "
+                    "no longer a suspect")
+    isolation_baseline_s: float = parameter(
+        2.0, key="isolation.baseline_s", unit="s", low=0.0,
+        description="residual history before an alarm from which isolation learns the "
+                    "healthy mismatch of each hypothesis")
     stale_timeout_s: float = parameter(0.5, unit="s", low=0.0,
                                        description="(node) no input for this long is STALE")
     stale_is_fault: bool = parameter(True, kind="bool",

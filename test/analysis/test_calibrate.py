@@ -11,7 +11,7 @@ from sea_diagnostics.analysis.thresholds import choose_threshold, rice_level
 from sea_diagnostics.app.cli import main
 from sea_diagnostics.io.param_files import load_node_parameters
 from sea_diagnostics.core.filters import SosFilter, butter_lowpass_sos
-from sea_diagnostics.core.params import CONSTRAINTS, MonitorConfig
+from sea_diagnostics.core.params import PAPER_CONSTRAINTS, MonitorConfig
 from sea_diagnostics.io.csv_files import write_csv
 from sea_diagnostics.io.formats import read_recording
 from sea_diagnostics.io.recording import JointRecord, Recording
@@ -243,7 +243,7 @@ def test_calibration_recovers_the_plant_and_writes_a_file_the_monitor_checks(cal
     assert j.damping > 0.0
     assert j.inductance == 0.00025  # fixed
     assert j.thresholds["torsional_spring"] < 12.0 / 10.0
-    assert set(j.thresholds) == set(CONSTRAINTS)
+    assert set(j.thresholds) == set(PAPER_CONSTRAINTS)
     text = calibrated.read_text(encoding="utf-8")
     assert "# | sea_joint | k_eq [N·m/rad] | 4583.66 |" in text
     assert "inductance [H] | 0.00025 | 0.00025 | - | fixed |" in text
@@ -468,7 +468,7 @@ def test_calibrate_scaled_writes_gains_and_the_analysis_uses_them(healthy, tmp_p
     assert flat["sea_joint.threshold_gain.torsional_spring"] == pytest.approx(0.2, abs=0.04)
     assert flat["sea_joint.threshold.torsional_spring"] < 2.0
     assert set(k for k in flat if ".threshold_gain." in k) == {
-        f"sea_joint.threshold_gain.{c}" for c in CONSTRAINTS}
+        f"sea_joint.threshold_gain.{c}" for c in PAPER_CONSTRAINTS}
     assert main(["analyze", str(healthy / "other.csv"), "--params", str(out)]) == 0
 
 

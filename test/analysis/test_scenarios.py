@@ -14,7 +14,7 @@ import pytest
 from sea_diagnostics.core.detector import Level
 from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.core.monitor import JointMonitor
-from sea_diagnostics.core.params import CONSTRAINTS
+from sea_diagnostics.core.params import PAPER_CONSTRAINTS
 from sea_diagnostics.sim.plant import Trajectory
 from sea_diagnostics.analysis.scenarios import Scenario, run_scenario
 from sea_diagnostics.sim.simulation import Simulation
@@ -31,7 +31,7 @@ def results(scenarios, simulator_config, monitor_config):
 def test_nominal_run_stays_under_every_threshold(results):
     r = results["nominal"]
     assert r.samples.t[-1] == pytest.approx(9.999)
-    for c in CONSTRAINTS:
+    for c in PAPER_CONSTRAINTS:
         s = r.summary[c]
         assert not s.detected, c
         assert s.peak < s.threshold, c
@@ -59,7 +59,7 @@ def test_paper_torque_faults_latch_after_their_start(results, name, t0):
 def test_each_sensor_fault_is_raised_by_the_constraints_that_contain_it(results, name):
     r = results[name]
     t0 = r.scenario.fault.start_s
-    for c in CONSTRAINTS:
+    for c in PAPER_CONSTRAINTS:
         s = r.summary[c]
         if c in r.scenario.expect:
             assert s.detected and s.detection_s >= t0, c
@@ -70,10 +70,10 @@ def test_each_sensor_fault_is_raised_by_the_constraints_that_contain_it(results,
 
 def test_expectations_follow_which_constraint_reads_which_sensor(scenarios, monitor_config):
     reads = {c: set(JointMonitor(monitor_config.joints[0], monitor_config.settings)
-                    .channels[c].inputs) for c in CONSTRAINTS}
+                    .channels[c].inputs) for c in PAPER_CONSTRAINTS}
     for s in scenarios[1].values():
         if s.fault.active:
-            assert set(s.expect) == {c for c in CONSTRAINTS if s.fault.sensor in reads[c]}
+            assert set(s.expect) == {c for c in PAPER_CONSTRAINTS if s.fault.sensor in reads[c]}
 
 
 def test_start_at_1_2_rad_with_torque_and_current_raises_nothing(simulator_config,
@@ -86,7 +86,7 @@ def test_start_at_1_2_rad_with_torque_and_current_raises_nothing(simulator_confi
     first = {k: v[0] for k, v in r.samples.measured.items()}
     assert first["theta_l"] == pytest.approx(1.2, abs=1e-3)
     assert first["tau_sea"] > 30.0 and first["i_m"] > 4.0  # holding 40 N·m sin(1.2)
-    for c in CONSTRAINTS:
+    for c in PAPER_CONSTRAINTS:
         out = r.outputs[c]
         assert not out.fault.any(), c
         # No start-up transient either: even during warm-up, e stays under threshold.
@@ -114,7 +114,7 @@ def test_chunked_scenario_run_equals_one_pass(scenarios, simulator_config, monit
     r = run_scenario(items["tau_sea_stuck"], simulator_config, monitor_config, duration,
                      chunk_size=37)
     ref = results["tau_sea_stuck"]
-    for c in CONSTRAINTS:
+    for c in PAPER_CONSTRAINTS:
         assert_close(r.outputs[c].e, ref.outputs[c].e)
         np.testing.assert_array_equal(r.outputs[c].fault, ref.outputs[c].fault)
         assert r.summary[c].detection_s == ref.summary[c].detection_s or (
@@ -130,7 +130,7 @@ def test_other_trajectories_stay_healthy(simulator_config, monitor_config):
         sim = dataclasses.replace(simulator_config, seed=10 + k,
                                   joints=(dataclasses.replace(joint, trajectory=tr),))
         r = run_scenario(Scenario("other", FaultSpec()), sim, monitor_config, 10.0)
-        for c in CONSTRAINTS:
+        for c in PAPER_CONSTRAINTS:
             assert not r.summary[c].detected, (k, c)
 
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from sea_diagnostics.core.constraints import (ElectricalMotor, JointDynamics, TorsionalSpring,
-                                              dead_zone)
+from sea_diagnostics.core.constraints import (ElectricalMotor, JointDynamics, MotorDynamics,
+                                              MotorVelocity, TorsionalSpring, dead_zone)
 from sea_diagnostics.core.params import MonitorSettings
 
 FS = 1000.0
@@ -219,3 +219,31 @@ def test_a_rigid_joint_residual_vanishes_on_its_dynamics_and_sees_a_torque_bias(
     # The low-pass has unit gain at DC: a 0.5 N·m torque bias reads as r2 = 0.5 N·m.
     biased = JointDynamics(rigid, settings).residual(dict(x, tau_sea=x["tau_sea"] + 0.5))
     np.testing.assert_allclose(biased[warm], 0.5, atol=1e-3)
+
+
+def test_motor_dynamics_vanishes_on_eq_4_with_the_gearbox_angle_from_theta_m(joint):
+    # theta_m = G_r theta_g, with theta_g = theta_l + tau / K_SEA and i_m from eq. (4).
+    x = dynamics_signals(joint)
+    x["theta_m"] = joint.gear_ratio * (x["theta_l"] + x["tau_sea"] / joint.k_sea)
+    g = MotorDynamics(joint, MonitorSettings())
+    r = g.residual(x)
+    # The joint moves at t = 0: the 20 Hz Butterworth rings off its steady-state start (tens of
+    # N·m) for a few of its settling times; the rest is Tustin's warping at 0.7 Hz.
+    assert np.max(np.abs(r[:50])) > 10.0
+    assert np.max(np.abs(r[T >= 3 * g.settling_time_s])) < 2e-3
+    # It reads no load angle: a bias there changes nothing, and a torque bias shows whole.
+    assert np.array_equal(r, MotorDynamics(joint, MonitorSettings()).residual(
+        dict(x, theta_l=x["theta_l"] + 0.1)))
+    biased = MotorDynamics(joint, MonitorSettings()).residual(dict(x, tau_sea=x["tau_sea"] + 2.0))
+    assert np.allclose(biased[T >= 1.0] - r[T >= 1.0], 2.0, atol=1e-6)
+
+
+def test_motor_velocity_vanishes_when_the_velocity_is_the_angles_derivative(joint):
+    w = 2 * math.pi * 1.3
+    x = {"theta_m": 50.0 + 20.0 * np.sin(w * T), "dtheta_m": 20.0 * w * np.cos(w * T)}
+    g = MotorVelocity(joint, MonitorSettings())
+    r = g.residual(x)
+    # Starts in steady state (the derivative of a constant: 0) while the angle moves; after
+    # the 100 Hz pair settles, Tustin's warping of a 1.3 Hz sine is left, far below 1e-3 rad/s.
+    assert np.max(np.abs(r[T >= 0.1])) < 1e-3
+    assert g.inputs == ("theta_m", "dtheta_m")

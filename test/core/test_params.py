@@ -4,7 +4,8 @@ import math
 
 import pytest
 
-from sea_diagnostics.core.params import CONSTRAINTS, JointParams, MonitorConfig, MonitorSettings
+from sea_diagnostics.core.params import (PAPER_CONSTRAINTS, JointParams, MonitorConfig,
+                                         MonitorSettings)
 from sea_diagnostics.core.validation import ParameterError, split_prefix
 
 
@@ -21,7 +22,7 @@ def test_paper_config_loads(monitor_config):
     assert j.gear_ratio == 105.0
     assert j.thresholds["torsional_spring"] == 12.0
     assert monitor_config.settings.filter_cutoff_hz == 5.0
-    assert j.constraints == CONSTRAINTS
+    assert j.constraints == PAPER_CONSTRAINTS
 
 
 def test_params_are_immutable(monitor_config):
@@ -110,7 +111,10 @@ def test_missing_threshold_of_enabled_constraint(monitor_params):
 
 @pytest.mark.parametrize("value, match", [
     (["torsional"], r"sea_joint\.constraints must be one of torsional_spring, joint_dynamics, "
-                    r"electrical_motor; got 'torsional'"),
+                    r"electrical_motor, motor_dynamics, motor_velocity; got 'torsional'"),
+    (["torsional_spring", "motor_velocity"],
+     r"sea_joint\.constraints must not hold motor_velocity unless velocity_source is measured: "
+     r"it checks the measured dtheta_m against theta_m; got velocity_source 'differentiate'"),
     ([], r"sea_joint\.constraints must be a non-empty list"),
     ("torsional_spring", r"sea_joint\.constraints must be a non-empty list"),
     (["torsional_spring", "torsional_spring"],

@@ -5,7 +5,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nodeutil import SIMULATOR_YAML, Listener, kv, status_name
 from rosutil import ros_context, spin_until
 from sea_diagnostics.app.cli import main
-from sea_diagnostics.core.params import CONSTRAINTS
+from sea_diagnostics.core.params import PAPER_CONSTRAINTS
 from sea_diagnostics.nodes.monitor_node import MonitorNode
 from sea_diagnostics.nodes.simulator_node import SimulatorNode
 
@@ -34,7 +34,7 @@ def test_monitor_node_loads_the_calibrated_file_and_runs_healthy(calibrated):
             k_eq = nodes[0].get_parameter("sea_joint.k_eq").value
             assert k_eq == pytest.approx(5729.6, rel=0.02)
             spin_until(ex, lambda: False, 1.0)
-            for c in CONSTRAINTS:
+            for c in PAPER_CONSTRAINTS:
                 assert lis.status(status_name("sea_joint", c)).level == DiagnosticStatus.OK
         finally:
             for n in nodes + [lis.node]:

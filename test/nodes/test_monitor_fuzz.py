@@ -1,13 +1,12 @@
 """
 A seeded fuzz of the monitor through real rclpy, on every input topic.
 
-3,000 malformed JointState messages (mismatched array lengths, no names, duplicate and unknown
-names, every float special, absurd stamps) spread over the five topics, then well-formed ones:
-no exception ever leaves a callback (the executor would raise it here), the diagnostics keep
-coming, and the monitor still detects a fault afterwards.
+3,000 malformed JointState messages (:mod:`sea_diagnostics.nodes.fuzz`: mismatched array
+lengths, no names, duplicate and unknown names, every float special, absurd stamps) spread over
+the five topics, then well-formed ones: no exception ever leaves a callback (the executor
+would raise it here), the diagnostics keep coming, and the monitor still detects a fault
+afterwards. bench/abuse.py times the callback on the same messages.
 """
-import math
-
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
@@ -16,28 +15,11 @@ from nodeutil import MONITOR_YAML, Feeder, Listener, kv, resting_values, status_
 from rosutil import ros_context, spin_until
 from sea_diagnostics.io.topics import TOPICS
 from sea_diagnostics.nodes.conversions import ns_to_stamp
+from sea_diagnostics.nodes.fuzz import malformed_joint_state
 from sea_diagnostics.nodes.monitor_node import MonitorNode
 
 J = "sea_joint"
-SPECIALS = [math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -0.0, 1e12]
 MESSAGES = 3000
-
-
-def malformed(rng, k):
-    """One malformed JointState: which defect, and how, drawn from ``rng``."""
-    msg = JointState()
-    kind = rng.integers(7)
-    sec = int(rng.choice([0, 1, 1_000 + k // 1000, 2**31 - 1, -5, 1_700_000_000]))
-    msg.header.stamp.sec = sec
-    msg.header.stamp.nanosec = int(rng.integers(0, 2**32))
-    names = {0: [J], 1: [], 2: [J, J], 3: ["ghost"], 4: [J, "ghost", J],
-             5: ["x" * int(rng.integers(1, 200))], 6: [J]}[int(kind)]
-    msg.name = names
-    for field in ("position", "velocity", "effort"):
-        n = int(rng.integers(0, 4)) if kind in (0, 6) else len(names)
-        values = rng.choice(SPECIALS, n) if kind == 6 else rng.normal(0.0, 1e3, n)
-        setattr(msg, field, [float(v) for v in values])
-    return msg
 
 
 def test_malformed_messages_on_every_topic_leave_the_monitor_alive_and_detecting():
@@ -49,7 +31,7 @@ def test_malformed_messages_on_every_topic_leave_the_monitor_alive_and_detecting
         rng = np.random.default_rng(2026)
         try:
             for k in range(1, MESSAGES + 1):
-                feeder.publish_raw(TOPICS[k % len(TOPICS)], malformed(rng, k))
+                feeder.publish_raw(TOPICS[k % len(TOPICS)], malformed_joint_state(rng, J, k))
                 if k % 10 == 0:  # in batches the best-effort queues (depth 100) can hold
                     spin_until(ex, lambda: monitor.messages >= k, 2.0)
             assert monitor.messages >= 0.99 * MESSAGES, monitor.messages

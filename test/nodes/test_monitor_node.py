@@ -16,7 +16,7 @@ from nodeutil import (MONITOR_YAML, SIMULATOR_YAML, Listener, kv, status_name)
 from rosutil import ros_context, spin_until
 from sea_diagnostics.nodes.monitor_node import MonitorNode
 from sea_diagnostics.nodes.simulator_node import SimulatorNode
-from sea_diagnostics.core.params import CONSTRAINTS
+from sea_diagnostics.core.params import PAPER_CONSTRAINTS
 from sea_diagnostics.core.validation import ParameterError
 
 J = "sea_joint"
@@ -41,7 +41,7 @@ def test_nominal_run_raises_no_fault():
                                  lambda s: kv(s)["warming_up"] == "false", 15.0)
             assert st.level == DiagnosticStatus.OK, st.message
             spin_until(ex, lambda: len(lis.diags) >= len(lis.diags) + 2, 1.0)
-            for c in CONSTRAINTS:
+            for c in PAPER_CONSTRAINTS:
                 s = lis.status(status_name(J, c))
                 assert s.level == DiagnosticStatus.OK, (c, s.message)
                 assert s.hardware_id == J

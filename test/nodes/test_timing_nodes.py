@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from nodeutil import MONITOR_YAML, SIMULATOR_YAML, Listener, kv, status_name
 from rosutil import ros_context, spin_until
-from sea_diagnostics.core.params import CONSTRAINTS
+from sea_diagnostics.core.params import PAPER_CONSTRAINTS
 from sea_diagnostics.io.topics import TOPICS
 from sea_diagnostics.nodes.monitor_node import MonitorNode
 from sea_diagnostics.nodes.simulator_node import SimulatorNode
@@ -75,7 +75,7 @@ def test_jitter_rate_offset_loss_and_drift_raise_nothing(tmp_path, nominal_hz, d
             lost = int(np.count_nonzero(~kept))
             assert lost > 10 if loss else lost == 0
             for j in JOINTS:
-                for c in CONSTRAINTS:
+                for c in PAPER_CONSTRAINTS:
                     st = lis.status(status_name(j, c))
                     values = kv(st)
                     assert st.level == DiagnosticStatus.OK, (j, c, st.message)

@@ -1,0 +1,573 @@
+"""
+Isolation: which sensor's fault explains the residuals (``docs/method.md``, Isolation).
+
+Each residual responds to an additive error on one of its inputs through a linear filter, its
+generator's :meth:`fault_response` ``G_js`` (``j`` the residual, ``s`` the sensor). The
+*signature* of ``s`` is the set of residuals that read it (:func:`signature`). Which residuals
+crossed their thresholds is not enough to tell two sensors apart: a constant load-angle bias
+barely moves the dynamics residual, whose response to it dies out, while the same residual
+answers a torque bias in full. So for each single-sensor hypothesis ``s``:
+
+1. the residual ``j*`` most sensitive to ``s`` (largest DC gain in units of its threshold, with
+   a response that can be inverted) stands for the fault's effect;
+2. every other residual is predicted from it through ``H_js = G_js / G_j*s`` (zero for a
+   residual that does not read ``s``), all low-passed as the detection's filter does;
+3. ``s`` is *contradicted* on a sample where some residual's mismatch ``|LPF(r_j) - LPF(H_js
+   r_j*)|`` exceeds what a healthy joint leaves: ``max(limit_j, 2 x` its healthy peak over the
+   ``isolation.baseline_s`` before the alarm) ``+ model_tolerance x max(|LPF r_j|, |LPF
+   prediction|)``, or where a constraint that does not read ``s`` has a fault raised; it is
+   *rejected* after ``isolation.reject_s`` of contradiction while a fault is raised.
+
+The suspects are the sensors not rejected that some faulted constraint reads; an invalid
+reading (NaN) names its sensor outright. No suspect left is the answer "no single sensor
+explains this" (two faults, or a model or plant problem); more than one is an ambiguity.
+Rejections are kept until the fault is reset, so the answer narrows as the evidence comes in.
+
+The bank of prediction filters runs only around alarms: while every constraint is under its
+WARN level the residuals go into a ring buffer of ``isolation.baseline_s``; at the first
+sample at WARN or above the bank is run over the buffer (its healthy levels are the
+baseline) and then sample by sample until no fault is raised and every level is back to OK.
+Chunks of any size give the same answers.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .detector import Level
+from .filters import SosFilter, butter_lowpass_sos, tustin_sos
+from .signals import SIGNALS
+
+__all__ = ["Evidence", "Hypothesis", "IsolationOutput", "Isolator", "hypotheses",
+           "signature"]
+
+BASELINE_FACTOR = 2.0
+"""How far over its healthy peak a mismatch must go to contradict a hypothesis."""
+BLOCK_S = 0.02
+"""While the bank runs, :meth:`Isolator.step` hands it samples in blocks this long [s]."""
+
+
+def signature(channels: Mapping) -> dict:
+    """
+    Return the fault signature of each signal: the constraints that read it.
+
+    Parameters
+    ----------
+    channels : Mapping
+        Constraint name -> object with ``inputs`` (a joint's enabled channels).
+
+    Returns
+    -------
+    dict
+        Signal -> tuple of constraint names, in the channels' order, for every signal read.
+
+    """
+    return {s: tuple(c for c, ch in channels.items() if s in ch.inputs)
+            for s in SIGNALS if any(s in ch.inputs for ch in channels.values())}
+
+
+def _trim(p: np.ndarray) -> np.ndarray:
+    nz = np.flatnonzero(np.abs(p) > 1e-12 * max(np.max(np.abs(p)), 1e-300))
+    return p[nz[0]:] if nz.size else np.zeros(1)
+
+
+def _is_zero(p: np.ndarray) -> bool:
+    return not np.any(np.abs(p) > 0.0)
+
+
+def _dc_gain(tf) -> float:
+    num, den = tf
+    return float(num[-1] / den[-1]) if den[-1] != 0.0 else math.inf
+
+
+def _invertible(tf) -> bool:
+    """Whether ``1 / tf`` is a stable filter with a finite, non-zero DC gain."""
+    num, den = (_trim(p) for p in tf)
+    if _is_zero(num) or num[-1] == 0.0 or den[-1] == 0.0:
+        return False
+    zeros = np.roots(num) if num.size > 1 else np.array([])
+    return bool(np.all(zeros.real < 0.0))
+
+
+def _ratio(tf_j, tf_star):
+    """``tf_j / tf_star`` as ``(num, den)``, or None when it is not proper."""
+    num = _trim(np.polymul(tf_j[0], tf_star[1]))
+    den = _trim(np.polymul(tf_j[1], tf_star[0]))
+    if num.size > den.size:
+        return None
+    return num / den[0], den / den[0]
+
+
+@dataclass
+class Hypothesis:
+    """
+    A fault of one signal, and how it would show in the joint's residuals.
+
+    Attributes
+    ----------
+    signal : str
+    estimator : str or None
+        The residual ``j*`` that stands for the fault's effect; None when no residual can be
+        inverted (the hypothesis is then judged by which constraints fault only).
+    predictions : dict
+        Constraint -> ``(num, den)`` of ``LPF H_js`` in s, for every other constraint that
+        reads the signal (the others are predicted to stay at zero).
+
+    """
+
+    signal: str
+    estimator: str | None
+    predictions: dict = field(default_factory=dict)
+
+
+def hypotheses(channels: Mapping) -> list:
+    """
+    Build one :class:`Hypothesis` per signal the channels read.
+
+    Parameters
+    ----------
+    channels : Mapping
+        Constraint name -> :class:`~sea_diagnostics.core.monitor.ConstraintChannel`.
+
+    """
+    out = []
+    for s, reading in signature(channels).items():
+        response = {c: channels[c].generator.fault_response(s) for c in reading}
+        best, best_gain = None, 0.0
+        for c in reading:
+            if not _invertible(response[c]):
+                continue
+            ratios = {j: _ratio(response[j], response[c]) for j in reading if j != c}
+            if any(h is None for h in ratios.values()):
+                continue
+            gain = abs(_dc_gain(response[c])) / max(channels[c].threshold, 1e-300)
+            if gain > best_gain:
+                best, best_gain, best_ratios = c, gain, ratios
+        out.append(Hypothesis(s, best, {j: h for j, h in best_ratios.items()
+                                        if not _is_zero(h[0])} if best else {}))
+    return out
+
+
+@dataclass
+class Evidence:
+    """
+    What the residuals said of one hypothesis since the alarm.
+
+    Attributes
+    ----------
+    signal : str
+    rejected_s : float
+        Stamp at which it was rejected [s]; NaN while it stands.
+    by : str
+        The constraint whose residual contradicted it (or ``structure:<constraint>``, a fault
+        of a constraint that does not read the signal; ``invalid:<signal>``, another signal's
+        invalid reading); empty while it stands.
+    worst : float
+        Largest mismatch over its allowance while a fault was raised (above 1 contradicts).
+
+    """
+
+    signal: str
+    rejected_s: float = math.nan
+    by: str = ""
+    worst: float = 0.0
+
+    @property
+    def rejected(self) -> bool:
+        """Whether the hypothesis was rejected."""
+        return not math.isnan(self.rejected_s)
+
+
+@dataclass
+class IsolationOutput:
+    """
+    Per-sample isolation of a chunk.
+
+    Attributes
+    ----------
+    suspects : ndarray of uint8, shape (n,)
+        Bit ``k`` set when :attr:`Isolator.signals` ``[k]`` is suspected; 0 where no fault is
+        raised.
+    explained : ndarray of bool, shape (n,)
+        False where a fault is raised and no single signal explains it.
+
+    """
+
+    suspects: np.ndarray
+    explained: np.ndarray
+
+    @classmethod
+    def concatenate(cls, parts: list["IsolationOutput"]) -> "IsolationOutput":
+        """Join the outputs of consecutive chunks."""
+        return cls(np.concatenate([p.suspects for p in parts]),
+                   np.concatenate([p.explained for p in parts]))
+
+
+class _Pair:
+    """The low-passed prediction of one residual under one hypothesis, and its healthy peak."""
+
+    def __init__(self, tf, lowpass_sos, fs: float):
+        self.filter = SosFilter(np.vstack([tustin_sos(tf[0], tf[1], fs), lowpass_sos])) \
+            if tf is not None else None
+        self.baseline = 0.0
+
+
+class Isolator:
+    """
+    Single-sensor fault isolation of one joint, fed each sample's residuals and decisions.
+
+    Parameters
+    ----------
+    channels : Mapping
+        Constraint name -> :class:`~sea_diagnostics.core.monitor.ConstraintChannel`, the
+        joint's enabled constraints.
+    settings : MonitorSettings
+
+    """
+
+    def __init__(self, channels: Mapping, settings):
+        fs = settings.sample_rate_hz
+        self._names = tuple(channels)
+        self._inputs = {c: channels[c].inputs for c in self._names}
+        self.hypotheses = hypotheses(channels)
+        self.signals = tuple(h.signal for h in self.hypotheses)
+        self._tolerance = settings.isolation_model_tolerance
+        self._reject_n = max(1, round(settings.isolation_reject_s * fs))
+        size = max(1, round(settings.isolation_baseline_s * fs))
+        self._ring = _Ring(len(self._names) + 1, size)
+        lowpass = butter_lowpass_sos(settings.filter_cutoff_hz, fs)
+        self._lowpass = {c: SosFilter(lowpass) for c in self._names}
+        # Under each hypothesis, each other constraint: predicted from the estimator where it
+        # reads the signal (not at all without an estimator), else predicted to stay at zero.
+        self._pairs = {h.signal: {c: _Pair(h.predictions.get(c), lowpass, fs)
+                                  for c in self._names if c != h.estimator
+                                  and (h.estimator or h.signal not in channels[c].inputs)}
+                       for h in self.hypotheses}
+        self._estimator = {h.signal: h.estimator for h in self.hypotheses}
+        self._reads = {s: {c for c in self._names if s in self._inputs[c]}
+                       for s in self.signals}
+        self._held = {c: 0.0 for c in self._names}  # last finite residual, for gaps
+        self._block = max(1, round(BLOCK_S * fs))
+        self._pending = []  # samples step() holds for the next block
+        self.active = False
+        self._clear()
+
+    # -- state --------------------------------------------------------------------------------
+
+    def _clear(self) -> None:
+        self.evidence = {s: Evidence(s) for s in self.signals}
+        self._run = dict.fromkeys(self.signals, 0)
+        self._invalid = set()
+        self._faulted = set()
+        self._current = 0  # suspects bit mask at the last sample
+        self._fault_now = False
+
+    def clear(self) -> None:
+        """Forget the evidence (a reset): the next alarm starts from the buffer again."""
+        self.flush()
+        self._deactivate()
+
+    def _deactivate(self) -> None:
+        self.active = False
+        self._clear()
+
+    def restart(self) -> None:
+        """Start afresh: buffer emptied, evidence forgotten (a restart of the joint)."""
+        self._pending = []
+        self._ring.clear()
+        self._held = dict.fromkeys(self._names, 0.0)
+        self.clear()
+
+    @property
+    def suspects(self) -> tuple:
+        """Return the signals suspected now, in :data:`~.signals.SIGNALS` order."""
+        return tuple(s for s, bit in zip(self.signals, self._mask_bits()) if self._current & bit)
+
+    @property
+    def explained(self) -> bool:
+        """Say whether a single signal explains the raised faults (True while none is raised)."""
+        return not self._fault_now or bool(self._current)
+
+    def _mask_bits(self):
+        return [1 << k for k in range(len(self.signals))]
+
+    # -- processing ---------------------------------------------------------------------------
+
+    def process(self, t, r: Mapping, limit: Mapping, level: Mapping, fault: Mapping,
+                invalid: Mapping) -> IsolationOutput:
+        """
+        Isolate over a chunk of ``n`` samples.
+
+        Parameters
+        ----------
+        t : ndarray, shape (n,)
+            Stamps [s].
+        r, limit, level, fault : Mapping
+            Constraint -> array of shape (n,): residual (NaN where not evaluated), the
+            threshold it was held to, :class:`~sea_diagnostics.core.detector.Level`, whether
+            a fault is raised.
+        invalid : Mapping
+            Signal -> bool array of shape (n,), True where its reading was not finite.
+
+        """
+        self.flush()  # samples step() held come first
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        n = t.size
+        suspects = np.zeros(n, dtype=np.uint8)
+        explained = np.ones(n, dtype=bool)
+        if n == 0:
+            return IsolationOutput(suspects, explained)
+        rr = np.vstack([self._fill(c, np.asarray(r[c], dtype=float)) for c in self._names])
+        lv = np.vstack([np.asarray(level[c]) for c in self._names])
+        fl = np.vstack([np.asarray(fault[c], dtype=bool) for c in self._names])
+        lim = np.vstack([np.broadcast_to(np.asarray(limit[c], dtype=float), (n,))
+                         for c in self._names])
+        inv = np.vstack([np.asarray(invalid.get(s, np.zeros(n, bool)), dtype=bool)
+                         for s in self.signals]) if self.signals else np.zeros((0, n), bool)
+        alarm = ((lv == Level.WARN) | (lv == Level.FAULT) | fl).any(axis=0)
+        calm = ~fl.any(axis=0) & ((lv == Level.OK) | (lv == Level.WARMUP)).all(axis=0)
+        k = 0
+        while k < n:
+            if not self.active:
+                on = np.flatnonzero(alarm[k:])
+                stop = k + int(on[0]) if on.size else n
+                self._ring.append(np.vstack([t[k:stop], rr[:, k:stop]]))
+                if stop < n:
+                    self._activate()
+                k = stop
+                continue
+            off = np.flatnonzero(calm[k:])
+            stop = k + int(off[0]) if off.size else n
+            if stop > k:
+                s_, e_ = self._active(t[k:stop], rr[:, k:stop], lim[:, k:stop],
+                                      fl[:, k:stop], inv[:, k:stop])
+                suspects[k:stop], explained[k:stop] = s_, e_
+            self._ring.append(np.vstack([t[k:stop], rr[:, k:stop]]))
+            if stop < n:
+                self._deactivate()
+            k = stop
+        return IsolationOutput(suspects, explained)
+
+    def step(self, t: float, out: Mapping, invalid=()) -> tuple:
+        """
+        Isolate one sample: the rules of :meth:`process` for floats.
+
+        Parameters
+        ----------
+        t : float
+            Stamp [s].
+        out : Mapping
+            Constraint -> ``(r, e, level, fault, limit, tracked)`` of the constraints
+            evaluated at ``t`` (:meth:`~sea_diagnostics.core.monitor.JointMonitor.step`).
+        invalid : iterable of str
+            The signals whose reading was not finite.
+
+        Returns
+        -------
+        tuple
+            The suspects: while the bank runs, as of the last block of ``BLOCK_S``
+            (:meth:`flush`), so at most that late; the samples' answers are those of
+            :meth:`process`.
+
+        """
+        alarm = any(o[2] == Level.WARN or o[2] == Level.FAULT or o[3] for o in out.values())
+        nan = math.nan
+        if not self.active and not alarm and not self._pending:
+            # The common case, kept cheap: into the buffer.
+            self._ring.append_one([t] + [self._fill_one(c, out[c][0] if c in out else nan)
+                                         for c in self._names])
+            return ()
+        # Around an alarm, in blocks: the bank's cost is per call, not per sample.
+        self._pending.append((t, [out.get(c, (nan, nan, Level.OK, False, nan))
+                                  for c in self._names], tuple(invalid)))
+        if len(self._pending) >= self._block:
+            self.flush()
+        return self.suspects
+
+    def flush(self) -> None:
+        """Process the samples :meth:`step` holds back (done every ``BLOCK_S`` of them)."""
+        if not self._pending:
+            return
+        t = np.array([p[0] for p in self._pending])
+        cols = list(zip(*(p[1] for p in self._pending)))  # per constraint: the samples' tuples
+        values = {c: np.array(cols[i], dtype=float).reshape(len(t), -1)
+                  for i, c in enumerate(self._names)}
+        bad = {s: np.array([s in p[2] for p in self._pending]) for s in self.signals}
+        self._pending = []
+        self.process(t, {c: v[:, 0] for c, v in values.items()},
+                     {c: v[:, 4] for c, v in values.items()},
+                     {c: v[:, 2].astype(np.int8) for c, v in values.items()},
+                     {c: v[:, 3] != 0.0 for c, v in values.items()}, bad)
+
+    # -- internals ----------------------------------------------------------------------------
+
+    def _fill_one(self, c: str, v: float) -> float:
+        if math.isfinite(v):
+            self._held[c] = v
+            return v
+        return self._held[c]
+
+    def _fill(self, c: str, x: np.ndarray) -> np.ndarray:
+        """``x`` with each non-finite value replaced by the last finite one before it."""
+        good = np.isfinite(x)
+        if good.all():
+            if x.size:
+                self._held[c] = float(x[-1])
+            return x
+        idx = np.where(good, np.arange(x.size), -1)
+        np.maximum.accumulate(idx, out=idx)
+        out = np.where(idx >= 0, x[np.maximum(idx, 0)], self._held[c])
+        if x.size:
+            self._held[c] = float(out[-1])
+        return out
+
+    def _activate(self) -> None:
+        """Run the bank over the buffer from steady state; its peaks are the baseline."""
+        self.active = True
+        self._clear()
+        past = self._ring.ordered()
+        for f in self._lowpass.values():
+            f.restart()
+        for pairs in self._pairs.values():
+            for p in pairs.values():
+                if p.filter is not None:
+                    p.filter.restart()
+                p.baseline = 0.0
+        if past.shape[1] == 0:
+            return
+        rr = past[1:]
+        lr = {c: self._lowpass[c](rr[i]) for i, c in enumerate(self._names)}
+        for s, pairs in self._pairs.items():
+            star = self._estimator[s]
+            x = rr[self._names.index(star)] if star else None
+            for c, p in pairs.items():
+                pred = p.filter(x) if p.filter is not None else 0.0
+                p.baseline = float(np.max(np.abs(lr[c] - pred)))
+
+    def _active(self, t, rr, lim, fl, inv):
+        n = t.size
+        lr = {c: self._lowpass[c](rr[i]) for i, c in enumerate(self._names)}
+        faulted = fl.any(axis=0)
+        # Since the alarm: which constraints faulted, which signals read invalid, per sample.
+        ever = np.vstack([np.logical_or.accumulate(fl[i]) | (c in self._faulted)
+                          for i, c in enumerate(self._names)])
+        self._faulted |= {c for i, c in enumerate(self._names) if ever[i, -1]}
+        bad_reading = np.vstack([np.logical_or.accumulate(inv[k]) | (s in self._invalid)
+                                 for k, s in enumerate(self.signals)]) \
+            if self.signals else np.zeros((0, n), dtype=bool)
+        self._invalid |= {s for k, s in enumerate(self.signals) if bad_reading[k, -1]}
+        if self._invalid:
+            # A failed reading is its own evidence: it names its sensor, and no other.
+            first = int(np.argmax(bad_reading.any(axis=0)))
+            named = next(s for k, s in enumerate(self.signals) if bad_reading[k, first])
+            for s in self.signals:
+                ev = self.evidence[s]
+                if s not in self._invalid and not ev.rejected:
+                    ev.rejected_s, ev.by = float(t[first]), f"invalid:{named}"
+        suspects = np.zeros(n, dtype=np.uint8)
+        tol = self._tolerance
+        for bit, s in zip(self._mask_bits(), self.signals):
+            ev = self.evidence[s]
+            star = self._estimator[s]
+            x = rr[self._names.index(star)] if star else None
+            bad = np.zeros(n, dtype=bool)
+            culprit = np.full(n, -1)
+            for c, p in self._pairs[s].items():
+                i = self._names.index(c)
+                pred = p.filter(x) if p.filter is not None else np.zeros(n)
+                allow = np.maximum(lim[i], BASELINE_FACTOR * p.baseline) + tol * np.maximum(
+                    np.abs(lr[c]), np.abs(pred))
+                ratio = np.abs(lr[c] - pred) / allow
+                over = ratio > 1.0
+                if faulted.any():
+                    ev.worst = max(ev.worst, float(np.max(ratio[faulted])))
+                culprit = np.where(over & (culprit < 0), i, culprit)
+                bad |= over
+            # A fault of a constraint that does not read s: s cannot have caused it.
+            for i, c in enumerate(self._names):
+                if c not in self._reads[s]:
+                    culprit = np.where(fl[i] & (culprit < 0), len(self._names) + i, culprit)
+                    bad |= fl[i]
+            bad &= faulted  # judged only while a fault is raised
+            alive = np.zeros(n, dtype=bool)
+            if not ev.rejected:
+                runs = _runs(bad, self._run[s])
+                self._run[s] = int(runs[-1])
+                hit = np.flatnonzero(runs >= self._reject_n)
+                alive[:int(hit[0]) if hit.size else n] = True
+                if hit.size:
+                    k = int(hit[0])
+                    ev.rejected_s = float(t[k])
+                    j = int(culprit[k])
+                    ev.by = (self._names[j] if j < len(self._names)
+                             else f"structure:{self._names[j - len(self._names)]}")
+            # A suspect must be read by a constraint that faulted.
+            reads = [i for i, c in enumerate(self._names) if c in self._reads[s]]
+            alive &= ever[reads].any(axis=0)
+            suspects |= np.where(alive, bit, 0).astype(np.uint8)
+        named = np.zeros(n, dtype=np.uint8)
+        for bit, k in zip(self._mask_bits(), range(len(self.signals))):
+            named |= np.where(bad_reading[k], bit, 0).astype(np.uint8)
+        suspects = np.where(named != 0, named, suspects).astype(np.uint8)
+        suspects[~faulted] = 0
+        self._current = int(suspects[-1])
+        self._fault_now = bool(faulted[-1])
+        return suspects, ~faulted | (suspects != 0)
+
+
+def _runs(bad: np.ndarray, start: int) -> np.ndarray:
+    """Length of the run of True ending at each sample, continuing a run of ``start``."""
+    n = bad.size
+    idx = np.arange(n)
+    last_false = np.where(~bad, idx, -1)
+    np.maximum.accumulate(last_false, out=last_false)
+    runs = idx - last_false
+    runs = np.where(last_false < 0, runs + start, runs)
+    return np.where(bad, runs, 0)
+
+
+class _Ring:
+    """The last ``size`` columns of a ``(rows, n)`` stream."""
+
+    def __init__(self, rows: int, size: int):
+        self._a = np.zeros((rows, size))
+        self._n = 0  # columns held
+        self._w = 0  # next column to write
+
+    def clear(self) -> None:
+        self._n = self._w = 0
+
+    def append_one(self, column) -> None:
+        self._a[:, self._w] = column
+        self._w = (self._w + 1) % self._a.shape[1]
+        self._n = min(self._n + 1, self._a.shape[1])
+
+    def append(self, block: np.ndarray) -> None:
+        size = self._a.shape[1]
+        m = block.shape[1]
+        if m == 0:
+            return
+        if m >= size:
+            self._a[:] = block[:, -size:]
+            self._w, self._n = 0, size
+            return
+        end = self._w + m
+        if end <= size:
+            self._a[:, self._w:end] = block
+        else:
+            cut = size - self._w
+            self._a[:, self._w:] = block[:, :cut]
+            self._a[:, :m - cut] = block[:, cut:]
+        self._w = end % size
+        self._n = min(self._n + m, size)
+
+    def ordered(self) -> np.ndarray:
+        """Return the columns held, oldest first."""
+        size = self._a.shape[1]
+        if self._n < size:
+            return self._a[:, self._w - self._n:self._w].copy() if self._w >= self._n else \
+                np.hstack([self._a[:, size - (self._n - self._w):], self._a[:, :self._w]])
+        return np.hstack([self._a[:, self._w:], self._a[:, :self._w]])

@@ -1,0 +1,203 @@
+"""
+Isolation: the fault responses it predicts with, the hypotheses, and its answers.
+
+The fault responses are checked against the residual generators themselves: a step error on one
+input of a joint at rest moves the residual exactly as the response, discretised the way the
+generator is (Tustin), says; every nonlinear term is off at rest, with no play or friction.
+"""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy import signal as sps
+
+from sea_diagnostics.core.constraints import GENERATORS
+from sea_diagnostics.core.isolation import Isolator, hypotheses, signature
+from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.core.params import CONSTRAINTS
+from sea_diagnostics.sim.faults import FaultSpec
+from sea_diagnostics.sim.simulation import Simulation
+
+FS = 1000.0
+
+
+@pytest.fixture()
+def joint(monitor_config):
+    return monitor_config.joints[0]
+
+
+def measured(joint, **kw):
+    return dataclasses.replace(joint, velocity_source="measured", **kw)
+
+
+def at_rest(joint, n):
+    """Return the readings of a joint at rest holding 10 N·m: every residual is zero."""
+    i_m = 10.0 / (joint.k_t * joint.gear_ratio)
+    x = {"theta_l": 1.2, "theta_m": joint.gear_ratio * (1.2 + 10.0 / joint.k_eq),
+         "dtheta_m": 0.0, "tau_sea": 10.0, "i_m": i_m, "v_m": joint.resistance * i_m}
+    return {s: np.full(n, v) for s, v in x.items()}
+
+
+@pytest.mark.parametrize("constraint", CONSTRAINTS)
+def test_each_fault_response_is_what_the_residual_does_to_a_step_error(
+        joint, monitor_config, constraint):
+    j = measured(joint) if constraint == "motor_velocity" else joint
+    for velocity in (("differentiate", "measured") if constraint == "electrical_motor"
+                     else (j.velocity_source,)):
+        j = dataclasses.replace(j, velocity_source=velocity)
+        probe = GENERATORS[constraint](j, monitor_config.settings)
+        for s in probe.inputs:
+            n = 600
+            x = at_rest(j, n)
+            healthy = GENERATORS[constraint](j, monitor_config.settings).residual(x)
+            size = {"theta_m": 1e-2, "theta_l": 1e-4}.get(s, 0.5)
+            x[s] = x[s] + np.where(np.arange(n) >= 100, size, 0.0)
+            moved = GENERATORS[constraint](j, monitor_config.settings).residual(x) - healthy
+            num, den = probe.fault_response(s)
+            b, a = sps.bilinear(num, den, fs=FS)
+            step = np.where(np.arange(n) >= 100, size, 0.0)
+            expected = sps.lfilter(b, a, step)
+            scale = max(np.max(np.abs(expected)), 1e-9)
+            assert np.max(np.abs(moved - expected)) < 1e-6 * scale, (constraint, s)
+
+
+def test_the_signature_comes_from_the_inputs_and_tells_every_sensor_apart(
+        joint, monitor_config):
+    paper = JointMonitor(joint, monitor_config.settings)
+    assert signature(paper.channels) == {
+        "theta_m": ("torsional_spring", "electrical_motor"),
+        "theta_l": ("torsional_spring", "joint_dynamics"),
+        "tau_sea": ("torsional_spring", "joint_dynamics"),
+        "i_m": ("joint_dynamics", "electrical_motor"),
+        "v_m": ("electrical_motor",)}
+    # The paper's three cannot tell theta_l from tau_sea by which residuals they move; with the
+    # motor-side dynamics and the velocity check every one of the six has a signature of its own.
+    full = JointMonitor(measured(joint, constraints=CONSTRAINTS, thresholds={
+        **joint.thresholds, "motor_dynamics": 3.0, "motor_velocity": 1.0}),
+        monitor_config.settings)
+    sig = signature(full.channels)
+    assert len(sig) == 6 and len(set(sig.values())) == 6
+    assert sig["dtheta_m"] == ("electrical_motor", "motor_velocity")
+
+
+def test_each_hypothesis_is_estimated_from_its_most_sensitive_invertible_residual(
+        joint, monitor_config):
+    # DC gains over thresholds: theta_m only moves the spring's residual at DC (the others
+    # read its derivative); tau_sea moves the dynamics' 1 N·m per N·m against a 3 N·m
+    # threshold, the spring's 1 against 12; i_m: the dynamics' response cannot be inverted
+    # into the electrical one (improper), so the electrical residual stands for it.
+    hyp = {h.signal: h for h in hypotheses(JointMonitor(joint, monitor_config.settings)
+                                           .channels)}
+    assert {s: h.estimator for s, h in hyp.items()} == {
+        "theta_m": "torsional_spring", "theta_l": "torsional_spring",
+        "tau_sea": "joint_dynamics", "i_m": "electrical_motor", "v_m": "electrical_motor"}
+    # tau_sea from r2 = f: the spring residual is -f, a static -1.
+    num, den = hyp["tau_sea"].predictions["torsional_spring"]
+    assert num.tolist() == [-1.0] and den.tolist() == [1.0]
+    assert set(hyp["v_m"].predictions) == set()  # v_m is read by r3 alone
+
+
+def run(sim_config, monitor_config, fault, seconds=10.0, chunk=None):
+    sim_joint = dataclasses.replace(sim_config.joints[0], fault=fault)
+    data = Simulation(dataclasses.replace(sim_config, joints=(sim_joint,))).advance(
+        round(seconds * FS))[sim_joint.name]
+    monitor = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    n = data.t.size
+    step = chunk or n
+    parts = []
+    for a in range(0, n, step):
+        monitor.process(data.t[a:a + step], {s: v[a:a + step] for s, v in data.measured.items()})
+        parts.append(monitor.isolation.suspects)
+    return monitor, data, np.concatenate(parts)
+
+
+SCENARIOS = [("tau_sea", "bias", 5.0, 15.0), ("tau_sea", "stuck", 3.1, 0.0),
+             ("theta_m", "stuck", 4.0, 0.0), ("theta_l", "stuck", 4.0, 0.0),
+             ("i_m", "bias", 4.0, 1.0), ("v_m", "bias", 4.0, 0.5),
+             ("theta_l", "bias", 4.0, 0.01), ("theta_m", "bias", 4.0, 0.5),
+             ("i_m", "drift", 4.0, 1.0), ("v_m", "stuck", 4.0, 0.0)]
+
+
+@pytest.mark.parametrize("sensor, kind, start_s, size", SCENARIOS)
+def test_the_faulty_sensor_is_the_only_suspect(simulator_config, monitor_config, sensor,
+                                               kind, start_s, size):
+    monitor, data, suspects = run(simulator_config, monitor_config,
+                                  FaultSpec(sensor, kind, start_s, size))
+    iso = monitor.isolator
+    assert monitor.fault and iso.suspects == (sensor,)
+    assert not any(suspects[data.t < start_s])  # nothing named before the fault
+    # Named alone within 0.6 s of the first fault raised, and from then on.
+    first = np.flatnonzero(suspects)[0]
+    alone = np.flatnonzero(suspects == 1 << iso.signals.index(sensor))
+    assert alone.size and data.t[alone[0]] - data.t[first] < 0.6
+    assert np.all(suspects[alone[0]:] == suspects[alone[0]])
+    for s, ev in iso.evidence.items():
+        assert ev.rejected == (s != sensor), (s, ev)
+
+
+def test_slow_drifts_of_the_two_angles_stay_ambiguous(simulator_config, monitor_config):
+    # A slow error of either angle only moves the spring's deflection: the residuals that
+    # read their derivatives see a ramp's rate, far under their thresholds.
+    fault = FaultSpec("theta_l", "drift", 4.0, 0.01)
+    monitor, _, _ = run(simulator_config, monitor_config, fault)
+    assert monitor.isolator.suspects == ("theta_m", "theta_l")
+
+
+def test_healthy_operation_names_no_suspect(simulator_config, monitor_config):
+    monitor, _, suspects = run(simulator_config, monitor_config, FaultSpec())
+    assert not monitor.fault and not suspects.any() and monitor.isolator.suspects == ()
+
+
+def test_chunks_and_samples_give_the_answers_of_one_pass(simulator_config, monitor_config):
+    fault = FaultSpec("tau_sea", "stuck", 3.1, 0.0)
+    one, data, whole = run(simulator_config, monitor_config, fault, seconds=6.0)
+    _, _, chunked = run(simulator_config, monitor_config, fault, seconds=6.0, chunk=13)
+    assert np.array_equal(whole, chunked)
+    streamed = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    for k in range(data.t.size):
+        streamed.step(float(data.t[k]), {s: float(v[k]) for s, v in data.measured.items()})
+    streamed.isolator.flush()
+    assert streamed.suspects == one.suspects == ("tau_sea",)
+    assert {s: (e.rejected_s, e.by) for s, e in streamed.isolator.evidence.items()} == \
+        {s: (e.rejected_s, e.by) for s, e in one.isolator.evidence.items()}
+
+
+def test_an_invalid_reading_names_its_sensor_and_a_reset_forgets(joint, monitor_config):
+    monitor = JointMonitor(joint, monitor_config.settings)
+    x = at_rest(joint, 3000)
+    t = np.arange(3000) / FS
+    monitor.process(t, x)
+    bad = {s: v[:10].copy() for s, v in x.items()}
+    bad["tau_sea"][5] = math.nan
+    monitor.process(3.0 + np.arange(10) / FS, bad)
+    assert monitor.fault and monitor.suspects == ("tau_sea",)
+    assert monitor.isolator.evidence["theta_l"].by == "invalid:tau_sea"
+    monitor.process(3.01 + np.arange(3000) / FS, {s: v for s, v in x.items()})
+    assert monitor.clear_faults()[0]
+    assert monitor.suspects == () and not monitor.isolator.active
+
+
+def test_two_faults_at_once_are_no_single_sensor(simulator_config, monitor_config):
+    # A torque bias and a voltage bias together: r3 moves, which a torque fault cannot do,
+    # and r1, r2 move, which a voltage fault cannot.
+    sim_joint = dataclasses.replace(simulator_config.joints[0],
+                                    fault=FaultSpec("tau_sea", "bias", 4.0, 15.0))
+    data = Simulation(dataclasses.replace(simulator_config, joints=(sim_joint,))).advance(
+        6000)[sim_joint.name]
+    x = dict(data.measured)
+    x["v_m"] = np.where(data.t >= 4.0, x["v_m"] + 0.5, x["v_m"])
+    monitor = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    monitor.process(data.t, x)
+    assert monitor.fault and monitor.suspects == ()
+    assert not monitor.isolator.explained and not monitor.isolation.explained[-1]
+
+
+def test_an_isolator_without_alarms_only_buffers(joint, monitor_config):
+    iso = Isolator(JointMonitor(joint, monitor_config.settings).channels,
+                   monitor_config.settings)
+    out = iso.process(np.arange(5) / FS, {c: np.zeros(5) for c in joint.constraints},
+                      {c: np.full(5, 1.0) for c in joint.constraints},
+                      {c: np.zeros(5, np.int8) for c in joint.constraints},
+                      {c: np.zeros(5, bool) for c in joint.constraints}, {})
+    assert not iso.active and not out.suspects.any() and out.explained.all()
