@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.detector import Level
+from ..core.isolation import describe_suspects, summarise
 from ..core.monitor import JointMonitor
 from ..core.params import EXCITATION, RESIDUAL_UNITS, MonitorConfig
 from ..io.recording import Recording, RecordingError
@@ -42,6 +43,12 @@ class ConstraintReport:
         Largest filtered residual after warm-up.
     peak_ratio : float
         Largest filtered residual over the threshold it was compared with, after warm-up.
+    suspects : tuple of str
+        The joint's isolation at the end of the recording (the same on each of its rows):
+        the signals whose fault explains its raised faults; empty with no fault raised, or
+        when no single signal explains them (:mod:`~sea_diagnostics.core.isolation`).
+    isolated_s : float
+        Stamp from which the joint's suspects were those [s]; NaN without a fault.
 
     """
 
@@ -54,6 +61,8 @@ class ConstraintReport:
     peak: float
     gain: float = 0.0
     peak_ratio: float = math.nan
+    suspects: tuple = ()
+    isolated_s: float = math.nan
 
     @property
     def fault(self) -> bool:
@@ -136,6 +145,7 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
         out = jm.process(rec.t, rec.signals)
         outputs[joint.name] = (rec.t, out)
         dt = 1.0 / config.settings.sample_rate_hz
+        suspects, isolated_s = summarise(rec.t, jm.isolation, jm.isolator.signals)
         for c, o in out.items():
             st = jm.channels[c].state
             counted = (o.level != Level.WARMUP) & ~o.invalid
@@ -146,7 +156,8 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
                 detection_s=st.detection_s, first_violation_s=st.first_violation_s,
                 over_s=float(np.count_nonzero(over)) * dt,
                 peak=float(np.nanmax(o.e[counted])) if counted.any() else math.nan,
-                gain=jm.channels[c].gain, peak_ratio=st.peak_ratio))
+                gain=jm.channels[c].gain, peak_ratio=st.peak_ratio, suspects=suspects,
+                isolated_s=isolated_s))
     return reports, outputs
 
 
@@ -163,4 +174,10 @@ def format_reports(reports) -> str:
         lines.append(f"| {r.joint} | {r.constraint} | {'FAULT' if r.fault else 'ok'} | "
                      f"{fmt(r.first_violation_s)} | {fmt(r.detection_s)} | {r.over_s:.3f} | "
                      f"{fmt(r.peak)} {unit} | {limit} | {fmt(r.peak_ratio)} |")
+    faulty = {r.joint: r for r in reports if r.fault}
+    if faulty:
+        lines += ["", "| joint | suspects | since [s] |", "|---|---|---|"]
+        lines += [f"| {j} | {describe_suspects(r.suspects)} | "
+                  f"{'-' if math.isnan(r.isolated_s) else f'{r.isolated_s:.3f}'} |"
+                  for j, r in faulty.items()]
     return "\n".join(lines)

@@ -2,8 +2,8 @@
 The paper's scenarios, run offline through the core: simulate a faultable joint, monitor it.
 
 A scenario is a fault applied to one joint of a simulator configuration for a duration; the
-result holds the readings, every constraint's residuals and decisions, and per constraint the
-first detection time and the peak filtered residual over its threshold.
+result holds the readings, every constraint's residuals and decisions, per constraint the
+first detection time and the peak filtered residual over its threshold, and the isolation.
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ..core.isolation import IsolationOutput, summarise
 from ..core.monitor import ChannelOutput, JointMonitor
 from ..core.params import CONSTRAINTS, MonitorConfig
 from ..core.validation import ParameterError, require_choice, require_float
@@ -117,6 +118,8 @@ class ScenarioResult:
     summary: Mapping[str, ConstraintSummary] = field(default_factory=dict)
     residual_t: np.ndarray | None = None  # stamps of ``outputs`` when not ``samples.t`` [s]
     counts: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
+    suspects: tuple = ()  # the isolation at the end: the signals whose fault explains it
+    isolated_s: float = math.nan  # since when the suspects were those [s]
 
     @property
     def output_t(self) -> np.ndarray:
@@ -158,13 +161,14 @@ def run_scenario(scenario: Scenario, simulator: SimulationConfig, monitor: Monit
     jm = JointMonitor(params[joint], monitor.settings)
     n_total = int(round(duration_s * simulator.rate_hz))
     step = chunk_size or n_total
-    chunks, outs = [], []
+    chunks, outs, isolation = [], [], []
     done = 0
     while done < n_total:
         n = min(step, n_total - done)
         chunk = sim.advance(n)[joint]
         chunks.append(chunk)
         outs.append(jm.process(chunk.t, chunk.measured))
+        isolation.append(jm.isolation)
         done += n
     samples = SimChunk.concatenate(chunks)
     outputs = {c: ChannelOutput.concatenate([o[c] for o in outs]) for c in jm.channels}
@@ -181,8 +185,10 @@ def run_scenario(scenario: Scenario, simulator: SimulationConfig, monitor: Monit
             peak=_nanmax(out.e[warm]),
             peak_before_fault=_nanmax(out.e[warm & before]),
         )
+    suspects, isolated_s = summarise(samples.t, IsolationOutput.concatenate(isolation),
+                                     jm.isolator.signals)
     return ScenarioResult(scenario=scenario, joint=joint, samples=samples, outputs=outputs,
-                          summary=summary)
+                          summary=summary, suspects=suspects, isolated_s=isolated_s)
 
 
 def _nanmax(x: np.ndarray) -> float:

@@ -31,6 +31,7 @@ __all__ = ["build_parser", "main"]
 
 def _demo(args) -> int:
     from ..analysis.scenarios import load_scenarios, run_scenario
+    from ..core.isolation import describe_suspects
     from .report import format_table, write_figures
 
     cfg = Path(args.config_dir) if args.config_dir else config_dir()
@@ -53,6 +54,9 @@ def _demo(args) -> int:
     failures = [f"{r.scenario.name}: {c} {'missed' if c in r.scenario.expect else 'false alarm'}"
                 for r in results for c, s in r.summary.items()
                 if s.detected != (c in r.scenario.expect)]
+    failures += [f"{r.scenario.name}: isolated {describe_suspects(r.suspects)}, not "
+                 f"{r.scenario.fault.sensor}" for r in results
+                 if r.scenario.expect and r.suspects != (r.scenario.fault.sensor,)]
     for line in failures:
         print(f"unexpected: {line}", file=sys.stderr)
     return 1 if failures else 0

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.isolation import describe_suspects
 from ..core.params import RESIDUAL_UNITS
 from ..core.signals import UNITS
 
@@ -21,11 +22,15 @@ def format_table(results) -> str:
     Markdown table: one row per scenario and constraint.
 
     Columns: scenario, faulty sensor and kind, fault time [s], constraint, whether it must raise
-    the fault, first detection [s], delay [s], peak filtered residual over threshold.
+    the fault, first detection [s], delay [s], peak filtered residual over threshold. A second
+    table gives, per scenario with a fault raised, the sensor(s) isolation names and since
+    when.
     """
     head = ("| scenario | fault | fault time [s] | constraint | expected | first detection [s] "
             "| delay [s] | peak e / threshold |")
     lines = [head, "|" + "---|" * 8]
+    isolated = ["", "| scenario | fault | suspects | isolated at [s] | delay [s] | right |",
+                "|" + "---|" * 6]
     for r in results:
         f = r.scenario.fault
         fault = f"{f.sensor} {f.kind}" if f.active else "none"
@@ -36,7 +41,11 @@ def format_table(results) -> str:
                 f"| {r.scenario.name} | {fault} | {_fmt(t0, '.1f')} | {c} | "
                 f"{'yes' if c in r.scenario.expect else 'no'} | {_fmt(s.detection_s)} | "
                 f"{_fmt(delay)} | {_fmt(s.peak / s.threshold, '.2f')} |")
-    return "\n".join(lines)
+        if any(s.detected for s in r.summary.values()):
+            right = "yes" if r.suspects == (f.sensor,) else "no"
+            isolated.append(f"| {r.scenario.name} | {fault} | {describe_suspects(r.suspects)} "
+                            f"| {_fmt(r.isolated_s)} | {_fmt(r.isolated_s - t0)} | {right} |")
+    return "\n".join(lines + (isolated if len(isolated) > 3 else []))
 
 
 def write_figures(results, out_dir) -> list:
@@ -82,6 +91,9 @@ def write_figures(results, out_dir) -> list:
         ax.legend(loc="upper left", fontsize=7)
         title = f"{r.scenario.name}: " + (f"{f.sensor} {f.kind} from {f.start_s:g} s"
                                           if f.active else "no fault")
+        if any(s.detected for s in r.summary.values()):
+            title += (f"; isolated: {describe_suspects(r.suspects)}"
+                      + (f" at {r.isolated_s:.3f} s" if r.suspects else ""))
         paths.append(_save(fig, title, out_dir / f"{r.scenario.name}.png"))
     return paths
 
@@ -111,7 +123,10 @@ def plot_analysis(outputs, reports, out_dir) -> list:
             ax.set_ylabel(f"e [{RESIDUAL_UNITS[c]}]")
             ax.legend(loc="upper left", fontsize=7)
         axes[-1, 0].set_xlabel(f"t - {t[0]:.3f} [s]")
-        paths.append(_save(fig, joint, out_dir / f"{joint}.png"))
+        rep = next(r for r in reports if r.joint == joint)
+        title = joint + (f": isolated {describe_suspects(rep.suspects)}"
+                         if any(r.fault for r in reports if r.joint == joint) else "")
+        paths.append(_save(fig, title, out_dir / f"{joint}.png"))
     return paths
 
 

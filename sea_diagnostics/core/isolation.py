@@ -41,8 +41,8 @@ from .detector import Level
 from .filters import SosFilter, butter_lowpass_sos, tustin_sos
 from .signals import SIGNALS
 
-__all__ = ["Evidence", "Hypothesis", "IsolationOutput", "Isolator", "hypotheses",
-           "signature"]
+__all__ = ["Evidence", "Hypothesis", "IsolationOutput", "Isolator", "describe_suspects",
+           "hypotheses", "signature", "summarise"]
 
 BASELINE_FACTOR = 2.0
 """How far over its healthy peak a mismatch must go to contradict a hypothesis."""
@@ -206,6 +206,42 @@ class IsolationOutput:
                    np.concatenate([p.explained for p in parts]))
 
 
+def summarise(t, output: IsolationOutput, signals) -> tuple:
+    """
+    Return the suspects at the last sample with a fault raised, and the stamp since when.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Stamps of ``output``'s samples [s].
+    output : IsolationOutput
+        The isolation of those samples, in one piece.
+    signals : sequence of str
+        :attr:`Isolator.signals`, whose order the bits follow.
+
+    Returns
+    -------
+    suspects : tuple of str
+        Empty when no fault was raised, or when no single signal explained it.
+    since_s : float
+        From this stamp on the suspects were those [s]; NaN when no fault was raised.
+
+    """
+    mask = output.suspects
+    faulted = np.flatnonzero((mask != 0) | ~output.explained)
+    if not faulted.size:
+        return (), math.nan
+    final = int(mask[faulted[-1]])
+    changed = np.flatnonzero(mask[:faulted[-1] + 1] != final)
+    since = max(int(changed[-1]) + 1 if changed.size else 0, int(faulted[0]))
+    return tuple(s for k, s in enumerate(signals) if final >> k & 1), float(t[since])
+
+
+def describe_suspects(suspects) -> str:
+    """Say what isolation found: ``tau_sea``, ``theta_m or theta_l``, or that none did."""
+    return " or ".join(suspects) if suspects else "no single sensor explains the faults"
+
+
 class _Pair:
     """The low-passed prediction of one residual under one hypothesis, and its healthy peak."""
 
@@ -285,6 +321,11 @@ class Isolator:
     def suspects(self) -> tuple:
         """Return the signals suspected now, in :data:`~.signals.SIGNALS` order."""
         return tuple(s for s, bit in zip(self.signals, self._mask_bits()) if self._current & bit)
+
+    @property
+    def mask(self) -> int:
+        """Return the suspects as bits: bit ``k`` for :attr:`signals` ``[k]``."""
+        return self._current
 
     @property
     def explained(self) -> bool:
@@ -475,6 +516,11 @@ class Isolator:
             x = rr[self._names.index(star)] if star else None
             bad = np.zeros(n, dtype=bool)
             culprit = np.full(n, -1)
+            # A fault of a constraint that does not read s: s cannot have caused it.
+            for i, c in enumerate(self._names):
+                if c not in self._reads[s]:
+                    culprit = np.where(fl[i] & (culprit < 0), len(self._names) + i, culprit)
+                    bad |= fl[i]
             for c, p in self._pairs[s].items():
                 i = self._names.index(c)
                 pred = p.filter(x) if p.filter is not None else np.zeros(n)
@@ -486,11 +532,6 @@ class Isolator:
                     ev.worst = max(ev.worst, float(np.max(ratio[faulted])))
                 culprit = np.where(over & (culprit < 0), i, culprit)
                 bad |= over
-            # A fault of a constraint that does not read s: s cannot have caused it.
-            for i, c in enumerate(self._names):
-                if c not in self._reads[s]:
-                    culprit = np.where(fl[i] & (culprit < 0), len(self._names) + i, culprit)
-                    bad |= fl[i]
             bad &= faulted  # judged only while a fault is raised
             alive = np.zeros(n, dtype=bool)
             if not ev.rejected:

@@ -4,7 +4,8 @@ The main job: the paper's scenarios through the real nodes, in two processes.
 For each scenario the ``monitor`` and the ``simulator`` run as separate processes, as
 ``ros2 run`` starts them, with the paper's parameter files and the scenario's fault given as
 ``-p`` overrides. This process records what the monitor publishes (``/diagnostics``,
-``sensor_fault``, ``~/residuals``) and the faulty sensor's topic, then stops both.
+``sensor_fault``, ``~/residuals``, ``~/suspects``) and the faulty sensor's topic, then stops
+both.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ from std_msgs.msg import Bool
 
 from ..analysis.scenarios import ConstraintSummary, ScenarioResult
 from ..core.monitor import ChannelOutput
-from ..core.params import CONSTRAINTS
+from ..core.params import CONSTRAINTS, RESIDUAL_UNITS
 from ..io.topics import SIGNAL_TOPICS, TOPICS
 from ..sim.simulation import SimChunk
 from .conversions import stamp_to_s
@@ -85,6 +86,11 @@ class _Recorder:
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.node.create_subscription(JointState, "/sea_monitor/residuals", self.res.append,
                                       QoSProfile(depth=500))
+        self.suspects = []
+        self.node.create_subscription(
+            JointState, "/sea_monitor/suspects", self.suspects.append,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
         # All five topics, so that the simulator's wait_for_subscribers (2: this recorder and
         # the monitor) holds the start until the monitor listens on each; only the faulty
         # sensor's readings are kept.
@@ -173,7 +179,7 @@ def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
     res_t = np.array([stamp_to_s(m.header.stamp) for m in rec.res]) - STAMP_ORIGIN_S
     outputs, summary, counts = {}, {}, {}
     t0 = scenario.fault.start_s if scenario.fault.active else math.inf
-    for c in CONSTRAINTS:
+    for c in (c for c in CONSTRAINTS if c in statuses):
         name = f"{joint}/{c}"
         e = np.array([m.velocity[list(m.name).index(name)] if name in m.name else math.nan
                       for m in rec.res])
@@ -184,7 +190,7 @@ def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
         outputs[c] = ChannelOutput(r=nan, e=e, level=zeros.astype(np.int8), fault=zeros,
                                    invalid=zeros, limit=limit, tracked=nan)
         kv = statuses.get(c, {})
-        unit = "V" if c == "electrical_motor" else "N·m"
+        unit = RESIDUAL_UNITS[c]
         warm = res_t >= float(kv.get("warmup [s]", "0"))
         before = warm & (res_t < t0)
         summary[c] = ConstraintSummary(
@@ -202,8 +208,24 @@ def _summarise(scenario, rec: _Recorder, joint: str) -> ScenarioResult:
     sensor = rec.sensor
     samples = SimChunk(t=readings[:, 0] - STAMP_ORIGIN_S, true={},
                        measured={sensor: readings[:, 1]}, theta_d=np.zeros(0))
+    text = statuses.get("isolation", {}).get("suspects", "")
+    suspects = tuple(text.split(",")) if text else ()
     return ScenarioResult(scenario=scenario, joint=joint, samples=samples, outputs=outputs,
-                          summary=summary, residual_t=res_t, counts=counts)
+                          summary=summary, residual_t=res_t, counts=counts, suspects=suspects,
+                          isolated_s=_isolated_since(rec.suspects, joint, suspects))
+
+
+def _isolated_since(messages, joint: str, suspects: tuple) -> float:
+    """Return the stamp of the ``~/suspects`` message from which these were the suspects [s]."""
+    since = math.nan
+    for m in messages:
+        named = tuple(n.split("/", 1)[1] for n, v in zip(m.name, m.position)
+                      if n.startswith(f"{joint}/") and v > 0.5)
+        if named != suspects:
+            since = math.nan
+        elif math.isnan(since):
+            since = stamp_to_s(m.header.stamp) - STAMP_ORIGIN_S
+    return since if suspects else math.nan
 
 
 def _spin_until(executor, condition, timeout_s: float) -> None:

@@ -4,7 +4,8 @@
 Subscribes (best effort, depth ``qos_depth``) to ``joint_states``, ``motor_states``,
 ``sea_torque``, ``motor_current`` and ``motor_voltage``; publishes ``/diagnostics`` every
 ``diagnostic_period_s``, ``sensor_fault`` (reliable, transient local) on every change and every
-period, and ``~/residuals`` (every ``residual_decimation``-th sample); serves
+period, ``~/suspects`` (the isolation, reliable, transient local, on change) and
+``~/residuals`` (every ``residual_decimation``-th sample); serves
 ``~/reset_faults``. A parameter change is judged by the runtime-change policy
 (:mod:`sea_diagnostics.online.policy`; ``runtime_change_policy``, read-only, ``locked`` by
 default, whose parameters are declared read-only), and every accepted change and reset is
@@ -111,12 +112,18 @@ class MonitorNode(Node):
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._residual_pub = self.create_publisher(JointState, "~/residuals", depth)
+        self._suspects_pub = self.create_publisher(
+            JointState, "~/suspects",
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._isolation = None  # what ~/suspects last said
         self._reset_srv = self.create_service(Trigger, "~/reset_faults", self._on_reset)
         self._diag_timer = self.create_timer(s.diagnostic_period_s, self._on_period,
                                              clock=self._steady)
         self._watchdog = self.create_timer(min(s.stale_timeout_s / 5.0, 0.1),
                                            self._publish_fault_if_changed, clock=self._steady)
         self._publish_fault_if_changed()
+        self._publish_suspects_if_changed(0.0)
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -136,6 +143,30 @@ class MonitorNode(Node):
         if always or flag != self._fault_flag:
             self._fault_flag = flag
             self._fault_pub.publish(Bool(data=flag))
+
+    def _publish_suspects_if_changed(self, stamp_s: float) -> None:
+        """
+        Publish ``~/suspects`` when some joint's suspects or fault state changed.
+
+        One ``JointState`` for every joint: ``name`` ``<joint>/<signal>`` for each signal its
+        constraints read, ``position`` 1.0 for a suspect and 0.0 otherwise, ``effort`` the
+        hypothesis' largest mismatch over its allowance (above 1 contradicts it), stamped
+        with the sample that changed it.
+        """
+        state = tuple((sup.fault, sup.monitor.isolator.mask) for sup in self.supervisors.values())
+        if state == self._isolation:
+            return
+        self._isolation = state
+        msg = JointState()
+        msg.header.stamp = ns_to_stamp(max(0, round(stamp_s * 1e9)))
+        for name, sup in self.supervisors.items():
+            iso = sup.monitor.isolator
+            suspects = sup.monitor.suspects
+            for sig in iso.signals:
+                msg.name.append(f"{name}/{sig}")
+                msg.position.append(1.0 if sig in suspects else 0.0)
+                msg.effort.append(iso.evidence[sig].worst)
+        self._suspects_pub.publish(msg)
 
     # -- callbacks -------------------------------------------------------------------------
 
@@ -168,6 +199,8 @@ class MonitorNode(Node):
         if readings and (self._stale or any(s.fault for s in self.supervisors.values())) \
                 != self._fault_flag:
             self._publish_fault_if_changed()
+        if readings:
+            self._publish_suspects_if_changed(stamp)
 
     def _publish_residuals(self, joint: str, evaluated: list) -> None:
         n = self.config.settings.residual_decimation

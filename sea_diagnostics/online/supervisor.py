@@ -308,8 +308,36 @@ class JointSupervisor:
             out.append(Status(self.name, c, health, msg, values))
             if ch.generator.tracker is not None:
                 out.append(self._tracking_status(ch, tracked))
+        out.append(self.isolation_status())
         self.last_problem = ""  # each period's messages tell that period's input problems
         return out
+
+    def isolation_status(self) -> Status:
+        """
+        Return the joint's isolation: which sensor's fault explains the raised faults.
+
+        OK with no suspects while no fault is raised; ERROR naming the suspect, the ambiguity,
+        or that no single sensor explains the residuals. Its values carry ``suspects`` and, per
+        hypothesis, what the evidence said (:mod:`~sea_diagnostics.core.isolation`).
+        """
+        iso = self.monitor.isolator
+        suspects = self.monitor.suspects
+        if not self.monitor.fault:
+            health, msg = Health.OK, "no fault raised"
+        elif len(suspects) == 1:
+            health, msg = Health.ERROR, f"faulty sensor: {suspects[0]}"
+        elif suspects:
+            health, msg = Health.ERROR, f"ambiguous: {' or '.join(suspects)}"
+        elif iso.active and not iso.explained:
+            health, msg = Health.ERROR, ("no single sensor explains the faults: two faults, "
+                                         "or a model or plant problem")
+        else:
+            health, msg = Health.ERROR, "fault raised; isolation has no evidence yet"
+        values = [("suspects", ",".join(suspects))]
+        for sig, ev in iso.evidence.items():
+            values.append((f"hypothesis.{sig}", _verdict(ev, sig in suspects)))
+            values.append((f"mismatch.{sig}", _fmt(ev.worst, ".3g")))
+        return Status(self.name, "isolation", health, msg, values)
 
     def _tracking_status(self, ch, tracked: float) -> Status:
         """Return the tracked winding resistance's own status: ERROR outside its range."""
@@ -329,6 +357,18 @@ class JointSupervisor:
                   ("range_low [Ω]", f"{low:.6g}"), ("range_high [Ω]", f"{high:.6g}"),
                   ("time_constant [s]", f"{self.joint.resistance_tracking_s:g}")]
         return Status(self.name, "winding_resistance", health, msg, values)
+
+
+def _verdict(ev, suspected: bool) -> str:
+    """Say what the evidence said of one hypothesis, for its KeyValue."""
+    if not ev.rejected:
+        return "suspect" if suspected else "not read by a constraint with a fault raised"
+    at = f"rejected at {ev.rejected_s:.6f} s"
+    if ev.by.startswith("structure:"):
+        return f"{at}: {ev.by.split(':', 1)[1]} raised a fault and does not read it"
+    if ev.by.startswith("invalid:"):
+        return f"{at}: {ev.by.split(':', 1)[1]} read invalid"
+    return f"{at}: the {ev.by} residual contradicts it"
 
 
 class _RateWindow:

@@ -38,6 +38,7 @@ def test_fault_exits_1_with_plots(files, capsys, tmp_path):
     out = capsys.readouterr().out
     assert "| sea_joint | torsional_spring | FAULT | 1003.0" in out
     assert "2 of 3 constraints raised a fault" in out
+    assert "| joint | suspects | since [s] |" in out and "| sea_joint | tau_sea | 1003.0" in out
     assert (tmp_path / "sea_joint.png").stat().st_size > 10_000
 
 

@@ -66,6 +66,9 @@ def test_each_sensor_fault_is_raised_by_the_constraints_that_contain_it(results,
             assert s.detection_s - t0 < 2.0, c
         else:
             assert not s.detected, c  # a constraint without that sensor stays quiet
+    # Isolation names the sensor alone, within 0.6 s of the fault's start.
+    assert r.suspects == (r.scenario.fault.sensor,)
+    assert t0 < r.isolated_s < t0 + 0.6
 
 
 def test_expectations_follow_which_constraint_reads_which_sensor(scenarios, monitor_config):

@@ -17,6 +17,12 @@ def test_demo_prints_the_table_and_writes_figures(tmp_path, capsys):
     assert main(["demo", "--offline", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "| tau_sea_bias | tau_sea bias | 5.0 | torsional_spring | yes |" in out
+    # Each scenario with a fault names its sensor, alone (else the demo exits 1).
+    isolation = out.split("| scenario | fault | suspects |")[1]
+    for name, sensor in (("tau_sea_bias", "tau_sea"), ("theta_m_stuck", "theta_m"),
+                         ("theta_l_stuck", "theta_l"), ("v_m_bias", "v_m")):
+        row = next(line for line in isolation.splitlines() if line.startswith(f"| {name} |"))
+        assert f"| {sensor} |" in row and row.endswith("| yes |"), row
     names = {p.name for p in tmp_path.iterdir()}
     assert {"nominal.png", "tau_sea_bias.png", "tau_sea_stuck.png", "detections.md"} <= names
     assert (tmp_path / "nominal.png").stat().st_size > 10_000

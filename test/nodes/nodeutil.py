@@ -19,7 +19,7 @@ SIMULATOR_YAML = str(CONFIG / "paper_simulator.yaml")
 
 
 class Listener:
-    """Records /diagnostics and sensor_fault; calls ~/reset_faults."""
+    """Records /diagnostics, sensor_fault and ~/suspects; calls ~/reset_faults."""
 
     def __init__(self, ctx, executor, monitor_name="sea_monitor"):
         self.node = rclpy.create_node("test_listener", context=ctx)
@@ -27,6 +27,11 @@ class Listener:
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 50)
         self.node.create_subscription(
             Bool, "sensor_fault", self.flags.append,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.suspects = []
+        self.node.create_subscription(
+            JointState, f"/{monitor_name}/suspects", self.suspects.append,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.reset_client = self.node.create_client(Trigger, f"/{monitor_name}/reset_faults")

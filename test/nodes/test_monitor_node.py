@@ -72,6 +72,23 @@ def test_bias_fault_latches_and_reset_waits_for_the_residual():
             origin = sim._origin_ns * 1e-9
             first = float(kv(st)["first_violation_stamp [s]"]) - origin
             assert 1.0 <= first < 1.2
+            # Isolation names the torque sensor, in /diagnostics and on ~/suspects.
+            iso = lis.wait_status(status_name(J, "isolation"),
+                                  lambda s: kv(s)["suspects"] == "tau_sea", 5.0)
+            assert iso.level == DiagnosticStatus.ERROR and iso.hardware_id == J
+            assert iso.message == "faulty sensor: tau_sea"
+            assert kv(iso)["hypothesis.tau_sea"] == "suspect"
+            assert kv(iso)["hypothesis.v_m"].endswith("raised a fault and does not read it")
+
+            def named():
+                if not lis.suspects:
+                    return {}
+                m = lis.suspects[-1]
+                return {n: v for n, v in zip(m.name, m.position)}
+            assert spin_until(ex, lambda: named().get(f"{J}/tau_sea") == 1.0, 5.0)
+            assert sorted(named()) == sorted(f"{J}/{s}" for s in
+                                             ("theta_m", "theta_l", "tau_sea", "i_m", "v_m"))
+            assert sum(named().values()) == 1.0
             answer = lis.reset()
             assert not answer.success
             assert f"{J}/torsional_spring: filtered residual" in answer.message
@@ -98,6 +115,11 @@ def test_bias_fault_latches_and_reset_waits_for_the_residual():
             assert spin_until(ex, lambda: lis.flags[-1].data is False)
             st = lis.wait_status(name, lambda s: s.level != DiagnosticStatus.ERROR)
             assert kv(st)["latched"] == "false"
+            # The reset took the suspects with the faults.
+            assert spin_until(ex, lambda: not any(named().values()), 5.0)
+            iso = lis.wait_status(status_name(J, "isolation"),
+                                  lambda s: s.level == DiagnosticStatus.OK)
+            assert iso.message == "no fault raised" and kv(iso)["suspects"] == ""
             audit = lis.wait_status("sea_monitor: audit",
                                     lambda s: kv(s)["count.resets"] == "1")
             assert kv(audit)[f"count.resets.{J}"] == "1"
