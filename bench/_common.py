@@ -34,20 +34,32 @@ def paper_configs():
     return sim, monitor
 
 
-def calibrated_monitor(margin=None, friction=False):
+def calibrated_monitor(margin=None, friction=False, constraints=None):
     """
     Return the monitor that ``sea-diagnostics calibrate`` fits, as a MonitorConfig.
 
     It is fitted to 60 s of healthy simulated data (``record`` with seed 1, then
-    ``calibrate --fix inductance``, with ``--friction`` when ``friction``).
+    ``calibrate --fix inductance``, with ``--friction`` when ``friction``), starting from
+    config/paper_monitor.yaml with ``constraints`` enabled when given (a threshold of 1 for
+    each added one, which calibrate replaces).
     """
     import contextlib
     import io
+
+    import yaml
 
     with tempfile.TemporaryDirectory() as tmp:
         rec, out = Path(tmp) / "healthy.mcap", Path(tmp) / "joints.yaml"
         extra = ([] if margin is None else ["--margin", str(margin)]) \
             + (["--friction"] if friction else [])
+        if constraints:
+            doc = yaml.safe_load((CONFIG / "paper_monitor.yaml").read_text(encoding="utf-8"))
+            joint = doc["sea_monitor"]["ros__parameters"]["sea_joint"]
+            joint["constraints"] = list(constraints)
+            joint["threshold"] = {c: joint["threshold"].get(c, 1.0) for c in constraints}
+            start = Path(tmp) / "start.yaml"
+            start.write_text(yaml.safe_dump(doc), encoding="utf-8")
+            extra += ["--params", str(start)]
         with contextlib.redirect_stdout(io.StringIO()):  # the benches print their own tables
             if cli(["record", str(rec), "--duration-s", "60", "--seed", "1"]) != 0:
                 raise RuntimeError("record failed")
