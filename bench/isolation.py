@@ -15,10 +15,11 @@ Per trial, the isolation at the end (:mod:`sea_diagnostics.core.isolation`):
 * **wrong**: suspects that leave the faulty sensor out;
 * **none**: no single sensor explains it (no suspect while a fault is raised).
 
-Time to isolate: from the first fault raised after the start to the sample from which the
-faulty sensor was the only suspect. A size is at least twice the detection limit when it is
-at least twice the smallest size of its kind that every trial of that configuration
-detected. Healthy: ``--hours`` of healthy runs with latching on; any suspect named counts.
+A trial whose monitor raised a fault before the fault's start (a false alarm) is left out
+of these classes, and counted. Time to isolate: from the first fault raised after the start
+to the sample from which the faulty sensor was the only suspect. A size is at least twice the
+detection limit when it is at least twice the smallest size of its kind that every trial of
+that configuration detected. Healthy: ``--hours`` of healthy runs with latching on; any suspect named counts.
 
 Run: .venv/bin/python bench/isolation.py [--quick] [--trials 20] [--hours 2]
 """
@@ -48,10 +49,11 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--quick", action="store_true", help="1 trial per case, 0.02 h healthy")
     ap.add_argument("--out", help="also write the tables to this markdown file")
+    ap.add_argument("--details", help="write every trial not isolated alone to this file")
     args = ap.parse_args()
     if args.quick:
         args.trials, args.hours = 1, 0.02
-    text = run(args.trials, args.hours, args.seed)
+    text = run(args.trials, args.hours, args.seed, args.details)
     print(text)
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:
@@ -99,12 +101,16 @@ def simulate(joints, seeds, monitors, duration_s, starts, chunk=1000):
             suspects, since = summarise(t, IsolationOutput.concatenate(iso[c][j]),
                                         jm.isolator.signals)
             result[c].append({"detected_s": first[c, j], "early": bool(early[c, j]),
-                              "suspects": suspects, "since_s": since})
+                              "suspects": suspects, "since_s": since,
+                              "evidence": {s: (e.rejected_s, e.by, round(e.worst, 3))
+                                           for s, e in jm.isolator.evidence.items()}})
     return result
 
 
 def classify(sensor: str, r: dict) -> str:
-    """Return the class of one trial: one of :data:`CLASSES`, or ``missed``."""
+    """Return the class of one trial: :data:`CLASSES`, ``missed`` or ``early``."""
+    if r["early"]:
+        return "early"  # a false alarm before the fault: its isolation is not the fault's
     if math.isnan(r["detected_s"]):
         return "missed"
     s = r["suspects"]
@@ -115,7 +121,7 @@ def classify(sensor: str, r: dict) -> str:
     return "alone" if s == (sensor,) else "ambiguous"
 
 
-def run(trials: int, hours: float, seed: int) -> str:
+def run(trials: int, hours: float, seed: int, details=None) -> str:
     t0 = time.perf_counter()
     sim, paper = paper_configs()
     # Calibrated from the same 60 s of one healthy trajectory; nothing is tuned on the trials.
@@ -161,15 +167,18 @@ def run(trials: int, hours: float, seed: int) -> str:
     # detected (sizes as the grid gives them; for gains |1 - g|).
     limit = {}
     stats = {}
+    early_total = [0] * len(labels)
     for ci, (sensor, kind, mag, label) in enumerate(all_cases):
         sel = np.flatnonzero(index == ci)
         cells = []
         for c, lab in enumerate(labels):
             cls = [classify(sensor, trials_out[c][k]) for k in sel]
             counts = {k: cls.count(k) for k in CLASSES}
-            detected = len(cls) - cls.count("missed")
+            detected = len(cls) - cls.count("missed") - cls.count("early")
+            early_total[c] += cls.count("early")
             size = abs(1.0 - mag) if kind == "gain" else abs(mag)
-            if detected == len(cls) and kind in ("bias", "drift", "gain", "noise"):
+            if detected == len(cls) - cls.count("early") and detected \
+                    and kind in ("bias", "drift", "gain", "noise"):
                 key = (c, sensor, kind)
                 limit[key] = min(limit.get(key, math.inf), size)
             stats[(c, ci)] = (counts, detected, len(cls), size)
@@ -179,6 +188,19 @@ def run(trials: int, hours: float, seed: int) -> str:
             cells.append(f"{np.median(delays):.0f} / {np.percentile(delays, 95):.0f}"
                          if delays else "-")
         lines.append(f"| {sensor} | {kind} | {label} | " + " | ".join(cells) + " |")
+    if details:
+        with open(details, "w", encoding="utf-8") as f:
+            for c, lab in enumerate(labels):
+                for k, ci in enumerate(index):
+                    sensor, kind, mag, label = all_cases[ci]
+                    r = trials_out[c][k]
+                    cls = classify(sensor, r)
+                    if cls not in ("alone", "missed", "early"):
+                        f.write(f"{lab} | {sensor} {kind} {label} start {starts[k]:.3f} | "
+                                f"{cls} {r['suspects']} detected {r['detected_s']:.3f} | "
+                                f"{r['evidence']}\n")
+    lines += ["", "Trials left out because a false alarm came before the fault: "
+              + ", ".join(f"{lab} {n}" for lab, n in zip(labels, early_total)) + "."]
     lines += ["", "At sizes at least twice the detection limit (stuck and dropout: every "
                   "size), of the detected trials:", "",
               "| configuration | trials | alone | ambiguous | wrong | none | cases under "

@@ -620,9 +620,12 @@ def format_calibration(results, options: CalibrationOptions) -> str:
                 new += (f" + {res.joint.threshold_gains[c]:.4g} x LPF abs({EXCITATION[c]}) "
                         f"(intervals: {ch.gain_ci:.3g} {GAIN_UNITS[c]})")
             pooled, low, high = res.promises[c]
+            # (a constraint beyond the paper's three has no relation of its own to fit)
+            rms, r2 = (f"{fit.rms:.4g} {unit}", f"{fit.r2:.6f}") if fit else ("-", "-")
+            ratio = f"{res.heldout_ratio[c]:.2f}" if c in res.heldout_ratio else "-"
             lines.append(
-                f"| {res.joint.name} | {c} | {fit.rms:.4g} {unit} | {fit.r2:.6f} | "
-                f"{res.heldout_ratio[c]:.2f} | {res.prior.thresholds[c]:g} {unit} | "
+                f"| {res.joint.name} | {c} | {rms} | {r2} | "
+                f"{ratio} | {res.prior.thresholds[c]:g} {unit} | "
                 f"{ch.peak:.4g} {unit} | "
                 f"{ch.rice:.4g} {unit} | {new} | {_rate(pooled)} ({_rate(low)} to "
                 f"{_rate(high)}) |")

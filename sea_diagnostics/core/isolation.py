@@ -524,8 +524,9 @@ class Isolator:
             for c, p in self._pairs[s].items():
                 i = self._names.index(c)
                 pred = p.filter(x) if p.filter is not None else np.zeros(n)
-                allow = np.maximum(lim[i], BASELINE_FACTOR * p.baseline) + tol * np.maximum(
-                    np.abs(lr[c]), np.abs(pred))
+                # A model error leaves a share of the predicted response unexplained (not of
+                # the measured one: that would excuse a response the hypothesis cannot make).
+                allow = np.maximum(lim[i], BASELINE_FACTOR * p.baseline) + tol * np.abs(pred)
                 ratio = np.abs(lr[c] - pred) / allow
                 over = ratio > 1.0
                 if faulted.any():
