@@ -19,7 +19,8 @@ A trial whose monitor raised a fault before the fault's start (a false alarm) is
 of these classes, and counted. Time to isolate: from the first fault raised after the start
 to the sample from which the faulty sensor was the only suspect. A size is at least twice the
 detection limit when it is at least twice the smallest size of its kind that every trial of
-that configuration detected. Healthy: ``--hours`` of healthy runs with latching on; any suspect named counts.
+that configuration detected. Healthy: ``--hours`` of healthy runs with latching on; any
+suspect named counts.
 
 Run: .venv/bin/python bench/isolation.py [--quick] [--trials 20] [--hours 2]
 """
