@@ -348,7 +348,9 @@ class MonitorNode(Node):
         self.config = config
         self._wanted = self._signals_by_joint()
         if "diagnostic_period_s" in changed:
-            self._diag_timer.cancel()
+            # Destroyed, not only cancelled: a cancelled timer stays with the node and its
+            # clock, one more per change, for ever.
+            self.destroy_timer(self._diag_timer)
             self._diag_timer = self.create_timer(config.settings.diagnostic_period_s,
                                                  self._on_period, clock=self._steady)
 

@@ -87,16 +87,19 @@ def test_the_attack_is_refused_change_by_change_and_the_bias_detected(tmp_path):
             assert all(d[n].read_only for n, _ in ATTACK)
             assert d["runtime_change_policy"].read_only
             assert not d["diagnostic_period_s"].read_only
-            assert attacker.set("diagnostic_period_s", 0.25).successful
+            timers = len(list(monitor.timers))
+            for period in (0.3, 0.4, 0.25):  # each change replaces the timer, adds none
+                assert attacker.set("diagnostic_period_s", period).successful
+            assert len(list(monitor.timers)) == timers
             st = lis.wait_status(status_name("elbow", "joint_dynamics"),
                                  lambda s: s.level == DiagnosticStatus.ERROR, 20.0)
             assert st.level == DiagnosticStatus.ERROR, st.message
-            audit = lis.wait_status(AUDIT, lambda s: kv(s)["count.changes_accepted"] == "1")
+            audit = lis.wait_status(AUDIT, lambda s: kv(s)["count.changes_accepted"] == "3")
             values = kv(audit)
             assert audit.level == DiagnosticStatus.OK, audit.message
             assert values["runtime_change_policy"] == "locked"
             assert values["count.changes_refused"] == str(len(ATTACK))
-            assert values["last_change"] == "diagnostic_period_s: 0.5 -> 0.25 (neutral)"
+            assert values["last_change"] == "diagnostic_period_s: 0.4 -> 0.25 (neutral)"
         finally:
             for n in nodes + [attacker.node, lis.node]:
                 n.destroy_node()
