@@ -32,8 +32,10 @@ Chunks of any size give the same answers.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 
@@ -392,7 +394,7 @@ class Isolator:
             k = stop
         return IsolationOutput(suspects, explained)
 
-    def step(self, t: float, out: Mapping, invalid=()) -> tuple:
+    def step(self, t: float, out: Mapping, values: Mapping = MappingProxyType({})) -> tuple:
         """
         Isolate one sample: the rules of :meth:`process` for floats.
 
@@ -403,8 +405,9 @@ class Isolator:
         out : Mapping
             Constraint -> ``(r, e, level, fault, limit, tracked)`` of the constraints
             evaluated at ``t`` (:meth:`~sea_diagnostics.core.monitor.JointMonitor.step`).
-        invalid : iterable of str
-            The signals whose reading was not finite.
+        values : Mapping
+            The sample's readings, signal -> value: a value that is not finite is an invalid
+            reading.
 
         Returns
         -------
@@ -414,16 +417,26 @@ class Isolator:
             :meth:`process`.
 
         """
-        alarm = any(o[2] == Level.WARN or o[2] == Level.FAULT or o[3] for o in out.values())
-        nan = math.nan
-        if not self.active and not alarm and not self._pending:
+        alarm = False
+        for o in out.values():
+            if o[3] or o[2] == 1 or o[2] == 2:  # a fault, WARN or FAULT
+                alarm = True
+                break
+        if not alarm and not self.active and not self._pending:
             # The common case, kept cheap: into the buffer.
-            self._ring.append_one([t] + [self._fill_one(c, out[c][0] if c in out else nan)
-                                         for c in self._names])
+            held = self._held
+            for c in self._names:
+                o = out.get(c)
+                if o is not None and o[0] == o[0]:  # (not NaN)
+                    held[c] = o[0]
+            self._ring.append_one((t, *map(held.__getitem__, self._names)))
             return ()
         # Around an alarm, in blocks: the bank's cost is per call, not per sample.
+        nan = math.nan
         self._pending.append((t, [out.get(c, (nan, nan, Level.OK, False, nan))
-                                  for c in self._names], tuple(invalid)))
+                                  for c in self._names],
+                              tuple(s for s in self.signals
+                                    if s in values and not math.isfinite(values[s]))))
         if len(self._pending) >= self._block:
             self.flush()
         return self.suspects
@@ -444,12 +457,6 @@ class Isolator:
                      {c: v[:, 3] != 0.0 for c, v in values.items()}, bad)
 
     # -- internals ----------------------------------------------------------------------------
-
-    def _fill_one(self, c: str, v: float) -> float:
-        if math.isfinite(v):
-            self._held[c] = v
-            return v
-        return self._held[c]
 
     def _fill(self, c: str, x: np.ndarray) -> np.ndarray:
         """``x`` with each non-finite value replaced by the last finite one before it."""
@@ -572,44 +579,21 @@ def _runs(bad: np.ndarray, start: int) -> np.ndarray:
 
 
 class _Ring:
-    """The last ``size`` columns of a ``(rows, n)`` stream."""
+    """The last ``size`` columns of a ``(rows, n)`` stream, kept as tuples (cheap to append)."""
 
     def __init__(self, rows: int, size: int):
-        self._a = np.zeros((rows, size))
-        self._n = 0  # columns held
-        self._w = 0  # next column to write
+        self._rows = rows
+        self._q = deque(maxlen=size)
+        self.append_one = self._q.append  # one column, a tuple of ``rows`` floats
 
     def clear(self) -> None:
-        self._n = self._w = 0
-
-    def append_one(self, column) -> None:
-        self._a[:, self._w] = column
-        self._w = (self._w + 1) % self._a.shape[1]
-        self._n = min(self._n + 1, self._a.shape[1])
+        self._q.clear()
 
     def append(self, block: np.ndarray) -> None:
-        size = self._a.shape[1]
-        m = block.shape[1]
-        if m == 0:
-            return
-        if m >= size:
-            self._a[:] = block[:, -size:]
-            self._w, self._n = 0, size
-            return
-        end = self._w + m
-        if end <= size:
-            self._a[:, self._w:end] = block
-        else:
-            cut = size - self._w
-            self._a[:, self._w:] = block[:, :cut]
-            self._a[:, :m - cut] = block[:, cut:]
-        self._w = end % size
-        self._n = min(self._n + m, size)
+        self._q.extend(map(tuple, block[:, -self._q.maxlen:].T.tolist()))
 
     def ordered(self) -> np.ndarray:
-        """Return the columns held, oldest first."""
-        size = self._a.shape[1]
-        if self._n < size:
-            return self._a[:, self._w - self._n:self._w].copy() if self._w >= self._n else \
-                np.hstack([self._a[:, size - (self._n - self._w):], self._a[:, :self._w]])
-        return np.hstack([self._a[:, self._w:], self._a[:, :self._w]])
+        """Return the columns held, oldest first, shape ``(rows, n)``."""
+        if not self._q:
+            return np.zeros((self._rows, 0))
+        return np.array(self._q, dtype=float).T

@@ -342,8 +342,7 @@ class JointMonitor:
                 out[c] = ch.step(t, values, steps, 1.0 / ratio)
             else:
                 ch.skip(steps)  # the next sample it is given bridges this one
-        self.isolator.step(t, out, [s for s in self.isolator.signals
-                                    if s in values and not math.isfinite(values[s])])
+        self.isolator.step(t, out, values)
         return out
 
     @property
