@@ -16,7 +16,7 @@ largest; the faults injected and the ones detected, by the monitor's own record 
 line when a fault latches, with the sample's stamp) and as a controller saw them (a latched
 status of that joint in ``/diagnostics``), each within the fault or up to 0.2 s after it; the
 largest delay of ``/diagnostics`` at the controller; the parameter changes accepted and
-refused, the resets; and whether the monitor printed a traceback or died.
+refused, the resets; the monitor's CPU; and whether it printed a traceback or died.
 
 Run: .venv/bin/python bench/soak.py [--minutes 60] [--quick] [--out FILE]
 """
@@ -158,6 +158,7 @@ def run(args) -> str:
                 ex.spin_once(timeout_sec=0.05)
             rss.append((time.monotonic() - t0, rss_mb(proc.pid)))
             alive = proc.poll() is None
+            cpu_share = _cpu_s(proc.pid) / (time.monotonic() - t0)
         finally:
             proc.send_signal(signal.SIGINT)
             proc.wait(timeout=30)
@@ -192,8 +193,15 @@ def run(args) -> str:
         f"| parameter changes accepted / refused | {changes['accepted']} / "
         f"{changes['refused']} |",
         f"| resets accepted / refused | {resets['accepted']} / {resets['refused']} |",
+        f"| monitor CPU, share of one core over the run | {100.0 * cpu_share:.0f} % |",
         f"| monitor alive at the end; tracebacks in its output | "
         f"{'yes' if alive else 'no'}; {err.count('Traceback')} |"])
+
+
+def _cpu_s(pid: int) -> float:
+    """Return the CPU time a process used so far [s] (user and system, from /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _detected(episode, detections) -> bool:
