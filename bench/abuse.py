@@ -17,6 +17,7 @@ Run: .venv/bin/python bench/abuse.py [--quick] [--out FILE]
 """
 import argparse
 import copy
+import gc
 import statistics
 import sys
 import tempfile
@@ -37,6 +38,7 @@ from sea_diagnostics.io.topics import TOPICS  # noqa: E402
 from sea_diagnostics.nodes.conversions import ns_to_stamp  # noqa: E402
 from sea_diagnostics.nodes.fuzz import malformed_joint_state  # noqa: E402
 from sea_diagnostics.nodes.monitor_node import MonitorNode  # noqa: E402
+from sea_diagnostics.nodes.spinning import freeze_startup_objects  # noqa: E402
 
 JOINTS = [f"j{k}" for k in range(7)]
 
@@ -92,6 +94,7 @@ def main() -> int:
                    context=ctx)
         try:
             node = MonitorNode(context=ctx)
+            freeze_startup_objects()  # as the node's executable does
             text = run(node, repeats, flood, fuzz)
             node.destroy_node()
         finally:
@@ -121,6 +124,7 @@ def run(node, repeats, flood, fuzz) -> str:
         lines.append(f"| {n:,} | {median_us(lambda: call(alone), repeats):,.0f} | "
                      f"{median_us(lambda: call(mixed), repeats):,.0f} |")
 
+    gc.collect()  # the huge messages above are garbage now: not this section's cost
     rng = np.random.default_rng(2026)
     times = []
     for k in range(1, fuzz + 1):

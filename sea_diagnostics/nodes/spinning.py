@@ -1,6 +1,7 @@
 """Running a node until shutdown, with the executor measured to keep up best."""
 from __future__ import annotations
 
+import gc
 import sys
 
 import rclpy
@@ -9,7 +10,20 @@ from rclpy.experimental import EventsExecutor
 
 from ..core.validation import ParameterError
 
-__all__ = ["run", "spin_until_shutdown"]
+__all__ = ["freeze_startup_objects", "run", "spin_until_shutdown"]
+
+
+def freeze_startup_objects() -> None:
+    """
+    Move every object alive now out of the garbage collector's reach (:func:`gc.freeze`).
+
+    A node holds a large graph of objects from its start (modules, rclpy, numpy, the
+    configuration) that never becomes garbage; a full collection walked all of it, a pause of
+    40 ms in the message callback, once every few thousand messages (bench/abuse.py). Frozen,
+    the collections walk only what the callbacks allocate: 0.3 ms at worst.
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def spin_until_shutdown(node) -> None:
@@ -40,6 +54,7 @@ def run(node_class, args=None) -> int:
     node = None
     try:
         node = node_class()
+        freeze_startup_objects()
         spin_until_shutdown(node)
     except ParameterError as exc:
         print(f"{node_class.NODE_NAME}: error: {exc}", file=sys.stderr)
