@@ -28,6 +28,7 @@
             <topic>/diagnostics</topic>
             <topic>sensor_fault</topic>
             <topic>~/residuals</topic>
+            <topic>~/suspects</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
           </topics>
@@ -49,6 +50,7 @@
         <profile ns="/" node="safety_controller">
           <topics subscribe="ALLOW">
             <topic>sensor_fault</topic>
+            <topic>/sea_monitor/suspects</topic>
             <topic>/diagnostics</topic>
             <topic>parameter_events</topic>
           </topics>

@@ -25,6 +25,7 @@
             <topic>rt/diagnostics</topic>
             <topic>rt/sensor_fault</topic>
             <topic>rt/sea_monitor/residuals</topic>
+            <topic>rt/sea_monitor/suspects</topic>
             <topic>rt/rosout</topic>
             <topic>rt/parameter_events</topic>
             <topic>rr/sea_monitor/reset_faultsReply</topic>
