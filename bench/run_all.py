@@ -6,10 +6,11 @@ each other's timings), and writes their tables to ``--out`` (default
 ``results/benchmarks.md``). A full run also replaces the measured results in
 ``docs/benchmarks.md``, between the markers ``<!-- bench:begin -->`` and
 ``<!-- bench:end -->``. ``--quick`` runs every script in its short form, for the tests: the
-harness, not the numbers. Each script's log (its standard error) goes next to the report, as
-``<script>.log``.
+harness, not the numbers; with ``--jobs N`` it runs N scripts at a time (only in the short
+form, whose numbers mean nothing anyway). Each script's log (its standard error) goes next
+to the report, as ``<script>.log``.
 
-Run: .venv/bin/python bench/run_all.py [--quick] [--out FILE]   (or: make bench)
+Run: .venv/bin/python bench/run_all.py [--quick [--jobs N]] [--out FILE]   (or: make bench)
 """
 import argparse
 import os
@@ -17,6 +18,7 @@ import platform
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from importlib import metadata
 from pathlib import Path
 
@@ -96,26 +98,39 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="every bench in its short form")
     ap.add_argument("--out", default=str(ROOT / "results" / "benchmarks.md"))
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="with --quick: scripts run at a time (default 1)")
     args = ap.parse_args()
+    if args.jobs < 1 or (args.jobs > 1 and not args.quick):
+        ap.error(f"--jobs must be 1, or more with --quick (timings would disturb each other), "
+                 f"got {args.jobs}")
     t0 = time.perf_counter()
     out_dir = Path(args.out).parent
     out_dir.mkdir(parents=True, exist_ok=True)
     parts = [f"Measured by `bench/run_all.py{' --quick' if args.quick else ''}`.", "",
              machine()]
-    for title, script, full, quick, reading in SECTIONS:
+
+    def bench(section):
+        title, script, full, quick, _ = section
         print(f"== {title} ({script}) ...", file=sys.stderr, flush=True)
         start = time.perf_counter()
         done = subprocess.run([sys.executable, str(ROOT / "bench" / script),
                                *(quick if args.quick else full)],
                               capture_output=True, text=True, cwd=ROOT)
-        log = out_dir / f"{Path(script).stem}.log"
-        log.write_text(done.stderr, encoding="utf-8")
-        if done.returncode != 0:
-            print(done.stdout + done.stderr, file=sys.stderr)
-            print(f"error: bench/{script} failed with exit {done.returncode}", file=sys.stderr)
-            return 1
-        parts += ["", f"### {title}", "", reading, "", done.stdout.strip(), "",
-                  f"({script}: {time.perf_counter() - start:.0f} s)"]
+        (out_dir / f"{Path(script).stem}.log").write_text(done.stderr, encoding="utf-8")
+        return done, time.perf_counter() - start
+
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        # (in order: with one job each script runs alone, as the timings need)
+        for (title, script, _, _, reading), (done, took_s) in zip(
+                SECTIONS, pool.map(bench, SECTIONS)):
+            if done.returncode != 0:
+                print(done.stdout + done.stderr, file=sys.stderr)
+                print(f"error: bench/{script} failed with exit {done.returncode}",
+                      file=sys.stderr)
+                return 1
+            parts += ["", f"### {title}", "", reading, "", done.stdout.strip(), "",
+                      f"({script}: {took_s:.0f} s)"]
     parts += ["", f"All benchmarks: {time.perf_counter() - t0:.0f} s."]
     report = "\n".join(parts) + "\n"
     out = Path(args.out)

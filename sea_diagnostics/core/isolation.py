@@ -245,12 +245,22 @@ def describe_suspects(suspects) -> str:
 
 
 class _Pair:
-    """The low-passed prediction of one residual under one hypothesis, and its healthy peak."""
+    """
+    The prediction of one residual under one hypothesis, low-passed in each band.
 
-    def __init__(self, tf, lowpass_sos, fs: float):
-        self.filter = SosFilter(np.vstack([tustin_sos(tf[0], tf[1], fs), lowpass_sos])) \
-            if tf is not None else None
-        self.baseline = 0.0
+    ``filters[b]`` is ``None`` for a prediction of zero; ``baseline[b]`` the healthy peak of
+    the mismatch in band ``b``.
+    """
+
+    def __init__(self, tf, lowpass_sos: list, fs: float):
+        self.filters = [SosFilter(np.vstack([tustin_sos(tf[0], tf[1], fs), sos]))
+                        if tf is not None else None for sos in lowpass_sos]
+        self.baseline = [0.0] * len(lowpass_sos)
+
+    def predict(self, b: int, x, n: int):
+        """Return the prediction in band ``b`` from the estimator's residual ``x``."""
+        f = self.filters[b]
+        return f(x) if f is not None else np.zeros(n)
 
 
 class Isolator:
@@ -276,8 +286,13 @@ class Isolator:
         self._reject_n = max(1, round(settings.isolation_reject_s * fs))
         size = max(1, round(settings.isolation_baseline_s * fs))
         self._ring = _Ring(len(self._names) + 1, size)
-        lowpass = butter_lowpass_sos(settings.filter_cutoff_hz, fs)
-        self._lowpass = {c: SosFilter(lowpass) for c in self._names}
+        # The detection's band, where means are compared, and a wider one for the onset
+        # transients it removes (a theta_m step's spike in r3, a theta_l step's ringing in r2).
+        cutoffs = [settings.filter_cutoff_hz]
+        if settings.isolation_transient_cutoff_hz > settings.filter_cutoff_hz:
+            cutoffs.append(settings.isolation_transient_cutoff_hz)
+        lowpass = [butter_lowpass_sos(fc, fs) for fc in cutoffs]
+        self._lowpass = [{c: SosFilter(sos) for c in self._names} for sos in lowpass]
         # Under each hypothesis, each other constraint: predicted from the estimator where it
         # reads the signal (not at all without an estimator), else predicted to stay at zero.
         self._pairs = {h.signal: {c: _Pair(h.predictions.get(c), lowpass, fs)
@@ -433,7 +448,7 @@ class Isolator:
             return ()
         # Around an alarm, in blocks: the bank's cost is per call, not per sample.
         nan = math.nan
-        self._pending.append((t, [out.get(c, (nan, nan, Level.OK, False, nan))
+        self._pending.append((t, [out.get(c, (nan, nan, Level.OK, False, nan, nan))
                                   for c in self._names],
                               tuple(s for s in self.signals
                                     if s in values and not math.isfinite(values[s]))))
@@ -477,27 +492,30 @@ class Isolator:
         self.active = True
         self._clear()
         past = self._ring.ordered()
-        for f in self._lowpass.values():
-            f.restart()
+        for band in self._lowpass:
+            for f in band.values():
+                f.restart()
         for pairs in self._pairs.values():
             for p in pairs.values():
-                if p.filter is not None:
-                    p.filter.restart()
-                p.baseline = 0.0
+                for f in p.filters:
+                    if f is not None:
+                        f.restart()
+                p.baseline = [0.0] * len(p.filters)
         if past.shape[1] == 0:
             return
         rr = past[1:]
-        lr = {c: self._lowpass[c](rr[i]) for i, c in enumerate(self._names)}
-        for s, pairs in self._pairs.items():
-            star = self._estimator[s]
-            x = rr[self._names.index(star)] if star else None
-            for c, p in pairs.items():
-                pred = p.filter(x) if p.filter is not None else 0.0
-                p.baseline = float(np.max(np.abs(lr[c] - pred)))
+        n = rr.shape[1]
+        for b, band in enumerate(self._lowpass):
+            lr = {c: band[c](rr[i]) for i, c in enumerate(self._names)}
+            for s, pairs in self._pairs.items():
+                star = self._estimator[s]
+                x = rr[self._names.index(star)] if star else None
+                for c, p in pairs.items():
+                    p.baseline[b] = float(np.max(np.abs(lr[c] - p.predict(b, x, n))))
 
     def _active(self, t, rr, lim, fl, inv):
         n = t.size
-        lr = {c: self._lowpass[c](rr[i]) for i, c in enumerate(self._names)}
+        lrs = [{c: band[c](rr[i]) for i, c in enumerate(self._names)} for band in self._lowpass]
         faulted = fl.any(axis=0)
         # Since the alarm: which constraints faulted, which signals read invalid, per sample.
         ever = np.vstack([np.logical_or.accumulate(fl[i]) | (c in self._faulted)
@@ -530,16 +548,18 @@ class Isolator:
                     bad |= fl[i]
             for c, p in self._pairs[s].items():
                 i = self._names.index(c)
-                pred = p.filter(x) if p.filter is not None else np.zeros(n)
-                # A model error leaves a share of the predicted response unexplained (not of
-                # the measured one: that would excuse a response the hypothesis cannot make).
-                allow = np.maximum(lim[i], BASELINE_FACTOR * p.baseline) + tol * np.abs(pred)
-                ratio = np.abs(lr[c] - pred) / allow
-                over = ratio > 1.0
-                if faulted.any():
-                    ev.worst = max(ev.worst, float(np.max(ratio[faulted])))
-                culprit = np.where(over & (culprit < 0), i, culprit)
-                bad |= over
+                for b, lr in enumerate(lrs):
+                    pred = p.predict(b, x, n)
+                    # A model error leaves a share of the predicted response unexplained (not
+                    # of the measured one: that would excuse a response s cannot make).
+                    allow = np.maximum(lim[i], BASELINE_FACTOR * p.baseline[b]) \
+                        + tol * np.abs(pred)
+                    ratio = np.abs(lr[c] - pred) / allow
+                    over = ratio > 1.0
+                    if faulted.any():
+                        ev.worst = max(ev.worst, float(np.max(ratio[faulted])))
+                    culprit = np.where(over & (culprit < 0), i, culprit)
+                    bad |= over
             bad &= faulted  # judged only while a fault is raised
             alive = np.zeros(n, dtype=bool)
             if not ev.rejected:

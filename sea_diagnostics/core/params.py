@@ -348,6 +348,12 @@ class MonitorSettings:
         0.25, key="isolation.model_tolerance", low=0.0, low_inclusive=True, high=1.0,
         description="relative model error allowed when a hypothesis' predicted residual is "
                     "compared with the measured one (isolation)")
+    isolation_transient_cutoff_hz: float = parameter(
+        50.0, key="isolation.transient_cutoff_hz", unit="Hz", low=0.0, high_of=_nyquist,
+        high_text="sample_rate_hz / 2",
+        description="isolation also compares predictions in this wider band, for the onset "
+                    "transients the residual filter removes; at or below filter.cutoff_hz: "
+                    "only in the residual filter's band")
     isolation_reject_s: float = parameter(
         0.02, key="isolation.reject_s", unit="s", low=0.0,
         description="how long the residuals must contradict a sensor's fault before it is "

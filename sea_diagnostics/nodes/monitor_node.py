@@ -116,7 +116,7 @@ class MonitorNode(Node):
             JointState, "~/suspects",
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self._isolation = None  # what ~/suspects last said
+        self._isolation = {}  # joint -> (fault, suspects) as ~/suspects last said
         self._reset_srv = self.create_service(Trigger, "~/reset_faults", self._on_reset)
         self._diag_timer = self.create_timer(s.diagnostic_period_s, self._on_period,
                                              clock=self._steady)
@@ -144,19 +144,25 @@ class MonitorNode(Node):
             self._fault_flag = flag
             self._fault_pub.publish(Bool(data=flag))
 
-    def _publish_suspects_if_changed(self, stamp_s: float) -> None:
+    def _publish_suspects_if_changed(self, stamp_s: float, joints=None) -> None:
         """
         Publish ``~/suspects`` when some joint's suspects or fault state changed.
 
-        One ``JointState`` for every joint: ``name`` ``<joint>/<signal>`` for each signal its
-        constraints read, ``position`` 1.0 for a suspect and 0.0 otherwise, ``effort`` the
-        hypothesis' largest mismatch over its allowance (above 1 contradicts it), stamped
-        with the sample that changed it.
+        Only ``joints`` (default: all) can have changed: a message looks at the joints it
+        carried. One ``JointState`` for every joint: ``name`` ``<joint>/<signal>`` for each
+        signal its constraints read, ``position`` 1.0 for a suspect and 0.0 otherwise,
+        ``effort`` the hypothesis' largest mismatch over its allowance (above 1 contradicts
+        it), stamped with the sample that changed it.
         """
-        state = tuple((sup.fault, sup.monitor.isolator.mask) for sup in self.supervisors.values())
-        if state == self._isolation:
+        changed = False
+        for name in self.supervisors if joints is None else joints:
+            sup = self.supervisors[name]
+            state = (sup.fault, sup.monitor.isolator.mask)
+            if self._isolation.get(name) != state:
+                self._isolation[name] = state
+                changed = True
+        if not changed:
             return
-        self._isolation = state
         msg = JointState()
         msg.header.stamp = ns_to_stamp(max(0, round(stamp_s * 1e9)))
         for name, sup in self.supervisors.items():
@@ -200,7 +206,7 @@ class MonitorNode(Node):
                 != self._fault_flag:
             self._publish_fault_if_changed()
         if readings:
-            self._publish_suspects_if_changed(stamp)
+            self._publish_suspects_if_changed(stamp, readings)
 
     def _publish_residuals(self, joint: str, evaluated: list) -> None:
         n = self.config.settings.residual_decimation
@@ -283,6 +289,7 @@ class MonitorNode(Node):
         else:
             self.get_logger().warning(f"~/reset_faults refused: {response.message}")
         self._publish_fault_if_changed()
+        self._publish_suspects_if_changed(self.get_clock().now().nanoseconds * 1e-9)
         return response
 
     def _audit_read_only(self, params):

@@ -201,3 +201,18 @@ def test_an_isolator_without_alarms_only_buffers(joint, monitor_config):
                       {c: np.zeros(5, np.int8) for c in joint.constraints},
                       {c: np.zeros(5, bool) for c in joint.constraints}, {})
     assert not iso.active and not out.suspects.any() and out.explained.all()
+
+
+def test_samples_missing_a_constraint_while_the_bank_runs_are_gaps(joint, monitor_config):
+    # Streaming, a frame without v_m leaves the electrical constraint out of that sample: the
+    # bank holds its last residual there, and the answer is the torque sensor's all the same.
+    monitor = JointMonitor(joint, monitor_config.settings)
+    x = {s: float(v[0]) for s, v in at_rest(joint, 1).items() if s != "dtheta_m"}
+    for k in range(3000):
+        monitor.step(k / FS, x)
+    biased = dict(x, tau_sea=x["tau_sea"] + 50.0)
+    for k in range(3000, 3800):
+        values = biased if k % 3 else {s: v for s, v in biased.items() if s != "v_m"}
+        monitor.step(k / FS, values)
+    monitor.isolator.flush()
+    assert monitor.fault and monitor.suspects == ("tau_sea",)

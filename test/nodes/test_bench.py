@@ -8,8 +8,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_run_all_quick_writes_every_section(tmp_path):
     out = tmp_path / "bench.md"
+    # (two at a time: the short forms' numbers are not checked, only that each one ran)
     done = subprocess.run([sys.executable, str(ROOT / "bench" / "run_all.py"), "--quick",
-                           "--out", str(out)], capture_output=True, text=True, timeout=900)
+                           "--jobs", "2", "--out", str(out)], capture_output=True, text=True,
+                          timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     text = out.read_text(encoding="utf-8")
     assert "- machine: " in text and "ros-jazzy-rclpy" in text
