@@ -284,6 +284,7 @@ class Isolator:
         self.signals = tuple(h.signal for h in self.hypotheses)
         self._tolerance = settings.isolation_model_tolerance
         self._reject_n = max(1, round(settings.isolation_reject_s * fs))
+        self._window_s = settings.isolation_window_s
         size = max(1, round(settings.isolation_baseline_s * fs))
         self._ring = _Ring(len(self._names) + 1, size)
         # The detection's band, where means are compared, and a wider one for the onset
@@ -317,6 +318,8 @@ class Isolator:
         self._faulted = set()
         self._current = 0  # suspects bit mask at the last sample
         self._fault_now = False
+        self._first_fault_s = math.nan  # stamp of the first sample with a fault raised
+        self.frozen = False  # the window is over: the answer is kept until a reset
 
     def clear(self) -> None:
         """Forget the evidence (a reset): the next alarm starts from the buffer again."""
@@ -437,6 +440,21 @@ class Isolator:
             if o[3] or o[2] == 1 or o[2] == 2:  # a fault, WARN or FAULT
                 alarm = True
                 break
+        if self.frozen and not self._pending:
+            # The answer is kept: only the buffer, and whether the joint is calm again.
+            held = self._held
+            for c in self._names:
+                o = out.get(c)
+                if o is not None and o[0] == o[0]:
+                    held[c] = o[0]
+            self._ring.append_one((t, *map(held.__getitem__, self._names)))
+            fault = any(o[3] for o in out.values())
+            if not fault and all(o[2] == 0 or o[2] == 3 for o in out.values()):
+                self._deactivate()
+                return ()
+            self._current = self._kept if fault else 0
+            self._fault_now = fault
+            return self.suspects
         if not alarm and not self.active and not self._pending:
             # The common case, kept cheap: into the buffer.
             held = self._held
@@ -514,6 +532,32 @@ class Isolator:
                     p.baseline[b] = float(np.max(np.abs(lr[c] - p.predict(b, x, n))))
 
     def _active(self, t, rr, lim, fl, inv):
+        """Judge the hypotheses over the window after the first fault; then keep the answer."""
+        n = t.size
+        faulted = fl.any(axis=0)
+        if math.isnan(self._first_fault_s) and faulted.any():
+            self._first_fault_s = float(t[int(np.argmax(faulted))])
+        cut = n
+        if not self.frozen and not math.isnan(self._first_fault_s):
+            cut = int(np.searchsorted(t, self._first_fault_s + self._window_s))
+        if self.frozen:
+            cut = 0
+        if cut >= n:
+            return self._judge(t, rr, lim, fl, inv)
+        suspects = np.zeros(n, dtype=np.uint8)
+        if cut > 0:
+            suspects[:cut], _ = self._judge(t[:cut], rr[:, :cut], lim[:, :cut], fl[:, :cut],
+                                            inv[:, :cut])
+        if not self.frozen:
+            self.frozen = True
+            self._kept = self._current
+        suspects[cut:] = self._kept
+        suspects[~faulted] = 0
+        self._current = int(suspects[-1])
+        self._fault_now = bool(faulted[-1])
+        return suspects, ~faulted | (suspects != 0)
+
+    def _judge(self, t, rr, lim, fl, inv):
         n = t.size
         lrs = [{c: band[c](rr[i]) for i, c in enumerate(self._names)} for band in self._lowpass]
         faulted = fl.any(axis=0)

@@ -358,6 +358,11 @@ class MonitorSettings:
         0.02, key="isolation.reject_s", unit="s", low=0.0,
         description="how long the residuals must contradict a sensor's fault before it is "
                     "no longer a suspect")
+    isolation_window_s: float = parameter(
+        2.0, key="isolation.window_s", unit="s", low=0.0,
+        description="isolation judges the hypotheses for this long after the first fault "
+                    "raised, then keeps its answer until a reset (its cost is paid once per "
+                    "fault)")
     isolation_baseline_s: float = parameter(
         2.0, key="isolation.baseline_s", unit="s", low=0.0,
         description="residual history before an alarm from which isolation learns the "

@@ -159,6 +159,8 @@ def test_chunks_and_samples_give_the_answers_of_one_pass(simulator_config, monit
         streamed.step(float(data.t[k]), {s: float(v[k]) for s, v in data.measured.items()})
     streamed.isolator.flush()
     assert streamed.suspects == one.suspects == ("tau_sea",)
+    # 2 s after the first fault (isolation.window_s) the bank stopped and the answer is kept.
+    assert one.isolator.frozen and streamed.isolator.frozen
     assert {s: (e.rejected_s, e.by) for s, e in streamed.isolator.evidence.items()} == \
         {s: (e.rejected_s, e.by) for s, e in one.isolator.evidence.items()}
 
