@@ -280,7 +280,8 @@ class Isolator:
         fs = settings.sample_rate_hz
         self._names = tuple(channels)
         self._inputs = {c: channels[c].inputs for c in self._names}
-        self.hypotheses = hypotheses(channels)
+        self.enabled = settings.isolation_enabled
+        self.hypotheses = hypotheses(channels) if self.enabled else []
         self.signals = tuple(h.signal for h in self.hypotheses)
         self._tolerance = settings.isolation_model_tolerance
         self._reject_n = max(1, round(settings.isolation_reject_s * fs))
@@ -379,7 +380,7 @@ class Isolator:
         n = t.size
         suspects = np.zeros(n, dtype=np.uint8)
         explained = np.ones(n, dtype=bool)
-        if n == 0:
+        if n == 0 or not self.enabled:
             return IsolationOutput(suspects, explained)
         rr = np.vstack([self._fill(c, np.asarray(r[c], dtype=float)) for c in self._names])
         lv = np.vstack([np.asarray(level[c]) for c in self._names])
@@ -435,6 +436,8 @@ class Isolator:
             :meth:`process`.
 
         """
+        if not self.enabled:
+            return ()
         alarm = False
         for o in out.values():
             if o[3] or o[2] == 1 or o[2] == 2:  # a fault, WARN or FAULT

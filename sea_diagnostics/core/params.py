@@ -344,6 +344,10 @@ class MonitorSettings:
                                          description="missing samples up to this long are "
                                                      "interpolated; a longer gap restarts the "
                                                      "filters")
+    isolation_enabled: bool = parameter(
+        True, key="isolation.enabled", kind="bool",
+        description="name the faulty sensor (docs/method.md, Isolation); off saves its cost "
+                    "where the monitor has no CPU to spare")
     isolation_model_tolerance: float = parameter(
         0.25, key="isolation.model_tolerance", low=0.0, low_inclusive=True, high=1.0,
         description="relative model error allowed when a hypothesis' predicted residual is "

@@ -322,7 +322,9 @@ class JointSupervisor:
         """
         iso = self.monitor.isolator
         suspects = self.monitor.suspects
-        if not self.monitor.fault:
+        if not iso.enabled:
+            health, msg = Health.OK, "isolation off (isolation.enabled false)"
+        elif not self.monitor.fault:
             health, msg = Health.OK, "no fault raised"
         elif len(suspects) == 1:
             health, msg = Health.ERROR, f"faulty sensor: {suspects[0]}"

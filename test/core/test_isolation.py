@@ -218,3 +218,13 @@ def test_samples_missing_a_constraint_while_the_bank_runs_are_gaps(joint, monito
         monitor.step(k / FS, values)
     monitor.isolator.flush()
     assert monitor.fault and monitor.suspects == ("tau_sea",)
+
+
+def test_isolation_off_names_nothing_and_costs_nothing(joint, monitor_config):
+    settings = dataclasses.replace(monitor_config.settings, isolation_enabled=False)
+    monitor = JointMonitor(joint, settings)
+    x = at_rest(joint, 3000)
+    x["tau_sea"] = np.where(np.arange(3000) >= 2500, x["tau_sea"] + 50.0, x["tau_sea"])
+    monitor.process(np.arange(3000) / FS, x)
+    assert monitor.fault and monitor.suspects == () and monitor.isolator.signals == ()
+    assert not monitor.isolation.suspects.any() and not monitor.isolator.active
