@@ -93,7 +93,10 @@ def test_jitter_rate_offset_loss_and_drift_raise_nothing(tmp_path, nominal_hz, d
             # The drifting topic's offset from the reference (the first topic heard from) is
             # followed: drift_ppm of the elapsed time.
             joiner = monitor.supervisors["elbow"].joiner
-            drift_s = drift_ppm * 1e-6 * produced / driver_hz
+            # Elapsed time of the last frame the monitor joined, not of the last one produced:
+            # under load the monitor may be a hundred messages behind the simulator.
+            elapsed_s = joiner.last_stamp_s - simulator._origin_ns * 1e-9
+            drift_s = drift_ppm * 1e-6 * elapsed_s
             offsets = {t: joiner.offset_s(t) for t in TOPICS}
             reference = joiner._reference
             expected = {t: (drift_s if t == drift_topic else 0.0)
