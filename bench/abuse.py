@@ -2,8 +2,9 @@
 The monitor under abusive input: what a huge message costs, and whether floods grow its memory.
 
 A real ``MonitorNode`` (7 joints, the paper's parameters) in this process; its subscription
-callback is called directly with real ``JointState`` messages, so the figures are the
-callback's own cost, without the middleware:
+callback is called directly with real ``JointState`` messages, serialised by rclpy as the
+middleware hands them over, so the figures are the callback's own cost (decoding included),
+without the middleware:
 
 * **a message with many names**: 10 to 100,000 names that are not monitored, then the same
   with the 7 monitored joints at its end; median callback time over repeats;
@@ -32,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from sea_diagnostics.io.topics import TOPICS  # noqa: E402
@@ -63,21 +65,22 @@ def params_file(tmp: Path) -> Path:
     return path
 
 
-def message(names, stamp_ns):
+def message(names, stamp_ns) -> bytes:
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.name = list(names)
     msg.position = [0.1] * len(names)
     msg.velocity = [0.0] * len(names)
     msg.effort = [10.0] * len(names)
-    return msg
+    return serialize_message(msg)
 
 
-def median_us(fn, repeats):
+def median_us(node, topic, messages):
+    """Return the median time [µs] the node's callback takes for each of ``messages``."""
     times = []
-    for _ in range(repeats):
+    for data in messages:
         t0 = time.perf_counter()
-        fn()
+        node._on_message(topic, data)
         times.append(time.perf_counter() - t0)
     return statistics.median(times) * 1e6
 
@@ -115,20 +118,16 @@ def run(node, repeats, flood, fuzz) -> str:
         return stamp[0]
     for n in (10, 1_000, 10_000, 100_000):
         names = [f"ghost_{k}" for k in range(n)]
-        alone = message(names, 0)
-        mixed = message(names + JOINTS, 0)
-
-        def call(msg):
-            msg.header.stamp = ns_to_stamp(tick())
-            node._on_message("joint_states", msg)
-        lines.append(f"| {n:,} | {median_us(lambda: call(alone), repeats):,.0f} | "
-                     f"{median_us(lambda: call(mixed), repeats):,.0f} |")
+        alone = [message(names, tick()) for _ in range(repeats)]
+        mixed = [message(names + JOINTS, tick()) for _ in range(repeats)]
+        lines.append(f"| {n:,} | {median_us(node, 'joint_states', alone):,.0f} | "
+                     f"{median_us(node, 'joint_states', mixed):,.0f} |")
 
     gc.collect()  # the huge messages above are garbage now: not this section's cost
     rng = np.random.default_rng(2026)
     times = []
     for k in range(1, fuzz + 1):
-        msg = malformed_joint_state(rng, JOINTS[k % len(JOINTS)], k)
+        msg = serialize_message(malformed_joint_state(rng, JOINTS[k % len(JOINTS)], k))
         t0 = time.perf_counter()
         node._on_message(TOPICS[k % len(TOPICS)], msg)
         times.append(time.perf_counter() - t0)

@@ -80,6 +80,7 @@ class ConstraintChannel:
         self.generator = GENERATORS[name](joint, settings)
         self.evaluator = ResidualEvaluator(settings, self.threshold, self.gain)
         self.inputs = tuple(self.generator.inputs)
+        self.input_set = frozenset(self.inputs)  # for the per-sample check that all are given
         self._excitation = self.inputs.index(EXCITATION[name])
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
@@ -338,7 +339,7 @@ class JointMonitor:
         steps, ratio = self.clock.step(t)
         out = {}
         for c, ch in self.channels.items():
-            if all(k in values for k in ch.inputs):
+            if ch.input_set <= values.keys():
                 out[c] = ch.step(t, values, steps, 1.0 / ratio)
             else:
                 ch.skip(steps)  # the next sample it is given bridges this one

@@ -12,8 +12,9 @@ import numpy as np
 
 from .topics import JOINT_STATE_FIELDS
 
-__all__ = ["JOINT_STATE", "JOINT_STATE_DEFINITION", "decode_joint_state", "encode_joint_state",
-           "encode_joint_states", "joint_state_layout"]
+__all__ = ["JOINT_STATE", "JOINT_STATE_DEFINITION", "JointStateReader", "OversizedMessage",
+           "decode_joint_state", "encode_joint_state", "encode_joint_states",
+           "joint_state_layout"]
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOINT_STATE_DEFINITION = """std_msgs/Header header
@@ -153,3 +154,104 @@ def decode_joint_state(data: bytes):
     dtype = "<f8" if little else ">f8"
     return (stamp, names, *(np.frombuffer(data, dtype=dtype, count=n, offset=off)
                             for off, n in arrays))
+
+
+class OversizedMessage(ValueError):
+    """A JointState naming more joints than a reader takes; ``count`` is how many it names."""
+
+    def __init__(self, count: int, limit: int):
+        super().__init__(f"a message with {count} names, more than {limit}")
+        self.count = count
+
+
+class JointStateReader:
+    """
+    Decode one CDR-encoded ``sensor_msgs/msg/JointState`` after another, as a subscriber does.
+
+    A driver sends the same name list in every message, so the reader keeps the last name list
+    it parsed and, when the next message holds the same bytes at the same place, reuses the
+    parsed names (the same list object) instead of parsing them again. The CDR encoding of a
+    ``string[]`` is self-delimiting (a count, then length-prefixed strings), so equal bytes
+    mean equal names; the padding between strings is left out of the comparison, because
+    serialisers leave whatever was in memory there (rclpy's does). A message naming more than
+    ``max_names`` joints is refused after reading only its count.
+
+    Parameters
+    ----------
+    max_names : int
+        The most names a message may carry.
+
+    """
+
+    def __init__(self, max_names: int):
+        self.max_names = int(max_names)
+        self._names_at = -1  # offset in the body of the cached name list, or -1
+        self._names_len = 0  # its length [bytes]
+        self._names_mask = 0  # its bytes as a little-endian integer with padding bits 0 ...
+        self._names_key = 0  # ... and the bytes themselves so masked
+        self._names: list = []
+
+    def read(self, data: bytes) -> tuple:
+        """
+        Decode ``data``.
+
+        Returns
+        -------
+        stamp_s : float
+            ``header.stamp`` as ``sec + nanosec * 1e-9`` [s].
+        names : list of str
+            The joint names; the same object as the previous call's while they do not
+            change, so callers must not modify it.
+        arrays : tuple of 3 tuples of float
+            ``position``, ``velocity``, ``effort``.
+
+        Raises
+        ------
+        OversizedMessage
+            For more than ``max_names`` names.
+        ValueError, struct.error, UnicodeDecodeError
+            For bytes that are not such a message.
+
+        """
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise ValueError(f"unsupported CDR encapsulation {bytes(data[:2])!r}")
+        end = "<" if data[1] == 1 else ">"
+        body = memoryview(data)[4:]
+        sec, nanosec, n = struct.unpack_from(end + "iII", body, 0)
+        start = 12 + n  # after frame_id and its NUL
+        start += -start % 4
+        (count,) = struct.unpack_from(end + "I", body, start)
+        if count > self.max_names:
+            raise OversizedMessage(count, self.max_names)
+        size = self._names_len
+        if start == self._names_at and int.from_bytes(
+                data[4 + start:4 + start + size], "little") & self._names_mask == self._names_key:
+            off = start + size
+        else:
+            names, off, padding = [], start + 4, []
+            for _ in range(count):
+                (n,) = struct.unpack_from(end + "I", body, off)
+                names.append(bytes(body[off + 4:off + 3 + n]).decode("utf-8"))
+                off += 4 + n
+                padding.append((off - start, -off % 4))
+                off += -off % 4
+            if off > len(body):
+                raise ValueError("JointState message shorter than its names")
+            mask = bytearray(b"\xff" * (off - start))
+            for at, n in padding:
+                mask[at:at + n] = bytes(n)
+            self._names_mask = int.from_bytes(mask, "little")
+            self._names_key = int.from_bytes(body[start:off], "little") & self._names_mask
+            self._names_at, self._names_len, self._names = start, off - start, names
+        arrays = []
+        for _ in JOINT_STATE_FIELDS:
+            off += -off % 4
+            (n,) = struct.unpack_from(end + "I", body, off)
+            off += 4
+            if n:
+                off += -off % 8  # CDR aligns doubles to 8 from the body's start
+                arrays.append(struct.unpack_from(f"{end}{n}d", body, off))
+                off += 8 * n
+            else:
+                arrays.append(())
+        return sec + nanosec * 1e-9, self._names, tuple(arrays)

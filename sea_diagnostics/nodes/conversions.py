@@ -4,9 +4,9 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
-from ..io.topics import SIGNAL_TOPICS
+from ..io.topics import JOINT_STATE_FIELDS, SIGNAL_TOPICS
 
-__all__ = ["joint_state_messages", "ns_to_stamp", "split_joint_state", "stamp_to_s"]
+__all__ = ["ReadingSplitter", "joint_state_messages", "ns_to_stamp", "stamp_to_s"]
 
 _TOPIC_FIELDS = {topic: [(s, f) for s, (t, f) in SIGNAL_TOPICS.items() if t == topic]
                  for topic, _ in SIGNAL_TOPICS.values()}
@@ -56,49 +56,79 @@ def joint_state_messages(names, stamp, values: dict) -> dict:
     return msgs
 
 
-def split_joint_state(msg, topic: str, wanted: dict) -> tuple:
+class ReadingSplitter:
     """
-    Split one JointState of ``topic`` into the readings of each wanted joint.
+    Split decoded JointStates into the readings of each wanted joint.
+
+    Where each wanted joint's readings sit in a message is worked out once per topic and name
+    list (:class:`~sea_diagnostics.io.cdr.JointStateReader` hands the same list object on
+    while the names do not change), not once per message.
 
     Parameters
     ----------
-    msg : sensor_msgs.msg.JointState
-        The message, as received on ``topic``.
-    topic : str
-        One of :data:`TOPICS`.
     wanted : dict
         Joint name -> set of signals that joint needs.
 
-    Returns
-    -------
-    readings : dict
-        Joint -> {signal: float} for the wanted signals this message carries.
-    missing : dict
-        Joint -> why a wanted signal of this topic is not there (joint absent, array short).
-    unknown : list of str
-        Names in the message that are not monitored.
-
     """
-    fields = _TOPIC_FIELDS[topic]
-    index = {n: k for k, n in enumerate(msg.name)}
-    arrays = {f: getattr(msg, f) for _, f in fields}
-    readings, missing = {}, {}
-    for joint, signals in wanted.items():
-        k = index.get(joint)
-        needed = [(s, f) for s, f in fields if s in signals]
-        if not needed:
-            continue
-        if k is None:
-            missing[joint] = f"joint {joint} not in the message"
-            continue
-        got = {}
-        for s, f in needed:
-            if k < len(arrays[f]):
-                got[s] = float(arrays[f][k])
+
+    def __init__(self, wanted: dict):
+        self.wanted = wanted
+        self._plans = {}  # topic -> (names, [(joint, index, [(signal, field index)])], ...)
+
+    def _plan(self, topic: str, names: list) -> tuple:
+        entry = self._plans.get(topic)
+        if entry is not None and entry[0] is names:
+            return entry
+        fields = [(s, JOINT_STATE_FIELDS.index(f)) for s, f in _TOPIC_FIELDS[topic]]
+        index = {n: k for k, n in enumerate(names)}
+        present, absent = [], {}
+        for joint, signals in self.wanted.items():
+            needed = [(s, fi) for s, fi in fields if s in signals]
+            if not needed:
+                continue
+            if joint in index:
+                present.append((joint, index[joint], needed))
             else:
-                missing[joint] = (f"{f} has {len(arrays[f])} values for {len(msg.name)} names, "
-                                  f"none for {joint}")
-        if got:
-            readings[joint] = got
-    unknown = [n for n in msg.name if n not in wanted]
-    return readings, missing, unknown
+                absent[joint] = f"joint {joint} not in the message"
+        entry = self._plans[topic] = (names, present, absent,
+                                      [n for n in names if n not in self.wanted])
+        return entry
+
+    def split(self, topic: str, names: list, arrays: tuple) -> tuple:
+        """
+        Split one message of ``topic``.
+
+        Parameters
+        ----------
+        topic : str
+            One of :data:`TOPICS`.
+        names : list of str
+            The message's ``name``.
+        arrays : tuple of 3 sequences of float
+            Its ``position``, ``velocity`` and ``effort``.
+
+        Returns
+        -------
+        readings : dict
+            Joint -> {signal: float} for the wanted signals this message carries.
+        missing : dict
+            Joint -> why a wanted signal of this topic is not there (joint absent, array
+            short).
+        unknown : list of str
+            Names in the message that are not monitored.
+
+        """
+        _, present, absent, unknown = self._plan(topic, names)
+        readings, missing = {}, dict(absent)
+        for joint, k, needed in present:
+            got = {}
+            for s, fi in needed:
+                a = arrays[fi]
+                if k < len(a):
+                    got[s] = float(a[k])
+                else:
+                    missing[joint] = (f"{JOINT_STATE_FIELDS[fi]} has {len(a)} values for "
+                                      f"{len(names)} names, none for {joint}")
+            if got:
+                readings[joint] = got
+        return readings, missing, unknown

@@ -14,6 +14,7 @@ logged at WARN and counted in the ``<node>: audit`` status. All logic lives in
 """
 from __future__ import annotations
 
+import struct
 import sys
 from dataclasses import fields
 
@@ -28,12 +29,13 @@ from std_srvs.srv import Trigger
 
 from ..core.params import JOINTS_PARAM, MonitorConfig, MonitorSettings, monitor_parameters
 from ..core.validation import ParameterError, require_joint_names
+from ..io.cdr import JointStateReader, OversizedMessage
 from ..io.param_files import MONITOR_NODE
 from ..io.topics import TOPICS
 from ..online.policy import (LOOSENING, NEUTRAL_KEYS, POLICY_PARAM, Change, describe,
                              direction, review)
 from ..online.supervisor import Health, JointSupervisor
-from .conversions import ns_to_stamp, split_joint_state, stamp_to_s
+from .conversions import ReadingSplitter, ns_to_stamp
 from .parameters import declare, values
 from .spinning import run
 
@@ -82,9 +84,9 @@ class MonitorNode(Node):
         self.config = MonitorConfig.from_mapping(values(self, self._names))
         self.supervisors = {j.name: JointSupervisor(j, self.config.settings)
                             for j in self.config.joints}
-        self._wanted = self._signals_by_joint()
+        self._splitter = ReadingSplitter(self._signals_by_joint())
         self.unknown_joints = 0
-        self.oversized_messages = 0
+        self.oversized_messages = self.undecodable_messages = 0
         self.messages = 0
         self._last_unknown = ""
         self._decimation_count = {}
@@ -101,8 +103,13 @@ class MonitorNode(Node):
         s = self.config.settings
         depth = s.qos_depth
         qos_in = QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+        # Raw: the messages are decoded here (io/cdr.py), in a third of the time rclpy takes to
+        # build a JointState object, and a message naming too many joints is refused from its
+        # count, before its names are decoded.
+        self._readers = {t: JointStateReader(MAX_NAMES) for t in TOPICS}
         self._subs = [self.create_subscription(JointState, t,
-                                               lambda m, t=t: self._on_message(t, m), qos_in)
+                                               lambda m, t=t: self._on_message(t, m), qos_in,
+                                               raw=True)
                       for t in TOPICS]
         self._diag_pub = self.create_publisher(
             DiagnosticArray, "/diagnostics",
@@ -117,6 +124,7 @@ class MonitorNode(Node):
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._isolation = {}  # joint -> (fault, suspects) as ~/suspects last said
+        self._joint_fault = {}  # joint -> fault raised, as last seen by a message callback
         self._reset_srv = self.create_service(Trigger, "~/reset_faults", self._on_reset)
         self._diag_timer = self.create_timer(s.diagnostic_period_s, self._on_period,
                                              clock=self._steady)
@@ -176,37 +184,45 @@ class MonitorNode(Node):
 
     # -- callbacks -------------------------------------------------------------------------
 
-    def _on_message(self, topic: str, msg: JointState) -> None:
+    def _on_message(self, topic: str, data: bytes) -> None:
+        """Take one serialised ``JointState`` of ``topic``."""
         self.messages += 1
-        if len(msg.name) > MAX_NAMES:
+        try:
+            stamp, names, arrays = self._readers[topic].read(data)
+        except OversizedMessage as e:
             self.oversized_messages += 1
-            self._last_unknown = (f"{topic}: a message with {len(msg.name)} names, more than "
-                                  f"{MAX_NAMES}: ignored")
+            self._last_unknown = f"{topic}: {e}: ignored"
+            return
+        except (ValueError, struct.error, UnicodeDecodeError) as e:
+            # DDS delivers what a publisher serialised; a foreign one may send invalid UTF-8.
+            self.undecodable_messages += 1
+            self._last_unknown = f"{topic}: a message that is not a JointState ({e}): ignored"
             return
         now = self._now_s()
-        stamp = stamp_to_s(msg.header.stamp)
-        readings, missing, unknown = split_joint_state(msg, topic, self._wanted)
+        readings, missing, unknown = self._splitter.split(topic, names, arrays)
         if unknown:
             self.unknown_joints += 1
             more = f" ... ({len(unknown)} names)" if len(unknown) > 5 else ""
             self._last_unknown = f"{topic}: unknown joints {', '.join(unknown[:5])}{more}"
         for joint, why in missing.items():
             self.supervisors[joint].note_missing(topic, why)
+        stepped = []  # joints whose filters took a sample: only their faults can have changed
         for joint, r in readings.items():
             sup = self.supervisors[joint]
             evaluated = sup.add(stamp, r, now, topic)
             if evaluated:
+                stepped.append(joint)
                 self._publish_residuals(joint, evaluated)
             while sup.latches:
                 c, at_s = sup.latches.pop(0)
                 self.get_logger().error(f"{joint}/{c}: fault latched at {at_s:.6f} s: "
                                         f"{sup.latch_reason(c)}")
-        # Latched faults change here; staleness is the watchdog's (cheaper per message).
-        if readings and (self._stale or any(s.fault for s in self.supervisors.values())) \
-                != self._fault_flag:
-            self._publish_fault_if_changed()
-        if readings:
-            self._publish_suspects_if_changed(stamp, readings)
+        if stepped:
+            # Latched faults change here; staleness is the watchdog's (cheaper per message).
+            if any(self._joint_fault.get(j) != self.supervisors[j].fault for j in stepped):
+                self._joint_fault.update((j, self.supervisors[j].fault) for j in stepped)
+                self._publish_fault_if_changed()
+            self._publish_suspects_if_changed(stamp, stepped)
 
     def _publish_residuals(self, joint: str, evaluated: list) -> None:
         n = self.config.settings.residual_decimation
@@ -243,7 +259,9 @@ class MonitorNode(Node):
             values=[KeyValue(key="count.messages", value=str(self.messages)),
                     KeyValue(key="count.unknown_joints", value=str(self.unknown_joints)),
                     KeyValue(key="count.oversized_messages",
-                             value=str(self.oversized_messages))])
+                             value=str(self.oversized_messages)),
+                    KeyValue(key="count.undecodable_messages",
+                             value=str(self.undecodable_messages))])
         self._last_unknown = ""
         arr.status.append(inputs)
         arr.status.append(self._audit_status(node))
@@ -353,7 +371,7 @@ class MonitorNode(Node):
             else:
                 self.supervisors[new_joint.name].settings = config.settings
         self.config = config
-        self._wanted = self._signals_by_joint()
+        self._splitter = ReadingSplitter(self._signals_by_joint())
         if "diagnostic_period_s" in changed:
             # Destroyed, not only cancelled: a cancelled timer stays with the node and its
             # clock, one more per change, for ever.
