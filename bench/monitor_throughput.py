@@ -251,14 +251,17 @@ def _log(text):
     print(text, file=sys.stderr, flush=True)
 
 
-def measure(env, seconds, quick=False, trials=30, log=_log):
+def measure(env, seconds, quick=False, trials=30, log=_log, joints_only=None):
     """
     Run every load level of :data:`LEVELS` for the bare subscriber and the monitor.
 
-    The monitor's levels stop at its first loss. Then come the latency runs at 1 kHz.
+    The monitor's levels stop at its first loss. Then come the latency runs at 1 kHz. With
+    ``joints_only``, only that many joints at 1 kHz, three times each, and no latency runs.
     """
     results = []
     levels = {7: (1000.0,)} if quick else LEVELS
+    if joints_only:
+        levels = {joints_only: (1000.0,)}
     for joints, rates in levels.items():
         lost = {"bare": False, "monitor": False}
         for rate in rates:
@@ -275,7 +278,7 @@ def measure(env, seconds, quick=False, trials=30, log=_log):
                         f"({100 * r['delivered']:.2f} %), losses "
                         f"{r['monitor_losses']}, CPU {r['cpu_us_per_msg']:.1f} us/msg "
                         f"({100 * r['cpu_fraction']:.0f} % of a core), RSS {r['rss_mb']:.0f} MB")
-    for joints in ((1,) if quick else (1, 7, 14)):
+    for joints in (() if joints_only else (1,) if quick else (1, 7, 14)):
         n = 2 if quick else trials
         r = run_one("monitor", joints, 1000.0, 4.5 + 0.5 * n, env, latency=True)
         results.append(r)
@@ -340,6 +343,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=4.0, help="time per load level [s]")
     ap.add_argument("--soak", type=float, default=0.0, help="memory soak duration [s]")
     ap.add_argument("--json", help="write the results here")
+    ap.add_argument("--joints", type=int, help="only this many joints at 1 kHz (bare and "
+                    "monitor, 3 runs of --seconds each) and no latency runs")
     args = ap.parse_args()
     env = bench_env()
     if args.soak:
@@ -348,7 +353,7 @@ def main():
         print(json.dumps(results[0]))
     else:
         seconds = 2.0 if args.quick else args.seconds
-        results = measure(env, seconds, args.quick)
+        results = measure(env, seconds, args.quick, joints_only=args.joints)
         print(table(results, seconds))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))

@@ -186,6 +186,7 @@ class JointStateReader:
     def __init__(self, max_names: int):
         self.max_names = int(max_names)
         self._names_at = -1  # offset in the body of the cached name list, or -1
+        self._names_order = -1  # its byte order: data[1] (1 little endian)
         self._names_len = 0  # its length [bytes]
         self._names_mask = 0  # its bytes as a little-endian integer with padding bits 0 ...
         self._names_key = 0  # ... and the bytes themselves so masked
@@ -224,7 +225,7 @@ class JointStateReader:
         if count > self.max_names:
             raise OversizedMessage(count, self.max_names)
         size = self._names_len
-        if start == self._names_at and int.from_bytes(
+        if start == self._names_at and data[1] == self._names_order and int.from_bytes(
                 data[4 + start:4 + start + size], "little") & self._names_mask == self._names_key:
             off = start + size
         else:
@@ -243,6 +244,7 @@ class JointStateReader:
             self._names_mask = int.from_bytes(mask, "little")
             self._names_key = int.from_bytes(body[start:off], "little") & self._names_mask
             self._names_at, self._names_len, self._names = start, off - start, names
+            self._names_order = data[1]
         arrays = []
         for _ in JOINT_STATE_FIELDS:
             off += -off % 4

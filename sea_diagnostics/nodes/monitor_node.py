@@ -124,7 +124,7 @@ class MonitorNode(Node):
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._isolation = {}  # joint -> (fault, suspects) as ~/suspects last said
-        self._joint_fault = {}  # joint -> fault raised, as last seen by a message callback
+        self._joint_fault = {}  # joint -> fault raised, when the flag was last worked out
         self._reset_srv = self.create_service(Trigger, "~/reset_faults", self._on_reset)
         self._diag_timer = self.create_timer(s.diagnostic_period_s, self._on_period,
                                              clock=self._steady)
@@ -147,7 +147,10 @@ class MonitorNode(Node):
         now = self._now_s()
         self._stale = self.config.settings.stale_is_fault and any(
             sup.any_stale(now) for sup in self.supervisors.values())
-        flag = self._stale or any(sup.fault for sup in self.supervisors.values())
+        # Refreshed here, so that a change made outside a message (a reset) is seen by the
+        # next message's check.
+        self._joint_fault = {j: sup.fault for j, sup in self.supervisors.items()}
+        flag = self._stale or any(self._joint_fault.values())
         if always or flag != self._fault_flag:
             self._fault_flag = flag
             self._fault_pub.publish(Bool(data=flag))
@@ -220,7 +223,6 @@ class MonitorNode(Node):
         if stepped:
             # Latched faults change here; staleness is the watchdog's (cheaper per message).
             if any(self._joint_fault.get(j) != self.supervisors[j].fault for j in stepped):
-                self._joint_fault.update((j, self.supervisors[j].fault) for j in stepped)
                 self._publish_fault_if_changed()
             self._publish_suspects_if_changed(stamp, stepped)
 

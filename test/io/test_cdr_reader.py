@@ -136,6 +136,16 @@ def test_padding_between_names_is_not_compared():
     for pad, value in ((0xAA, 2.0), (0x55, 3.0), (0xFF, 4.0)):
         _, got, arrays = reader.read(with_padding(names, [value] * 5, pad))
         assert got is first[1] and arrays[0] == (value,) * 5
-    # A name that differs only where another message had padding is still a different name.
-    _, got, _ = reader.read(with_padding(["a", "bb", "ccc", "dddd", "shoulder_pitcH"], [], 0))
-    assert got == ["a", "bb", "ccc", "dddd", "shoulder_pitcH"]
+    # A name one character longer fills what was padding: a different name list.
+    _, got, _ = reader.read(with_padding(["ax", "bb", "ccc", "dddd", "shoulder_pitch"], [], 0))
+    assert got == ["ax", "bb", "ccc", "dddd", "shoulder_pitch"]
+
+
+def test_the_byte_order_is_part_of_what_is_recognised():
+    reader = JointStateReader(max_names=1 << 20)
+    little = encode_joint_state(1_000_000_000, ["j"] * 256, {})
+    assert len(reader.read(little)[1]) == 256
+    # The same bytes read big endian count 65,536 names: a different message, parsed afresh
+    # (and too short for them).
+    with pytest.raises(struct.error):
+        reader.read(b"\0\0" + little[2:])

@@ -1,7 +1,17 @@
-"""ReadingSplitter (nodes/conversions.py): a message's arrays into each joint's readings."""
-import pytest
+"""
+The monitor's message path: ReadingSplitter (nodes/conversions.py), a message's arrays into
+each joint's readings, and the fault flag's per-message check.
+"""
+import math
 
-from sea_diagnostics.nodes.conversions import ReadingSplitter
+import pytest
+from rclpy.serialization import serialize_message
+from std_srvs.srv import Trigger
+
+from nodeutil import MONITOR_YAML, resting_values
+from rosutil import ros_context
+from sea_diagnostics.nodes.conversions import ReadingSplitter, joint_state_messages, ns_to_stamp
+from sea_diagnostics.nodes.monitor_node import MonitorNode
 
 pytestmark = pytest.mark.ros
 
@@ -38,3 +48,40 @@ def test_the_plan_follows_a_new_name_list_and_the_caller_cannot_spoil_it():
     assert splitter.split("joint_states", names, ((3.0, 4.0), (), ()))[1] == {}
     swapped = splitter.split("joint_states", ["b", "a"], ((1.0, 2.0), (), ()))[0]
     assert swapped == {"a": {"theta_l": 2.0}, "b": {"theta_l": 1.0}}
+
+
+def test_a_fault_raised_by_the_first_sample_after_a_reset_raises_the_flag_at_once():
+    """
+    The per-message check of the fault flag compares with each joint's fault when the flag was
+    last worked out; a reset changes faults outside a message, so it must refresh that.
+    Without, a fault latched again by the first sample after the reset would wait for the
+    watchdog (up to 0.1 s) to reach ``sensor_fault``.
+    """
+    with ros_context("--params-file", MONITOR_YAML) as (ctx, _):
+        node = MonitorNode(context=ctx)
+        try:
+            sup = node.supervisors["sea_joint"]
+            rest = {k: [v] for k, v in resting_values(sup.joint).items()}
+            k = [0]
+
+            def feed(values, samples=1):
+                for _ in range(samples):
+                    k[0] += 1
+                    stamp = ns_to_stamp(1_700_000_000 * 10**9 + k[0] * 10**6)
+                    for topic, msg in joint_state_messages(["sea_joint"], stamp,
+                                                           values).items():
+                        node._on_message(topic, serialize_message(msg))
+            settle = round(max(ch.warmup_s for ch in sup.monitor.channels.values()) * 1e3)
+            feed(rest, settle + 50)
+            node._publish_fault_if_changed()  # the watchdog's: the inputs are no longer stale
+            assert node._fault_flag is False
+            feed({**rest, "tau_sea": [math.nan]})
+            assert sup.fault and node._fault_flag is True
+            feed(rest, settle + 50)  # the filters restart after the NaN and warm up again
+            answer = node._on_reset(Trigger.Request(), Trigger.Response())
+            assert answer.success, answer.message
+            assert node._fault_flag is False
+            feed({**rest, "tau_sea": [math.nan]})
+            assert sup.fault and node._fault_flag is True
+        finally:
+            node.destroy_node()
