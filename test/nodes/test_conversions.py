@@ -1,6 +1,7 @@
 """
-The monitor's message path: ReadingSplitter (nodes/conversions.py), a message's arrays into
-each joint's readings, and the fault flag's per-message check.
+The monitor's message path: readings split per joint, and the fault flag's per-message check.
+
+ReadingSplitter (nodes/conversions.py) turns a message's arrays into each joint's readings.
 """
 import math
 
@@ -52,6 +53,8 @@ def test_the_plan_follows_a_new_name_list_and_the_caller_cannot_spoil_it():
 
 def test_a_fault_raised_by_the_first_sample_after_a_reset_raises_the_flag_at_once():
     """
+    Raise the flag in the callback of the sample that latches, right after a reset too.
+
     The per-message check of the fault flag compares with each joint's fault when the flag was
     last worked out; a reset changes faults outside a message, so it must refresh that.
     Without, a fault latched again by the first sample after the reset would wait for the
