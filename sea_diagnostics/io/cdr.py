@@ -91,6 +91,55 @@ def encode_joint_states(stamps_ns: np.ndarray, names, fields: dict) -> np.ndarra
     return out
 
 
+def _header(data: bytes) -> tuple:
+    """
+    Check the encapsulation and read the stamp.
+
+    Returns the byte order (``<`` or ``>``), the body (a memoryview after the 4-byte
+    encapsulation, from whose start CDR aligns), ``sec``, ``nanosec`` and the body offset of
+    the name count.
+    """
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        # encapsulation: 0x0000 CDR_BE, 0x0001 CDR_LE
+        raise ValueError(f"unsupported CDR encapsulation {bytes(data[:2])!r}")
+    end = "<" if data[1] == 1 else ">"
+    body = memoryview(data)[4:]
+    sec, nanosec, n = struct.unpack_from(end + "iII", body, 0)
+    start = 12 + n  # after frame_id and its NUL
+    return end, body, sec, nanosec, start + -start % 4
+
+
+def _names(body, end: str, start: int, count: int) -> tuple:
+    """
+    Parse the ``count`` strings after the count at ``start``.
+
+    Returns the names, the offset after them, and the (offset from ``start``, length) of the
+    padding after each.
+    """
+    names, off, padding = [], start + 4, []
+    for _ in range(count):
+        (n,) = struct.unpack_from(end + "I", body, off)
+        names.append(bytes(body[off + 4:off + 3 + n]).decode("utf-8"))
+        off += 4 + n
+        padding.append((off - start, -off % 4))
+        off += -off % 4
+    if off > len(body):
+        raise ValueError("JointState message shorter than its names")
+    return names, off, padding
+
+
+def _array(body, end: str, off: int) -> tuple:
+    """Return the body offset and length of the float64[] at ``off``, and the offset after."""
+    off += -off % 4
+    (n,) = struct.unpack_from(end + "I", body, off)
+    off += 4
+    if n:
+        off += -off % 8  # CDR aligns doubles to 8 from the body's start
+    if off + 8 * n > len(body):
+        raise ValueError("JointState message shorter than its arrays")
+    return off, n, off + 8 * n
+
+
 def joint_state_layout(data: bytes) -> tuple:
     """
     Where the parts of a CDR-encoded ``sensor_msgs/msg/JointState`` are.
@@ -109,33 +158,13 @@ def joint_state_layout(data: bytes) -> tuple:
         For bytes that are not such a message.
 
     """
-    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
-        # encapsulation: 0x0000 CDR_BE, 0x0001 CDR_LE
-        raise ValueError(f"unsupported CDR encapsulation {bytes(data[:2])!r}")
-    end = "<" if data[1] == 1 else ">"
-    body = memoryview(data)[4:]
-    sec, nanosec, n = struct.unpack_from(end + "iII", body, 0)
-    off = 12 + n  # frame_id bytes incl. its NUL
-    off += -off % 4
-    (count,) = struct.unpack_from(end + "I", body, off)
-    off += 4
-    names = []
-    for _ in range(count):
-        (n,) = struct.unpack_from(end + "I", body, off)
-        names.append(bytes(body[off + 4:off + 3 + n]).decode("utf-8"))
-        off += 4 + n
-        off += -off % 4
+    end, body, sec, nanosec, start = _header(data)
+    (count,) = struct.unpack_from(end + "I", body, start)
+    names, off, _ = _names(body, end, start, count)
     arrays = []
     for _ in JOINT_STATE_FIELDS:
-        off += -off % 4
-        (n,) = struct.unpack_from(end + "I", body, off)
-        off += 4
-        if n:
-            off += -off % 8  # CDR aligns doubles to 8 from the body's start
-        if off + 8 * n > len(body):
-            raise ValueError("JointState message shorter than its arrays")
-        arrays.append((4 + off, n))
-        off += 8 * n
+        at, n, off = _array(body, end, off)
+        arrays.append((4 + at, n))
     return sec * 1_000_000_000 + nanosec, names, arrays, end == "<"
 
 
@@ -214,13 +243,7 @@ class JointStateReader:
             For bytes that are not such a message.
 
         """
-        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
-            raise ValueError(f"unsupported CDR encapsulation {bytes(data[:2])!r}")
-        end = "<" if data[1] == 1 else ">"
-        body = memoryview(data)[4:]
-        sec, nanosec, n = struct.unpack_from(end + "iII", body, 0)
-        start = 12 + n  # after frame_id and its NUL
-        start += -start % 4
+        end, body, sec, nanosec, start = _header(data)
         (count,) = struct.unpack_from(end + "I", body, start)
         if count > self.max_names:
             raise OversizedMessage(count, self.max_names)
@@ -229,15 +252,7 @@ class JointStateReader:
                 data[4 + start:4 + start + size], "little") & self._names_mask == self._names_key:
             off = start + size
         else:
-            names, off, padding = [], start + 4, []
-            for _ in range(count):
-                (n,) = struct.unpack_from(end + "I", body, off)
-                names.append(bytes(body[off + 4:off + 3 + n]).decode("utf-8"))
-                off += 4 + n
-                padding.append((off - start, -off % 4))
-                off += -off % 4
-            if off > len(body):
-                raise ValueError("JointState message shorter than its names")
+            names, off, padding = _names(body, end, start, count)
             mask = bytearray(b"\xff" * (off - start))
             for at, n in padding:
                 mask[at:at + n] = bytes(n)
@@ -247,13 +262,6 @@ class JointStateReader:
             self._names_order = data[1]
         arrays = []
         for _ in JOINT_STATE_FIELDS:
-            off += -off % 4
-            (n,) = struct.unpack_from(end + "I", body, off)
-            off += 4
-            if n:
-                off += -off % 8  # CDR aligns doubles to 8 from the body's start
-                arrays.append(struct.unpack_from(f"{end}{n}d", body, off))
-                off += 8 * n
-            else:
-                arrays.append(())
+            at, n, off = _array(body, end, off)
+            arrays.append(struct.unpack_from(f"{end}{n}d", body, at) if n else ())
         return sec + nanosec * 1e-9, self._names, tuple(arrays)
