@@ -8,9 +8,10 @@ from ..io.topics import JOINT_STATE_FIELDS, SIGNAL_TOPICS
 
 __all__ = ["ReadingSplitter", "joint_state_messages", "ns_to_stamp", "stamp_to_s"]
 
-_TOPIC_FIELDS = {topic: [(s, f) for s, (t, f) in SIGNAL_TOPICS.items() if t == topic]
-                 for topic, _ in SIGNAL_TOPICS.values()}
-"""Topic -> the (signal, JointState field) pairs it carries; looked up once per message."""
+_TOPIC_FIELDS = {
+    topic: [(s, JOINT_STATE_FIELDS.index(f)) for s, (t, f) in SIGNAL_TOPICS.items() if t == topic]
+    for topic, _ in SIGNAL_TOPICS.values()}
+"""Topic -> the (signal, index in :data:`JOINT_STATE_FIELDS`) pairs it carries."""
 
 
 def stamp_to_s(stamp) -> float:
@@ -79,7 +80,7 @@ class ReadingSplitter:
         entry = self._plans.get(topic)
         if entry is not None and entry[0] is names:
             return entry
-        fields = [(s, JOINT_STATE_FIELDS.index(f)) for s, f in _TOPIC_FIELDS[topic]]
+        fields = _TOPIC_FIELDS[topic]
         index = {n: k for k, n in enumerate(names)}
         present, absent = [], {}
         for joint, signals in self.wanted.items():

@@ -103,9 +103,9 @@ class MonitorNode(Node):
         s = self.config.settings
         depth = s.qos_depth
         qos_in = QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT)
-        # Raw: the messages are decoded here (io/cdr.py), in a third of the time rclpy takes to
-        # build a JointState object, and a message naming too many joints is refused from its
-        # count, before its names are decoded.
+        # Raw: the messages are decoded here (io/cdr.py); rclpy's JointState objects cost a bare
+        # subscriber about two fifths of its CPU, and a message naming too many joints is
+        # refused from its count, before its names are decoded.
         self._readers = {t: JointStateReader(MAX_NAMES) for t in TOPICS}
         self._subs = [self.create_subscription(JointState, t,
                                                lambda m, t=t: self._on_message(t, m), qos_in,
