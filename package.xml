@@ -17,6 +17,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <!-- The compiled streaming step uses numba when it is installed (Ubuntu's python3-numba, or
+       `pip install numba`); without it the monitor gives the same answers, slower (README). -->
   <!-- Recordings (MCAP) also need the PyPI packages mcap and mcap-ros2-support, which have no
        rosdep key: `pip install mcap mcap-ros2-support` (README, "On a ROS 2 Jazzy install"). -->
 

@@ -136,13 +136,31 @@ class SampleClock:
         self._block = _MIN_BLOCK
         self.restart()
 
+    # The state is one float array, shared with the compiled step (:mod:`~.kernel`):
+    # [samples since the acquisition began, last stamp [s], stamp of the first sample [s]
+    # (y = (t - anchor) * fs), grid time of the latest sample [nominal periods], period
+    # [nominal periods]].
+    _n = property(lambda self: int(self._st[0]),
+                  lambda self, v: self._st.__setitem__(0, v))
+    _last_t = property(lambda self: float(self._st[1]),
+                       lambda self, v: self._st.__setitem__(1, v))
+    _anchor = property(lambda self: float(self._st[2]),
+                       lambda self, v: self._st.__setitem__(2, v))
+    _tau = property(lambda self: float(self._st[3]),
+                    lambda self, v: self._st.__setitem__(3, v))
+    _b = property(lambda self: float(self._st[4]),
+                  lambda self, v: self._st.__setitem__(4, v))
+
+    def constants(self) -> np.ndarray:
+        """Return what the compiled step needs: ``[fs, alpha, beta, b_low, b_high]``."""
+        return np.array([self.nominal_rate_hz, self._alpha, self._beta, self._b_low,
+                         self._b_high])
+
     def restart(self) -> None:
         """Forget the grid: the next stamp starts a new acquisition at the nominal period."""
-        self._n = 0          # samples since the acquisition began
-        self._last_t = -math.inf
-        self._anchor = 0.0   # stamp of the first sample [s]; y = (t - anchor) * fs
-        self._tau = 0.0      # grid time of the latest sample [nominal periods]
-        self._b = 1.0        # period [nominal periods]
+        if not hasattr(self, "_st"):
+            self._st = np.zeros(5)
+        self._st[:] = (0.0, -math.inf, 0.0, 0.0, 1.0)
 
     @property
     def period_ratio(self) -> float:
@@ -178,14 +196,16 @@ class SampleClock:
             Estimated period over the nominal one, after this stamp.
 
         """
-        if t <= self._last_t:
+        st = self._st
+        if t <= st[1]:
             self.restart()
-        self._last_t = t
-        if self._n == 0:
-            self._anchor, self._tau, self._n = t, 0.0, 1
-            return 0, self._b
-        y = (t - self._anchor) * self.nominal_rate_hz
-        tau, b, n = self._tau, self._b, self._n
+        n, _, anchor, tau, b = st.tolist()
+        n = int(n)
+        st[1] = t
+        if n == 0:
+            st[0], st[2], st[3] = 1.0, t, 0.0
+            return 0, b
+        y = (t - anchor) * self.nominal_rate_hz
         u = (y - tau) / b
         if n > self._lock:
             # Locked: the jitter's band and the phase's uncertainty leave one step.
@@ -196,13 +216,13 @@ class SampleClock:
             # The smallest step the jitter allows; the nearest when none does.
             d = max(1, min(math.floor(u + 0.5), math.ceil(u - self._widths[n - 1])))
         if d > _REACQUIRE_STEPS:  # the phase may have wandered: find it again
-            self._tau, self._n = y, 1
+            st[3], st[0] = y, 1.0
             return d, b
         e = y - tau - d * b
-        self._tau = tau + d * b + alpha * e
+        st[3] = tau + d * b + alpha * e
         b += beta * e / d
-        self._b = b = self._b_high if b > self._b_high else self._b_low if b < self._b_low else b
-        self._n = n + 1
+        st[4] = b = self._b_high if b > self._b_high else self._b_low if b < self._b_low else b
+        st[0] = n + 1
         return d, b
 
     def process(self, t) -> tuple[np.ndarray, np.ndarray]:

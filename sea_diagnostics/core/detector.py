@@ -50,24 +50,45 @@ class Level(enum.IntEnum):
 _TIME_EPS_S = 1e-9
 
 
-@dataclass
-class DetectorState:
-    """State carried between chunks. Times are sample stamps [s]; ``nan`` means none yet."""
+_STATE_FIELDS = ("warmup_end_s", "last_over", "run_start_s", "latched", "first_violation_s",
+                 "detection_s", "peak", "peak_ratio", "last_e", "last_limit", "last_forced",
+                 "last_invalid", "last_t", "last_over_s")
+_FLAGS = frozenset({"last_over", "latched", "last_forced", "last_invalid"})
+_DEFAULTS = np.array([0.0 if f in _FLAGS else math.nan for f in _STATE_FIELDS])
 
-    warmup_end_s: float = math.nan
-    last_over: bool = False
-    run_start_s: float = math.nan
-    latched: bool = False
-    first_violation_s: float = math.nan
-    detection_s: float = math.nan
-    peak: float = math.nan
-    peak_ratio: float = math.nan
-    last_e: float = math.nan
-    last_limit: float = math.nan
-    last_forced: bool = False
-    last_invalid: bool = False
-    last_t: float = math.nan
-    last_over_s: float = math.nan
+
+def _field(index: int, flag: bool) -> property:
+    if flag:
+        return property(lambda self: bool(self.values[index]),
+                        lambda self, v: self.values.__setitem__(index, float(bool(v))))
+    return property(lambda self: float(self.values[index]),
+                    lambda self, v: self.values.__setitem__(index, v))
+
+
+class DetectorState:
+    """
+    State carried between chunks. Times are sample stamps [s]; ``nan`` means none yet.
+
+    The fields (``warmup_end_s``, ``last_over``, ``run_start_s``, ``latched``,
+    ``first_violation_s``, ``detection_s``, ``peak``, ``peak_ratio``, ``last_e``,
+    ``last_limit``, ``last_forced``, ``last_invalid``, ``last_t``, ``last_over_s``) are views
+    of one float array, :attr:`values` (flags as 0 or 1), in that order, so that the compiled
+    step (:mod:`~.kernel`) and this object share one state.
+    """
+
+    __slots__ = ("values",)
+
+    def __init__(self):
+        self.values = _DEFAULTS.copy()
+
+    def reset(self) -> None:
+        """Return every field to its start: nothing seen, nothing latched."""
+        self.values[:] = _DEFAULTS
+
+
+for _i, _name in enumerate(_STATE_FIELDS):
+    setattr(DetectorState, _name, _field(_i, _name in _FLAGS))
+del _i, _name
 
 
 @dataclass
@@ -112,7 +133,7 @@ class Detector:
 
     def restart(self) -> None:
         """Forget everything, latched faults included; the next sample starts a warm-up."""
-        self.state = DetectorState()
+        self.state.reset()
 
     def process(self, t: np.ndarray, e: np.ndarray, invalid: np.ndarray, limit=None,
                 forced=None) -> Decisions:
@@ -211,24 +232,26 @@ class Detector:
         fault : bool
 
         """
-        st = self.state
+        values = self.state.values
+        (warmup_end, last_over, run_start, latched, first_violation, detection, peak,
+         peak_ratio, _, _, _, _, _, last_over_s) = values.tolist()
         if limit is None:
             limit = self.threshold
-        if not invalid and math.isnan(st.warmup_end_s):
-            self.start_warmup(t)
-        warm = t >= st.warmup_end_s
+        if not invalid and math.isnan(warmup_end):
+            warmup_end = t + self.warmup_s
+        warm = t >= warmup_end
         over = (warm and (e > limit or forced)) or invalid
         if over:
-            if not st.last_over:
-                st.run_start_s = t
-            fault_now = t - st.run_start_s >= self.min_violation_s - _TIME_EPS_S
+            if not last_over:
+                run_start = t
+            fault_now = t - run_start >= self.min_violation_s - _TIME_EPS_S
         else:
-            st.run_start_s = math.nan
+            run_start = math.nan
             fault_now = False
-        fault = (fault_now or st.latched) if self.latch else fault_now
-        if fault_now and math.isnan(st.detection_s):
-            st.detection_s = t
-            st.first_violation_s = st.run_start_s
+        fault = (fault_now or bool(latched)) if self.latch else fault_now
+        if fault_now and math.isnan(detection):
+            detection = t
+            first_violation = run_start
         if fault:
             level = Level.FAULT
         elif invalid:
@@ -240,19 +263,15 @@ class Detector:
         else:
             level = Level.OK
         if warm and not invalid:
-            if not e <= st.peak:  # also when peak is NaN
-                st.peak = e
-            if limit > 0.0 and not e / limit <= st.peak_ratio:
-                st.peak_ratio = e / limit
-        st.last_over = over
+            if not e <= peak:  # also when peak is NaN
+                peak = e
+            if limit > 0.0 and not e / limit <= peak_ratio:
+                peak_ratio = e / limit
         if over:
-            st.last_over_s = t
-        st.latched = fault
-        st.last_e = e
-        st.last_limit = limit
-        st.last_forced = forced
-        st.last_invalid = invalid
-        st.last_t = t
+            last_over_s = t
+        values[:] = (warmup_end, float(over), run_start, float(fault), first_violation,
+                     detection, peak, peak_ratio, e, limit, float(forced), float(invalid), t,
+                     last_over_s)
         return level, fault
 
     def restart_warmup(self) -> None:

@@ -142,17 +142,25 @@ class SosFilter:
     def __init__(self, sos):
         self.sos = np.array(sos, dtype=float, copy=True)
         self._zi_unit = signal.sosfilt_zi(self.sos)
+        self._zi_flat = self._zi_unit.ravel()
         self._coef = [tuple(map(float, row)) for row in self.sos]
-        self._z = None  # state as a flat list [z0, z1] per section, or None before the start
+        # [started, z0, z1 per section]: a float array, so that the compiled step
+        # (:mod:`~.kernel`) and this object share one state.
+        self._st = np.zeros(1 + 2 * len(self._coef))
 
     @property
     def zi(self):
         """Return the state, shape (n_sections, 2), or ``None`` before the first sample."""
-        return None if self._z is None else np.array(self._z).reshape(-1, 2)
+        return self._st[1:].reshape(-1, 2).copy() if self._st[0] else None
 
     def restart(self) -> None:
         """Forget the state; the next sample starts the filter in steady state again."""
-        self._z = None
+        self._st[0] = 0.0
+
+    def constants(self) -> np.ndarray:
+        """Return what the compiled step needs: ``[n_sections, b0 b1 b2 a1 a2 ..., zi ...]``."""
+        return np.concatenate([[len(self._coef)], self.sos[:, [0, 1, 2, 4, 5]].ravel(),
+                               self._zi_flat])
 
     def __call__(self, x):
         """Filter a float (one sample) or an array of shape (n,) (a chunk)."""
@@ -177,16 +185,16 @@ class SosFilter:
             return x.copy()
         if x.size <= _SHORT_CHUNK:  # scipy's call overhead is tens of µs; a step is one
             return np.array([self.step(v) for v in x.tolist()])
-        zi = self._zi_unit * x[0] if self._z is None else self.zi
+        zi = self.zi if self._st[0] else self._zi_unit * x[0]
         y, zf = signal.sosfilt(self.sos, x, zi=zi)
-        self._z = zf.ravel().tolist()
+        self._st[1:] = zf.ravel()
+        self._st[0] = 1.0
         return y
 
     def step(self, x: float) -> float:
         """Filter one sample [same unit as the input] and keep the state."""
-        z = self._z
-        if z is None:
-            z = self._z = (self._zi_unit * x).ravel().tolist()
+        st = self._st
+        z = st[1:].tolist() if st[0] else (self._zi_flat * x).tolist()
         k = 0
         for b0, b1, b2, _a0, a1, a2 in self._coef:
             y = b0 * x + z[k]
@@ -194,6 +202,8 @@ class SosFilter:
             z[k + 1] = b2 * x - a2 * y
             x = y
             k += 2
+        st[1:] = z
+        st[0] = 1.0
         return x
 
 
@@ -258,9 +268,25 @@ class RateTrackingFilter:
                                                            np.atleast_1d(den)))
         self._fs = float(fs)
         self.tolerance = float(tolerance)
-        self._order = self._a.shape[0]
-        self._s = None  # discrete state, a list of order floats, or None before the first sample
+        self._order = n = self._a.shape[0]
+        # [started, state (n), then the discretisation the compiled step (:mod:`~.kernel`)
+        # runs: rate_scale, Ad (n x n), Bd (n), Cd (n), Dd, steady state per unit (n)]
+        self._st = np.zeros(1 + n + 1 + n * n + 3 * n + 1)
         self._design(1.0)
+
+    @property
+    def _s(self):
+        """Return the discrete state as a list of ``order`` floats, or None before the start."""
+        st = self._st
+        return st[1:1 + self._order].tolist() if st[0] else None
+
+    @_s.setter
+    def _s(self, value) -> None:
+        if value is None:
+            self._st[0] = 0.0
+        else:
+            self._st[1:1 + self._order] = value
+            self._st[0] = 1.0
 
     def _design(self, rate_scale: float) -> None:
         """Discretise at ``fs rate_scale`` and keep what running and converting need."""
@@ -289,6 +315,8 @@ class RateTrackingFilter:
         self._step = ([tuple(r) for r in self._ad.tolist()], self._bd[:, 0].tolist(),
                       self._cd[0].tolist(), float(self._dd[0, 0]))
         self.rate_scale = rate_scale
+        self._st[1 + n:] = np.concatenate([[rate_scale], self._ad.ravel(), self._bd[:, 0],
+                                           self._cd[0], self._dd[0], self._steady])
 
     @property
     def sos(self) -> np.ndarray:
@@ -297,7 +325,7 @@ class RateTrackingFilter:
 
     def restart(self) -> None:
         """Forget the state; the next sample starts the filter in steady state again."""
-        self._s = None
+        self._st[0] = 0.0
 
     def _follow(self, rate_scale: float, u: float) -> None:
         """Re-discretise at ``rate_scale`` before input ``u``, keeping the continuous state."""

@@ -32,7 +32,6 @@ Chunks of any size give the same answers.
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -304,7 +303,9 @@ class Isolator:
         self._estimator = {h.signal: h.estimator for h in self.hypotheses}
         self._reads = {s: {c for c in self._names if s in self._inputs[c]}
                        for s in self.signals}
-        self._held = {c: 0.0 for c in self._names}  # last finite residual, for gaps
+        self._col = {c: i for i, c in enumerate(self._names)}
+        # The last finite residual of each constraint, for gaps; shared with the compiled step.
+        self._held = np.zeros(len(self._names))
         self._block = max(1, round(BLOCK_S * fs))
         self._pending = []  # samples step() holds for the next block
         self.active = False
@@ -335,7 +336,7 @@ class Isolator:
         """Start afresh: buffer emptied, evidence forgotten (a restart of the joint)."""
         self._pending = []
         self._ring.clear()
-        self._held = dict.fromkeys(self._names, 0.0)
+        self._held[:] = 0.0
         self.clear()
 
     @property
@@ -445,12 +446,8 @@ class Isolator:
                 break
         if self.frozen and not self._pending:
             # The answer is kept: only the buffer, and whether the joint is calm again.
-            held = self._held
-            for c in self._names:
-                o = out.get(c)
-                if o is not None and o[0] == o[0]:
-                    held[c] = o[0]
-            self._ring.append_one((t, *map(held.__getitem__, self._names)))
+            self._hold(out)
+            self._ring.append_one(t, self._held)
             fault = any(o[3] for o in out.values())
             if not fault and all(o[2] == 0 or o[2] == 3 for o in out.values()):
                 self._deactivate()
@@ -460,12 +457,8 @@ class Isolator:
             return self.suspects
         if not alarm and not self.active and not self._pending:
             # The common case, kept cheap: into the buffer.
-            held = self._held
-            for c in self._names:
-                o = out.get(c)
-                if o is not None and o[0] == o[0]:  # (not NaN)
-                    held[c] = o[0]
-            self._ring.append_one((t, *map(held.__getitem__, self._names)))
+            self._hold(out)
+            self._ring.append_one(t, self._held)
             return ()
         # Around an alarm, in blocks: the bank's cost is per call, not per sample.
         nan = math.nan
@@ -476,6 +469,14 @@ class Isolator:
         if len(self._pending) >= self._block:
             self.flush()
         return self.suspects
+
+    def _hold(self, out: Mapping) -> None:
+        """Keep each evaluated constraint's residual where it is finite (not NaN)."""
+        held = self._held
+        for i, c in enumerate(self._names):
+            o = out.get(c)
+            if o is not None and o[0] == o[0]:
+                held[i] = o[0]
 
     def flush(self) -> None:
         """Process the samples :meth:`step` holds back (done every ``BLOCK_S`` of them)."""
@@ -499,13 +500,13 @@ class Isolator:
         good = np.isfinite(x)
         if good.all():
             if x.size:
-                self._held[c] = float(x[-1])
+                self._held[self._col[c]] = x[-1]
             return x
         idx = np.where(good, np.arange(x.size), -1)
         np.maximum.accumulate(idx, out=idx)
-        out = np.where(idx >= 0, x[np.maximum(idx, 0)], self._held[c])
+        out = np.where(idx >= 0, x[np.maximum(idx, 0)], self._held[self._col[c]])
         if x.size:
-            self._held[c] = float(out[-1])
+            self._held[self._col[c]] = out[-1]
         return out
 
     def _activate(self) -> None:
@@ -646,21 +647,40 @@ def _runs(bad: np.ndarray, start: int) -> np.ndarray:
 
 
 class _Ring:
-    """The last ``size`` columns of a ``(rows, n)`` stream, kept as tuples (cheap to append)."""
+    """
+    The last ``size`` columns of a ``(rows, n)`` stream.
+
+    Held as the rows of :attr:`columns`, shape ``(size, rows)``, written in a circle, with
+    ``[next slot, columns held]`` in a float array: the compiled step appends to both.
+    """
 
     def __init__(self, rows: int, size: int):
-        self._rows = rows
-        self._q = deque(maxlen=size)
-        self.append_one = self._q.append  # one column, a tuple of ``rows`` floats
+        self._rows, self._size = rows, size
+        self.columns = np.zeros((size, rows))
+        self._st = np.zeros(2)
 
     def clear(self) -> None:
-        self._q.clear()
+        self._st[:] = 0.0
+
+    def append_one(self, t: float, column) -> None:
+        """Append one column: stamp ``t`` [s] and ``rows - 1`` values."""
+        k = int(self._st[0])
+        row = self.columns[k]
+        row[0] = t
+        row[1:] = column
+        self._st[0] = (k + 1) % self._size
+        self._st[1] = min(self._st[1] + 1.0, self._size)
 
     def append(self, block: np.ndarray) -> None:
-        self._q.extend(map(tuple, block[:, -self._q.maxlen:].T.tolist()))
+        """Append the columns of ``block``, shape ``(rows, n)``."""
+        block = block[:, -self._size:]
+        n = block.shape[1]
+        k = int(self._st[0])
+        self.columns[(k + np.arange(n)) % self._size] = block.T
+        self._st[0] = (k + n) % self._size
+        self._st[1] = min(self._st[1] + n, self._size)
 
     def ordered(self) -> np.ndarray:
         """Return the columns held, oldest first, shape ``(rows, n)``."""
-        if not self._q:
-            return np.zeros((self._rows, 0))
-        return np.array(self._q, dtype=float).T
+        m, k = int(self._st[1]), int(self._st[0])
+        return self.columns[(k - m + np.arange(m)) % self._size].T.copy()

@@ -24,6 +24,7 @@ from .detector import Detector, DetectorState
 from .evaluation import ResidualEvaluator
 from .clock import SampleClock
 from .isolation import IsolationOutput, Isolator
+from .kernel import KERNEL, pack
 from .params import EXCITATION, JointParams, MonitorSettings
 
 __all__ = ["ChannelOutput", "ConstraintChannel", "JointMonitor"]
@@ -86,10 +87,32 @@ class ConstraintChannel:
         self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
                                  settings.latch_faults, self.warmup_s, settings.reset_hold_s)
         self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
-        self._last_x = None  # inputs of the last sample if it was valid, else None
-        self._unseen = 0  # samples the clock counted that this channel was not given
+        # [last sample valid, samples the clock counted that this channel was not given,
+        # inputs of the last sample]: one float array, shared with the compiled step.
+        self._st = np.zeros(2 + len(self.inputs))
         self.bridged_samples = 0
         self.gap_restarts = 0
+
+    @property
+    def _last_x(self):
+        """Return the inputs of the last sample if it was valid (a list), else None."""
+        return self._st[2:].tolist() if self._st[0] else None
+
+    @_last_x.setter
+    def _last_x(self, x) -> None:
+        if x is None:
+            self._st[0] = 0.0
+        else:
+            self._st[2:] = x
+            self._st[0] = 1.0
+
+    @property
+    def _unseen(self) -> int:
+        return int(self._st[1])
+
+    @_unseen.setter
+    def _unseen(self, steps: int) -> None:
+        self._st[1] = steps
 
     @property
     def state(self) -> DetectorState:
@@ -297,6 +320,14 @@ class JointMonitor:
         self.isolator = Isolator(self.channels, settings)
         self.isolation = IsolationOutput(np.zeros(0, np.uint8), np.zeros(0, bool))
         """The isolation of the last chunk :meth:`process` was given."""
+        self._packed = None
+        self.compiled_steps = 0
+        """Samples the compiled step took (the others went to the objects)."""
+        if KERNEL is not None:
+            self._packed = pack(self)
+            self._x = np.zeros(len(self.inputs))
+            self._have = np.ones(len(self.inputs), dtype=np.uint8)
+            self._out = np.zeros((len(self.channels), 7))
 
     def process(self, t, signals: Mapping[str, np.ndarray]) -> dict[str, ChannelOutput]:
         """
@@ -329,6 +360,9 @@ class JointMonitor:
         """
         Process one sample of every constraint whose inputs are all in ``values``.
 
+        The compiled step (:mod:`~.kernel`) takes the common sample when it is available, the
+        objects every other, with the same answers.
+
         Returns
         -------
         dict
@@ -336,6 +370,30 @@ class JointMonitor:
             evaluated (:meth:`ConstraintChannel.step`).
 
         """
+        if self._packed is not None:
+            x = [values.get(s) for s in self.inputs]
+            if None in x:
+                self._have[:] = [v is not None for v in x]
+                x = [math.nan if v is None else v for v in x]
+            else:
+                self._have[:] = 1
+            self._x[:] = x
+            iso = self.isolator
+            quiet = int(not (iso.active or iso.frozen or iso._pending))
+            S, P, G, ring = self._packed
+            code = KERNEL(S, P, G, ring, float(t), self._x, self._have, quiet, self._out)
+            if code != 1:
+                self.compiled_steps += 1
+                out = {c: (r, e, int(level), fault != 0.0, limit, tracked)
+                       for c, (r, e, level, fault, limit, tracked, given)
+                       in zip(self.channels, self._out.tolist()) if given}
+                if code == 2:
+                    self.isolator.step(t, out, values)
+                return out
+        return self._step_objects(t, values)
+
+    def _step_objects(self, t: float, values: Mapping[str, float]) -> dict:
+        """:meth:`step` by the Python objects."""
         steps, ratio = self.clock.step(t)
         out = {}
         for c, ch in self.channels.items():

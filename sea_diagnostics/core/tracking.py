@@ -55,13 +55,22 @@ class ParameterTracker:
         self._lam = math.exp(-1.0 / (time_constant_s * sample_rate_hz))
         self._prior = min_regressor ** 2  # per sample
         self.low, self.high = float(low), float(high)
-        self.forget()
+        # [S, Q, estimate]: a float array, shared with the compiled step (:mod:`~.kernel`).
+        # The estimate is what the next sample is corrected with, before clamping.
+        self._st = np.zeros(3)
+
+    def constants(self) -> np.ndarray:
+        """Return what the compiled step needs: ``[lam, prior, low, high]``."""
+        return np.array([self._lam, self._prior, self.low, self.high])
+
+    @property
+    def estimate(self) -> float:
+        """Return the estimate the next sample is corrected with (unclamped)."""
+        return float(self._st[2])
 
     def forget(self) -> None:
         """Drop what was learnt: the estimate starts again at 0."""
-        self._s = 0.0
-        self._q = 0.0
-        self.estimate = 0.0  # what the next sample is corrected with, before clamping
+        self._st[:] = 0.0
 
     def process(self, phi, r):
         """
@@ -71,18 +80,18 @@ class ParameterTracker:
         """
         lam = self._lam
         if isinstance(r, float):
-            used = self.estimate
-            self._s = (phi * phi + self._prior) + lam * self._s
-            self._q = phi * r + lam * self._q
-            self.estimate = self._q / self._s
+            s, q, used = self._st.tolist()
+            s = (phi * phi + self._prior) + lam * s
+            q = phi * r + lam * q
+            self._st[:] = (s, q, q / s)
             return r - min(max(used, self.low), self.high) * phi, used
         phi = np.asarray(phi, dtype=float)
         r = np.asarray(r, dtype=float)
         if r.size == 0:
             return r.copy(), r.copy()
-        s, _ = lfilter([1.0], [1.0, -lam], phi * phi + self._prior, zi=[lam * self._s])
-        q, _ = lfilter([1.0], [1.0, -lam], phi * r, zi=[lam * self._q])
+        s, _ = lfilter([1.0], [1.0, -lam], phi * phi + self._prior, zi=[lam * self._st[0]])
+        q, _ = lfilter([1.0], [1.0, -lam], phi * r, zi=[lam * self._st[1]])
         d = q / s
         used = np.concatenate([[self.estimate], d[:-1]])
-        self._s, self._q, self.estimate = float(s[-1]), float(q[-1]), float(d[-1])
+        self._st[:] = (s[-1], q[-1], d[-1])
         return r - np.clip(used, self.low, self.high) * phi, used

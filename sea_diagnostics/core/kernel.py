@@ -1,0 +1,478 @@
+"""
+The compiled streaming step of one joint: :meth:`JointMonitor.step` in one call.
+
+Every streaming component keeps its state in a float array (the filters, the detector, the
+sample clock, the channels' last inputs, the isolator's buffer); :func:`pack` gathers a joint's
+arrays into one state vector ``S``, leaving each component a view of its part, and describes the
+joint in a constant vector ``P`` (coefficients, parameters) and an integer program ``G``
+(offsets, kinds, flags). :func:`step_joint` then runs one sample of the whole joint on ``S``:
+the clock, each constraint's residual, evaluation and decision, and the isolator's buffer, in
+the same operations and order as the Python objects, so the two agree to rounding.
+
+It takes the common sample only: the clock locked, the sample the next one on the grid, every
+constraint with its inputs either valid after a valid sample, invalid, or not given. Anything
+else (the start, a gap to bridge or restart after, a rate change that asks a filter for a new
+discretisation) it refuses before changing anything, and the objects take that sample: they
+share the state, so the two paths mix freely. While isolation is around an alarm, the
+channels' outputs go to the Python :class:`~.isolation.Isolator` too.
+
+The step is compiled with numba when it is installed (``docs/method.md``, Performance); with
+``SEA_DIAGNOSTICS_JIT=0`` in the environment, or without numba, :data:`KERNEL` is None and the
+objects take every sample (the same answers, slower).
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+__all__ = ["KERNEL", "pack", "step_joint"]
+
+# Program header: where the joint's shared pieces are.
+G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE = range(8)
+HEADER = 8
+# One record per constraint.
+(R_KIND, R_NIN, R_IN0, R_IN1, R_IN2, R_IN3, R_CH, R_DET, R_DETP, R_EV, R_EVP, R_EX, R_EXP,
+ R_EVK, R_EXC, R_F0, R_F0P, R_F1, R_F1P, R_F2, R_F2P, R_TRK, R_TRKP, R_PAR, R_TM, R_TL, R_TAU,
+ R_IM, R_VM, R_DTM) = range(30)
+WIDTH = 30
+KINDS = ("torsional_spring", "joint_dynamics", "electrical_motor", "motor_dynamics",
+         "motor_velocity")
+ROLES = ("theta_m", "theta_l", "tau_sea", "i_m", "v_m", "dtheta_m")
+_REACQUIRE_STEPS = 1000
+_TIME_EPS_S = 1e-9
+# RateTrackingFilter of order 2: [started, s0, s1, rate_scale, a00 a01 a10 a11, bd0 bd1,
+# cd0 cd1, dd, steady0 steady1]
+_RTF_RS = 3
+
+
+def _sos(S, so, P, po, x):
+    """One sample of a :class:`~.filters.SosFilter` with state at ``S[so:]``."""
+    nsec = int(P[po])
+    if S[so] == 0.0:
+        zi = po + 1 + 5 * nsec
+        for k in range(2 * nsec):
+            S[so + 1 + k] = P[zi + k] * x
+        S[so] = 1.0
+    for k in range(nsec):
+        c = po + 1 + 5 * k
+        z = so + 1 + 2 * k
+        y = P[c] * x + S[z]
+        S[z] = P[c + 1] * x - P[c + 3] * y + S[z + 1]
+        S[z + 1] = P[c + 2] * x - P[c + 4] * y
+        x = y
+    return x
+
+
+def _rtf(S, so, u):
+    """One sample of an order-2 :class:`~.filters.RateTrackingFilter` at ``S[so:]``."""
+    if S[so] == 0.0:
+        s0 = S[so + 13] * u
+        s1 = S[so + 14] * u
+    else:
+        s0 = S[so + 1]
+        s1 = S[so + 2]
+    S[so + 1] = S[so + 4] * s0 + S[so + 5] * s1 + S[so + 8] * u
+    S[so + 2] = S[so + 6] * s0 + S[so + 7] * s1 + S[so + 9] * u
+    S[so] = 1.0
+    return S[so + 10] * s0 + S[so + 11] * s1 + S[so + 12] * u
+
+
+def _current(S, P, G, rec, x, theta_g, rate_scale, par):
+    """``i_m`` with the ripple added and the friction taken off (``_MotorTorque``)."""
+    i_m = x[G[rec + R_IM]]
+    n = P[par + 2]
+    if n > 0.0:
+        phase = n * x[G[rec + R_TM]]
+        i_m = i_m + P[par + 3] * math.sin(phase) + P[par + 4] * math.cos(phase)
+    if G[rec + R_F2] >= 0:
+        w_g = rate_scale * _sos(S, G[rec + R_F2], P, G[rec + R_F2P], theta_g) / P[par + 6]
+        i_m = i_m - P[par + 5] * math.tanh(w_g)
+    return i_m
+
+
+def _residual(S, P, G, rec, x, rate_scale, out, c):
+    """Return the constraint's residual; the tracked parameter and its range go to ``out[c]``."""
+    kind = G[rec + R_KIND]
+    par = G[rec + R_PAR]
+    out[c, 5] = math.nan
+    out[c, 6] = 0.0  # forced, until the tracker says otherwise
+    if kind == 0:
+        d = x[G[rec + R_TM]] / P[par + 1] - x[G[rec + R_TL]]
+        if P[par + 2] > 0.0:
+            d = math.copysign(max(abs(d) - P[par + 2], 0.0), d)
+        return P[par] * d - x[G[rec + R_TAU]]
+    if kind == 1:
+        tl, tau = x[G[rec + R_TL]], x[G[rec + R_TAU]]
+        k_sea, k_i = P[par], P[par + 1]
+        i_m = _current(S, P, G, rec, x, tl + tau / k_sea, rate_scale, par)
+        if P[par + 7] != 0.0:  # rigid
+            return (_rtf(S, G[rec + R_F0], tau - k_i * i_m)
+                    + _rtf(S, G[rec + R_F1], tl))
+        spring = k_sea * tl
+        return tau + spring - _rtf(S, G[rec + R_F0], k_i * i_m + spring)
+    if kind == 2:
+        i_m, v_m = x[G[rec + R_IM]], x[G[rec + R_VM]]
+        r, l_m, k_e = P[par], P[par + 1], P[par + 2]
+        if P[par + 3] != 0.0:  # measured velocity
+            static = v_m - r * i_m - k_e * x[G[rec + R_DTM]]
+            flux = l_m * i_m
+        else:
+            static = v_m - r * i_m
+            flux = l_m * i_m + k_e * x[G[rec + R_TM]]
+        r3 = (_sos(S, G[rec + R_F0], P, G[rec + R_F0P], static)
+              - rate_scale * _sos(S, G[rec + R_F1], P, G[rec + R_F1P], flux))
+        trk = G[rec + R_TRK]
+        if trk < 0:
+            return r3
+        phi = _sos(S, G[rec + R_F2], P, G[rec + R_F2P], i_m)
+        tp = G[rec + R_TRKP]
+        lam, prior, low, high = P[tp], P[tp + 1], P[tp + 2], P[tp + 3]
+        used = S[trk + 2]
+        s = (phi * phi + prior) + lam * S[trk]
+        q = phi * r3 + lam * S[trk + 1]
+        S[trk] = s
+        S[trk + 1] = q
+        S[trk + 2] = q / s
+        out[c, 5] = r + used
+        out[c, 6] = 1.0 if (used < low or used > high) else 0.0
+        return r3 - min(max(used, low), high) * phi
+    if kind == 3:
+        theta_g = x[G[rec + R_TM]] / P[par]
+        k_i = P[par + 1]
+        i_m = _current(S, P, G, rec, x, theta_g, rate_scale, par)
+        return (_rtf(S, G[rec + R_F0], x[G[rec + R_TAU]] - k_i * i_m)
+                + _rtf(S, G[rec + R_F1], theta_g))
+    # kind 4: motor velocity
+    return (_sos(S, G[rec + R_F0], P, G[rec + R_F0P], x[G[rec + R_DTM]])
+            - rate_scale * _sos(S, G[rec + R_F1], P, G[rec + R_F1P], x[G[rec + R_TM]]))
+
+
+def _detect(S, do, P, dp, t, e, invalid, limit, forced, out, c):
+    """:meth:`~.detector.Detector.step` on the state at ``S[do:]``; level, fault into ``out``."""
+    warn_fraction, min_violation_s, latch, warmup_s = P[dp], P[dp + 1], P[dp + 2], P[dp + 3]
+    warmup_end = S[do]
+    if not invalid and math.isnan(warmup_end):
+        warmup_end = t + warmup_s
+    warm = t >= warmup_end
+    over = (warm and (e > limit or forced)) or invalid
+    run_start = S[do + 2]
+    if over:
+        if S[do + 1] == 0.0:
+            run_start = t
+        fault_now = t - run_start >= min_violation_s - _TIME_EPS_S
+    else:
+        run_start = math.nan
+        fault_now = False
+    if latch != 0.0:
+        fault = fault_now or S[do + 3] != 0.0
+    else:
+        fault = fault_now
+    if fault_now and math.isnan(S[do + 5]):
+        S[do + 5] = t
+        S[do + 4] = run_start
+    if fault:
+        level = 2
+    elif invalid:
+        level = 1
+    elif not warm:
+        level = 3
+    elif e > warn_fraction * limit:
+        level = 1
+    else:
+        level = 0
+    if warm and not invalid:
+        if not e <= S[do + 6]:
+            S[do + 6] = e
+        if limit > 0.0 and not e / limit <= S[do + 7]:
+            S[do + 7] = e / limit
+    if over:
+        S[do + 13] = t
+    S[do] = warmup_end
+    S[do + 1] = 1.0 if over else 0.0
+    S[do + 2] = run_start
+    S[do + 3] = 1.0 if fault else 0.0
+    S[do + 8] = e
+    S[do + 9] = limit
+    S[do + 10] = 1.0 if forced else 0.0
+    S[do + 11] = 1.0 if invalid else 0.0
+    S[do + 12] = t
+    out[c, 2] = level
+    out[c, 3] = 1.0 if fault else 0.0
+
+
+def step_joint(S, P, G, ring, t, x, have, quiet, out):
+    """
+    One sample of a joint packed by :func:`pack`.
+
+    Parameters
+    ----------
+    S, P : ndarray of float64
+        State (changed in place) and constants.
+    G : ndarray of int64
+        Program.
+    ring : ndarray, shape (size, channels + 1)
+        The isolator's buffer (:class:`~.isolation._Ring`).
+    t : float
+        Stamp [s].
+    x : ndarray, shape (inputs,)
+        The sample's readings, in the joint's ``inputs`` order.
+    have : ndarray of uint8, shape (inputs,)
+        1 where the sample carries that reading.
+    quiet : int
+        1 when the isolator only buffers (not around an alarm).
+    out : ndarray, shape (channels, 7)
+        Per constraint: ``r, e, level, fault, limit, tracked, evaluated``.
+
+    Returns
+    -------
+    int
+        0: done; 1: refused, nothing changed (the objects take the sample); 2: done, and the
+        isolator must take the channels' outputs.
+
+    """
+    n_ch = G[G_CHANNELS]
+    co, cp = G[G_CLOCK], G[G_CLOCK_P]
+    n = S[co]
+    if not t > S[co + 1] or n <= G[G_LOCK]:
+        return 1
+    y = (t - S[co + 2]) * P[cp]
+    tau, b = S[co + 3], S[co + 4]
+    u = (y - tau) / b
+    d = max(1, math.floor(u + 0.5))
+    if d != 1:  # missing samples: some filter bridges or restarts
+        return 1
+    e = y - tau - d * b
+    tau_new = tau + d * b + P[cp + 1] * e
+    b += P[cp + 2] * e / d
+    if b > P[cp + 4]:
+        b = P[cp + 4]
+    elif b < P[cp + 3]:
+        b = P[cp + 3]
+    rate_scale = 1.0 / b
+    # Refuse before changing anything.
+    for c in range(n_ch):
+        rec = HEADER + c * WIDTH
+        given = True
+        valid = True
+        for k in range(G[rec + R_NIN]):
+            i = G[rec + R_IN0 + k]
+            if have[i] == 0:
+                given = False
+            elif not math.isfinite(x[i]):
+                valid = False
+        if given and valid:
+            ch = G[rec + R_CH]
+            if S[ch] == 0.0 or S[ch + 1] != 0.0:
+                return 1
+            kind = G[rec + R_KIND]
+            if kind == 1 or kind == 3:
+                f0, f1 = G[rec + R_F0], G[rec + R_F1]
+                if abs(rate_scale / S[f0 + _RTF_RS] - 1.0) > P[G[rec + R_F0P]]:
+                    return 1
+                if f1 >= 0 and abs(rate_scale / S[f1 + _RTF_RS] - 1.0) > P[G[rec + R_F1P]]:
+                    return 1
+    S[co] = n + 1.0
+    S[co + 1] = t
+    S[co + 3] = tau_new
+    S[co + 4] = b
+    alarm = False
+    for c in range(n_ch):
+        rec = HEADER + c * WIDTH
+        ch = G[rec + R_CH]
+        given = True
+        valid = True
+        for k in range(G[rec + R_NIN]):
+            i = G[rec + R_IN0 + k]
+            if have[i] == 0:
+                given = False
+            elif not math.isfinite(x[i]):
+                valid = False
+        if not given:
+            S[ch + 1] += 1.0  # this sample is missing to the channel's filters
+            out[c, 6] = 0.0
+            continue
+        S[ch + 1] = 0.0
+        evp = G[rec + R_EVK]
+        if valid:
+            r = _residual(S, P, G, rec, x, rate_scale, out, c)
+            tracked, forced = out[c, 5], out[c, 6] != 0.0
+            if P[evp + 2] != 0.0:  # abs_then_filter
+                ev = _sos(S, G[rec + R_EV], P, G[rec + R_EVP], abs(r))
+            else:
+                ev = abs(_sos(S, G[rec + R_EV], P, G[rec + R_EVP], r))
+            limit = P[evp]
+            if G[rec + R_EX] >= 0:
+                limit = P[evp] + P[evp + 1] * _sos(S, G[rec + R_EX], P, G[rec + R_EXP],
+                                                   abs(x[G[rec + R_EXC]]))
+            S[ch] = 1.0
+            for k in range(G[rec + R_NIN]):
+                S[ch + 2 + k] = x[G[rec + R_IN0 + k]]
+        else:
+            r = ev = math.nan
+            limit = P[evp]
+            tracked, forced = math.nan, False
+            S[ch] = 0.0
+        _detect(S, G[rec + R_DET], P, G[rec + R_DETP], t, ev, not valid, limit, forced, out, c)
+        out[c, 0] = r
+        out[c, 1] = ev
+        out[c, 4] = limit
+        out[c, 5] = tracked
+        out[c, 6] = 1.0
+        if out[c, 3] != 0.0 or out[c, 2] == 1.0 or out[c, 2] == 2.0:
+            alarm = True
+    if G[G_ISO] == 0:
+        return 0
+    if alarm or quiet == 0:
+        return 2
+    held, ro, size = G[G_HELD], G[G_RING], G[G_RING_SIZE]
+    for c in range(n_ch):
+        if out[c, 6] != 0.0 and out[c, 0] == out[c, 0]:
+            S[held + c] = out[c, 0]
+    k = int(S[ro])
+    ring[k, 0] = t
+    for c in range(n_ch):
+        ring[k, 1 + c] = S[held + c]
+    S[ro] = (k + 1) % size
+    S[ro + 1] = min(S[ro + 1] + 1.0, size)
+    return 0
+
+
+def _compile():
+    """Return the compiled :func:`step_joint`, or None (no numba, or switched off)."""
+    if os.environ.get("SEA_DIAGNOSTICS_JIT", "1") == "0":
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    g = globals()
+    for name in ("_sos", "_rtf", "_current", "_residual", "_detect"):
+        g[name] = numba.njit(cache=True, nogil=True)(g[name])
+    return numba.njit(cache=True, nogil=True)(step_joint)
+
+
+KERNEL = _compile()
+"""The compiled :func:`step_joint`, or None when the objects take every sample."""
+
+
+class _Packer:
+    """Gathers state arrays into one vector and constants into another."""
+
+    def __init__(self):
+        self.states = []  # (owner, attribute, array)
+        self.size = 0
+        self.constants = []
+        self.csize = 0
+
+    def state(self, owner, attribute: str) -> int:
+        a = getattr(owner, attribute)
+        self.states.append((owner, attribute, a))
+        off, self.size = self.size, self.size + a.size
+        return off
+
+    def const(self, values) -> int:
+        v = np.asarray(values, dtype=float).ravel()
+        self.constants.append(v)
+        off, self.csize = self.csize, self.csize + v.size
+        return off
+
+    def done(self) -> tuple:
+        S = np.empty(self.size)
+        off = 0
+        for owner, attribute, a in self.states:
+            S[off:off + a.size] = a
+            setattr(owner, attribute, S[off:off + a.size])
+            off += a.size
+        P = np.concatenate(self.constants) if self.constants else np.zeros(1)
+        return S, P
+
+
+def _filter(pk: _Packer, f) -> tuple:
+    """Offsets of a filter's state and constants; (-1, -1) for no filter."""
+    if f is None:
+        return -1, -1
+    if hasattr(f, "constants"):  # SosFilter
+        return pk.state(f, "_st"), pk.const(f.constants())
+    if f._order != 2:
+        raise ValueError(f"the compiled step runs filters of order 2, got {f._order}")
+    return pk.state(f, "_st"), pk.const([f.tolerance])
+
+
+def pack(monitor) -> tuple:
+    """
+    Pack a :class:`~.monitor.JointMonitor`'s state into one vector and describe the joint.
+
+    The monitor's components keep views of the returned ``S``, so the objects and
+    :func:`step_joint` share one state from then on.
+
+    Returns
+    -------
+    S, P : ndarray of float64
+    G : ndarray of int64
+    ring : ndarray, shape (size, channels + 1)
+
+    """
+    pk = _Packer()
+    names = list(monitor.channels)
+    col = {s: i for i, s in enumerate(monitor.inputs)}
+    G = np.full(HEADER + WIDTH * len(names), -1, dtype=np.int64)
+    clock = monitor.clock
+    G[G_CHANNELS] = len(names)
+    G[G_CLOCK] = pk.state(clock, "_st")
+    G[G_CLOCK_P] = pk.const(clock.constants())
+    G[G_LOCK] = clock._lock
+    for c, name in enumerate(names):
+        ch = monitor.channels[name]
+        gen, ev = ch.generator, ch.evaluator
+        rec = HEADER + c * WIDTH
+        G[rec + R_KIND] = KINDS.index(name)
+        G[rec + R_NIN] = len(ch.inputs)
+        for k, s in enumerate(ch.inputs):
+            G[rec + R_IN0 + k] = col[s]
+        for k, role in enumerate(ROLES):
+            if role in col:
+                G[rec + R_TM + k] = col[role]
+        G[rec + R_CH] = pk.state(ch, "_st")
+        det = ch.detector
+        G[rec + R_DET] = pk.state(det.state, "values")
+        G[rec + R_DETP] = pk.const([det.warn_fraction, det.min_violation_s, float(det.latch),
+                                    det.warmup_s])
+        G[rec + R_EV], G[rec + R_EVP] = _filter(pk, ev._filter)
+        G[rec + R_EX], G[rec + R_EXP] = _filter(pk, ev._excitation)
+        G[rec + R_EVK] = pk.const([ev.threshold, ev.gain, float(ev._abs_first)])
+        G[rec + R_EXC] = col[ch.inputs[ch._excitation]]
+        torque = getattr(gen, "_torque", None)
+        if name == "torsional_spring":
+            par = [gen._k_eq, gen._g_r, gen._half_play]
+        elif name == "joint_dynamics":
+            par = [gen._k_sea, gen._k_i]
+            filters = [gen._p, getattr(gen, "_acc", None), torque.velocity]
+        elif name == "electrical_motor":
+            par = [gen._r, gen._l, gen._k_e, float(gen._measured)]
+            filters = [gen._lowpass, gen._derivative, getattr(gen, "_current", None)]
+        elif name == "motor_dynamics":
+            par = [gen._g_r, gen._k_i]
+            filters = [gen._p, gen._acc, torque.velocity]
+        else:
+            par = []
+            filters = [gen._lowpass, gen._derivative, None]
+        if torque is not None:
+            par += [torque._n, *torque._ripple_a, torque._friction_a, torque._w_c]
+            if name == "joint_dynamics":
+                par.append(float(gen._rigid))
+        if name != "torsional_spring":
+            for k, f in enumerate(filters):
+                G[rec + R_F0 + 2 * k], G[rec + R_F0P + 2 * k] = _filter(pk, f)
+        G[rec + R_PAR] = pk.const(par) if par else 0
+        if gen.tracker is not None:
+            G[rec + R_TRK] = pk.state(gen.tracker, "_st")
+            G[rec + R_TRKP] = pk.const(gen.tracker.constants())
+    iso = monitor.isolator
+    G[G_ISO] = int(iso.enabled)
+    G[G_HELD] = pk.state(iso, "_held")
+    G[G_RING] = pk.state(iso._ring, "_st")
+    G[G_RING_SIZE] = iso._ring._size
+    S, P = pk.done()
+    return S, P, G, iso._ring.columns

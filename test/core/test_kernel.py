@@ -1,0 +1,125 @@
+"""The compiled step (core/kernel.py) gives the objects' answers, sample for sample."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from sea_diagnostics.core import kernel
+from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.sim.faults import FaultSpec
+from sea_diagnostics.sim.simulation import Simulation
+
+pytestmark = pytest.mark.skipif(kernel.KERNEL is None, reason="numba switched off or missing")
+
+
+@pytest.fixture(scope="module")
+def frames(simulator_config):
+    """
+    Return 7 s of the paper's joint as ``(t, readings)`` frames, with what streams do.
+
+    A driver 2 % slow with stamp jitter of 30 % of a period (so the filters' discretisation
+    follows the rate); a tau_sea bias from 4.5 s (an alarm: isolation runs); 3 samples lost
+    (bridged), then 200 (a restart); i_m invalid for 10 samples; v_m not given for 10; the
+    stamps jumping back 2 s at 6 s (a publisher's restart).
+    """
+    sim = Simulation(simulator_config)
+    js = sim.joints["sea_joint"]
+    js.set_fault(FaultSpec("tau_sea", "bias", 4.5, 15.0))
+    rec = js.advance(7000)
+    rng = np.random.default_rng(3)
+    t = rec.t * 1.02 + rng.uniform(-0.3, 0.3, rec.t.size) * 1.02e-3 + 1.0
+    t[6000:] -= 2.0
+    out = []
+    for k in range(rec.t.size):
+        if 2500 <= k < 2503 or 3500 <= k < 3700:
+            continue
+        values = {s: float(v[k]) for s, v in rec.measured.items()}
+        if 4000 <= k < 4010:
+            values["i_m"] = math.nan
+        if 4200 <= k < 4210:
+            del values["v_m"]
+        out.append((float(t[k]), values))
+    return out
+
+
+SETTINGS = {
+    "paper": {},
+    "filter_then_abs, no latch, min violation": dict(
+        filter_mode="filter_then_abs", latch_faults=False, min_violation_s=0.01),
+    "isolation off": dict(isolation_enabled=False),
+}
+JOINTS = {
+    "paper": {},
+    "play, ripple, friction": dict(backlash_rad=1e-4, ripple_cycles_per_rev=24.0,
+                                   ripple_sin=0.3, ripple_cos=-0.2, coulomb_friction=0.3),
+    "scaled thresholds, tracked resistance": dict(
+        threshold_gain_torsional_spring=0.05, threshold_gain_joint_dynamics=0.05,
+        threshold_gain_electrical_motor=0.1, resistance_tracking_s=2.0),
+    "measured velocity, all five constraints": dict(
+        velocity_source="measured", coulomb_friction=0.2, ripple_cycles_per_rev=6.0,
+        ripple_sin=0.1, constraints=("torsional_spring", "joint_dynamics", "electrical_motor",
+                                     "motor_dynamics", "motor_velocity")),
+    "rigid": dict(transmission="rigid", k_sea=math.inf, k_eq=math.nan,
+                  constraints=("joint_dynamics", "electrical_motor")),
+}
+
+
+def states(jm):
+    """Every state the monitor carries, as one float vector (NaN where none yet)."""
+    return np.concatenate([jm.clock._st, jm.isolator._held, jm.isolator._ring.ordered().ravel()]
+                          + [np.concatenate([ch._st, ch.state.values]) for ch in
+                             jm.channels.values()])
+
+
+@pytest.mark.parametrize("settings, joint", [(s, "paper") for s in SETTINGS]
+                         + [("paper", j) for j in JOINTS if j != "paper"])
+def test_compiled_and_object_steps_agree(monitor_config, frames, settings, joint):
+    cfg = dataclasses.replace(monitor_config.settings, **SETTINGS[settings])
+    j = monitor_config.joints[0]
+    j = dataclasses.replace(j, thresholds=dict(j.thresholds, motor_dynamics=3.0,
+                                               motor_velocity=5.0), **JOINTS[joint])
+    compiled, objects = JointMonitor(j, cfg), JointMonitor(j, cfg)
+    objects._packed = None  # the Python objects take every sample
+    taken = 0
+    for k, (t, values) in enumerate(frames):
+        if k == 5200:  # a reset while the bias is still on, and one after
+            assert compiled.clear_faults() == objects.clear_faults()
+        a, b = compiled.step(t, values), objects.step(t, values)
+        taken = compiled.compiled_steps
+        assert a.keys() == b.keys(), k
+        for c in a:
+            np.testing.assert_allclose(a[c], b[c], rtol=0, atol=1e-9, equal_nan=True,
+                                       err_msg=f"sample {k}, {c}")
+            assert a[c][2] == b[c][2] and a[c][3] == b[c][3]
+        assert compiled.suspects == objects.suspects, k
+        if k % 500 == 0:
+            np.testing.assert_allclose(states(compiled), states(objects), rtol=0, atol=1e-9,
+                                       equal_nan=True, err_msg=f"sample {k}")
+    assert compiled.clear_faults() == objects.clear_faults()
+    # The compiled step took the common samples: all but the first second (the clock
+    # acquiring), the edges of the gaps, and while isolation's bank ran.
+    assert taken > 0.5 * len(frames)
+
+
+def test_a_restart_keeps_the_state_shared(monitor_config, frames):
+    """After restart() the objects and the compiled step still work on one state."""
+    jm = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    ref = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    ref._packed = None
+    for k, (t, values) in enumerate(frames[:3000]):
+        if k == 2000:
+            jm.restart()
+            ref.restart()
+        a, b = jm.step(t, values), ref.step(t, values)
+        for c in a:
+            np.testing.assert_allclose(a[c], b[c], rtol=0, atol=1e-9, equal_nan=True)
+    S = jm._packed[0]
+    assert jm.clock._st.base is S and jm.channels["torsional_spring"].state.values.base is S
+
+
+def test_filters_of_another_order_are_refused():
+    from sea_diagnostics.core.filters import RateTrackingFilter
+    f = RateTrackingFilter([1.0], [1.0, 2.0, 3.0, 4.0], 1000.0)
+    with pytest.raises(ValueError, match="order 2, got 3"):
+        kernel._filter(kernel._Packer(), f)
