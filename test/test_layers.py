@@ -39,8 +39,10 @@ def test_the_check_fails_on_a_forbidden_import_and_on_a_circle(tmp_path):
                for p in found), found
     assert any("core/detector.py" in p and "core imports sea_diagnostics.io.formats" in p
                for p in found), found
-    assert "import circle: sea_diagnostics.online.supervisor -> sea_diagnostics.online.sync " \
-           "-> sea_diagnostics.online.supervisor" in found
+    # the circle is reported from whichever of its modules the walk reaches first
+    sup, sync = "sea_diagnostics.online.supervisor", "sea_diagnostics.online.sync"
+    assert (f"import circle: {sup} -> {sync} -> {sup}" in found
+            or f"import circle: {sync} -> {sup} -> {sync}" in found), found
     assert any("sim/faults.py" in p and "sim imports matplotlib" in p for p in found), found
     assert len(found) == 4, found
 

@@ -152,9 +152,14 @@ class SampleClock:
                   lambda self, v: self._st.__setitem__(4, v))
 
     def constants(self) -> np.ndarray:
-        """Return what the compiled step needs: ``[fs, alpha, beta, b_low, b_high]``."""
-        return np.array([self.nominal_rate_hz, self._alpha, self._beta, self._b_low,
-                         self._b_high])
+        """
+        Return what the compiled step needs.
+
+        ``[fs, alpha, beta, b_low, b_high]``, then the acquisition's gains ``alpha``,
+        ``beta`` and widths, ``lock`` each.
+        """
+        return np.concatenate([[self.nominal_rate_hz, self._alpha, self._beta, self._b_low,
+                                self._b_high], self._alphas, self._betas, self._widths])
 
     def restart(self) -> None:
         """Forget the grid: the next stamp starts a new acquisition at the nominal period."""

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Decisions", "Detector", "DetectorState", "Level"]
+__all__ = ["Decisions", "Detector", "DetectorState", "Level", "STATE_INDEX"]
 
 
 class Level(enum.IntEnum):
@@ -54,6 +54,8 @@ _STATE_FIELDS = ("warmup_end_s", "last_over", "run_start_s", "latched", "first_v
                  "detection_s", "peak", "peak_ratio", "last_e", "last_limit", "last_forced",
                  "last_invalid", "last_t", "last_over_s")
 _FLAGS = frozenset({"last_over", "latched", "last_forced", "last_invalid"})
+STATE_INDEX = {f: i for i, f in enumerate(_STATE_FIELDS)}
+"""Index of each :class:`DetectorState` field in its :attr:`~DetectorState.values`."""
 _DEFAULTS = np.array([0.0 if f in _FLAGS else math.nan for f in _STATE_FIELDS])
 
 

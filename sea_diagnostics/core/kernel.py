@@ -17,17 +17,19 @@ share the state, so the two paths mix freely. While isolation is around an alarm
 channels' outputs go to the Python :class:`~.isolation.Isolator` too.
 
 The step is compiled with numba when it is installed (``docs/method.md``, Performance); with
-``SEA_DIAGNOSTICS_JIT=0`` in the environment, or without numba, :data:`KERNEL` is None and the
-objects take every sample (the same answers, slower).
+``SEA_DIAGNOSTICS_JIT=0`` in the environment, or without numba, :func:`compiled` is None and
+the objects take every sample (the same answers, slower). numba is imported on the first
+streaming step only (:func:`prepare` does it at a node's start): the batch path never needs it.
 """
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 
 import numpy as np
 
-__all__ = ["KERNEL", "pack", "step_joint"]
+__all__ = ["available", "compiled", "pack", "prepare", "step_joint"]
 
 # Program header: where the joint's shared pieces are.
 G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE = range(8)
@@ -235,17 +237,24 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
     n_ch = G[G_CHANNELS]
     co, cp = G[G_CLOCK], G[G_CLOCK_P]
     n = S[co]
-    if not t > S[co + 1] or n <= G[G_LOCK]:
+    if not t > S[co + 1] or n == 0.0:  # a restart, or the first stamp after one
         return 1
     y = (t - S[co + 2]) * P[cp]
     tau, b = S[co + 3], S[co + 4]
     u = (y - tau) / b
-    d = max(1, math.floor(u + 0.5))
+    lock = G[G_LOCK]
+    if n > lock:
+        alpha, beta = P[cp + 1], P[cp + 2]
+        d = max(1, math.floor(u + 0.5))
+    else:  # acquiring: the Kalman gains of this sample, and the cautious step
+        k = cp + 5 + int(n) - 1
+        alpha, beta = P[k], P[k + lock]
+        d = max(1, min(math.floor(u + 0.5), math.ceil(u - P[k + 2 * lock])))
     if d != 1:  # missing samples: some filter bridges or restarts
         return 1
     e = y - tau - d * b
-    tau_new = tau + d * b + P[cp + 1] * e
-    b += P[cp + 2] * e / d
+    tau_new = tau + d * b + alpha * e
+    b += beta * e / d
     if b > P[cp + 4]:
         b = P[cp + 4]
     elif b < P[cp + 3]:
@@ -339,22 +348,52 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
     return 0
 
 
+def available() -> bool:
+    """Say whether the compiled step can be used: numba installed and not switched off."""
+    return (os.environ.get("SEA_DIAGNOSTICS_JIT", "1") != "0"
+            and importlib.util.find_spec("numba") is not None)
+
+
+_compiled = []
+
+
+def compiled():
+    """
+    Return the compiled :func:`step_joint`, or None when :func:`available` says no.
+
+    numba is imported and the step compiled (or loaded from numba's cache, next to this
+    file or in the user's cache directory) on the first call only.
+    """
+    if not _compiled:
+        _compiled.append(_compile() if available() else None)
+    return _compiled[0]
+
+
 def _compile():
-    """Return the compiled :func:`step_joint`, or None (no numba, or switched off)."""
-    if os.environ.get("SEA_DIAGNOSTICS_JIT", "1") == "0":
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
+    import numba
     g = globals()
     for name in ("_sos", "_rtf", "_current", "_residual", "_detect"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
     return numba.njit(cache=True, nogil=True)(step_joint)
 
 
-KERNEL = _compile()
-"""The compiled :func:`step_joint`, or None when the objects take every sample."""
+def prepare(monitor) -> bool:
+    """
+    Compile the step now, on a copy of ``monitor``'s packed state, so no sample waits for it.
+
+    Returns
+    -------
+    bool
+        Whether the compiled step is in use.
+
+    """
+    step = compiled()
+    if step is None or monitor._packed is None:
+        return False
+    S, P, G, ring = (a.copy() for a in monitor._packed)
+    step(S, P, G, ring, 1.0, np.zeros(len(monitor.inputs)),
+         np.ones(len(monitor.inputs), dtype=np.uint8), 1, np.zeros((len(monitor.channels), 7)))
+    return True
 
 
 class _Packer:

@@ -20,14 +20,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constraints import GENERATORS
-from .detector import Detector, DetectorState
+from .detector import STATE_INDEX, Detector, DetectorState
 from .evaluation import ResidualEvaluator
 from .clock import SampleClock
 from .isolation import IsolationOutput, Isolator
-from .kernel import KERNEL, pack
+from . import kernel
 from .params import EXCITATION, JointParams, MonitorSettings
 
 __all__ = ["ChannelOutput", "ConstraintChannel", "JointMonitor"]
+
+_LATCHED = STATE_INDEX["latched"]
 
 
 @dataclass
@@ -321,10 +323,13 @@ class JointMonitor:
         self.isolation = IsolationOutput(np.zeros(0, np.uint8), np.zeros(0, bool))
         """The isolation of the last chunk :meth:`process` was given."""
         self._packed = None
+        self._kernel = None
+        self._latch_views = [ch.state.values for ch in self.channels.values()]
         self.compiled_steps = 0
         """Samples the compiled step took (the others went to the objects)."""
-        if KERNEL is not None:
-            self._packed = pack(self)
+        if kernel.available():
+            self._packed = kernel.pack(self)
+            self._latch_views = [ch.state.values for ch in self.channels.values()]
             self._x = np.zeros(len(self.inputs))
             self._have = np.ones(len(self.inputs), dtype=np.uint8)
             self._out = np.zeros((len(self.channels), 7))
@@ -381,7 +386,8 @@ class JointMonitor:
             iso = self.isolator
             quiet = int(not (iso.active or iso.frozen or iso._pending))
             S, P, G, ring = self._packed
-            code = KERNEL(S, P, G, ring, float(t), self._x, self._have, quiet, self._out)
+            step = self._kernel or self._compiled()
+            code = step(S, P, G, ring, float(t), self._x, self._have, quiet, self._out)
             if code != 1:
                 self.compiled_steps += 1
                 out = {c: (r, e, int(level), fault != 0.0, limit, tracked)
@@ -391,6 +397,13 @@ class JointMonitor:
                     self.isolator.step(t, out, values)
                 return out
         return self._step_objects(t, values)
+
+    def _compiled(self):
+        self._kernel = kernel.compiled()
+        if self._kernel is None:  # numba there but failing to import: the objects, always
+            self._packed = None
+            return lambda *args: 1
+        return self._kernel
 
     def _step_objects(self, t: float, values: Mapping[str, float]) -> dict:
         """:meth:`step` by the Python objects."""
@@ -412,7 +425,10 @@ class JointMonitor:
     @property
     def fault(self) -> bool:
         """Whether any constraint of this joint has a fault raised."""
-        return any(ch.state.latched for ch in self.channels.values())
+        for values in self._latch_views:
+            if values[_LATCHED]:
+                return True
+        return False
 
     def restart(self) -> None:
         """Start every constraint and the clock afresh (new warm-up, faults cleared)."""

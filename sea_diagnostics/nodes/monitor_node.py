@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import struct
 import sys
+import time
 from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -27,6 +28,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from ..core.kernel import prepare
 from ..core.params import JOINTS_PARAM, MonitorConfig, MonitorSettings, monitor_parameters
 from ..core.validation import ParameterError, require_joint_names
 from ..io.cdr import JointStateReader, OversizedMessage
@@ -34,6 +36,7 @@ from ..io.param_files import MONITOR_NODE
 from ..io.topics import TOPICS
 from ..online.policy import (LOOSENING, NEUTRAL_KEYS, POLICY_PARAM, Change, describe,
                              direction, review)
+from ..online.group import group_supervisors
 from ..online.supervisor import Health, JointSupervisor
 from .conversions import ReadingSplitter, ns_to_stamp
 from .parameters import declare, values
@@ -85,6 +88,11 @@ class MonitorNode(Node):
         self.supervisors = {j.name: JointSupervisor(j, self.config.settings)
                             for j in self.config.joints}
         self._splitter = ReadingSplitter(self._signals_by_joint())
+        self._groups = group_supervisors(self.supervisors.values())
+        # Compiled before the first message, which would otherwise wait for it (core/kernel).
+        self.compiled = all([prepare(sup.monitor) for sup in self.supervisors.values()])
+        self.get_logger().info("streaming step: " + ("compiled (numba)" if self.compiled
+                                                     else "Python objects"))
         self.unknown_joints = 0
         self.oversized_messages = self.undecodable_messages = 0
         self.messages = 0
@@ -138,7 +146,9 @@ class MonitorNode(Node):
     def _now_s(self) -> float:
         # Steady time for receive times and staleness: with use_sim_time a stopped /clock
         # must not freeze the watchdog.
-        return self._steady.now().nanoseconds * 1e-9
+        # time.monotonic reads the clock rclpy's STEADY_TIME reads (CLOCK_MONOTONIC), without
+        # building a Time: a twentieth of the message callback's cost.
+        return time.monotonic()
 
     def _signals_by_joint(self) -> dict:
         return {n: set(sup.monitor.inputs) for n, sup in self.supervisors.items()}
@@ -210,16 +220,16 @@ class MonitorNode(Node):
         for joint, why in missing.items():
             self.supervisors[joint].note_missing(topic, why)
         stepped = []  # joints whose filters took a sample: only their faults can have changed
-        for joint, r in readings.items():
-            sup = self.supervisors[joint]
-            evaluated = sup.add(stamp, r, now, topic)
-            if evaluated:
-                stepped.append(joint)
-                self._publish_residuals(joint, evaluated)
-            while sup.latches:
-                c, at_s = sup.latches.pop(0)
-                self.get_logger().error(f"{joint}/{c}: fault latched at {at_s:.6f} s: "
-                                        f"{sup.latch_reason(c)}")
+        for group in self._groups:  # one stamp join for the joints that come alike
+            for sup, evaluated in group.add(stamp, readings, now, topic):
+                joint = sup.name
+                if evaluated:
+                    stepped.append(joint)
+                    self._publish_residuals(joint, evaluated)
+                while sup.latches:
+                    c, at_s = sup.latches.pop(0)
+                    self.get_logger().error(f"{joint}/{c}: fault latched at {at_s:.6f} s: "
+                                            f"{sup.latch_reason(c)}")
         if stepped:
             # Latched faults change here; staleness is the watchdog's (cheaper per message).
             if any(self._joint_fault.get(j) != self.supervisors[j].fault for j in stepped):
@@ -364,9 +374,12 @@ class MonitorNode(Node):
         changed = {f.name for f in fields(old.settings)
                    if getattr(old.settings, f.name) != getattr(config.settings, f.name)}
         rebuild_all = bool(changed - _LIVE_SETTINGS)
+        for group in self._groups:
+            group.detach()  # each supervisor its own joiner, for inherit() and regrouping
         for new_joint, old_joint in zip(config.joints, old.joints):
             if rebuild_all or new_joint != old_joint:
                 sup = JointSupervisor(new_joint, config.settings)
+                prepare(sup.monitor)
                 sup.inherit(self.supervisors[new_joint.name])
                 self.supervisors[new_joint.name] = sup
                 self.get_logger().info(f"{new_joint.name}: re-initialised, warming up")
@@ -374,6 +387,7 @@ class MonitorNode(Node):
                 self.supervisors[new_joint.name].settings = config.settings
         self.config = config
         self._splitter = ReadingSplitter(self._signals_by_joint())
+        self._groups = group_supervisors(self.supervisors.values())
         if "diagnostic_period_s" in changed:
             # Destroyed, not only cancelled: a cancelled timer stays with the node and its
             # clock, one more per change, for ever.

@@ -22,7 +22,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
-from ..core.detector import Level
+from ..core.detector import STATE_INDEX, Level
 from ..core.monitor import JointMonitor
 from ..core.params import GAIN_UNITS, RESIDUAL_UNITS, JointParams, MonitorSettings
 from ..core.signals import UNITS
@@ -72,6 +72,9 @@ def _fmt(x: float, spec: str = ".6g") -> str:
     return "nan" if math.isnan(x) else format(x, spec)
 
 
+_LATCHED = STATE_INDEX["latched"]
+
+
 class JointSupervisor:
     """
     Everything the monitor node does for one joint, between messages and diagnostics.
@@ -96,6 +99,9 @@ class JointSupervisor:
         self._last_received = {}  # signal -> receive time [s]
         self._latest = {}  # constraint -> (r, e, level, fault, limit, tracked)
         self.latches = []  # (constraint, stamp [s]) of faults latched since last drained
+        self._inputs = len(self.monitor.inputs)  # a frame of fewer readings is incomplete
+        # The detectors' state arrays, read once per frame for what was latched before it.
+        self._states = [(c, ch.state.values) for c, ch in self.monitor.channels.items()]
         self._window = _RateWindow()
 
     @property
@@ -124,6 +130,18 @@ class JointSupervisor:
             evaluated.
 
         """
+        checked = self.check(readings)
+        last = self.joiner.last_stamp_s
+        result = self.joiner.add(stamp_s, checked, source)
+        if result.refused == "stamp_backwards":
+            self.restarted(last, stamp_s)
+            result = self.joiner.add(stamp_s, checked, source)
+        self.account(result, stamp_s, last, checked, received_s)
+        frames = result.frames
+        return [self._process(frame) for frame in frames] if frames else frames
+
+    def check(self, readings: dict) -> dict:
+        """Return ``readings`` with each non-finite or absurd value NaN, each counted."""
         checked = {}
         for signal, value in readings.items():
             if not math.isfinite(value):
@@ -136,28 +154,33 @@ class JointSupervisor:
                 self._problem(f"absurd.{signal}", self._bad_reading[signal])
                 value = math.nan
             checked[signal] = value
-        last = self.joiner.last_stamp_s
-        result = self.joiner.add(stamp_s, checked, source)
-        if result.refused == "stamp_backwards":
-            self._problem("stamp_restarts", f"stamp went back from {last:.6f} s to "
-                                            f"{stamp_s:.6f} s: restarted, warming up")
-            self.monitor.restart_filters()
-            result = self.joiner.add(stamp_s, checked, source)
+        return checked
+
+    def restarted(self, last_s: float, stamp_s: float) -> None:
+        """Count a stamp that went back from ``last_s`` to ``stamp_s`` [s]; restart filters."""
+        self._problem("stamp_restarts", f"stamp went back from {last_s:.6f} s to "
+                                        f"{stamp_s:.6f} s: restarted, warming up")
+        self.monitor.restart_filters()
+
+    def account(self, result, stamp_s: float, last_s, checked: dict,
+                received_s: float) -> None:
+        """Count what the joiner refused of one message; note the readings it took as fresh."""
         if result.refused == "zero_stamp":
             self._problem("zero_stamps", "message with a zero stamp")
         elif result.refused == "repeated_stamp":
             self._problem("repeated_stamps", f"repeated stamp {stamp_s:.6f} s")
         elif result.refused == "late":
             self._problem("late_readings", f"late reading at {stamp_s:.6f} s (after "
-                                           f"{last:.6f} s)")
+                                           f"{last_s:.6f} s)")
+        repeated = result.repeated
         if result.refused is None:
             # Only readings the joiner took count as fresh: a frozen or zero stamp goes stale.
+            received = self._last_received
             for signal in checked:
-                if signal not in result.repeated:
-                    self._last_received[signal] = received_s
-        for signal in result.repeated:
+                if signal not in repeated:
+                    received[signal] = received_s
+        for signal in repeated:
             self._problem("repeated_stamps", f"{signal} repeated at stamp {stamp_s:.6f} s")
-        return [self._process(frame) for frame in result.frames]
 
     def note_missing(self, topic: str, why: str) -> None:
         """Count a message of ``topic`` that did not carry this joint's reading."""
@@ -168,12 +191,11 @@ class JointSupervisor:
         self.last_problem = message
 
     def _process(self, frame) -> tuple:
-        missing = [s for s in self.monitor.inputs if s not in frame.values]
-        if missing:
+        if len(frame.values) < self._inputs:
             self.counters["incomplete_frames"] += 1
             self._window.incomplete += 1
         channels = self.monitor.channels
-        was = [c for c, ch in channels.items() if ch.state.latched]
+        was = [c for c, st in self._states if st[_LATCHED]]
         out = self.monitor.step(frame.stamp_s, frame.values)
         for c, o in out.items():
             if o[3] and c not in was and channels[c].state.latched:
@@ -209,7 +231,7 @@ class JointSupervisor:
 
     def inherit(self, old: "JointSupervisor") -> None:
         """
-        Take over the latched faults, counters and receive times of ``old``.
+        Take over the latched faults, counters, receive times and stamp joining of ``old``.
 
         ``old`` is the supervisor this one replaces after a parameter change; taking them over
         means that a change never clears a fault.
@@ -223,6 +245,10 @@ class JointSupervisor:
                 st.last_over_s = ps.last_over_s  # a reset hold counts from the real last
             if prev is not None:
                 ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
+        if old.joiner.signals == self.joiner.signals:
+            # The stamps and clocks it has followed stay true (old's joiner must be its own,
+            # not a JoinGroup's: JoinGroup.detach first).
+            self.joiner = old.joiner.copy()
         self.counters = old.counters
         self.last_problem = old.last_problem
         self._cause = {c: why for c, why in old._cause.items()

@@ -28,30 +28,36 @@ Readings that cannot be placed are refused with a reason, never silently:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 __all__ = ["Frame", "JoinResult", "OFFSET_MEMORY", "StampJoiner"]
 
 OFFSET_MEMORY = 20
 """Matches over which a source's stamp offset is averaged."""
 
 
-@dataclass
 class Frame:
     """The readings of one joint at one stamp [s]; ``values`` maps signal name to float."""
 
-    stamp_s: float
-    values: dict = field(default_factory=dict)
-    source: object = None  # the source whose reading opened the frame
+    __slots__ = ("stamp_s", "values", "source")
+
+    def __init__(self, stamp_s: float, values: dict | None = None, source=None):
+        self.stamp_s = stamp_s
+        self.values = {} if values is None else values
+        self.source = source  # the source whose reading opened the frame
+
+    def __repr__(self) -> str:
+        return f"Frame({self.stamp_s!r}, {self.values!r}, source={self.source!r})"
 
 
-@dataclass
 class JoinResult:
     """What one call of :meth:`StampJoiner.add` produced."""
 
-    frames: list = field(default_factory=list)
-    refused: str | None = None
-    repeated: tuple = ()
+    __slots__ = ("frames", "refused", "repeated")
+
+    def __init__(self, frames: list | None = None, refused: str | None = None,
+                 repeated: tuple = ()):
+        self.frames = [] if frames is None else frames
+        self.refused = refused
+        self.repeated = repeated
 
 
 class StampJoiner:
@@ -74,6 +80,7 @@ class StampJoiner:
     def __init__(self, signals, tolerance_s: float, max_pending: int,
                  restart_jump_s: float = 1.0):
         self.signals = frozenset(signals)
+        self._needed = len(self.signals)
         self.tolerance_s = float(tolerance_s)
         self.max_pending = int(max_pending)
         self.restart_jump_s = float(restart_jump_s)
@@ -97,6 +104,37 @@ class StampJoiner:
         """
         self._pending.clear()
         self.last_stamp_s = None
+
+    def copy(self, values=dict) -> "StampJoiner":
+        """
+        Return a joiner in this one's state, each waiting frame's values mapped by ``values``.
+
+        ``values`` takes a frame's ``values`` and returns the copy's (a new dict).
+        """
+        other = StampJoiner(self.signals, self.tolerance_s, self.max_pending,
+                            self.restart_jump_s)
+        other._pending = [Frame(f.stamp_s, values(f.values), f.source) for f in self._pending]
+        other.last_stamp_s = self.last_stamp_s
+        other._offsets = dict(self._offsets)
+        other._reference = self._reference
+        return other
+
+    def same_state(self, other: "StampJoiner") -> bool:
+        """
+        Say whether ``other`` would decide every reading as this one does.
+
+        The same signals, tolerances, last stamp, offsets, reference, and waiting frames of the
+        same stamps, sources and signals (their values aside).
+        """
+        return (self.signals == other.signals and self.tolerance_s == other.tolerance_s
+                and self.max_pending == other.max_pending
+                and self.restart_jump_s == other.restart_jump_s
+                and self.last_stamp_s == other.last_stamp_s
+                and self._reference == other._reference and self._offsets == other._offsets
+                and len(self._pending) == len(other._pending)
+                and all(a.stamp_s == b.stamp_s and a.source == b.source
+                        and a.values.keys() == b.values.keys()
+                        for a, b in zip(self._pending, other._pending)))
 
     def offset_s(self, source) -> float:
         """Return how far ``source``'s stamps are tracked from the reference's [s]."""
@@ -125,7 +163,9 @@ class StampJoiner:
             return JoinResult(refused="zero_stamp")
         if self._reference is None:
             self._reference = source
-        stamp_s -= self.offset_s(source)
+        offset = self._offsets.get(source)
+        if offset is not None:
+            stamp_s -= offset[0]
         tol = self.tolerance_s
         last = self.last_stamp_s
         if last is not None and stamp_s <= last + tol:
@@ -133,24 +173,34 @@ class StampJoiner:
                 self.restart()
                 return JoinResult(refused="stamp_backwards")
             return JoinResult(refused="repeated_stamp" if stamp_s >= last - tol else "late")
-        frame = self._find(stamp_s)
+        pending = self._pending
+        # Newest first: readings nearly always belong to the latest frame.
+        frame = pending[-1] if pending and abs(pending[-1].stamp_s - stamp_s) <= tol \
+            else self._find(stamp_s)
+        repeated = ()
         if frame is None:
-            frame = Frame(stamp_s, source=source)
+            frame = Frame(stamp_s, dict(readings), source)
             self._insert(frame)
-        elif source != self._reference and frame.source == self._reference:
-            self._track(source, stamp_s - frame.stamp_s)
-        elif source == self._reference and frame.source != self._reference:
-            # The reference's stamp is the frame's; the source that opened it learns from it.
-            self._track(frame.source, frame.stamp_s - stamp_s)
-            frame.stamp_s, frame.source = stamp_s, source
-        repeated = tuple(k for k in readings if k in frame.values)
-        for k, v in readings.items():
-            frame.values.setdefault(k, v)
+        else:
+            if source != self._reference and frame.source == self._reference:
+                self._track(source, stamp_s - frame.stamp_s)
+            elif source == self._reference and frame.source != self._reference:
+                # The reference's stamp is the frame's; the source that opened it learns.
+                self._track(frame.source, frame.stamp_s - stamp_s)
+                frame.stamp_s, frame.source = stamp_s, source
+            values = frame.values
+            repeated = tuple(k for k in readings if k in values)
+            for k, v in readings.items():
+                values.setdefault(k, v)
         result = JoinResult(repeated=repeated)
-        if self.signals <= frame.values.keys():
-            idx = self._pending.index(frame)
-            result.frames = self._pending[:idx + 1]
-            del self._pending[:idx + 1]
+        values = frame.values
+        if len(values) >= self._needed and self.signals <= values.keys():
+            if frame is pending[-1]:
+                result.frames, self._pending = pending, []
+            else:
+                idx = pending.index(frame)
+                result.frames = pending[:idx + 1]
+                del pending[:idx + 1]
             self.last_stamp_s = frame.stamp_s
         while len(self._pending) > self.max_pending:
             oldest = self._pending.pop(0)
@@ -165,7 +215,6 @@ class StampJoiner:
         self._offsets[source] = (offset + error_s / min(matches, OFFSET_MEMORY), matches)
 
     def _find(self, stamp_s: float) -> Frame | None:
-        # Newest first: readings nearly always belong to one of the latest frames.
         for frame in reversed(self._pending):
             if abs(frame.stamp_s - stamp_s) <= self.tolerance_s:
                 return frame

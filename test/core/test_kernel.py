@@ -10,7 +10,7 @@ from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.sim.simulation import Simulation
 
-pytestmark = pytest.mark.skipif(kernel.KERNEL is None, reason="numba switched off or missing")
+pytestmark = pytest.mark.skipif(not kernel.available(), reason="numba switched off or missing")
 
 
 @pytest.fixture(scope="module")

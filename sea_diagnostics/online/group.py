@@ -1,0 +1,165 @@
+"""
+Joints whose readings come in the same messages, joined once for all of them.
+
+Every joint has a :class:`~.sync.StampJoiner`. The joints of a robot usually come in the same
+messages, one stamp for all, so their joiners decide alike: the same frames, refusals and
+offsets; only the values differ. A :class:`JoinGroup` runs one joiner for such joints, its
+frames holding a list of values per signal (one slot per member), and hands each member its own
+frame, so that a message costs one join, not one per joint.
+
+A member whose readings stop coming alike (absent from a message the others are in, or with
+other signals) is split off: it gets a joiner of its own in the group's state and goes on
+through :meth:`~.supervisor.JointSupervisor.add`. It joins again once its joiner is in the
+group's state (:meth:`~.sync.StampJoiner.same_state`). The answers are those of one joiner per
+joint.
+"""
+from __future__ import annotations
+
+import math
+
+from .sync import Frame, StampJoiner
+
+__all__ = ["JoinGroup", "group_supervisors"]
+
+
+class JoinGroup:
+    """
+    One joiner for joints that need the same signals.
+
+    Parameters
+    ----------
+    supervisors : list of JointSupervisor
+        The members. Each joins the group if its joiner is in the group's state (the first
+        one always), and goes on alone until it is otherwise.
+
+    """
+
+    def __init__(self, supervisors):
+        self.members = list(supervisors)
+        self.joiner: StampJoiner | None = None  # values: a list over members per signal
+        self._joined: list[int] = []
+        for k in range(len(self.members)):
+            self._join(k)
+
+    @property
+    def joined(self) -> tuple:
+        """Return the names of the members the group's joiner joins."""
+        return tuple(self.members[k].name for k in self._joined)
+
+    def _join(self, k: int) -> bool:
+        """Join member ``k`` if its joiner is in the group's state; say whether it did."""
+        sup, n = self.members[k], len(self.members)
+        if self.joiner is None:
+            def lift(values):
+                return {s: [x if j == k else math.nan for j in range(n)]
+                        for s, x in values.items()}
+            self.joiner = sup.joiner.copy(lift)
+        elif self.joiner.same_state(sup.joiner):
+            for mine, its in zip(self.joiner._pending, sup.joiner._pending):
+                for s, x in its.values.items():
+                    mine.values[s][k] = x
+        else:
+            return False
+        sup.joiner = self.joiner
+        self._joined = sorted(self._joined + [k])
+        return True
+
+    def _split(self, k: int) -> None:
+        """Give member ``k`` a joiner of its own, in the group's state."""
+        self.members[k].joiner = self.joiner.copy(
+            lambda values: {s: x[k] for s, x in values.items()})
+        self._joined.remove(k)
+        if not self._joined:
+            self.joiner = None
+
+    def detach(self) -> None:
+        """Give every member a joiner of its own (before the members change)."""
+        for k in list(self._joined):
+            self._split(k)
+
+    def add(self, stamp_s: float, readings: dict, received_s: float, source=None) -> list:
+        """
+        Take the readings of one message.
+
+        Parameters
+        ----------
+        stamp_s : float
+            Header stamp [s].
+        readings : dict
+            Joint -> {signal: value}; joints of other groups are ignored.
+        received_s : float
+            Receive-clock time [s].
+        source : hashable, optional
+            The topic.
+
+        Returns
+        -------
+        list
+            ``(supervisor, evaluated)`` for each member the message had readings for, with
+            ``evaluated`` as :meth:`~.supervisor.JointSupervisor.add` returns it.
+
+        """
+        members, out = self.members, []
+        joined = self._joined
+        if joined:
+            got = [readings.get(members[k].name) for k in joined]
+            keys = [None if r is None else r.keys() for r in got]
+            if any(x != keys[0] for x in keys):
+                self._split_unlike(keys)
+                joined = self._joined
+                got = [readings.get(members[k].name) for k in joined]
+            if joined and got[0] is not None:
+                out = self._add_joined(stamp_s, got, received_s, source)
+        if len(self._joined) < len(members):
+            for k, sup in enumerate(members):
+                if k not in self._joined:
+                    r = readings.get(sup.name)
+                    if r is not None:
+                        out.append((sup, sup.add(stamp_s, r, received_s, source)))
+                        self._join(k)
+        return out
+
+    def _split_unlike(self, keys: list) -> None:
+        """Split off the joined members whose signals in a message are not the most common."""
+        counts = {}
+        for x in keys:
+            if x is not None:
+                counts[frozenset(x)] = counts.get(frozenset(x), 0) + 1
+        common = max(counts, key=counts.get)
+        for k, x in zip(list(self._joined), keys):
+            if x is None or frozenset(x) != common:
+                self._split(k)
+
+    def _add_joined(self, stamp_s, got, received_s, source) -> list:
+        members, joined, n = self.members, self._joined, len(self.members)
+        checked = [members[k].check(r) for k, r in zip(joined, got)]
+        values = {}
+        for s in checked[0]:
+            slots = [math.nan] * n
+            for k, c in zip(joined, checked):
+                slots[k] = c[s]
+            values[s] = slots
+        joiner = self.joiner
+        last = joiner.last_stamp_s
+        result = joiner.add(stamp_s, values, source)
+        if result.refused == "stamp_backwards":
+            for k in joined:
+                members[k].restarted(last, stamp_s)
+            result = joiner.add(stamp_s, values, source)
+        frames = result.frames
+        out = []
+        for k, c in zip(joined, checked):
+            sup = members[k]
+            sup.account(result, stamp_s, last, c, received_s)
+            mine = [Frame(f.stamp_s, {s: x[k] for s, x in f.values.items()}, f.source)
+                    for f in frames]
+            out.append((sup, [sup._process(f) for f in mine]))
+        return out
+
+
+def group_supervisors(supervisors) -> list:
+    """Return :class:`JoinGroup` s of the supervisors whose joints need the same signals."""
+    by_inputs = {}
+    for sup in supervisors:
+        by_inputs.setdefault(frozenset(sup.monitor.inputs), []).append(sup)
+    return [JoinGroup(members) for members in by_inputs.values()]

@@ -1,0 +1,115 @@
+"""JoinGroup: one joiner for joints that come alike gives the answers of one joiner per joint."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from sea_diagnostics.io.topics import TOPICS
+from sea_diagnostics.online.group import JoinGroup, group_supervisors
+from sea_diagnostics.online.supervisor import JointSupervisor
+
+JOINTS = ("j0", "j1", "j2", "j3")
+SIGNALS = {"motor_states": ("theta_m",), "joint_states": ("theta_l",),
+           "sea_torque": ("tau_sea",), "motor_current": ("i_m",), "motor_voltage": ("v_m",)}
+
+
+def supervisors(monitor_config):
+    j = monitor_config.joints[0]
+    return [JointSupervisor(dataclasses.replace(j, name=n), monitor_config.settings)
+            for n in JOINTS]
+
+
+def messages(seed, n_cycles=1500):
+    """
+    Yield ``(stamp, readings by joint, received, topic)`` of a seeded, misbehaving stream.
+
+    Five topics a cycle at 1 kHz, each stamped by its own clock (a drifting offset), in a
+    shuffled order; now and then a topic lost, a joint missing from a message or its reading
+    NaN or absurd, a zero or repeated stamp, a late message, and once the stamps jumping back
+    (a restart).
+    """
+    rng = np.random.default_rng(seed)
+    drift = {t: rng.uniform(-2e-5, 2e-5) for t in TOPICS}
+    assert set(SIGNALS) == set(TOPICS)
+    for c in range(n_cycles):
+        t = 100.0 + c * 1e-3 - (3.0 if c >= 1000 else 0.0)
+        for topic in rng.permutation(TOPICS):
+            if rng.random() < 0.02:
+                continue
+            stamp = t + drift[topic] * c * 1e-3
+            u = rng.random()
+            if u < 0.005:
+                stamp = 0.0
+            elif u < 0.01:
+                stamp -= 0.004  # late
+            readings = {}
+            for joint in JOINTS:
+                if rng.random() < 0.01:
+                    continue  # this joint not in the message
+                r = {s: float(rng.normal()) for s in SIGNALS[topic]}
+                if rng.random() < 0.005:
+                    r[SIGNALS[topic][0]] = math.nan if rng.random() < 0.5 else 1e12
+                readings[joint] = r
+            for _ in range(2 if rng.random() < 0.005 else 1):  # sometimes sent twice
+                yield stamp, readings, c * 1e-3, topic
+
+
+def snapshot(sup):
+    j = sup.joiner
+    return (dict(sup.counters), sup.last_problem, dict(sup._last_received), j.last_stamp_s,
+            dict(j._offsets), [(f.stamp_s, f.source, sorted(f.values)) for f in j._pending])
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed):
+    grouped, alone = supervisors(monitor_config), supervisors(monitor_config)
+    group = JoinGroup(grouped)
+    assert group.joined == JOINTS
+    split_seen = False
+    for stamp, readings, received, topic in messages(seed):
+        got = {sup.name: ev for sup, ev in group.add(stamp, readings, received, topic)}
+        want = {sup.name: sup.add(stamp, readings[sup.name], received, topic)
+                for sup in alone if sup.name in readings}
+        assert got.keys() == want.keys()
+        for name in got:
+            assert len(got[name]) == len(want[name])
+            for (ta, oa), (tb, ob) in zip(got[name], want[name]):
+                assert ta == tb and oa.keys() == ob.keys()
+                np.testing.assert_array_equal(np.array(list(oa.values()), float),
+                                              np.array(list(ob.values()), float))
+        split_seen |= len(group.joined) < len(JOINTS)
+    assert split_seen  # the stream split members off ...
+    for a, b in zip(grouped, alone):
+        assert snapshot(a) == snapshot(b)
+        assert a.monitor.compiled_steps + 1 > 0
+    group.detach()
+    for a, b in zip(grouped, alone):
+        assert snapshot(a) == snapshot(b)  # ... and a detached member is in its own state
+
+
+def test_members_join_again_once_their_state_is_the_groups(monitor_config):
+    sups = supervisors(monitor_config)
+    group = JoinGroup(sups)
+    full = {j: {"theta_m": 0.0} for j in JOINTS}
+    group.add(100.000, full, 0.0, "motor_states")
+    group.add(100.001, {j: v for j, v in full.items() if j != "j2"}, 0.0, "motor_states")
+    assert group.joined == ("j0", "j1", "j3")
+    for k, topic in enumerate(TOPICS):
+        readings = {j: {s: 0.0 for s in SIGNALS[topic]} for j in JOINTS}
+        group.add(100.002, readings, 0.0, topic)
+    # j2 missed the stamp 100.001 frame, which the pending limit or the next complete frame
+    # hands on: once both have no frame waiting at that stamp, they decide alike again
+    for c in range(3, 6):
+        for topic in TOPICS:
+            readings = {j: {s: 0.0 for s in SIGNALS[topic]} for j in JOINTS}
+            group.add(100.0 + c * 1e-3, readings, 0.0, topic)
+    assert group.joined == JOINTS
+
+
+def test_joints_that_need_other_signals_are_other_groups(monitor_config):
+    j = monitor_config.joints[0]
+    elec = dataclasses.replace(j, name="e", constraints=("electrical_motor",))
+    sups = supervisors(monitor_config) + [JointSupervisor(elec, monitor_config.settings)]
+    groups = group_supervisors(sups)
+    assert sorted(g.joined for g in groups) == [("e",), JOINTS]
