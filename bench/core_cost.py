@@ -1,14 +1,19 @@
 """
-Cost of the numeric core: microseconds per 7-joint frame streaming, samples per second batch.
+Cost of the numeric core: microseconds per frame streaming, samples per second batch.
 
-Seven simulated joints (config/paper_simulator.yaml, seeds from one sequence, 20 s) are
-monitored with the paper's parameters:
+Simulated joints (config/paper_simulator.yaml, seeds from one sequence, 20 s) are monitored
+with the paper's parameters, for each number of joints asked (``--joints``, default 1, 7, 14,
+28):
 
-* streaming: ``JointMonitor.step`` for each joint, frame by frame, as the node calls it;
+* streaming: ``JointMonitor.step`` for each joint, frame by frame, as the node calls it, once
+  with the compiled step (core/kernel.py; numba) and once with the Python objects taking every
+  sample (``SEA_DIAGNOSTICS_JIT=0`` gives the same); the frames of the first 2 s are not
+  timed (the clocks acquiring, the filters warming up);
 * batch: ``JointMonitor.process`` over each joint's whole record, as ``analyze`` calls it.
 
-Each is timed ``--repeats`` times on fresh monitors; the median is reported.
-Run: .venv/bin/python bench/core_cost.py [--quick]
+Each is timed ``--repeats`` times on fresh monitors, the two streaming paths alternated; the
+median is reported.
+Run: .venv/bin/python bench/core_cost.py [--quick] [--joints 1,7,14,28]
 """
 import argparse
 import statistics
@@ -18,49 +23,73 @@ import time
 import numpy as np
 
 from _common import paper_configs
+from sea_diagnostics.core import kernel
 from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.sim.simulation import BatchSimulation
 
-JOINTS = 7
+SKIP_S = 2.0
 
 
-def run(seconds=20.0, repeats=5) -> str:
+def _stream(joint, settings, frames, t, compiled: bool) -> float:
+    monitors = [JointMonitor(joint, settings) for _ in frames[0]]
+    if compiled:
+        kernel.prepare(monitors[0])
+    else:
+        for jm in monitors:
+            jm._packed = None
+    skip = int(SKIP_S * 1000)
+    for i in range(skip):
+        for jm, values in zip(monitors, frames[i]):
+            jm.step(t[i], values)
+    t0 = time.perf_counter()
+    for i in range(skip, len(frames)):
+        for jm, values in zip(monitors, frames[i]):
+            jm.step(t[i], values)
+    return (time.perf_counter() - t0) / (len(frames) - skip) * 1e6
+
+
+def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
     sim, monitor = paper_configs()
     joint, settings = monitor.joints[0], monitor.settings
-    chunks = BatchSimulation([sim.joints[0]] * JOINTS,
-                             np.random.SeedSequence(7).spawn(JOINTS)).advance(
-        int(round(seconds * 1000)))
-    n = chunks[0].t.size
-    frames = [[{k: float(v[i]) for k, v in c.measured.items()} for c in chunks]
-              for i in range(n)]
-    t = chunks[0].t.tolist()
-    stream, batch = [], []
-    for _ in range(repeats):
-        monitors = [JointMonitor(joint, settings) for _ in range(JOINTS)]
-        t0 = time.perf_counter()
-        for i, frame in enumerate(frames):
-            for jm, values in zip(monitors, frame):
-                jm.step(t[i], values)
-        stream.append((time.perf_counter() - t0) / n * 1e6)
-        monitors = [JointMonitor(joint, settings) for _ in range(JOINTS)]
-        t0 = time.perf_counter()
-        for jm, c in zip(monitors, chunks):
-            jm.process(c.t, c.measured)
-        batch.append(JOINTS * n / (time.perf_counter() - t0))
-    return "\n".join([
-        "| quantity | median | min | max |", "|---|---|---|---|",
-        f"| streaming: one 7-joint frame through `JointMonitor.step` [µs] | "
-        f"{statistics.median(stream):.0f} | {min(stream):.0f} | {max(stream):.0f} |",
-        f"| batch: `JointMonitor.process` [joint-samples per s] | "
-        f"{statistics.median(batch):,.0f} | {min(batch):,.0f} | {max(batch):,.0f} |",
-    ]) + f"\n\n{JOINTS} joints x {seconds:g} s at 1 kHz, 3 constraints each, {repeats} runs."
+    rows = ["| joints | streaming, compiled: µs per frame | per joint-sample | streaming, "
+            "Python objects: µs per frame | per joint-sample | batch: joint-samples per s |",
+            "|---|---|---|---|---|---|"]
+    for n_joints in joints:
+        chunks = BatchSimulation([sim.joints[0]] * n_joints,
+                                 np.random.SeedSequence(7).spawn(n_joints)).advance(
+            int(round(seconds * 1000)))
+        n = chunks[0].t.size
+        frames = [[{k: float(v[i]) for k, v in c.measured.items()} for c in chunks]
+                  for i in range(n)]
+        t = chunks[0].t.tolist()
+        fast, slow, batch = [], [], []
+        for _ in range(repeats):
+            if kernel.available():
+                fast.append(_stream(joint, settings, frames, t, True))
+            slow.append(_stream(joint, settings, frames, t, False))
+            monitors = [JointMonitor(joint, settings) for _ in range(n_joints)]
+            t0 = time.perf_counter()
+            for jm, c in zip(monitors, chunks):
+                jm.process(c.t, c.measured)
+            batch.append(n_joints * n / (time.perf_counter() - t0))
+        f = statistics.median(fast) if fast else float("nan")
+        s = statistics.median(slow)
+        rows.append(f"| {n_joints} | {f:.1f} ({min(fast, default=f):.1f}-"
+                    f"{max(fast, default=f):.1f}) | {f / n_joints:.2f} | {s:.0f} ({min(slow):.0f}-"
+                    f"{max(slow):.0f}) | {s / n_joints:.1f} | "
+                    f"{statistics.median(batch):,.0f} |")
+    return "\n".join(rows) + (f"\n\n{seconds:g} s at 1 kHz per run (the first {SKIP_S:g} s "
+                              f"not timed), 3 constraints each, isolation on, median (min-max) "
+                              f"of {repeats} runs.")
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 s, 2 runs")
+    ap.add_argument("--quick", action="store_true", help="6 s, 2 runs")
+    ap.add_argument("--joints", default="1,7,14,28", help="numbers of joints, comma separated")
     args = ap.parse_args()
-    print(run(2.0, 2) if args.quick else run())
+    joints = tuple(int(x) for x in args.joints.split(","))
+    print(run(joints, 6.0, 2) if args.quick else run(joints))
     return 0
 
 

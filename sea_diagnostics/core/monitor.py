@@ -332,6 +332,7 @@ class JointMonitor:
             self._latch_views = [ch.state.values for ch in self.channels.values()]
             self._x = np.zeros(len(self.inputs))
             self._have = np.ones(len(self.inputs), dtype=np.uint8)
+            self._partial = False  # whether _have has zeros
             self._out = np.zeros((len(self.channels), 7))
 
     def process(self, t, signals: Mapping[str, np.ndarray]) -> dict[str, ChannelOutput]:
@@ -379,9 +380,11 @@ class JointMonitor:
             x = [values.get(s) for s in self.inputs]
             if None in x:
                 self._have[:] = [v is not None for v in x]
+                self._partial = True
                 x = [math.nan if v is None else v for v in x]
-            else:
+            elif self._partial:
                 self._have[:] = 1
+                self._partial = False
             self._x[:] = x
             iso = self.isolator
             quiet = int(not (iso.active or iso.frozen or iso._pending))

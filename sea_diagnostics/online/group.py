@@ -38,6 +38,7 @@ class JoinGroup:
         self.members = list(supervisors)
         self.joiner: StampJoiner | None = None  # values: a list over members per signal
         self._joined: list[int] = []
+        self._joined_names: list[str] = []
         for k in range(len(self.members)):
             self._join(k)
 
@@ -62,6 +63,7 @@ class JoinGroup:
             return False
         sup.joiner = self.joiner
         self._joined = sorted(self._joined + [k])
+        self._joined_names = [self.members[j].name for j in self._joined]
         return True
 
     def _split(self, k: int) -> None:
@@ -69,6 +71,7 @@ class JoinGroup:
         self.members[k].joiner = self.joiner.copy(
             lambda values: {s: x[k] for s, x in values.items()})
         self._joined.remove(k)
+        self._joined_names = [self.members[j].name for j in self._joined]
         if not self._joined:
             self.joiner = None
 
@@ -102,12 +105,16 @@ class JoinGroup:
         members, out = self.members, []
         joined = self._joined
         if joined:
-            got = [readings.get(members[k].name) for k in joined]
+            names = self._joined_names
+            got = [readings.get(n) for n in names]
             keys = [None if r is None else r.keys() for r in got]
-            if any(x != keys[0] for x in keys):
-                self._split_unlike(keys)
-                joined = self._joined
-                got = [readings.get(members[k].name) for k in joined]
+            first = keys[0]
+            for x in keys:
+                if x != first:
+                    self._split_unlike(keys)
+                    joined = self._joined
+                    got = [readings.get(n) for n in self._joined_names]
+                    break
             if joined and got[0] is not None:
                 out = self._add_joined(stamp_s, got, received_s, source)
         if len(self._joined) < len(members):

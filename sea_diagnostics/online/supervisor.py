@@ -88,6 +88,7 @@ class JointSupervisor:
 
     def __init__(self, joint: JointParams, settings: MonitorSettings):
         self.joint = joint
+        self.name = joint.name
         self.settings = settings
         self.monitor = JointMonitor(joint, settings)
         self.joiner = StampJoiner(self.monitor.inputs, settings.sync_tolerance_s,
@@ -104,9 +105,6 @@ class JointSupervisor:
         self._states = [(c, ch.state.values) for c, ch in self.monitor.channels.items()]
         self._window = _RateWindow()
 
-    @property
-    def name(self) -> str:
-        return self.joint.name
 
     def add(self, stamp_s: float, readings: dict, received_s: float, source=None) -> list:
         """
