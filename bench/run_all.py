@@ -27,9 +27,10 @@ BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
 
 SECTIONS = (
     # title, script, full arguments, quick arguments, how to read it
-    ("Numeric core", "core_cost.py", [], ["--quick"],
-     "Streaming is the node's path (one sample of each joint at a time); batch is "
-     "`analyze`'s. Both are the same algorithm, tested equal."),
+    ("Numeric core", "core_cost.py", [], ["--quick", "--joints", "1,7"],
+     "Streaming is the node's path (one sample of each joint at a time), compiled "
+     "(core/kernel.py) or by the Python objects alone; batch is `analyze`'s. All three are the "
+     "same algorithm, tested equal."),
     ("Simulated joint", "plant_speed.py", ["--repeats", "5"], ["--seconds", "2", "--repeats", "1"],
      "Simulated time over wall-clock time for one joint with sensors and a fault; the target "
      "is at least 20x."),

@@ -98,6 +98,7 @@ class MonitorNode(Node):
         self.messages = 0
         self._last_unknown = ""
         self._decimation_count = {}
+        self._residual_batch = {}  # stamp -> (names, r, e, limit) for one ~/residuals message
         self._fault_flag = None
         self._stale = False
         # the audit trail: counts, the last change, and a loosening not yet acknowledged
@@ -231,12 +232,14 @@ class MonitorNode(Node):
                     self.get_logger().error(f"{joint}/{c}: fault latched at {at_s:.6f} s: "
                                             f"{sup.latch_reason(c)}")
         if stepped:
+            self._flush_residuals()
             # Latched faults change here; staleness is the watchdog's (cheaper per message).
             if any(self._joint_fault.get(j) != self.supervisors[j].fault for j in stepped):
                 self._publish_fault_if_changed()
             self._publish_suspects_if_changed(stamp, stepped)
 
     def _publish_residuals(self, joint: str, evaluated: list) -> None:
+        """Take every ``residual_decimation``-th sample of ``joint`` for ``~/residuals``."""
         n = self.config.settings.residual_decimation
         count = self._decimation_count.get(joint, 0)
         for stamp_s, out in evaluated:
@@ -244,14 +247,23 @@ class MonitorNode(Node):
             if count < n or not out:
                 continue
             count = 0
+            names, r, e, limit = self._residual_batch.setdefault(stamp_s, ([], [], [], []))
+            for c, v in out.items():
+                names.append(f"{joint}/{c}")
+                r.append(v[0])  # residual r
+                e.append(v[1])  # filtered residual e
+                limit.append(v[4])  # the threshold e is compared with
+        self._decimation_count[joint] = count
+
+    def _flush_residuals(self) -> None:
+        """Publish what a message's samples gave: one message per stamp, all joints in it."""
+        for stamp_s in sorted(self._residual_batch):
+            names, r, e, limit = self._residual_batch[stamp_s]
             msg = JointState()
             msg.header.stamp = ns_to_stamp(round(stamp_s * 1e9))
-            msg.name = [f"{joint}/{c}" for c in out]
-            msg.position = [v[0] for v in out.values()]  # residual r
-            msg.velocity = [v[1] for v in out.values()]  # filtered residual e
-            msg.effort = [v[4] for v in out.values()]  # the threshold e is compared with
+            msg.name, msg.position, msg.velocity, msg.effort = names, r, e, limit
             self._residual_pub.publish(msg)
-        self._decimation_count[joint] = count
+        self._residual_batch.clear()
 
     def _on_period(self) -> None:
         now = self._now_s()

@@ -105,7 +105,6 @@ class JointSupervisor:
         self._states = [(c, ch.state.values) for c, ch in self.monitor.channels.items()]
         self._window = _RateWindow()
 
-
     def add(self, stamp_s: float, readings: dict, received_s: float, source=None) -> list:
         """
         Take the readings of one message for this joint.

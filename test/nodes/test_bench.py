@@ -16,7 +16,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
     text = out.read_text(encoding="utf-8")
     assert "- machine: " in text and "ros-jazzy-rclpy" in text
     for heading, row in (
-            ("### Numeric core", "| streaming: one 7-joint frame"),
+            ("### Numeric core", "| 7 | "),
             ("### Simulated joint", "| real-time factor"),
             ("### Monitor throughput and latency", "| 7 | "),
             ("### Detection statistics", "| tau_sea | bias | 5 N·m |"),
