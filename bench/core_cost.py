@@ -5,8 +5,9 @@ Simulated joints (config/paper_simulator.yaml, seeds from one sequence, 20 s) ar
 with the paper's parameters, for each number of joints asked (``--joints``, default 1, 7, 14,
 28):
 
-* streaming: ``JointMonitor.step`` for each joint, frame by frame, as the node calls it, once
-  with the compiled step (core/kernel.py; numba) and once with the Python objects taking every
+* streaming, frame by frame: all joints in one ``MonitorBank.step`` (the node's path for the
+  joints of a group), ``JointMonitor.step`` for each joint with the compiled step
+  (core/kernel.py; numba), and ``JointMonitor.step`` with the Python objects taking every
   sample (``SEA_DIAGNOSTICS_JIT=0`` gives the same); the frames of the first 2 s are not
   timed (the clocks acquiring, the filters warming up);
 * batch: ``JointMonitor.process`` over each joint's whole record, as ``analyze`` calls it.
@@ -24,36 +25,47 @@ import numpy as np
 
 from _common import paper_configs
 from sea_diagnostics.core import kernel
+from sea_diagnostics.core.bank import MonitorBank
 from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.sim.simulation import BatchSimulation
 
 SKIP_S = 2.0
 
 
-def _stream(joint, settings, frames, t, compiled: bool) -> float:
+def _stream(joint, settings, frames, t, mode: str) -> float:
+    """Microseconds per frame, ``mode`` one of "bank", "compiled", "objects"."""
     monitors = [JointMonitor(joint, settings) for _ in frames[0]]
-    if compiled:
-        kernel.prepare(monitors[0])
-    else:
+    if mode == "objects":
         for jm in monitors:
             jm._packed = None
+    else:
+        kernel.prepare(monitors[0])
+    if mode == "bank":
+        bank = MonitorBank(monitors)
+
+        def one(i):
+            bank.step(t[i], frames[i])
+    else:
+        def one(i):
+            for jm, values in zip(monitors, frames[i]):
+                jm.step(t[i], values)
     skip = int(SKIP_S * 1000)
     for i in range(skip):
-        for jm, values in zip(monitors, frames[i]):
-            jm.step(t[i], values)
+        one(i)
     t0 = time.perf_counter()
     for i in range(skip, len(frames)):
-        for jm, values in zip(monitors, frames[i]):
-            jm.step(t[i], values)
+        one(i)
     return (time.perf_counter() - t0) / (len(frames) - skip) * 1e6
 
 
 def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
     sim, monitor = paper_configs()
     joint, settings = monitor.joints[0], monitor.settings
-    rows = ["| joints | streaming, compiled: µs per frame | per joint-sample | streaming, "
-            "Python objects: µs per frame | per joint-sample | batch: joint-samples per s |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| joints | streaming, one `MonitorBank.step`: µs per frame | per joint-sample | "
+            "streaming, `JointMonitor.step` compiled: µs per frame | per joint-sample | "
+            "streaming, Python objects: µs per frame | per joint-sample | "
+            "batch: joint-samples per s |",
+            "|---|---|---|---|---|---|---|---|"]
     for n_joints in joints:
         chunks = BatchSimulation([sim.joints[0]] * n_joints,
                                  np.random.SeedSequence(7).spawn(n_joints)).advance(
@@ -62,22 +74,23 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
         frames = [[{k: float(v[i]) for k, v in c.measured.items()} for c in chunks]
                   for i in range(n)]
         t = chunks[0].t.tolist()
-        fast, slow, batch = [], [], []
+        banked, fast, slow, batch = [], [], [], []
         for _ in range(repeats):
             if kernel.available():
-                fast.append(_stream(joint, settings, frames, t, True))
-            slow.append(_stream(joint, settings, frames, t, False))
+                banked.append(_stream(joint, settings, frames, t, "bank"))
+                fast.append(_stream(joint, settings, frames, t, "compiled"))
+            slow.append(_stream(joint, settings, frames, t, "objects"))
             monitors = [JointMonitor(joint, settings) for _ in range(n_joints)]
             t0 = time.perf_counter()
             for jm, c in zip(monitors, chunks):
                 jm.process(c.t, c.measured)
             batch.append(n_joints * n / (time.perf_counter() - t0))
-        f = statistics.median(fast) if fast else float("nan")
-        s = statistics.median(slow)
-        rows.append(f"| {n_joints} | {f:.1f} ({min(fast, default=f):.1f}-"
-                    f"{max(fast, default=f):.1f}) | {f / n_joints:.2f} | {s:.0f} ({min(slow):.0f}-"
-                    f"{max(slow):.0f}) | {s / n_joints:.1f} | "
-                    f"{statistics.median(batch):,.0f} |")
+        cells = []
+        for runs in (banked, fast, slow):
+            m = statistics.median(runs) if runs else float("nan")
+            cells.append(f"{m:.1f} ({min(runs, default=m):.1f}-{max(runs, default=m):.1f}) | "
+                         f"{m / n_joints:.2f}")
+        rows.append(f"| {n_joints} | {' | '.join(cells)} | {statistics.median(batch):,.0f} |")
     return "\n".join(rows) + (f"\n\n{seconds:g} s at 1 kHz per run (the first {SKIP_S:g} s "
                               f"not timed), 3 constraints each, isolation on, median (min-max) "
                               f"of {repeats} runs.")

@@ -29,7 +29,8 @@ import os
 
 import numpy as np
 
-__all__ = ["available", "compiled", "pack", "prepare", "step_joint"]
+__all__ = ["available", "compiled", "compiled_many", "pack", "pack_many", "prepare",
+           "step_joint", "step_joints"]
 
 # Program header: where the joint's shared pieces are.
 G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE = range(8)
@@ -372,9 +373,18 @@ def compiled():
 def _compile():
     import numba
     g = globals()
-    for name in ("_sos", "_rtf", "_current", "_residual", "_detect"):
+    for name in ("_sos", "_rtf", "_current", "_residual", "_detect", "step_joint"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
-    return numba.njit(cache=True, nogil=True)(step_joint)
+    g["_steps"] = numba.njit(cache=True, nogil=True)(step_joints)
+    return g["step_joint"]
+
+
+def compiled_many():
+    """Return the compiled :func:`step_joints`, or None (see :func:`compiled`)."""
+    return _steps if compiled() is not None else None
+
+
+_steps = None
 
 
 def prepare(monitor) -> bool:
@@ -391,8 +401,12 @@ def prepare(monitor) -> bool:
     if step is None or monitor._packed is None:
         return False
     S, P, G, ring = (a.copy() for a in monitor._packed)
-    step(S, P, G, ring, 1.0, np.zeros(len(monitor.inputs)),
-         np.ones(len(monitor.inputs), dtype=np.uint8), 1, np.zeros((len(monitor.channels), 7)))
+    n_in, n_ch = len(monitor.inputs), len(monitor.channels)
+    step(S, P, G, ring, 1.0, np.zeros(n_in), np.ones(n_in, dtype=np.uint8), 1,
+         np.zeros((n_ch, 7)))
+    _steps(S, P, G, np.array([0, G.size]), ring[None].copy(), 1.0, np.zeros((1, n_in)),
+           np.ones((1, n_in), dtype=np.uint8), np.ones(1, dtype=np.int64),
+           np.zeros((1, n_ch, 7)), np.zeros(1, dtype=np.int64))
     return True
 
 
@@ -454,6 +468,69 @@ def pack(monitor) -> tuple:
 
     """
     pk = _Packer()
+    G = _program(pk, monitor)
+    S, P = pk.done()
+    return S, P, G, monitor.isolator._ring.columns
+
+
+def pack_many(monitors) -> tuple:
+    """
+    Pack several monitors into one state vector, for :func:`step_joints`.
+
+    Each monitor's own packed arrays (``_packed``) become views of the shared ones, so it can
+    still take a sample alone. The monitors' isolators must keep buffers of one size.
+
+    Returns
+    -------
+    S, P : ndarray of float64
+    G : ndarray of int64
+        The monitors' programs one after the other.
+    starts : ndarray of int64, shape (monitors + 1,)
+        Where each program begins in ``G``, and the end.
+    rings : ndarray, shape (monitors, size, largest channels + 1)
+
+    """
+    sizes = {m.isolator._ring._size for m in monitors}
+    if len(sizes) != 1:
+        raise ValueError(f"the isolators' buffers must have one size, got {sorted(sizes)}")
+    rows = max(m.isolator._ring.columns.shape[1] for m in monitors)
+    rings = np.zeros((len(monitors), sizes.pop(), rows))
+    for j, m in enumerate(monitors):
+        ring = m.isolator._ring
+        n = ring.columns.shape[1]
+        rings[j, :, :n] = ring.columns
+        ring.columns = rings[j, :, :n]
+    pk = _Packer()
+    programs = [_program(pk, m) for m in monitors]
+    S, P = pk.done()
+    starts = np.cumsum([0] + [g.size for g in programs])
+    G = np.concatenate(programs)
+    for j, m in enumerate(monitors):
+        # the whole row of the buffer (contiguous, as the compiled step was compiled for);
+        # the step writes only this monitor's columns
+        m._packed = (S, P, G[starts[j]:starts[j + 1]], rings[j])
+    return S, P, G, starts, rings
+
+
+def step_joints(S, P, G, starts, rings, t, X, HAVE, quiet, OUT, codes):
+    """
+    :func:`step_joint` for each monitor :func:`pack_many` packed, at one stamp.
+
+    ``X``, ``HAVE`` (shape (monitors, largest inputs)), ``quiet`` (shape (monitors,)) and
+    ``OUT`` (shape (monitors, largest channels, 7)) hold each monitor's row; a monitor whose
+    ``quiet`` is -1 takes no sample. ``codes`` (shape (monitors,)) receives each one's answer
+    (-1 for none).
+    """
+    for j in range(starts.size - 1):
+        if quiet[j] < 0:
+            codes[j] = -1
+        else:
+            codes[j] = step_joint(S, P, G[starts[j]:starts[j + 1]], rings[j], t, X[j],
+                                  HAVE[j], quiet[j], OUT[j])
+
+
+def _program(pk: _Packer, monitor) -> np.ndarray:
+    """Return ``monitor``'s program, its state and constants added to ``pk``."""
     names = list(monitor.channels)
     col = {s: i for i, s in enumerate(monitor.inputs)}
     G = np.full(HEADER + WIDTH * len(names), -1, dtype=np.int64)
@@ -513,5 +590,4 @@ def pack(monitor) -> tuple:
     G[G_HELD] = pk.state(iso, "_held")
     G[G_RING] = pk.state(iso._ring, "_st")
     G[G_RING_SIZE] = iso._ring._size
-    S, P = pk.done()
-    return S, P, G, iso._ring.columns
+    return G

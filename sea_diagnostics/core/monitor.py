@@ -324,12 +324,12 @@ class JointMonitor:
         """The isolation of the last chunk :meth:`process` was given."""
         self._packed = None
         self._kernel = None
-        self._latch_views = [ch.state.values for ch in self.channels.values()]
+        # the detectors' states (objects that stay; their arrays move when packed)
+        self._states = [ch.state for ch in self.channels.values()]
         self.compiled_steps = 0
         """Samples the compiled step took (the others went to the objects)."""
         if kernel.available():
             self._packed = kernel.pack(self)
-            self._latch_views = [ch.state.values for ch in self.channels.values()]
             self._x = np.zeros(len(self.inputs))
             self._have = np.ones(len(self.inputs), dtype=np.uint8)
             self._partial = False  # whether _have has zeros
@@ -386,20 +386,43 @@ class JointMonitor:
                 self._have[:] = 1
                 self._partial = False
             self._x[:] = x
-            iso = self.isolator
-            quiet = int(not (iso.active or iso.frozen or iso._pending))
             S, P, G, ring = self._packed
             step = self._kernel or self._compiled()
-            code = step(S, P, G, ring, float(t), self._x, self._have, quiet, self._out)
+            code = step(S, P, G, ring, float(t), self._x, self._have, self.isolation_quiet(),
+                        self._out)
             if code != 1:
-                self.compiled_steps += 1
-                out = {c: (r, e, int(level), fault != 0.0, limit, tracked)
-                       for c, (r, e, level, fault, limit, tracked, given)
-                       in zip(self.channels, self._out.tolist()) if given}
-                if code == 2:
-                    self.isolator.step(t, out, values)
-                return out
+                return self.compiled_outputs(t, values, self._out, code)
         return self._step_objects(t, values)
+
+    def isolation_quiet(self) -> int:
+        """Return 1 when the isolator only buffers (the compiled step does that), else 0."""
+        iso = self.isolator
+        return int(not (iso.active or iso.frozen or iso._pending))
+
+    def compiled_outputs(self, t: float, values: Mapping, out: np.ndarray, code: int) -> dict:
+        """
+        Return what :meth:`step` returns from the compiled step's ``out`` (shape (C, 7)).
+
+        With ``code`` 2 the isolator takes the sample too.
+        """
+        self.compiled_steps += 1
+        result = {c: (r, e, int(level), fault != 0.0, limit, tracked)
+                  for c, (r, e, level, fault, limit, tracked, given)
+                  in zip(self.channels, out.tolist()) if given}
+        if code == 2:
+            self.isolator.step(t, result, values)
+        return result
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_kernel"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        # A copy's components hold copies of their arrays, no longer views of one vector.
+        self.__dict__.update(state)
+        if self._packed is not None:
+            self._packed = kernel.pack(self)
 
     def _compiled(self):
         self._kernel = kernel.compiled()
@@ -428,8 +451,8 @@ class JointMonitor:
     @property
     def fault(self) -> bool:
         """Whether any constraint of this joint has a fault raised."""
-        for values in self._latch_views:
-            if values[_LATCHED]:
+        for st in self._states:
+            if st.values[_LATCHED]:
                 return True
         return False
 

@@ -9,14 +9,18 @@ frame, so that a message costs one join, not one per joint.
 
 A member whose readings stop coming alike (absent from a message the others are in, or with
 other signals) is split off: it gets a joiner of its own in the group's state and goes on
-through :meth:`~.supervisor.JointSupervisor.add`. It joins again once its joiner is in the
-group's state (:meth:`~.sync.StampJoiner.same_state`). The answers are those of one joiner per
-joint.
+through :meth:`~.supervisor.JointSupervisor.add`. It joins again once its joiner is in step
+with the group's (:meth:`~.sync.StampJoiner.same_state`: the same frames waiting, the same
+last stamp, and each topic's clock offset within a thousandth of the tolerance), and takes the
+group's offsets, which followed every message of each topic. The answers are those of one
+joiner per joint, up to those offsets' nanoseconds. The members' samples of a frame are
+stepped together (:class:`~sea_diagnostics.core.bank.MonitorBank`).
 """
 from __future__ import annotations
 
 import math
 
+from ..core.bank import MonitorBank
 from .sync import Frame, StampJoiner
 
 __all__ = ["JoinGroup", "group_supervisors"]
@@ -36,6 +40,7 @@ class JoinGroup:
 
     def __init__(self, supervisors):
         self.members = list(supervisors)
+        self.bank = MonitorBank([sup.monitor for sup in self.members])
         self.joiner: StampJoiner | None = None  # values: a list over members per signal
         self._joined: list[int] = []
         self._joined_names: list[str] = []
@@ -153,15 +158,19 @@ class JoinGroup:
             for k in joined:
                 members[k].restarted(last, stamp_s)
             result = joiner.add(stamp_s, values, source)
-        frames = result.frames
-        out = []
+        evaluated = {}
         for k, c in zip(joined, checked):
-            sup = members[k]
-            sup.account(result, stamp_s, last, c, received_s)
-            mine = [Frame(f.stamp_s, {s: x[k] for s, x in f.values.items()}, f.source)
-                    for f in frames]
-            out.append((sup, [sup._process(f) for f in mine]))
-        return out
+            members[k].account(result, stamp_s, last, c, received_s)
+            evaluated[k] = []
+        for f in result.frames:  # each frame's sample of every member in one call
+            mine = {k: Frame(f.stamp_s, {s: x[k] for s, x in f.values.items()}, f.source)
+                    for k in joined}
+            was = {k: members[k].before(mine[k]) for k in joined}
+            outs = self.bank.step(f.stamp_s, [mine[k].values if k in mine else None
+                                              for k in range(n)])
+            for k in joined:
+                evaluated[k].append(members[k].after(mine[k], outs[k], was[k]))
+        return [(members[k], evaluated[k]) for k in joined]
 
 
 def group_supervisors(supervisors) -> list:

@@ -101,8 +101,9 @@ class JointSupervisor:
         self._latest = {}  # constraint -> (r, e, level, fault, limit, tracked)
         self.latches = []  # (constraint, stamp [s]) of faults latched since last drained
         self._inputs = len(self.monitor.inputs)  # a frame of fewer readings is incomplete
-        # The detectors' state arrays, read once per frame for what was latched before it.
-        self._states = [(c, ch.state.values) for c, ch in self.monitor.channels.items()]
+        # The detectors' states, read once per frame for what was latched before it (the
+        # objects, not their arrays, which move when the monitor is packed with others).
+        self._states = [(c, ch.state) for c, ch in self.monitor.channels.items()]
         self._window = _RateWindow()
 
     def add(self, stamp_s: float, readings: dict, received_s: float, source=None) -> list:
@@ -188,12 +189,27 @@ class JointSupervisor:
         self.last_problem = message
 
     def _process(self, frame) -> tuple:
+        was = self.before(frame)
+        return self.after(frame, self.monitor.step(frame.stamp_s, frame.values), was)
+
+    def before(self, frame) -> list:
+        """Count ``frame`` if incomplete; return the constraints latched before its sample."""
         if len(frame.values) < self._inputs:
             self.counters["incomplete_frames"] += 1
             self._window.incomplete += 1
+        return [c for c, st in self._states if st.values[_LATCHED]]
+
+    def after(self, frame, out: dict, was: list) -> tuple:
+        """
+        Take what the monitor made of ``frame``'s sample: causes of new latches, the latest.
+
+        Returns
+        -------
+        tuple
+            ``(stamp_s, out)``.
+
+        """
         channels = self.monitor.channels
-        was = [c for c, st in self._states if st[_LATCHED]]
-        out = self.monitor.step(frame.stamp_s, frame.values)
         for c, o in out.items():
             if o[3] and c not in was and channels[c].state.latched:
                 # Raised by this sample: if by a failed reading, say which and when.

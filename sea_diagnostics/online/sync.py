@@ -121,16 +121,23 @@ class StampJoiner:
 
     def same_state(self, other: "StampJoiner") -> bool:
         """
-        Say whether ``other`` would decide every reading as this one does.
+        Say whether ``other`` is in step with this one: it decides readings as this one does.
 
-        The same signals, tolerances, last stamp, offsets, reference, and waiting frames of the
-        same stamps, sources and signals (their values aside).
+        The same signals, tolerances, last stamp, reference, sources, and waiting frames of
+        the same stamps, sources and signals (their values aside); each source's offset within
+        a thousandth of the tolerance of this one's. Offsets describe the topics' clocks, so a
+        joiner that missed one message of a source (and so one step of its average) follows
+        the same clock, a few nanoseconds apart.
         """
+        tiny = 1e-3 * self.tolerance_s
         return (self.signals == other.signals and self.tolerance_s == other.tolerance_s
                 and self.max_pending == other.max_pending
                 and self.restart_jump_s == other.restart_jump_s
                 and self.last_stamp_s == other.last_stamp_s
-                and self._reference == other._reference and self._offsets == other._offsets
+                and self._reference == other._reference
+                and self._offsets.keys() == other._offsets.keys()
+                and all(abs(a[0] - other._offsets[k][0]) <= tiny
+                        for k, a in self._offsets.items())
                 and len(self._pending) == len(other._pending)
                 and all(a.stamp_s == b.stamp_s and a.source == b.source
                         and a.values.keys() == b.values.keys()

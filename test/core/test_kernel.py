@@ -123,3 +123,50 @@ def test_filters_of_another_order_are_refused():
     f = RateTrackingFilter([1.0], [1.0, 2.0, 3.0, 4.0], 1000.0)
     with pytest.raises(ValueError, match="order 2, got 3"):
         kernel._filter(kernel._Packer(), f)
+
+
+def test_a_bank_steps_each_joint_as_it_steps_alone(monitor_config, frames):
+    """
+    MonitorBank: every joint's answers those of its objects, whatever it is given.
+
+    Joints of four kinds (one with two constraints, so rows of other widths) in one bank;
+    each misses a sample now and then (bridged on its next), and one takes some samples
+    through its own step, between the bank's, on the same state.
+    """
+    from sea_diagnostics.core.bank import MonitorBank
+    base = monitor_config.joints[0]
+    base = dataclasses.replace(base, thresholds=dict(base.thresholds, motor_dynamics=3.0,
+                                                     motor_velocity=5.0))
+    joints = [dataclasses.replace(base, name=f"j{k}", **JOINTS[kind])
+              for k, kind in enumerate(("paper", "play, ripple, friction",
+                                        "measured velocity, all five constraints", "rigid"))]
+    cfg = monitor_config.settings
+    banked = [JointMonitor(j, cfg) for j in joints]
+    alone = [JointMonitor(j, cfg) for j in joints]
+    for m in alone:
+        m._packed = None
+    bank = MonitorBank(banked)
+    rng = np.random.default_rng(5)
+    for k, (t, values) in enumerate(frames):
+        samples = [None if rng.random() < 0.01 else values for _ in joints]
+        by_itself = k % 97 == 0 and samples[1] is not None
+        got = bank.step(t, [None if by_itself and j == 1 else v
+                            for j, v in enumerate(samples)])
+        if by_itself:
+            got[1] = banked[1].step(t, values)
+        for j, v in enumerate(samples):
+            if v is None:
+                assert got[j] is None
+                continue
+            want = alone[j].step(t, v)
+            assert banked[j].fault == alone[j].fault, (k, j)
+            assert got[j].keys() == want.keys(), (k, j)
+            for c in want:
+                np.testing.assert_allclose(got[j][c], want[c], rtol=0, atol=1e-9,
+                                           equal_nan=True, err_msg=f"sample {k}, j{j}, {c}")
+        if k % 700 == 0:
+            for a, b in zip(banked, alone):
+                assert a.suspects == b.suspects
+                np.testing.assert_allclose(states(a), states(b), rtol=0, atol=1e-9,
+                                           equal_nan=True)
+    assert min(m.compiled_steps for m in banked) > 0.5 * len(frames)

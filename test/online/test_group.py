@@ -57,8 +57,16 @@ def messages(seed, n_cycles=1500):
 
 def snapshot(sup):
     j = sup.joiner
-    return (dict(sup.counters), sup.last_problem, dict(sup._last_received), j.last_stamp_s,
-            dict(j._offsets), [(f.stamp_s, f.source, sorted(f.values)) for f in j._pending])
+    return (dict(sup.counters), dict(sup._last_received), round(j.last_stamp_s, 6),
+            sorted(j._offsets), [(round(f.stamp_s, 6), f.source, sorted(f.values))
+                                 for f in j._pending],
+            sup.fault, [(c, round(t, 6)) for c, t in sup.latches])
+
+
+def assert_offsets_close(a, b):
+    """A member that rejoined took the group's offsets: the same clocks, nanoseconds apart."""
+    for source, (offset, _) in a.joiner._offsets.items():
+        assert offset == pytest.approx(b.joiner._offsets[source][0], abs=1e-7)
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -66,7 +74,7 @@ def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed):
     grouped, alone = supervisors(monitor_config), supervisors(monitor_config)
     group = JoinGroup(grouped)
     assert group.joined == JOINTS
-    split_seen = False
+    split_seen = rejoined = False
     for stamp, readings, received, topic in messages(seed):
         got = {sup.name: ev for sup, ev in group.add(stamp, readings, received, topic)}
         want = {sup.name: sup.add(stamp, readings[sup.name], received, topic)
@@ -75,14 +83,24 @@ def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed):
         for name in got:
             assert len(got[name]) == len(want[name])
             for (ta, oa), (tb, ob) in zip(got[name], want[name]):
-                assert ta == tb and oa.keys() == ob.keys()
-                np.testing.assert_array_equal(np.array(list(oa.values()), float),
-                                              np.array(list(ob.values()), float))
+                # a rejoined member uses the group's topic offsets, nanoseconds from its own:
+                # a frame no reference reading came for carries a stamp that far apart
+                assert ta == pytest.approx(tb, abs=1e-7) and oa.keys() == ob.keys()
+                a, b = (np.array(list(o.values()), float).reshape(-1, 6) for o in (oa, ob))
+                # decisions alike; values to what nanoseconds of stamp make of random
+                # readings (a derivative of noise: differences of terms of thousands)
+                np.testing.assert_array_equal(a[:, 2:4], b[:, 2:4])
+                np.testing.assert_allclose(a, b, rtol=1e-4,
+                                           atol=1e-5 * max(1.0, np.nanmax(np.abs(b),
+                                                                          initial=0.0)))
+        assert [a.fault for a in grouped] == [b.fault for b in alone]
+        rejoined |= split_seen and len(group.joined) == len(JOINTS)
         split_seen |= len(group.joined) < len(JOINTS)
-    assert split_seen  # the stream split members off ...
+    assert split_seen and rejoined  # the stream split members off, and they joined again
     for a, b in zip(grouped, alone):
         assert snapshot(a) == snapshot(b)
-        assert a.monitor.compiled_steps + 1 > 0
+        assert_offsets_close(a, b)
+    assert any(sup.fault for sup in alone)  # random readings: faults latched, and seen alike
     group.detach()
     for a, b in zip(grouped, alone):
         assert snapshot(a) == snapshot(b)  # ... and a detached member is in its own state

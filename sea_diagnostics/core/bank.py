@@ -1,0 +1,104 @@
+"""
+Several joints' monitors stepped at one stamp in one compiled call.
+
+The joints of a robot complete a frame together (one stamp for all). :class:`MonitorBank`
+packs their monitors into one state vector (:func:`~.kernel.pack_many`) and runs the compiled
+step over all of them in one call (:func:`~.kernel.step_joints`), so a frame costs one call
+from Python, not one per joint. Each monitor keeps its own :meth:`~.monitor.JointMonitor.step`
+on the same state, and the objects still take the samples the compiled step refuses: the
+answers are those of :meth:`~.monitor.JointMonitor.step` for each joint.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernel
+
+__all__ = ["MonitorBank"]
+
+
+class MonitorBank:
+    """
+    Joint monitors stepped together.
+
+    Parameters
+    ----------
+    monitors : sequence of JointMonitor
+        Their isolators' buffers must be of one size (one configuration's settings); otherwise,
+        or without the compiled step, each monitor steps alone.
+
+    """
+
+    def __init__(self, monitors):
+        self.monitors = list(monitors)
+        self._packed = None
+        ok = self.monitors and all(m._packed is not None for m in self.monitors)
+        if ok and len({m.isolator._ring._size for m in self.monitors}) == 1:
+            self._packed = kernel.pack_many(self.monitors)
+            n_in = max(len(m.inputs) for m in self.monitors)
+            n_ch = max(len(m.channels) for m in self.monitors)
+            n = len(self.monitors)
+            self._x = np.zeros((n, n_in))
+            self._have = np.ones((n, n_in), dtype=np.uint8)
+            self._partial = [False] * n  # whether a row of _have has zeros
+            self._quiet = np.full(n, -1, dtype=np.int64)
+            self._out = np.zeros((n, n_ch, 7))
+            self._codes = np.zeros(n, dtype=np.int64)
+        self._step = None
+
+    def step(self, t: float, samples) -> list:
+        """
+        One stamp of the monitors given a sample.
+
+        Parameters
+        ----------
+        t : float
+            Stamp [s].
+        samples : sequence
+            Per monitor, its readings (signal -> value, as
+            :meth:`~.monitor.JointMonitor.step` takes them), or None for no sample.
+
+        Returns
+        -------
+        list
+            Per monitor, what :meth:`~.monitor.JointMonitor.step` returns, or None.
+
+        """
+        if self._packed is None or (self._step is None and not self._compile()):
+            return [None if v is None else m.step(t, v) for m, v in zip(self.monitors, samples)]
+        x, have, quiet = self._x, self._have, self._quiet
+        for j, (m, values) in enumerate(zip(self.monitors, samples)):
+            if values is None:
+                quiet[j] = -1
+                continue
+            row = [values.get(s) for s in m.inputs]
+            if None in row:
+                have[j, :len(row)] = [v is not None for v in row]
+                self._partial[j] = True
+                row = [math.nan if v is None else v for v in row]
+            elif self._partial[j]:
+                have[j] = 1
+                self._partial[j] = False
+            x[j, :len(row)] = row
+            quiet[j] = m.isolation_quiet()
+        S, P, G, starts, rings = self._packed
+        self._step(S, P, G, starts, rings, float(t), x, have, quiet, self._out, self._codes)
+        result = []
+        for j, (m, values, code) in enumerate(zip(self.monitors, samples,
+                                                  self._codes.tolist())):
+            if code < 0:
+                result.append(None)
+            elif code == 1:
+                result.append(m._step_objects(t, values))
+            else:
+                result.append(m.compiled_outputs(t, values, self._out[j, :len(m.channels)],
+                                                 code))
+        return result
+
+    def _compile(self) -> bool:
+        self._step = kernel.compiled_many()
+        if self._step is None:
+            self._packed = None
+        return self._step is not None
