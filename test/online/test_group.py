@@ -64,7 +64,7 @@ def snapshot(sup):
 
 
 def assert_offsets_close(a, b):
-    """A member that rejoined took the group's offsets: the same clocks, nanoseconds apart."""
+    """Check the offsets: a member that rejoined took the group's, nanoseconds from its own."""
     for source, (offset, _) in a.joiner._offsets.items():
         assert offset == pytest.approx(b.joiner._offsets[source][0], abs=1e-7)
 
