@@ -1,7 +1,6 @@
 """Running a node until shutdown, with the executor measured to keep up best."""
 from __future__ import annotations
 
-import ctypes
 import gc
 import sys
 
@@ -25,21 +24,6 @@ def freeze_startup_objects() -> None:
     """
     gc.collect()
     gc.freeze()
-    _trim_heap()
-
-
-def _trim_heap() -> None:
-    """
-    Give the C heap's free memory back to the system (glibc's ``malloc_trim``).
-
-    Start-up frees much of what it allocated (numba compiling or loading the streaming step
-    from its cache, the configuration's checks), but glibc keeps freed memory for later
-    allocations, in the resident size. Elsewhere than glibc, nothing is done.
-    """
-    try:
-        ctypes.CDLL(None).malloc_trim(0)
-    except (OSError, AttributeError):
-        pass
 
 
 def spin_until_shutdown(node) -> None:
