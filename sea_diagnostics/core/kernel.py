@@ -205,6 +205,19 @@ def _detect(S, do, P, dp, t, e, invalid, limit, forced, out, c):
     out[c, 3] = 1.0 if fault else 0.0
 
 
+def _inputs(G, rec, x, have):
+    """Return whether the constraint at ``rec`` is given all its inputs, and all finite."""
+    given = True
+    valid = True
+    for k in range(G[rec + R_NIN]):
+        i = G[rec + R_IN0 + k]
+        if have[i] == 0:
+            given = False
+        elif not math.isfinite(x[i]):
+            valid = False
+    return given, valid
+
+
 def step_joint(S, P, G, ring, t, x, have, quiet, out):
     """
     One sample of a joint packed by :func:`pack`.
@@ -264,14 +277,7 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
     # Refuse before changing anything.
     for c in range(n_ch):
         rec = HEADER + c * WIDTH
-        given = True
-        valid = True
-        for k in range(G[rec + R_NIN]):
-            i = G[rec + R_IN0 + k]
-            if have[i] == 0:
-                given = False
-            elif not math.isfinite(x[i]):
-                valid = False
+        given, valid = _inputs(G, rec, x, have)
         if given and valid:
             ch = G[rec + R_CH]
             if S[ch] == 0.0 or S[ch + 1] != 0.0:
@@ -291,14 +297,7 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
     for c in range(n_ch):
         rec = HEADER + c * WIDTH
         ch = G[rec + R_CH]
-        given = True
-        valid = True
-        for k in range(G[rec + R_NIN]):
-            i = G[rec + R_IN0 + k]
-            if have[i] == 0:
-                given = False
-            elif not math.isfinite(x[i]):
-                valid = False
+        given, valid = _inputs(G, rec, x, have)
         if not given:
             S[ch + 1] += 1.0  # this sample is missing to the channel's filters
             out[c, 6] = 0.0
@@ -373,7 +372,7 @@ def compiled():
 def _compile():
     import numba
     g = globals()
-    for name in ("_sos", "_rtf", "_current", "_residual", "_detect", "step_joint"):
+    for name in ("_sos", "_rtf", "_current", "_residual", "_detect", "_inputs", "step_joint"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
     g["_steps"] = numba.njit(cache=True, nogil=True)(step_joints)
     return g["step_joint"]
