@@ -10,8 +10,6 @@ answers are those of :meth:`~.monitor.JointMonitor.step` for each joint.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import kernel
@@ -73,15 +71,7 @@ class MonitorBank:
             if values is None:
                 quiet[j] = -1
                 continue
-            row = [values.get(s) for s in m.inputs]
-            if None in row:
-                have[j, :len(row)] = [v is not None for v in row]
-                self._partial[j] = True
-                row = [math.nan if v is None else v for v in row]
-            elif self._partial[j]:
-                have[j] = 1
-                self._partial[j] = False
-            x[j, :len(row)] = row
+            self._partial[j] = m.fill_inputs(values, x[j], have[j], self._partial[j])
             quiet[j] = m.isolation_quiet()
         S, P, G, starts, rings = self._packed
         self._step(S, P, G, starts, rings, float(t), x, have, quiet, self._out, self._codes)

@@ -377,15 +377,7 @@ class JointMonitor:
 
         """
         if self._packed is not None:
-            x = [values.get(s) for s in self.inputs]
-            if None in x:
-                self._have[:] = [v is not None for v in x]
-                self._partial = True
-                x = [math.nan if v is None else v for v in x]
-            elif self._partial:
-                self._have[:] = 1
-                self._partial = False
-            self._x[:] = x
+            self._partial = self.fill_inputs(values, self._x, self._have, self._partial)
             S, P, G, ring = self._packed
             step = self._kernel or self._compiled()
             code = step(S, P, G, ring, float(t), self._x, self._have, self.isolation_quiet(),
@@ -393,6 +385,26 @@ class JointMonitor:
             if code != 1:
                 return self.compiled_outputs(t, values, self._out, code)
         return self._step_objects(t, values)
+
+    def fill_inputs(self, values: Mapping, x: np.ndarray, have: np.ndarray,
+                    partial: bool) -> bool:
+        """
+        Write a sample's readings into the compiled step's rows, in :attr:`inputs` order.
+
+        ``x`` gets the values (NaN where not given), ``have`` 1 where given; ``partial`` says
+        whether ``have`` holds zeros now, and the returned flag whether it does after.
+        """
+        row = [values.get(s) for s in self.inputs]
+        n = len(row)
+        if None in row:
+            have[:n] = [v is not None for v in row]
+            row = [math.nan if v is None else v for v in row]
+            partial = True
+        elif partial:
+            have[:n] = 1
+            partial = False
+        x[:n] = row
+        return partial
 
     def isolation_quiet(self) -> int:
         """Return 1 when the isolator only buffers (the compiled step does that), else 0."""
