@@ -72,6 +72,22 @@ def states(jm):
                              jm.channels.values()])
 
 
+def assert_same(got, want, where):
+    """
+    Assert that two samples' outputs (constraint -> values) agree to 1e-9, NaN with NaN.
+
+    Checked value by value in Python, and handed to numpy for the message only when they differ:
+    per sample, ``assert_allclose`` would be half the test's time.
+    """
+    assert got.keys() == want.keys(), where
+    for c, w in want.items():
+        g = got[c]
+        if len(g) != len(w) or not all(x == y or (x != x and y != y) or abs(x - y) <= 1e-9
+                                       for x, y in zip(g, w)):
+            np.testing.assert_allclose(g, w, rtol=0, atol=1e-9, equal_nan=True,
+                                       err_msg=f"{where}, {c}")
+
+
 @pytest.mark.parametrize("settings, joint", [(s, "paper") for s in SETTINGS]
                          + [("paper", j) for j in JOINTS if j != "paper"])
 def test_compiled_and_object_steps_agree(monitor_config, frames, settings, joint):
@@ -87,10 +103,8 @@ def test_compiled_and_object_steps_agree(monitor_config, frames, settings, joint
             assert compiled.clear_faults() == objects.clear_faults()
         a, b = compiled.step(t, values), objects.step(t, values)
         taken = compiled.compiled_steps
-        assert a.keys() == b.keys(), k
+        assert_same(a, b, f"sample {k}")
         for c in a:
-            np.testing.assert_allclose(a[c], b[c], rtol=0, atol=1e-9, equal_nan=True,
-                                       err_msg=f"sample {k}, {c}")
             assert a[c][2] == b[c][2] and a[c][3] == b[c][3]
         assert compiled.suspects == objects.suspects, k
         if k % 500 == 0:
@@ -111,9 +125,7 @@ def test_a_restart_keeps_the_state_shared(monitor_config, frames):
         if k == 2000:
             jm.restart()
             ref.restart()
-        a, b = jm.step(t, values), ref.step(t, values)
-        for c in a:
-            np.testing.assert_allclose(a[c], b[c], rtol=0, atol=1e-9, equal_nan=True)
+        assert_same(jm.step(t, values), ref.step(t, values), f"sample {k}")
     S = jm._packed[0]
     assert jm.clock._st.base is S and jm.channels["torsional_spring"].state.values.base is S
 
@@ -160,10 +172,7 @@ def test_a_bank_steps_each_joint_as_it_steps_alone(monitor_config, frames):
                 continue
             want = alone[j].step(t, v)
             assert banked[j].fault == alone[j].fault, (k, j)
-            assert got[j].keys() == want.keys(), (k, j)
-            for c in want:
-                np.testing.assert_allclose(got[j][c], want[c], rtol=0, atol=1e-9,
-                                           equal_nan=True, err_msg=f"sample {k}, j{j}, {c}")
+            assert_same(got[j], want, f"sample {k}, j{j}")
         if k % 700 == 0:
             for a, b in zip(banked, alone):
                 assert a.suspects == b.suspects

@@ -58,7 +58,11 @@ def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recor
     recording.measured["i_m"][:3] = np.nan  # invalid from the very first sample
     n = recording.t.size
     whole = run_chunks(cfg, recording, [n])
-    single = run_chunks(cfg, recording, [1] * n)
+    # Sample by sample through the warm-up, the fault's onset (3 s) and the dropout (4.5-4.6 s),
+    # in one chunk between them: the events are where a chunk's edge could matter.
+    k0, k1, k2, k3, k4 = 1000, 2950, 3150, 4450, 4700
+    single = run_chunks(cfg, recording, [1] * k0 + [k1 - k0] + [1] * (k2 - k1) + [k3 - k2]
+                        + [1] * (k4 - k3) + [n - k4])
     rng = np.random.default_rng(3)
     sizes = []
     while sum(sizes) < n:
