@@ -42,10 +42,12 @@ def build(folder: Path, minutes: float) -> tuple:
     n = int(round(minutes * 60_000))
     # seed k + 1 for joint k, derived as Simulation derives its joints' streams
     seqs = [np.random.SeedSequence(k + 1).spawn(1)[0] for k in range(len(JOINTS))]
-    chunks = BatchSimulation([sim.joints[0]] * len(JOINTS), seqs).advance(80_000)
+    # (a recording shorter than the three periods needs only its own length simulated)
+    end = 20_000 + min(60_000, n)
+    chunks = BatchSimulation([sim.joints[0]] * len(JOINTS), seqs).advance(end)
     joints = {}
     for name, chunk in zip(JOINTS, chunks):
-        period = {s: v[20_000:80_000] for s, v in chunk.measured.items()}
+        period = {s: v[20_000:end] for s, v in chunk.measured.items()}
         joints[name] = {s: np.resize(v, n) for s, v in period.items()}
     t = 1000.0 + np.arange(n) / 1000.0
     rec = Recording({name: JointRecord(t=t, signals=sig) for name, sig in joints.items()})

@@ -65,10 +65,12 @@ def main() -> int:
     ap.add_argument("--run-s", type=float, default=60.0, help="length of each healthy run [s]")
     ap.add_argument("--margin", type=float, default=None,
                     help="calibrate's --margin (default: calibrate's default)")
-    ap.add_argument("--quick", action="store_true", help="2 runs of 30 s, for the tests")
+    ap.add_argument("--quick", action="store_true",
+                    help="1 run of 20 s, smallest biases to 10 %%, for the tests")
     args = ap.parse_args()
+    tol = 0.01
     if args.quick:
-        args.hours, args.run_s = 60.0 / 3600.0, 30.0
+        args.hours, args.run_s, tol = 17.0 / 3600.0, 20.0, 0.1
     t0 = time.perf_counter()
     sim, paper = paper_configs()
     calibrated = calibrated_monitor(args.margin)
@@ -83,8 +85,8 @@ def main() -> int:
     for c in j1.constraints:
         print(f"| threshold {c} | - | {j0.thresholds[c]:g} | {j1.thresholds[c]:g} |")
     for sign, label in ((1.0, "+"), (-1.0, "-")):
-        b0 = smallest_bias(sim, paper, sign)
-        b1 = smallest_bias(sim, calibrated, sign)
+        b0 = smallest_bias(sim, paper, sign, tol=tol)
+        b1 = smallest_bias(sim, calibrated, sign, tol=tol)
         print(f"| smallest tau_sea bias ({label}) the torsional constraint detects [N·m] | - | "
               f"{b0:.3g} | {b1:.3g} ({b0 / b1:.1f}x smaller) |")
     hours, counts = false_alarms(sim, calibrated, args.hours, args.run_s)

@@ -14,7 +14,7 @@ with the paper's parameters, for each number of joints asked (``--joints``, defa
 
 Each is timed ``--repeats`` times on fresh monitors, the two streaming paths alternated; the
 median is reported.
-Run: .venv/bin/python bench/core_cost.py [--quick] [--joints 1,7,14,28]
+Run: .venv/bin/python bench/core_cost.py [--quick] [--seconds 20] [--repeats 5] [--joints 1,7]
 """
 import argparse
 import statistics
@@ -99,10 +99,17 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="6 s, 2 runs")
+    ap.add_argument("--seconds", type=float, help="simulated time per run [s] (default 20)")
+    ap.add_argument("--repeats", type=int, help="runs per row (default 5)")
     ap.add_argument("--joints", default="1,7,14,28", help="numbers of joints, comma separated")
     args = ap.parse_args()
     joints = tuple(int(x) for x in args.joints.split(","))
-    print(run(joints, 6.0, 2) if args.quick else run(joints))
+    seconds = args.seconds or (6.0 if args.quick else 20.0)
+    repeats = args.repeats or (2 if args.quick else 5)
+    if seconds <= SKIP_S or repeats < 1:
+        ap.error(f"--seconds must be > {SKIP_S:g} (the untimed start) and --repeats >= 1, "
+                 f"got {seconds:g} and {repeats}")
+    print(run(joints, seconds, repeats))
     return 0
 
 

@@ -58,11 +58,11 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=20, help="trials per fault case")
     ap.add_argument("--hours", type=float, default=10.0, help="healthy time for false alarms")
     ap.add_argument("--seed", type=int, default=2026)
-    ap.add_argument("--quick", action="store_true", help="1 trial per case, 0.05 h healthy")
+    ap.add_argument("--quick", action="store_true", help="1 trial per case, 0.01 h healthy")
     ap.add_argument("--out", help="also write the tables to this markdown file")
     args = ap.parse_args()
     if args.quick:
-        print(run(1, 0.05, args.seed, args.out, healthy_s=20.0))
+        print(run(1, 0.01, args.seed, args.out, healthy_s=20.0))
     else:
         print(run(args.trials, args.hours, args.seed, args.out))
     return 0

@@ -130,11 +130,11 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=None,
                     help="processes for the batches (default: one per core)")
     ap.add_argument("--quick", action="store_true",
-                    help="2 calibration runs of 40 s, 0.02 h healthy, 1 trial per case")
+                    help="2 calibration runs of 30 s, 0.01 h healthy, 1 trial per case")
     ap.add_argument("--out", help="also write the tables to this markdown file")
     args = ap.parse_args()
     if args.quick:
-        args.hours, args.trials, args.cal_runs, args.cal_s = 0.02, 1, 2, 40.0
+        args.hours, args.trials, args.cal_runs, args.cal_s = 0.01, 1, 2, 30.0
     text = run(args)
     print(text)
     if args.out:

@@ -27,7 +27,8 @@ BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
 
 SECTIONS = (
     # title, script, full arguments, quick arguments, how to read it
-    ("Numeric core", "core_cost.py", [], ["--quick", "--joints", "1,7"],
+    ("Numeric core", "core_cost.py", [],
+     ["--quick", "--joints", "1,7", "--seconds", "4", "--repeats", "1"],
      "Streaming is the node's path (one sample of each joint at a time), compiled "
      "(core/kernel.py) or by the Python objects alone; batch is `analyze`'s. All three are the "
      "same algorithm, tested equal."),
@@ -46,7 +47,7 @@ SECTIONS = (
      "loads and noise: how many trials a constraint reading that sensor detected, and how long "
      "after the fault's start. False alarms count every rise of a fault in healthy runs."),
     ("Offline analysis", "analyze_speed.py", ["--minutes", "15"],
-     ["--minutes", "0.5", "--repeats", "1"],
+     ["--minutes", "0.2", "--repeats", "1"],
      "The whole `sea-diagnostics analyze` command on an MCAP recording of 7 joints at 1 kHz, "
      "15 min of it; docs/benchmarks.md gives the measured full hour (under four times this, "
      "as the start-up is paid once)."),
