@@ -383,7 +383,7 @@ class JointMonitor:
             code = step(S, P, G, ring, float(t), self._x, self._have, self.isolation_quiet(),
                         self._out)
             if code != 1:
-                return self.compiled_outputs(t, values, self._out, code)
+                return self.compiled_outputs(t, values, self._out.tolist(), code)
         return self._step_objects(t, values)
 
     def fill_inputs(self, values: Mapping, x: np.ndarray, have: np.ndarray,
@@ -411,18 +411,20 @@ class JointMonitor:
         iso = self.isolator
         return int(not (iso.active or iso.frozen or iso._pending))
 
-    def compiled_outputs(self, t: float, values: Mapping, out: np.ndarray, code: int) -> dict:
+    def compiled_outputs(self, t: float, values, rows: list, code: int) -> dict:
         """
-        Return what :meth:`step` returns from the compiled step's ``out`` (shape (C, 7)).
+        Return what :meth:`step` returns from the compiled step's output rows.
 
-        With ``code`` 2 the isolator takes the sample too.
+        ``rows`` is its ``out`` as lists (one of 7 per channel, in :attr:`channels` order;
+        rows past them are ignored). With ``code`` 2 the isolator takes the sample too, with
+        ``values`` (the readings, or a function returning them).
         """
         self.compiled_steps += 1
         result = {c: (r, e, int(level), fault != 0.0, limit, tracked)
                   for c, (r, e, level, fault, limit, tracked, given)
-                  in zip(self.channels, out.tolist()) if given}
+                  in zip(self.channels, rows) if given}
         if code == 2:
-            self.isolator.step(t, result, values)
+            self.isolator.step(t, result, values() if callable(values) else values)
         return result
 
     def __getstate__(self) -> dict:

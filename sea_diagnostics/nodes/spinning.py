@@ -7,6 +7,7 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.task import Future
 
 from ..core.validation import ParameterError
 
@@ -32,13 +33,17 @@ def spin_until_shutdown(node) -> None:
 
     ``EventsExecutor`` lost no samples where ``SingleThreadedExecutor`` lost up to 14 % (see
     the README's benchmarks), but in rclpy 7.1 its ``spin()`` busy-waits at 100 % CPU even when
-    idle, while ``spin_once`` with a timeout sleeps; so this loops over ``spin_once``.
+    idle. ``spin_until_future_complete`` with a timeout sleeps when idle and runs every
+    callback due within it, so this loops over it with a future that never completes: one
+    Python iteration every 0.1 s, not one per callback as with ``spin_once``, whose loop and
+    ``rclpy.ok`` check were a fifth of a bare subscriber's cost per message.
     """
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
+    never = Future()
     try:
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_until_future_complete(never, timeout_sec=0.1)
     finally:
         executor.shutdown()
 

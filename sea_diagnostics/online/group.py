@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import math
 
-from ..core.bank import MonitorBank
-from .sync import Frame, StampJoiner
+from ..core.bank import MonitorBank, row
+from .supervisor import ABSURD_LIMITS
+from .sync import StampJoiner
 
 __all__ = ["JoinGroup", "group_supervisors"]
 
@@ -74,7 +75,7 @@ class JoinGroup:
     def _split(self, k: int) -> None:
         """Give member ``k`` a joiner of its own, in the group's state."""
         self.members[k].joiner = self.joiner.copy(
-            lambda values: {s: x[k] for s, x in values.items()})
+            lambda values: row(values, k))
         self._joined.remove(k)
         self._joined_names = [self.members[j].name for j in self._joined]
         if not self._joined:
@@ -144,13 +145,7 @@ class JoinGroup:
 
     def _add_joined(self, stamp_s, got, received_s, source) -> list:
         members, joined, n = self.members, self._joined, len(self.members)
-        checked = [members[k].check(r) for k, r in zip(joined, got)]
-        values = {}
-        for s in checked[0]:
-            slots = [math.nan] * n
-            for k, c in zip(joined, checked):
-                slots[k] = c[s]
-            values[s] = slots
+        values = self._checked(got, joined, n)
         joiner = self.joiner
         last = joiner.last_stamp_s
         result = joiner.add(stamp_s, values, source)
@@ -158,19 +153,49 @@ class JoinGroup:
             for k in joined:
                 members[k].restarted(last, stamp_s)
             result = joiner.add(stamp_s, values, source)
-        evaluated = {}
-        for k, c in zip(joined, checked):
-            members[k].account(result, stamp_s, last, c, received_s)
-            evaluated[k] = []
-        for f in result.frames:  # each frame's sample of every member in one call
-            mine = {k: Frame(f.stamp_s, {s: x[k] for s, x in f.values.items()}, f.source)
-                    for k in joined}
-            was = {k: members[k].before(mine[k]) for k in joined}
-            outs = self.bank.step(f.stamp_s, [mine[k].values if k in mine else None
-                                              for k in range(n)])
+        if result.refused is None and not result.repeated:  # the common case: all fresh
+            fresh = dict.fromkeys(got[0], received_s)
             for k in joined:
-                evaluated[k].append(members[k].after(mine[k], outs[k], was[k]))
+                members[k].note_fresh(fresh)
+        else:
+            for k, r in zip(joined, got):  # (only the readings' signals matter here)
+                members[k].account(result, stamp_s, last, r, received_s)
+        evaluated = {k: [] for k in joined}
+        bank = self.bank
+        for f in result.frames:  # each frame's sample of every member in one call
+            t, columns = f.stamp_s, f.values
+            was = [members[k].before_sample(len(columns)) for k in joined]
+            outs = bank.step_columns(t, columns, joined)
+            for k, before in zip(joined, was):
+                evaluated[k].append(members[k].took(t, outs[k], before,
+                                                    lambda k=k: row(columns, k)))
         return [(members[k], evaluated[k]) for k in joined]
+
+    def _checked(self, got: list, joined: list, n: int) -> dict:
+        """Return the members' readings as signal -> one value per member, checked."""
+        values = {}
+        for s in got[0]:
+            limit = ABSURD_LIMITS[s]
+            col = [r[s] for r in got]
+            if not all(-limit <= x <= limit for x in col):  # NaN and inf fail as well
+                break  # some reading is bad: each member checks and counts its own
+            if len(joined) < n:
+                slots = [math.nan] * n
+                for k, x in zip(joined, col):
+                    slots[k] = x
+                col = slots
+            values[s] = col
+        else:
+            return values
+        members = self.members
+        checked = [members[k].check(r) for k, r in zip(joined, got)]
+        values = {}
+        for s in checked[0]:
+            slots = [math.nan] * n
+            for k, c in zip(joined, checked):
+                slots[k] = c[s]
+            values[s] = slots
+        return values
 
 
 def group_supervisors(supervisors) -> list:

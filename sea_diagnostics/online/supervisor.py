@@ -173,12 +173,13 @@ class JointSupervisor:
         repeated = result.repeated
         if result.refused is None:
             # Only readings the joiner took count as fresh: a frozen or zero stamp goes stale.
-            received = self._last_received
-            for signal in checked:
-                if signal not in repeated:
-                    received[signal] = received_s
+            self.note_fresh({s: received_s for s in checked if s not in repeated})
         for signal in repeated:
             self._problem("repeated_stamps", f"{signal} repeated at stamp {stamp_s:.6f} s")
+
+    def note_fresh(self, received: dict) -> None:
+        """Note readings the joiner took: signal -> receive time [s] (for staleness)."""
+        self._last_received.update(received)
 
     def note_missing(self, topic: str, why: str) -> None:
         """Count a message of ``topic`` that did not carry this joint's reading."""
@@ -194,7 +195,11 @@ class JointSupervisor:
 
     def before(self, frame) -> list:
         """Count ``frame`` if incomplete; return the constraints latched before its sample."""
-        if len(frame.values) < self._inputs:
+        return self.before_sample(len(frame.values))
+
+    def before_sample(self, readings: int) -> list:
+        """:meth:`before` for a frame of ``readings`` signals."""
+        if readings < self._inputs:
             self.counters["incomplete_frames"] += 1
             self._window.incomplete += 1
         return [c for c, st in self._states if st.values[_LATCHED]]
@@ -209,20 +214,31 @@ class JointSupervisor:
             ``(stamp_s, out)``.
 
         """
+        return self.took(frame.stamp_s, out, was, frame.values)
+
+    def took(self, stamp_s: float, out: dict, was: list, values) -> tuple:
+        """
+        :meth:`after` for the sample at ``stamp_s`` [s] of ``values``.
+
+        ``values`` is the sample's readings (signal -> value), or a function returning them:
+        they are looked at only when the sample latches a fault.
+        """
         channels = self.monitor.channels
         for c, o in out.items():
             if o[3] and c not in was and channels[c].state.latched:
                 # Raised by this sample: if by a failed reading, say which and when.
+                if callable(values):
+                    values = values()
                 bad = [s for s in channels[c].inputs
-                       if s in frame.values and math.isnan(frame.values[s])]
+                       if s in values and math.isnan(values[s])]
                 if bad:
                     self._cause[c] = "; ".join(
                         f"{self._bad_reading.get(s, f'{s} reading is nan')} at "
-                        f"{frame.stamp_s:.3f} s" for s in bad)
-                self.latches.append((c, frame.stamp_s))
+                        f"{stamp_s:.3f} s" for s in bad)
+                self.latches.append((c, stamp_s))
         self._latest.update(out)
-        self._window.add(frame.stamp_s)
-        return frame.stamp_s, out
+        self._window.add(stamp_s)
+        return stamp_s, out
 
     # ---------------------------------------------------------------------------------------
 
