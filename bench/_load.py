@@ -1,6 +1,7 @@
 """
 Load generator for bench/monitor_throughput.py: the five input topics for N joints.
 
+Prints the number of cycles published, with the monotonic times publishing began and ended.
 Publishes one JointState per topic per cycle for all joints, joints at rest satisfying every
 constraint, at ``--rate`` cycles per second paced by the wall clock in 10 ms bursts (as the
 simulator node does), for ``--seconds``. ``--drop-topic`` leaves one topic out every other
@@ -20,8 +21,8 @@ import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from sea_diagnostics.io.topics import TOPICS
-from sea_diagnostics.nodes.conversions import joint_state_messages, ns_to_stamp
+from sea_diagnostics.io.cdr import encode_joint_states
+from sea_diagnostics.io.topics import SIGNAL_TOPICS, TOPICS
 
 
 def main():
@@ -57,33 +58,45 @@ def main():
     episodes = []  # [first stamp ns, joint] of each fault
     rng = np.random.default_rng(args.fault_seed) if args.fault_seed >= 0 else None
     joint, was_fault = 0, False
-    healthy_tau = values["tau_sea"]
+    fields = {}  # topic -> [(field, signal)]
+    for signal, (topic, field) in SIGNAL_TOPICS.items():
+        if signal in values:
+            fields.setdefault(topic, []).append((field, signal))
     while True:
         elapsed = time.monotonic() - start
         if elapsed >= args.seconds:
             break
         due = int(elapsed * args.rate) + 1
-        while sent < due:
-            stamp_ns = origin_ns + sent * period_ns
-            stamp = ns_to_stamp(stamp_ns)
-            drop = args.drop_topic if int(elapsed) % 2 else ""
-            t_s = sent / args.rate
+        cycles = range(sent, due)
+        drop = args.drop_topic if int(elapsed) % 2 else ""
+        rows = {s: np.tile(v, (len(cycles), 1)) for s, v in values.items()}
+        is_fault = []
+        for i, c in enumerate(cycles):
+            t_s = c / args.rate
             fault = args.fault_every_s > 0 and t_s >= 4.0 and \
                 (t_s - 1.0) % args.fault_every_s < args.fault_len_s
             if fault and not was_fault:
                 joint = int(rng.integers(args.joints)) if rng is not None else 0
-                episodes.append([stamp_ns, joint])
+                episodes.append([origin_ns + c * period_ns, joint])
             was_fault = fault
-            values["tau_sea"] = [v + 100.0 if k == joint and fault else v
-                                 for k, v in enumerate(healthy_tau)]
             if fault:
+                rows["tau_sea"][i, joint] += 100.0
+            is_fault.append(fault)
+        # The burst's messages encoded at once and published as bytes: the generator must
+        # outrun its subscriber (a JointState object per message tops out near 15,000 msg/s).
+        stamps = origin_ns + np.arange(sent, due, dtype=np.int64) * period_ns
+        encoded = {t: encode_joint_states(stamps, names, {f: rows[s] for f, s in fs})
+                   for t, fs in fields.items() if t != drop}
+        for i, stamp_ns in enumerate(stamps.tolist()):
+            if is_fault[i]:
                 faulty[stamp_ns] = time.time_ns()
-            for topic, msg in joint_state_messages(names, stamp, values).items():
-                if topic != drop:
-                    pubs[topic].publish(msg)
-            sent += 1
+            for topic, data in encoded.items():
+                pubs[topic].publish(data[i].tobytes())
+        sent = due
         time.sleep(args.burst_s)
-    print(sent, flush=True)
+    # the count, then when publishing began and ended (CLOCK_MONOTONIC, one clock for all
+    # processes: the subject's CPU is measured over a window of it)
+    print(sent, start, time.monotonic(), flush=True)
     if args.fault_every_s > 0:
         print(json.dumps(faulty), flush=True)
         print(json.dumps(episodes), flush=True)

@@ -4,7 +4,8 @@ Monitor throughput against a bare rclpy subscriber, measured side by side in one
 For each load (N joints, cycles per second; five messages a cycle) a load generator process
 publishes the input topics; the subject (the ``monitor`` node, or a bare subscriber with the
 same subscriptions, QoS and executor loop) runs in a process of its own. Reported: the fraction
-of messages delivered, the subject's CPU time per message (from /proc), its resident memory,
+of messages delivered, the subject's CPU time per message (from /proc, over the run but its
+first :data:`SETTLE_S`; the whole run's is logged), its resident memory,
 and for the monitor the samples it had to bridge or restart over. The sustained rate is the
 highest offered rate at which nothing was lost. ``--soak S`` runs the monitor for S seconds at
 7 joints and 1 kHz with one topic missing every other second and samples its memory.
@@ -31,6 +32,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 PY = sys.executable
 CLK = os.sysconf("SC_CLK_TCK")
+SETTLE_S = 2.0
+"""Start of each run left out of the CPU figures [s]: the clock acquires the rate (about 1 s,
+on the Python objects), the isolator's buffer fills (at most half the run)."""
 
 
 def cpu_s(pid):
@@ -182,7 +186,9 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
             c0 = cpu_s(proc.pid)
             t0 = time.monotonic()
             next_sample = t0
+            cpu = []  # (monotonic time, the subject's CPU time [s]) while the load runs
             while load.poll() is None:
+                cpu.append((time.monotonic(), cpu_s(proc.pid)))
                 if proc.poll() is not None:
                     load.kill()
                     raise RuntimeError(f"{subject} exited: {proc.stderr.read()}")
@@ -194,7 +200,8 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
                     rss.append((round(time.monotonic() - t0), rss_mb(proc.pid)))
                     next_sample += soak_sample_s
             printed = load.stdout.read().strip().splitlines()
-            sent = int(printed[0]) if printed else 0
+            first = printed[0].split() if printed else ["0", "nan", "nan"]
+            sent, began, ended = int(first[0]), float(first[1]), float(first[2])
             published = {int(k): v for k, v in json.loads(printed[1]).items()} \
                 if latency and len(printed) > 1 else {}
             end = time.monotonic() + 1.5
@@ -215,12 +222,34 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
     else:
         got = int(out.strip().splitlines()[-1]) if out.strip() else 0
         lost = 0
+    delivered = got / offered if offered else 0.0
+    steady_s, steady_cpu_s = steady_window(cpu, began + min(SETTLE_S, seconds / 2.0), ended)
+    steady_msgs = delivered * 5 * rate * steady_s
     return {"subject": subject, "joints": joints, "rate_hz": rate, "offered": offered,
-            "received": got, "delivered": got / offered if offered else 0.0,
-            "monitor_losses": lost, "cpu_us_per_msg": 1e6 * (c1 - c0) / max(got, 1),
-            "cpu_fraction": (c1 - c0) / seconds, "rss_mb": mem, "rss_series": rss,
+            "received": got, "delivered": delivered, "monitor_losses": lost,
+            "cpu_us_per_msg": 1e6 * steady_cpu_s / steady_msgs if steady_msgs else math.nan,
+            "cpu_fraction": steady_cpu_s / steady_s if steady_s else math.nan,
+            "run_cpu_us_per_msg": 1e6 * (c1 - c0) / max(got, 1),
+            "offered_per_s": offered / (ended - began), "taken_per_s": got / (ended - began),
+            "rss_mb": mem, "rss_series": rss,
             "latency_ms": latencies(rises, diag_log, published) if latency else []}
 
+
+def steady_window(samples, start, end) -> tuple:
+    """
+    Return the length [s] and the subject's CPU time [s] of the window [start, end].
+
+    From the CPU ``samples`` (monotonic time, CPU time), the first at or after ``start`` and
+    the last at or before ``end``: (0, 0) if none lie between.
+    """
+    inside = [(t, c) for t, c in samples if start <= t <= end]
+    if len(inside) < 2:
+        return 0.0, 0.0
+    return inside[-1][0] - inside[0][0], inside[-1][1] - inside[0][1]
+
+
+SATURATE_HZ = 8000.0
+"""Cycles per second offered to measure the subjects' own rates (40,000 msg/s)."""
 
 LEVELS = {1: (1000.0, 2000.0, 3000.0), 7: (1000.0, 1500.0, 2000.0, 3000.0),
           14: (500.0, 1000.0, 1500.0, 2000.0, 3000.0)}
@@ -277,7 +306,16 @@ def measure(env, seconds, quick=False, trials=30, log=_log, joints_only=None):
                         f"{r['offered']:6d} received {r['received']:6d} "
                         f"({100 * r['delivered']:.2f} %), losses "
                         f"{r['monitor_losses']}, CPU {r['cpu_us_per_msg']:.1f} us/msg "
-                        f"({100 * r['cpu_fraction']:.0f} % of a core), RSS {r['rss_mb']:.0f} MB")
+                        f"({100 * r['cpu_fraction']:.0f} % of a core; whole run "
+                        f"{r['run_cpu_us_per_msg']:.1f} us/msg), RSS {r['rss_mb']:.0f} MB")
+    # saturated: offered more than either takes, so that what each gets through is measured
+    for subject in ("bare", "monitor"):
+        for _ in range(1 if quick else 3):
+            r = run_one(subject, joints_only or 7, SATURATE_HZ, seconds, env)
+            results.append(r)
+            log(f"{subject:8s} {r['joints']:2d} joints offered {r['offered_per_s']:,.0f} msg/s: "
+                f"took {r['taken_per_s']:,.0f} msg/s, CPU {100 * r['cpu_fraction']:.0f} % "
+                f"of a core")
     for joints in (() if joints_only else (1,) if quick else (1, 7, 14)):
         n = 2 if quick else trials
         r = run_one("monitor", joints, 1000.0, 4.5 + 0.5 * n, env, latency=True)
@@ -330,6 +368,27 @@ def table(results, seconds) -> str:
     return "\n".join(lines)
 
 
+def saturation_table(results) -> str:
+    """Return the markdown table of the saturated runs: what each subject took per second."""
+    runs = {s: [r for r in results if r["subject"] == s and r["rate_hz"] == SATURATE_HZ]
+            for s in ("bare", "monitor")}
+    if not runs["bare"] or not runs["monitor"]:
+        return ""
+    med = {s: {k: statistics.median(r[k] for r in rs)
+               for k in ("offered_per_s", "taken_per_s", "cpu_fraction")}
+           for s, rs in runs.items()}
+    b, m = med["bare"], med["monitor"]
+    return "\n".join([
+        "| joints | offered msg/s | bare: taken msg/s, CPU | monitor: taken msg/s, CPU | "
+        "ratio monitor / bare |", "|---|---|---|---|---|",
+        f"| {runs['bare'][0]['joints']} | {b['offered_per_s']:,.0f} | "
+        f"{b['taken_per_s']:,.0f}, {100 * b['cpu_fraction']:.0f} % | "
+        f"{m['taken_per_s']:,.0f}, {100 * m['cpu_fraction']:.0f} % | "
+        f"{m['taken_per_s'] / b['taken_per_s']:.2f} |", "",
+        f"Saturated: {SATURATE_HZ:,.0f} cycles per second offered (one process publishing "
+        f"pre-encoded messages), median of {len(runs['bare'])} runs each."])
+
+
 def bench_env():
     """Environment of the bench processes: loopback only, a DDS domain of this run's own."""
     return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
@@ -355,6 +414,9 @@ def main():
         seconds = 2.0 if args.quick else args.seconds
         results = measure(env, seconds, args.quick, joints_only=args.joints)
         print(table(results, seconds))
+        sat = saturation_table(results)
+        if sat:
+            print("\n" + sat)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
     return 0

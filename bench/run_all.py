@@ -32,6 +32,10 @@ SECTIONS = (
      "Streaming is the node's path (one sample of each joint at a time), compiled "
      "(core/kernel.py) or by the Python objects alone; batch is `analyze`'s. All three are the "
      "same algorithm, tested equal."),
+    ("Compiled step's start-up", "jit_startup.py", [], ["--repeats", "1"],
+     "What numba costs a node's start: compiling the streaming step on the first start after "
+     "an install (cold cache), loading it on every later one (warm cache), against the Python "
+     "objects alone."),
     ("Simulated joint", "plant_speed.py", ["--repeats", "5"], ["--seconds", "2", "--repeats", "1"],
      "Simulated time over wall-clock time for one joint with sensors and a fault; the target "
      "is at least 20x."),
@@ -39,9 +43,12 @@ SECTIONS = (
      "Sustained: the highest offered load (five messages per cycle, all joints in each) at "
      "which nothing was lost, the monitor and a bare rclpy subscriber with the same "
      "subscriptions, QoS and executor loop measured side by side in one run; `>=` means the "
-     "highest load offered, not saturated. Latency: a +100 N·m torque bias on one joint every "
-     "0.5 s, from the stamp (or the publication) of the sample on which the monitor detected "
-     "it to the arrival of `sensor_fault` = true in another process."),
+     "highest load offered, not saturated. CPU per message and share of a core leave out "
+     "each run's first 2 s (the clock acquiring the rate, on the Python objects). The second "
+     "table offers more than either subject takes, from a generator publishing pre-encoded "
+     "messages, and measures what each gets through. Latency: a +100 N·m torque bias on one "
+     "joint every 0.5 s, from the stamp (or the publication) of the sample on which the "
+     "monitor detected it to the arrival of `sensor_fault` = true in another process."),
     ("Detection statistics", "detection.py", [], ["--quick"],
      "A row is one sensor, fault kind and size over seeded trials with random trajectories, "
      "loads and noise: how many trials a constraint reading that sensor detected, and how long "
