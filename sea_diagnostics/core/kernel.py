@@ -9,11 +9,14 @@ joint in a constant vector ``P`` (coefficients, parameters) and an integer progr
 the clock, each constraint's residual, evaluation and decision, and the isolator's buffer, in
 the same operations and order as the Python objects, so the two agree to rounding.
 
-It takes the common sample only: the clock locked, the sample the next one on the grid, every
-constraint with its inputs either valid after a valid sample, invalid, or not given. Anything
-else (the start, a gap to bridge or restart after, a rate change that asks a filter for a new
-discretisation) it refuses before changing anything, and the objects take that sample: they
-share the state, so the two paths mix freely. While isolation is around an alarm, the
+It takes almost every sample: the clock acquiring or locked, the sample the next on the grid
+or after missing ones, every constraint with its inputs valid, invalid or not given, its
+filters bridging a gap of up to ``max_bridged_gap_s`` by interpolation or restarting after a
+longer one, an invalid sample or the start (:func:`_join`, as ``ConstraintChannel._join``).
+What it leaves (the first stamp after a start or a stamp going back, a gap after which the
+clock finds its phase again, a rate change that asks a filter for a new discretisation) it
+refuses before changing anything, and the objects take that sample: they share the state, so
+the two paths mix freely. While isolation is around an alarm, the
 channels' outputs go to the Python :class:`~.isolation.Isolator` too.
 
 The step is compiled with numba when it is installed (``docs/method.md``, Performance); with
@@ -29,6 +32,9 @@ import os
 
 import numpy as np
 
+from .clock import _REACQUIRE_STEPS
+from .detector import STATE_INDEX
+
 __all__ = ["available", "compiled", "compiled_many", "pack", "pack_many", "prepare",
            "step_joint", "step_joints"]
 
@@ -38,12 +44,15 @@ HEADER = 8
 # One record per constraint.
 (R_KIND, R_NIN, R_IN0, R_IN1, R_IN2, R_IN3, R_CH, R_DET, R_DETP, R_EV, R_EVP, R_EX, R_EXP,
  R_EVK, R_EXC, R_F0, R_F0P, R_F1, R_F1P, R_F2, R_F2P, R_TRK, R_TRKP, R_PAR, R_TM, R_TL, R_TAU,
- R_IM, R_VM, R_DTM) = range(30)
-WIDTH = 30
+ R_IM, R_VM, R_DTM, R_GAP) = range(31)
+WIDTH = 31
+# A channel's state (ConstraintChannel._st): [last sample valid, samples not given since,
+# samples bridged, gap restarts, the last valid sample's inputs ...]
+CH_LAST, CH_UNSEEN, CH_BRIDGED, CH_RESTARTS, CH_X = range(5)
 KINDS = ("torsional_spring", "joint_dynamics", "electrical_motor", "motor_dynamics",
          "motor_velocity")
 ROLES = ("theta_m", "theta_l", "tau_sea", "i_m", "v_m", "dtheta_m")
-_REACQUIRE_STEPS = 1000
+DET_WARMUP_END = STATE_INDEX["warmup_end_s"]
 _TIME_EPS_S = 1e-9
 # RateTrackingFilter of order 2: [started, s0, s1, rate_scale, a00 a01 a10 a11, bd0 bd1,
 # cd0 cd1, dd, steady0 steady1]
@@ -218,6 +227,53 @@ def _inputs(G, rec, x, have):
     return given, valid
 
 
+def _evaluate(S, P, G, rec, r, x):
+    """Return the evaluator's filtered magnitude of residual ``r`` and its limit, for ``x``."""
+    evp = G[rec + R_EVK]
+    if P[evp + 2] != 0.0:  # abs_then_filter
+        ev = _sos(S, G[rec + R_EV], P, G[rec + R_EVP], abs(r))
+    else:
+        ev = abs(_sos(S, G[rec + R_EV], P, G[rec + R_EVP], r))
+    limit = P[evp]
+    if G[rec + R_EX] >= 0:
+        limit = P[evp] + P[evp + 1] * _sos(S, G[rec + R_EX], P, G[rec + R_EXP],
+                                           abs(x[G[rec + R_EXC]]))
+    return ev, limit
+
+
+def _join(S, P, G, rec, t, x, missing, rate_scale, out, c):
+    """
+    Ready a channel's filters for the valid sample ``x`` (``ConstraintChannel._join``).
+
+    After ``missing`` samples (at most ``max_bridged_gap_s``) the filters are fed the linear
+    interpolation between the last valid sample and this one; after a longer gap, an invalid
+    sample or at the start, they restart in steady state and a warm-up begins at ``t``.
+    """
+    ch = G[rec + R_CH]
+    if S[ch + CH_LAST] != 0.0:
+        if missing < 1:
+            return
+        if missing <= G[rec + R_GAP]:
+            xb = x.copy()
+            for m in range(1, missing + 1):
+                frac = m / (missing + 1)
+                for k in range(G[rec + R_NIN]):
+                    col = G[rec + R_IN0 + k]
+                    last = S[ch + CH_X + k]
+                    xb[col] = last + (x[col] - last) * frac
+                _evaluate(S, P, G, rec, _residual(S, P, G, rec, xb, rate_scale, out, c), xb)
+            S[ch + CH_BRIDGED] += missing
+            return
+        S[ch + CH_RESTARTS] += 1.0
+    for k in range(3):  # the generator's filters, then the evaluator's
+        if G[rec + R_F0 + 2 * k] >= 0:
+            S[G[rec + R_F0 + 2 * k]] = 0.0
+    S[G[rec + R_EV]] = 0.0
+    if G[rec + R_EX] >= 0:
+        S[G[rec + R_EX]] = 0.0
+    S[G[rec + R_DET] + DET_WARMUP_END] = t + P[G[rec + R_DETP] + 3]
+
+
 def step_joint(S, P, G, ring, t, x, have, quiet, out):
     """
     One sample of a joint packed by :func:`pack`.
@@ -264,7 +320,7 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
         k = cp + 5 + int(n) - 1
         alpha, beta = P[k], P[k + lock]
         d = max(1, min(math.floor(u + 0.5), math.ceil(u - P[k + 2 * lock])))
-    if d != 1:  # missing samples: some filter bridges or restarts
+    if d > _REACQUIRE_STEPS:  # the clock finds its phase again: the objects' case
         return 1
     e = y - tau - d * b
     tau_new = tau + d * b + alpha * e
@@ -279,9 +335,6 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
         rec = HEADER + c * WIDTH
         given, valid = _inputs(G, rec, x, have)
         if given and valid:
-            ch = G[rec + R_CH]
-            if S[ch] == 0.0 or S[ch + 1] != 0.0:
-                return 1
             kind = G[rec + R_KIND]
             if kind == 1 or kind == 3:
                 f0, f1 = G[rec + R_F0], G[rec + R_F1]
@@ -299,30 +352,26 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
         ch = G[rec + R_CH]
         given, valid = _inputs(G, rec, x, have)
         if not given:
-            S[ch + 1] += 1.0  # this sample is missing to the channel's filters
+            S[ch + CH_UNSEEN] += d  # these samples are missing to the channel's filters
             out[c, 6] = 0.0
             continue
-        S[ch + 1] = 0.0
+        steps = d + S[ch + CH_UNSEEN]
+        S[ch + CH_UNSEEN] = 0.0
         evp = G[rec + R_EVK]
         if valid:
+            if S[ch + CH_LAST] == 0.0 or steps > 1.0:
+                _join(S, P, G, rec, t, x, int(steps) - 1, rate_scale, out, c)
             r = _residual(S, P, G, rec, x, rate_scale, out, c)
             tracked, forced = out[c, 5], out[c, 6] != 0.0
-            if P[evp + 2] != 0.0:  # abs_then_filter
-                ev = _sos(S, G[rec + R_EV], P, G[rec + R_EVP], abs(r))
-            else:
-                ev = abs(_sos(S, G[rec + R_EV], P, G[rec + R_EVP], r))
-            limit = P[evp]
-            if G[rec + R_EX] >= 0:
-                limit = P[evp] + P[evp + 1] * _sos(S, G[rec + R_EX], P, G[rec + R_EXP],
-                                                   abs(x[G[rec + R_EXC]]))
-            S[ch] = 1.0
+            ev, limit = _evaluate(S, P, G, rec, r, x)
+            S[ch + CH_LAST] = 1.0
             for k in range(G[rec + R_NIN]):
-                S[ch + 2 + k] = x[G[rec + R_IN0 + k]]
+                S[ch + CH_X + k] = x[G[rec + R_IN0 + k]]
         else:
             r = ev = math.nan
             limit = P[evp]
             tracked, forced = math.nan, False
-            S[ch] = 0.0
+            S[ch + CH_LAST] = 0.0
         _detect(S, G[rec + R_DET], P, G[rec + R_DETP], t, ev, not valid, limit, forced, out, c)
         out[c, 0] = r
         out[c, 1] = ev
@@ -372,7 +421,8 @@ def compiled():
 def _compile():
     import numba
     g = globals()
-    for name in ("_sos", "_rtf", "_current", "_residual", "_detect", "_inputs", "step_joint"):
+    for name in ("_sos", "_rtf", "_current", "_residual", "_evaluate", "_detect", "_inputs",
+                 "_join", "step_joint"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
     g["_steps"] = numba.njit(cache=True, nogil=True)(step_joints)
     return g["step_joint"]
@@ -550,6 +600,7 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
             if role in col:
                 G[rec + R_TM + k] = col[role]
         G[rec + R_CH] = pk.state(ch, "_st")
+        G[rec + R_GAP] = ch._max_gap
         det = ch.detector
         G[rec + R_DET] = pk.state(det.state, "values")
         G[rec + R_DETP] = pk.const([det.warn_fraction, det.min_violation_s, float(det.latch),

@@ -90,22 +90,39 @@ class ConstraintChannel:
                                  settings.latch_faults, self.warmup_s, settings.reset_hold_s)
         self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
         # [last sample valid, samples the clock counted that this channel was not given,
-        # inputs of the last sample]: one float array, shared with the compiled step.
-        self._st = np.zeros(2 + len(self.inputs))
-        self.bridged_samples = 0
-        self.gap_restarts = 0
+        # samples bridged, gap restarts, inputs of the last valid sample]: one float array,
+        # shared with the compiled step (kernel.CH_*).
+        self._st = np.zeros(4 + len(self.inputs))
+
+    @property
+    def bridged_samples(self) -> int:
+        """Return the samples lost and bridged by interpolation since the start."""
+        return int(self._st[2])
+
+    @bridged_samples.setter
+    def bridged_samples(self, n: int) -> None:
+        self._st[2] = n
+
+    @property
+    def gap_restarts(self) -> int:
+        """Return the gaps over ``max_bridged_gap_s`` that restarted the filters."""
+        return int(self._st[3])
+
+    @gap_restarts.setter
+    def gap_restarts(self, n: int) -> None:
+        self._st[3] = n
 
     @property
     def _last_x(self):
         """Return the inputs of the last sample if it was valid (a list), else None."""
-        return self._st[2:].tolist() if self._st[0] else None
+        return self._st[4:].tolist() if self._st[0] else None
 
     @_last_x.setter
     def _last_x(self, x) -> None:
         if x is None:
             self._st[0] = 0.0
         else:
-            self._st[2:] = x
+            self._st[4:] = x
             self._st[0] = 1.0
 
     @property

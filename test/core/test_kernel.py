@@ -20,8 +20,9 @@ def frames(simulator_config):
 
     A driver 2 % slow with stamp jitter of 30 % of a period (so the filters' discretisation
     follows the rate); a tau_sea bias from 4.5 s (an alarm: isolation runs); 3 samples lost
-    (bridged), then 200 (a restart); i_m invalid for 10 samples; v_m not given for 10; the
-    stamps jumping back 2 s at 6 s (a publisher's restart).
+    (bridged), then 200 (a restart); i_m invalid for 10 samples; v_m not given for 10; every
+    third sample lost for 0.1 s (bridged again and again, as under overload); the stamps
+    jumping back 2 s at 6 s (a publisher's restart).
     """
     sim = Simulation(simulator_config)
     js = sim.joints["sea_joint"]
@@ -32,7 +33,7 @@ def frames(simulator_config):
     t[6000:] -= 2.0
     out = []
     for k in range(rec.t.size):
-        if 2500 <= k < 2503 or 3500 <= k < 3700:
+        if 2500 <= k < 2503 or 3500 <= k < 3700 or (4300 <= k < 4400 and k % 3 == 0):
             continue
         values = {s: float(v[k]) for s, v in rec.measured.items()}
         if 4000 <= k < 4010:
@@ -111,9 +112,10 @@ def test_compiled_and_object_steps_agree(monitor_config, frames, settings, joint
             np.testing.assert_allclose(states(compiled), states(objects), rtol=0, atol=1e-9,
                                        equal_nan=True, err_msg=f"sample {k}")
     assert compiled.clear_faults() == objects.clear_faults()
-    # The compiled step took the common samples: all but the first second (the clock
-    # acquiring), the edges of the gaps, and while isolation's bank ran.
-    assert taken > 0.5 * len(frames)
+    # The compiled step took all but the first stamp after each (re)start and the samples on
+    # which the rate estimate re-discretised the filters (while the clock acquires a driver
+    # 2 % slow): gaps bridged or restarted over and isolation's runs included.
+    assert taken > 0.95 * len(frames)
 
 
 def test_a_restart_keeps_the_state_shared(monitor_config, frames):
@@ -178,4 +180,4 @@ def test_a_bank_steps_each_joint_as_it_steps_alone(monitor_config, frames):
                 assert a.suspects == b.suspects
                 np.testing.assert_allclose(states(a), states(b), rtol=0, atol=1e-9,
                                            equal_nan=True)
-    assert min(m.compiled_steps for m in banked) > 0.5 * len(frames)
+    assert min(m.compiled_steps for m in banked) > 0.9 * len(frames)
