@@ -1,6 +1,8 @@
 """Translations between ROS messages and the core's plain values. No physics here."""
 from __future__ import annotations
 
+from operator import itemgetter
+
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
@@ -75,6 +77,7 @@ class ReadingSplitter:
     def __init__(self, wanted: dict):
         self.wanted = wanted
         self._plans = {}  # topic -> (names, [(joint, index, [(signal, field index)])], ...)
+        self._columns = {}  # (topic, joints) -> (names, picker, [(signal, field)], last index)
 
     def _plan(self, topic: str, names: list) -> tuple:
         entry = self._plans.get(topic)
@@ -133,3 +136,47 @@ class ReadingSplitter:
             if got:
                 readings[joint] = got
         return readings, missing, unknown
+
+    def issues(self, topic: str, names: list) -> tuple:
+        """
+        Return what :meth:`split` reports of every message of ``topic`` with these ``names``.
+
+        ``(absent, unknown)``: wanted joints not named (joint -> why) and names not wanted.
+        """
+        _, _, absent, unknown = self._plan(topic, names)
+        return absent, unknown
+
+    def columns(self, topic: str, names: list, arrays: tuple, joints: tuple):
+        """
+        Return the readings of ``joints`` as signal -> one value per joint, or None.
+
+        The same readings as :meth:`split` gives, by signal and in the order of ``joints``
+        (joints that need the same signals), without a mapping per joint: empty when they need
+        nothing of ``topic``, None when some joint is not in the message or an array is too
+        short for it (then :meth:`split` says why).
+        """
+        key = (topic, joints)
+        entry = self._columns.get(key)
+        if entry is None or entry[0] is not names:
+            index = {n: k for k, n in enumerate(names)}
+            at = [index.get(j) for j in joints]
+            fields = [(s, fi) for s, fi in _TOPIC_FIELDS[topic] if s in self.wanted[joints[0]]]
+            if not fields:
+                entry = (names, lambda a: (), fields, -1)
+            elif None in at:
+                entry = (names, None, fields, 0)
+            else:
+                # one value: itemgetter returns it bare, so wrap it
+                pick = itemgetter(*at) if len(at) > 1 else (lambda a, k=at[0]: (a[k],))
+                entry = (names, pick, fields, max(at))
+            self._columns[key] = entry
+        _, pick, fields, last = entry
+        if pick is None:
+            return None
+        out = {}
+        for s, fi in fields:
+            a = arrays[fi]
+            if len(a) <= last:
+                return None
+            out[s] = pick(a)
+        return out

@@ -213,16 +213,28 @@ class MonitorNode(Node):
             self._last_unknown = f"{topic}: a message that is not a JointState ({e}): ignored"
             return
         now = self._now_s()
-        readings, missing, unknown = self._splitter.split(topic, names, arrays)
+        splitter = self._splitter
+        absent, unknown = splitter.issues(topic, names)
         if unknown:
             self.unknown_joints += 1
             more = f" ... ({len(unknown)} names)" if len(unknown) > 5 else ""
             self._last_unknown = f"{topic}: unknown joints {', '.join(unknown[:5])}{more}"
-        for joint, why in missing.items():
-            self.supervisors[joint].note_missing(topic, why)
+        readings = None  # joint -> {signal: value}, split only if a group needs it so
         stepped = []  # joints whose filters took a sample: only their faults can have changed
         for group in self._groups:  # one stamp join for the joints that come alike
-            for sup, evaluated in group.add(stamp, readings, now, topic):
+            # All members in the message and joined (the usual case): their readings by
+            # signal, without a mapping per joint.
+            columns = None if absent or not group.all_joined else \
+                splitter.columns(topic, names, arrays, group.names)
+            if columns is not None:
+                taken = group.add_columns(stamp, columns, now, topic)
+            else:
+                if readings is None:
+                    readings, missing, _ = splitter.split(topic, names, arrays)
+                    for joint, why in missing.items():
+                        self.supervisors[joint].note_missing(topic, why)
+                taken = group.add(stamp, readings, now, topic)
+            for sup, evaluated in taken:
                 joint = sup.name
                 if evaluated:
                     stepped.append(joint)

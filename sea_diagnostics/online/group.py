@@ -45,6 +45,7 @@ class JoinGroup:
         self.joiner: StampJoiner | None = None  # values: a list over members per signal
         self._joined: list[int] = []
         self._joined_names: list[str] = []
+        self._names = tuple(sup.name for sup in self.members)
         for k in range(len(self.members)):
             self._join(k)
 
@@ -122,7 +123,8 @@ class JoinGroup:
                     got = [readings.get(n) for n in self._joined_names]
                     break
             if joined and got[0] is not None:
-                out = self._add_joined(stamp_s, got, received_s, source)
+                out = self._add_joined(stamp_s, {s: [r[s] for r in got] for s in got[0]},
+                                       received_s, source)
         if len(self._joined) < len(members):
             for k, sup in enumerate(members):
                 if k not in self._joined:
@@ -131,6 +133,29 @@ class JoinGroup:
                         out.append((sup, sup.add(stamp_s, r, received_s, source)))
                         self._join(k)
         return out
+
+    @property
+    def names(self) -> tuple:
+        """Return the members' joint names, in the order :meth:`add_columns` takes them."""
+        return self._names
+
+    @property
+    def all_joined(self) -> bool:
+        """Whether every member is joined (:meth:`add_columns` takes only then)."""
+        return len(self._joined) == len(self.members)
+
+    def add_columns(self, stamp_s: float, columns: dict, received_s: float,
+                    source=None) -> list:
+        """
+        :meth:`add` for a message carrying every member, its readings by signal.
+
+        ``columns`` maps each signal to one value per member, in :attr:`names` order (empty:
+        the message has nothing for the group); every member must be joined
+        (:attr:`all_joined`). The same as :meth:`add` with those readings.
+        """
+        if not columns:
+            return []
+        return self._add_joined(stamp_s, columns, received_s, source)
 
     def _split_unlike(self, keys: list) -> None:
         """Split off the joined members whose signals in a message are not the most common."""
@@ -143,9 +168,10 @@ class JoinGroup:
             if x is None or frozenset(x) != common:
                 self._split(k)
 
-    def _add_joined(self, stamp_s, got, received_s, source) -> list:
+    def _add_joined(self, stamp_s, readings: dict, received_s, source) -> list:
+        """Join one message's ``readings`` (signal -> one value per joined member)."""
         members, joined, n = self.members, self._joined, len(self.members)
-        values = self._checked(got, joined, n)
+        values = self._checked(readings, joined, n)
         joiner = self.joiner
         last = joiner.last_stamp_s
         result = joiner.add(stamp_s, values, source)
@@ -154,12 +180,12 @@ class JoinGroup:
                 members[k].restarted(last, stamp_s)
             result = joiner.add(stamp_s, values, source)
         if result.refused is None and not result.repeated:  # the common case: all fresh
-            fresh = dict.fromkeys(got[0], received_s)
+            fresh = dict.fromkeys(readings, received_s)
             for k in joined:
                 members[k].note_fresh(fresh)
         else:
-            for k, r in zip(joined, got):  # (only the readings' signals matter here)
-                members[k].account(result, stamp_s, last, r, received_s)
+            for k in joined:  # (only the readings' signals matter here)
+                members[k].account(result, stamp_s, last, readings, received_s)
         evaluated = {k: [] for k in joined}
         bank = self.bank
         for f in result.frames:  # each frame's sample of every member in one call
@@ -171,12 +197,11 @@ class JoinGroup:
                                                     lambda k=k: row(columns, k)))
         return [(members[k], evaluated[k]) for k in joined]
 
-    def _checked(self, got: list, joined: list, n: int) -> dict:
-        """Return the members' readings as signal -> one value per member, checked."""
+    def _checked(self, readings: dict, joined: list, n: int) -> dict:
+        """Return ``readings`` checked, as signal -> one value per member (NaN elsewhere)."""
         values = {}
-        for s in got[0]:
+        for s, col in readings.items():
             limit = ABSURD_LIMITS[s]
-            col = [r[s] for r in got]
             if not all(-limit <= x <= limit for x in col):  # NaN and inf fail as well
                 break  # some reading is bad: each member checks and counts its own
             if len(joined) < n:
@@ -184,13 +209,14 @@ class JoinGroup:
                 for k, x in zip(joined, col):
                     slots[k] = x
                 col = slots
-            values[s] = col
+            values[s] = list(col)  # (a rejoining member writes its slot into pending frames)
         else:
             return values
         members = self.members
-        checked = [members[k].check(r) for k, r in zip(joined, got)]
+        checked = [members[k].check({s: col[i] for s, col in readings.items()})
+                   for i, k in enumerate(joined)]
         values = {}
-        for s in checked[0]:
+        for s in readings:
             slots = [math.nan] * n
             for k, c in zip(joined, checked):
                 slots[k] = c[s]

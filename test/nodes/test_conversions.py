@@ -38,6 +38,29 @@ def test_readings_missing_joints_short_arrays_and_unknown_names():
     assert split("sea_torque", ["a", "b"], ((), (), (1.0, 2.0))) == ({}, {}, [])
 
 
+def test_columns_are_the_split_readings_by_signal_or_none_where_split_reports_missing():
+    wanted = {"a": {"theta_l", "theta_m"}, "b": {"theta_l", "theta_m"}, "c": set(WANTED["a"])}
+    splitter = ReadingSplitter(wanted)
+    cases = [("joint_states", ["x", "b", "a"], ((1.0, 2.0, 3.0), (), ())),
+             ("motor_states", ["b", "a", "c"], ((10.0, 20.0, 30.0), (0.5, 0.6, 0.7), ())),
+             ("motor_states", ["c", "a", "b"], ((10.0, 20.0, 30.0), (0.5,), ())),
+             ("motor_states", ["a", "b"], ((10.0,), (), ())),  # position short for b
+             ("joint_states", ["a"], ((1.0,), (), ()))]  # b not in the message
+    for topic, names, arrays in cases:
+        readings, missing, _ = splitter.split(topic, names, arrays)
+        for joints in (("a", "b"), ("b", "a"), ("b",), ("c",)):
+            got = splitter.columns(topic, names, arrays, joints)
+            if any(j in missing or j not in names for j in joints):
+                assert got is None, (topic, names, joints)
+            else:
+                assert got == {s: tuple(readings[j][s] for j in joints)
+                               for s in readings[joints[0]]}, (topic, names, joints)
+    # a topic the joints need nothing of: empty, not None
+    assert splitter.columns("sea_torque", ["a", "b"], ((), (), (1.0, 2.0)), ("a", "b")) == {}
+    assert splitter.issues("joint_states", ["x", "a"]) == (
+        {"b": "joint b not in the message", "c": "joint c not in the message"}, ["x"])
+
+
 def test_the_plan_follows_a_new_name_list_and_the_caller_cannot_spoil_it():
     splitter = ReadingSplitter(WANTED)
     names = ["a", "b"]

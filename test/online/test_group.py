@@ -69,14 +69,31 @@ def assert_offsets_close(a, b):
         assert offset == pytest.approx(b.joiner._offsets[source][0], abs=1e-7)
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed):
+def taken(group, stamp, readings, received, topic, by_columns):
+    """
+    Give ``group`` one message; return what it took and whether by columns.
+
+    By :meth:`JoinGroup.add_columns` when ``by_columns`` and it can (every member joined and
+    in the message), else by :meth:`JoinGroup.add`.
+    """
+    names = group.names
+    if by_columns and group.all_joined and all(n in readings for n in names):
+        columns = {s: [readings[n][s] for n in names] for s in readings[names[0]]}
+        return group.add_columns(stamp, columns, received, topic), True
+    return group.add(stamp, readings, received, topic), False
+
+
+@pytest.mark.parametrize("seed, by_columns", [(1, False), (2, False), (3, False), (1, True)])
+def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed, by_columns):
     grouped, alone = supervisors(monitor_config), supervisors(monitor_config)
     group = JoinGroup(grouped)
-    assert group.joined == JOINTS
+    assert group.joined == JOINTS == group.names
     split_seen = rejoined = False
+    columns_taken = 0
     for stamp, readings, received, topic in messages(seed):
-        got = {sup.name: ev for sup, ev in group.add(stamp, readings, received, topic)}
+        out, by = taken(group, stamp, readings, received, topic, by_columns)
+        columns_taken += by
+        got = {sup.name: ev for sup, ev in out}
         want = {sup.name: sup.add(stamp, readings[sup.name], received, topic)
                 for sup in alone if sup.name in readings}
         assert got.keys() == want.keys()
@@ -97,6 +114,7 @@ def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed):
         rejoined |= split_seen and len(group.joined) == len(JOINTS)
         split_seen |= len(group.joined) < len(JOINTS)
     assert split_seen and rejoined  # the stream split members off, and they joined again
+    assert columns_taken > 0 if by_columns else columns_taken == 0
     for a, b in zip(grouped, alone):
         assert snapshot(a) == snapshot(b)
         assert_offsets_close(a, b)
