@@ -25,6 +25,14 @@ from sea_diagnostics.io.cdr import encode_joint_states
 from sea_diagnostics.io.topics import SIGNAL_TOPICS, TOPICS
 
 
+def resting_values(joints: int) -> dict:
+    """Signal -> one value per joint: joints at rest holding 10 N·m, every residual zero."""
+    g_r, k_eq, k_t, r = 105.0, 4583.6623610, 0.07, 0.35  # the paper's parameters
+    i_m = 10.0 / (k_t * g_r)
+    return {"theta_l": [1.2] * joints, "theta_m": [g_r * (1.2 + 10.0 / k_eq)] * joints,
+            "tau_sea": [10.0] * joints, "i_m": [i_m] * joints, "v_m": [r * i_m] * joints}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--joints", type=int, default=7)
@@ -41,12 +49,7 @@ def main():
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     pubs = {t: node.create_publisher(JointState, t, qos) for t in TOPICS}
     names = [f"j{k}" for k in range(args.joints)]
-    # A joint at rest holding 10 N·m with the paper's parameters: every residual is zero.
-    g_r, k_eq, k_t, r = 105.0, 4583.6623610, 0.07, 0.35
-    i_m = 10.0 / (k_t * g_r)
-    values = {"theta_l": [1.2] * args.joints, "theta_m": [g_r * (1.2 + 10.0 / k_eq)] * args.joints,
-              "tau_sea": [10.0] * args.joints, "i_m": [i_m] * args.joints,
-              "v_m": [r * i_m] * args.joints}
+    values = resting_values(args.joints)
     while min(p.get_subscription_count() for p in pubs.values()) < 1:
         time.sleep(0.05)
     time.sleep(0.5)

@@ -33,14 +33,21 @@ SKIP_S = 2.0
 
 
 def _stream(joint, settings, frames, t, mode: str) -> float:
-    """Microseconds per frame, ``mode`` one of "bank", "compiled", "objects"."""
+    """Microseconds per frame, ``mode`` one of "columns", "bank", "compiled", "objects"."""
     monitors = [JointMonitor(joint, settings) for _ in frames[0]]
     if mode == "objects":
         for jm in monitors:
             jm._packed = None
     else:
         kernel.prepare(monitors[0])
-    if mode == "bank":
+    if mode == "columns":  # the readings by signal, one value per joint, as a group joins them
+        bank = MonitorBank(monitors)
+        slots = list(range(len(monitors)))
+        columns = [{s: [v[s] for v in frame] for s in frame[0]} for frame in frames]
+
+        def one(i):
+            bank.step_columns(t[i], columns[i], slots)
+    elif mode == "bank":
         bank = MonitorBank(monitors)
 
         def one(i):
@@ -61,11 +68,13 @@ def _stream(joint, settings, frames, t, mode: str) -> float:
 def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
     sim, monitor = paper_configs()
     joint, settings = monitor.joints[0], monitor.settings
-    rows = ["| joints | streaming, one `MonitorBank.step`: µs per frame | per joint-sample | "
+    rows = ["| joints | streaming, one `MonitorBank.step_columns` (readings by signal): µs per "
+            "frame | per joint-sample | "
+            "streaming, one `MonitorBank.step`: µs per frame | per joint-sample | "
             "streaming, `JointMonitor.step` compiled: µs per frame | per joint-sample | "
             "streaming, Python objects: µs per frame | per joint-sample | "
             "batch: joint-samples per s |",
-            "|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for n_joints in joints:
         chunks = BatchSimulation([sim.joints[0]] * n_joints,
                                  np.random.SeedSequence(7).spawn(n_joints)).advance(
@@ -74,9 +83,10 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
         frames = [[{k: float(v[i]) for k, v in c.measured.items()} for c in chunks]
                   for i in range(n)]
         t = chunks[0].t.tolist()
-        banked, fast, slow, batch = [], [], [], []
+        by_column, banked, fast, slow, batch = [], [], [], [], []
         for _ in range(repeats):
             if kernel.available():
+                by_column.append(_stream(joint, settings, frames, t, "columns"))
                 banked.append(_stream(joint, settings, frames, t, "bank"))
                 fast.append(_stream(joint, settings, frames, t, "compiled"))
             slow.append(_stream(joint, settings, frames, t, "objects"))
@@ -86,7 +96,7 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
                 jm.process(c.t, c.measured)
             batch.append(n_joints * n / (time.perf_counter() - t0))
         cells = []
-        for runs in (banked, fast, slow):
+        for runs in (by_column, banked, fast, slow):
             m = statistics.median(runs) if runs else float("nan")
             cells.append(f"{m:.1f} ({min(runs, default=m):.1f}-{max(runs, default=m):.1f}) | "
                          f"{m / n_joints:.2f}")

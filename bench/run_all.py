@@ -32,6 +32,11 @@ SECTIONS = (
      "Streaming is the node's path (one sample of each joint at a time), compiled "
      "(core/kernel.py) or by the Python objects alone; batch is `analyze`'s. All three are the "
      "same algorithm, tested equal."),
+    ("The node's own cost against joints", "callback_cost.py", [],
+     ["--joints", "1,7", "--seconds", "1", "--repeats", "1"],
+     "The monitor node's message callback called directly (decoding, joining, the monitors, "
+     "the diagnostics' bookkeeping, `~/residuals`), without rclpy's executor or DDS, which a "
+     "bare subscriber pays too: per message, per frame and per joint-sample."),
     ("Compiled step's start-up", "jit_startup.py", [], ["--repeats", "1"],
      "What numba costs a node's start: compiling the streaming step on the first start after "
      "an install (cold cache), loading it on every later one (warm cache), against the Python "

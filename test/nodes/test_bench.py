@@ -17,6 +17,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
     assert "- machine: " in text and "ros-jazzy-rclpy" in text
     for heading, row in (
             ("### Numeric core", "| 7 | "),
+            ("### The node's own cost against joints", "| 7 | "),
             ("### Compiled step's start-up", "| warm cache (numba loads) | "),
             ("### Simulated joint", "| real-time factor"),
             ("### Monitor throughput and latency", "| 7 | "),
