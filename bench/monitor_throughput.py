@@ -262,7 +262,7 @@ def sustained(results, subject, joints, seconds):
     Also return whether a higher level lost something (else the figure is a lower bound).
     """
     rows = [r for r in results if r["subject"] == subject and r["joints"] == joints
-            and not r["latency_ms"]]
+            and not r["latency_ms"] and r["rate_hz"] != SATURATE_HZ]
     if not rows:
         return None, False
     levels = {}
