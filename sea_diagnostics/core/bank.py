@@ -84,6 +84,7 @@ class MonitorBank:
                 continue
             self._partial[j] = m.fill_inputs(values, x[j], have[j], self._partial[j])
             quiet[j] = m.isolation_quiet()
+        self._have_cols = None  # rows of ``have`` written here: step_columns rewrites them
         S, P, G, starts, rings = self._packed
         self._step(S, P, G, starts, rings, float(t), x, have, quiet, self._out, self._codes)
         result = []

@@ -161,9 +161,7 @@ class ReadingSplitter:
             index = {n: k for k, n in enumerate(names)}
             at = [index.get(j) for j in joints]
             fields = [(s, fi) for s, fi in _TOPIC_FIELDS[topic] if s in self.wanted[joints[0]]]
-            if not fields:
-                entry = (names, lambda a: (), fields, -1)
-            elif None in at:
+            if not fields or None in at:
                 entry = (names, None, fields, 0)
             else:
                 # one value: itemgetter returns it bare, so wrap it
@@ -171,6 +169,8 @@ class ReadingSplitter:
                 entry = (names, pick, fields, max(at))
             self._columns[key] = entry
         _, pick, fields, last = entry
+        if not fields:
+            return {}
         if pick is None:
             return None
         out = {}
