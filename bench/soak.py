@@ -11,12 +11,16 @@ the fault flag rises (and every second while it stays up), and every few seconds
 parameter the policy accepts (``diagnostic_period_s``) or one it refuses (a threshold raised,
 latching off). Run it on an otherwise idle machine.
 
-Reported: the monitor's RSS at start (after the first minute), middle and end, and its
-largest; the faults injected and the ones detected, by the monitor's own record (its ERROR
-line when a fault latches, with the sample's stamp) and as a controller saw them (a latched
-status of that joint in ``/diagnostics``), each within the fault or up to 0.2 s after it; the
-largest delay of ``/diagnostics`` at the controller; the parameter changes accepted and
-refused, the resets; the monitor's CPU; and whether it printed a traceback or died.
+Reported: the monitor's RSS at start (after the first minute), middle and end, its largest
+and its growth (the slope over the run after the first minute); the faults injected and the
+ones detected, by the monitor's own record (its ERROR line when a fault latches, with the
+sample's stamp) and as a controller saw them (a latched status of that joint in
+``/diagnostics``), each within the fault or up to 0.2 s after it; the largest delay of
+``/diagnostics`` at the controller; the parameter changes accepted and refused, the resets;
+the monitor's CPU; and whether it printed a traceback or died.
+
+To attribute a growth of memory, ``--change-every-s``, ``--reset-every-s`` and
+``--segment-s`` make one of a robot's events more frequent (or, large, absent).
 
 Run: .venv/bin/python bench/soak.py [--minutes 60] [--quick] [--out FILE]
 """
@@ -41,6 +45,13 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=60.0)
     ap.add_argument("--segment-s", type=float, default=300.0,
                     help="the load generator is restarted this often [s]")
+    ap.add_argument("--change-every-s", type=float, default=7.0,
+                    help="a parameter change is attempted this often [s]")
+    ap.add_argument("--reset-every-s", type=float, default=0.0,
+                    help="also call ~/reset_faults this often, fault or not [s] (0: only "
+                    "after a fault)")
+    ap.add_argument("--rss-every-s", type=float, default=30.0,
+                    help="the monitor's RSS is sampled this often [s]")
     ap.add_argument("--quick", action="store_true", help="2 minutes, segments of 40 s")
     ap.add_argument("--out", help="also write the table to this markdown file")
     args = ap.parse_args()
@@ -113,6 +124,7 @@ def run(args) -> str:
             time.sleep(2.0)  # imports and discovery
             t0 = time.monotonic()
             next_rss, next_change, k_change, seed = t0 + 60.0, t0 + 5.0, 0, 0
+            next_reset = t0 + args.reset_every_s if args.reset_every_s > 0 else float("inf")
             futures = []
             while time.monotonic() - t0 < total_s:
                 left = total_s - (time.monotonic() - t0)
@@ -135,13 +147,16 @@ def run(args) -> str:
                         # while a residual is still over its threshold)
                         reset_at[:] = [now + RESET_AFTER_S] if flag[0] else []
                         futures.append(("reset", reset.call_async(Trigger.Request())))
+                    if now >= next_reset:
+                        next_reset = now + args.reset_every_s
+                        futures.append(("reset", reset.call_async(Trigger.Request())))
                     if now >= next_change:
                         p = attempts[k_change % len(attempts)]
                         futures.append(("change", params.set_parameters([p])))
-                        k_change, next_change = k_change + 1, now + 7.0
+                        k_change, next_change = k_change + 1, now + args.change_every_s
                     if now >= next_rss:
                         rss.append((now - t0, rss_mb(proc.pid)))
-                        next_rss += 30.0
+                        next_rss += args.rss_every_s
                     for what, f in [x for x in futures if x[1].done()]:
                         futures.remove((what, f))
                         if what == "reset":
@@ -185,6 +200,8 @@ def run(args) -> str:
         "| quantity | value |", "|---|---|",
         f"| monitor RSS at start (1 min) / middle / end / largest [MB] | {rss[0][1]:.1f} / "
         f"{middle[1]:.1f} / {rss[-1][1]:.1f} / {max(r[1] for r in rss):.1f} |",
+        f"| monitor RSS growth after the first minute (least-squares slope) [MB/h] | "
+        f"{_slope_per_h(rss):+.2f} |",
         f"| faults injected / detected (the monitor's log) / missed | {len(episodes)} / "
         f"{len(episodes) - len(missed)} / {len(missed)} |",
         f"| faults a controller saw latched in /diagnostics / did not | "
@@ -196,6 +213,13 @@ def run(args) -> str:
         f"| monitor CPU, share of one core over the run | {100.0 * cpu_share:.0f} % |",
         f"| monitor alive at the end; tracebacks in its output | "
         f"{'yes' if alive else 'no'}; {err.count('Traceback')} |"])
+
+
+def _slope_per_h(rss) -> float:
+    """Return the least-squares slope of ``rss`` ((time [s], RSS [MB]) pairs) [MB/h]."""
+    import numpy as np
+    t, m = np.asarray(rss, dtype=float).T if len(rss) > 1 else (np.zeros(2), np.zeros(2))
+    return 3600.0 * float(np.polyfit(t, m, 1)[0]) if np.ptp(t) > 0 else 0.0
 
 
 def _cpu_s(pid: int) -> float:
