@@ -11,7 +11,10 @@ from rclpy.task import Future
 
 from ..core.validation import ParameterError
 
-__all__ = ["freeze_startup_objects", "run", "spin_until_shutdown"]
+__all__ = ["SPIN_S", "freeze_startup_objects", "run", "spin_until_shutdown"]
+
+SPIN_S = 60.0
+"""How long one call of the executor's ``spin_until_future_complete`` waits [s]."""
 
 
 def freeze_startup_objects() -> None:
@@ -35,15 +38,18 @@ def spin_until_shutdown(node) -> None:
     the README's benchmarks), but in rclpy 7.1 its ``spin()`` busy-waits at 100 % CPU even when
     idle. ``spin_until_future_complete`` with a timeout sleeps when idle and runs every
     callback due within it, so this loops over it with a future that never completes: one
-    Python iteration every 0.1 s, not one per callback as with ``spin_once``, whose loop and
-    ``rclpy.ok`` check were a fifth of a bare subscriber's cost per message.
+    Python iteration per ``SPIN_S``, not one per callback as with ``spin_once``, whose loop and
+    ``rclpy.ok`` check were a fifth of a bare subscriber's cost per message. A shutdown ends
+    the wait at once (``ExternalShutdownException``). The wait is long because each call
+    keeps about one Python memory block for good (rclpy 7.1): at 0.1 s, a monitor's memory
+    grew 1-3 MB an hour (bench/soak.py).
     """
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     never = Future()
     try:
         while rclpy.ok(context=node.context):
-            executor.spin_until_future_complete(never, timeout_sec=0.1)
+            executor.spin_until_future_complete(never, timeout_sec=SPIN_S)
     finally:
         executor.shutdown()
 
