@@ -15,8 +15,11 @@ answers a torque bias in full. So for each single-sensor hypothesis ``s``:
 3. ``s`` is *contradicted* on a sample where some residual's mismatch ``|LPF(r_j) - LPF(H_js
    r_j*)|`` exceeds what a healthy joint leaves: ``max(limit_j, 2 x` its healthy peak over the
    ``isolation.baseline_s`` before the alarm) ``+ model_tolerance x max(|LPF r_j|, |LPF
-   prediction|)``, or where a constraint that does not read ``s`` has a fault raised; it is
-   *rejected* after ``isolation.reject_s`` of contradiction while a fault is raised.
+   prediction|)``, or where a statistic of the mismatch over a window of :data:`SUSTAIN_S`
+   (its mean, its RMS) stayed for the window's length over the same allowance made of that
+   statistic (:class:`_Sustained`: a lasting mismatch within the noise of one sample), or
+   where a constraint that does not read ``s`` has a fault raised; it is *rejected* after
+   ``isolation.reject_s`` of contradiction while a fault is raised.
 
 The suspects are the sensors not rejected that some faulted constraint reads; an invalid
 reading (NaN) names its sensor outright. No suspect left is the answer "no single sensor
@@ -49,6 +52,8 @@ BASELINE_FACTOR = 2.0
 """How far over its healthy peak a mismatch must go to contradict a hypothesis."""
 BLOCK_S = 0.02
 """While the bank runs, :meth:`Isolator.step` hands it samples in blocks this long [s]."""
+SUSTAIN_S = (0.1, 0.25, 0.5)
+"""Windows over which the mean mismatch is judged too (a sustained mismatch) [s]."""
 
 
 def signature(channels: Mapping) -> dict:
@@ -243,6 +248,122 @@ def describe_suspects(suspects) -> str:
     return " or ".join(suspects) if suspects else "no single sensor explains the faults"
 
 
+STATISTICS = (("mean", "rms"), ("rms",))
+"""The statistics of the sustained mismatch in the detection's band, and in the wider one."""
+
+
+class _Sustained:
+    """
+    Sustained mismatches in one band: statistics over windows, against their allowances.
+
+    Each statistic of a pair's mismatch over each window (its mean: a bias the noise of one
+    sample hides; its RMS: a noise) is held to the per-sample allowance, ``max(limit, 2 x
+    healthy peak) + tolerance x prediction``, made of the same statistic: the healthy peak
+    that statistic's over the buffer, the prediction's statistic, and the limit scaled by
+    how far the statistic shrinks the healthy peak (as averaging a noise shrinks it).
+    Sustained: it counts only once it has stayed over its allowance for as long as its
+    window. All the isolator's pairs at once, one row each.
+
+    Parameters
+    ----------
+    pairs : int
+        Rows: the (hypothesis, residual) pairs.
+    windows : tuple of int
+        Window lengths [samples].
+    statistics : tuple of str
+        ``"mean"`` and/or ``"rms"``.
+
+    """
+
+    def __init__(self, pairs: int, windows: tuple, statistics: tuple):
+        self.statistics = statistics
+        self._w = np.asarray(windows, dtype=np.int64)
+        self._shape = (pairs, len(statistics), len(windows))
+        self.restart()
+
+    def restart(self) -> None:
+        """Forget the healthy peaks and the recent samples (a new alarm)."""
+        self.peak = np.full(self._shape[0], np.inf)  # each pair's healthy per-sample peak
+        # Per pair, statistic and window: the healthy peak, and how many samples in a row the
+        # statistic has been over its allowance.
+        self.peaks = np.full(self._shape, np.inf)
+        self.runs = np.zeros(self._shape, dtype=np.int64)
+        # The last running sums of each pair's mismatch, prediction and their squares, shape
+        # (pairs, 4, at most the longest window + 1): a window's sum is a difference of two.
+        self.sums = np.zeros((self._shape[0], 4, 1))
+
+    def learn(self, mismatch, prediction) -> None:
+        """Take the healthy peaks from the buffer's mismatches and predictions, (pairs, n)."""
+        if mismatch.shape[1] == 0:
+            return
+        self.peak = np.max(np.abs(mismatch), axis=1)
+        sums = self._accumulate(np.zeros((self._shape[0], 4, 1)), mismatch, prediction)
+        for k, w in enumerate(self._w):
+            if sums.shape[2] > w:  # (slices: the buffer is one piece)
+                means = (sums[:, :, w:] - sums[:, :, :-w]) / w
+                for j, stat in enumerate(self.statistics):
+                    self.peaks[:, j, k] = np.sqrt(np.maximum(np.max(means[:, 2], axis=1), 0.0)) \
+                        if stat == "rms" else np.max(np.abs(means[:, 0]), axis=1)
+
+    def ratio(self, mismatch, prediction, limit, tolerance):
+        """
+        Return how far each pair's sustained mismatch is over its allowance, (pairs, n).
+
+        Over 1 only where some statistic has stayed over its allowance for as long as its
+        window; elsewhere at most 1. ``limit``: each pair's threshold, (pairs, n).
+        """
+        n = mismatch.shape[1]
+        held = self.sums.shape[2]
+        sums = self._accumulate(self.sums, mismatch, prediction)
+        m, pred, full = self._statistics(sums, np.arange(held, held + n))
+        peaks = self.peaks[..., None]
+        with np.errstate(invalid="ignore", divide="ignore"):  # (no healthy peak: not judged)
+            shrink = np.minimum(peaks / self.peak[:, None, None, None], 1.0)
+            shrink = np.where(np.isfinite(shrink), shrink, 1.0)
+            allow = np.maximum(limit[:, None, None, :] * shrink, BASELINE_FACTOR * peaks) \
+                + tolerance * pred
+            ratio = np.where(full & np.isfinite(peaks), m / allow, 0.0)
+        runs = _runs(ratio > 1.0, self.runs)
+        self.runs = runs[..., -1]
+        lasting = np.where(runs >= self._w[:, None], ratio, np.minimum(ratio, 1.0))
+        return lasting.max(axis=(1, 2))
+
+    def _statistics(self, sums, end):
+        """
+        Return the statistics of the windows ending at the sums ``end``.
+
+        Returns
+        -------
+        mismatch, prediction : ndarray, shape (pairs, statistics, windows, len(end))
+        full : ndarray of bool, shape (statistics, windows, len(end)): the window is full.
+
+        """
+        start = end[None, :] - self._w[:, None]
+        full = start >= 0
+        means = (sums[:, :, end][:, :, None, :] - sums[:, :, np.maximum(start, 0)]) \
+            / self._w[:, None]
+        m, pred = [], []
+        for stat in self.statistics:
+            if stat == "rms":
+                m.append(np.sqrt(np.maximum(means[:, 2], 0.0)))
+                pred.append(np.sqrt(np.maximum(means[:, 3], 0.0)))
+            else:
+                m.append(np.abs(means[:, 0]))
+                pred.append(np.abs(means[:, 1]))
+        return (np.stack(m, axis=1), np.stack(pred, axis=1),
+                np.broadcast_to(full, (len(m),) + full.shape))
+
+    def _accumulate(self, held, mismatch, prediction):
+        """Continue the running sums ``held`` over the samples; keep the last ones."""
+        # (add.accumulate adds in order: chunks give the sums of one pass, to the last bit)
+        rows = np.stack([mismatch, prediction, mismatch * mismatch, prediction * prediction],
+                        axis=1)
+        new = np.add.accumulate(np.concatenate([held[:, :, -1:], rows], axis=2), axis=2)
+        sums = np.concatenate([held[:, :, :-1], new], axis=2)
+        self.sums = sums[:, :, -(int(self._w.max()) + 1):]
+        return sums
+
+
 class _Pair:
     """
     The prediction of one residual under one hypothesis, low-passed in each band.
@@ -255,6 +376,13 @@ class _Pair:
         self.filters = [SosFilter(np.vstack([tustin_sos(tf[0], tf[1], fs), sos]))
                         if tf is not None else None for sos in lowpass_sos]
         self.baseline = [0.0] * len(lowpass_sos)
+
+    def restart(self) -> None:
+        """Forget the baselines and the recent samples (a new alarm)."""
+        for f in self.filters:
+            if f is not None:
+                f.restart()
+        self.baseline = [0.0] * len(self.filters)
 
     def predict(self, b: int, x, n: int):
         """Return the prediction in band ``b`` from the estimator's residual ``x``."""
@@ -300,6 +428,13 @@ class Isolator:
                                   for c in self._names if c != h.estimator
                                   and (h.estimator or h.signal not in channels[c].inputs)}
                        for h in self.hypotheses}
+        # The sustained mismatch of every pair, per band: its mean and RMS in the detection's
+        # band (a bias, a noise), its RMS in the wider one (a noise the first filters out).
+        # Windows of at most a quarter of the buffer, so that the healthy peaks are peaks.
+        self._rows = [(s, c) for s, pairs in self._pairs.items() for c in pairs]
+        windows = tuple(w for w in (round(x * fs) for x in SUSTAIN_S) if 1 < w <= size // 4)
+        self._lasting = [_Sustained(len(self._rows), windows, STATISTICS[min(b, 1)])
+                         for b in range(len(lowpass))] if windows and self._rows else []
         self._estimator = {h.signal: h.estimator for h in self.hypotheses}
         self._reads = {s: {c for c in self._names if s in self._inputs[c]}
                        for s in self.signals}
@@ -519,21 +654,40 @@ class Isolator:
                 f.restart()
         for pairs in self._pairs.values():
             for p in pairs.values():
-                for f in p.filters:
-                    if f is not None:
-                        f.restart()
-                p.baseline = [0.0] * len(p.filters)
+                p.restart()
+        for lasting in self._lasting:
+            lasting.restart()
         if past.shape[1] == 0:
             return
         rr = past[1:]
+        for b, lr, preds in self._predictions(rr):
+            for (s, c), pred in zip(self._rows, preds):
+                self._pairs[s][c].baseline[b] = float(np.max(np.abs(lr[c] - pred)))
+            if self._lasting:
+                self._lasting[b].learn(np.array([lr[c] for _, c in self._rows]) - preds, preds)
+
+    def _predictions(self, rr):
+        """
+        Yield, per band, the low-passed residuals and every pair's prediction.
+
+        Yields
+        ------
+        b : int
+        lr : dict
+            Constraint -> the residual low-passed in band ``b``, shape (n,).
+        preds : ndarray, shape (pairs, n)
+            The predictions, in the order of ``self._rows``.
+
+        """
         n = rr.shape[1]
         for b, band in enumerate(self._lowpass):
             lr = {c: band[c](rr[i]) for i, c in enumerate(self._names)}
-            for s, pairs in self._pairs.items():
+            preds = np.empty((len(self._rows), n))
+            for k, (s, c) in enumerate(self._rows):
                 star = self._estimator[s]
-                x = rr[self._names.index(star)] if star else None
-                for c, p in pairs.items():
-                    p.baseline[b] = float(np.max(np.abs(lr[c] - p.predict(b, x, n))))
+                preds[k] = self._pairs[s][c].predict(
+                    b, rr[self._names.index(star)] if star else None, n)
+            yield b, lr, preds
 
     def _active(self, t, rr, lim, fl, inv):
         """Judge the hypotheses over the window after the first fault; then keep the answer."""
@@ -563,7 +717,16 @@ class Isolator:
 
     def _judge(self, t, rr, lim, fl, inv):
         n = t.size
-        lrs = [{c: band[c](rr[i]) for i, c in enumerate(self._names)} for band in self._lowpass]
+        lrs, preds, lasting = [], [], []
+        col = self._col
+        for b, lr, pred in self._predictions(rr):
+            lrs.append(lr)
+            preds.append(pred)
+            if self._lasting:
+                lasting.append(self._lasting[b].ratio(
+                    np.array([lr[c] for _, c in self._rows]) - pred, pred,
+                    lim[[col[c] for _, c in self._rows]], self._tolerance))
+        row = {sc: k for k, sc in enumerate(self._rows)}
         faulted = fl.any(axis=0)
         # Since the alarm: which constraints faulted, which signals read invalid, per sample.
         ever = np.vstack([np.logical_or.accumulate(fl[i]) | (c in self._faulted)
@@ -585,8 +748,6 @@ class Isolator:
         tol = self._tolerance
         for bit, s in zip(self._mask_bits(), self.signals):
             ev = self.evidence[s]
-            star = self._estimator[s]
-            x = rr[self._names.index(star)] if star else None
             bad = np.zeros(n, dtype=bool)
             culprit = np.full(n, -1)
             # A fault of a constraint that does not read s: s cannot have caused it.
@@ -596,13 +757,16 @@ class Isolator:
                     bad |= fl[i]
             for c, p in self._pairs[s].items():
                 i = self._names.index(c)
+                k = row[(s, c)]
                 for b, lr in enumerate(lrs):
-                    pred = p.predict(b, x, n)
+                    pred = preds[b][k]
                     # A model error leaves a share of the predicted response unexplained (not
                     # of the measured one: that would excuse a response s cannot make).
                     allow = np.maximum(lim[i], BASELINE_FACTOR * p.baseline[b]) \
                         + tol * np.abs(pred)
                     ratio = np.abs(lr[c] - pred) / allow
+                    if lasting:
+                        np.fmax(ratio, lasting[b][k], out=ratio)
                     over = ratio > 1.0
                     if faulted.any():
                         ev.worst = max(ev.worst, float(np.max(ratio[faulted])))
@@ -635,14 +799,18 @@ class Isolator:
         return suspects, ~faulted | (suspects != 0)
 
 
-def _runs(bad: np.ndarray, start: int) -> np.ndarray:
-    """Length of the run of True ending at each sample, continuing a run of ``start``."""
-    n = bad.size
+def _runs(bad: np.ndarray, start) -> np.ndarray:
+    """
+    Length of the run of True ending at each sample, continuing a run of ``start``.
+
+    Along the last axis of ``bad``; ``start`` is an int, or an array of the other axes' shape.
+    """
+    n = bad.shape[-1]
     idx = np.arange(n)
     last_false = np.where(~bad, idx, -1)
-    np.maximum.accumulate(last_false, out=last_false)
+    np.maximum.accumulate(last_false, axis=-1, out=last_false)
     runs = idx - last_false
-    runs = np.where(last_false < 0, runs + start, runs)
+    runs = np.where(last_false < 0, runs + np.asarray(start)[..., None], runs)
     return np.where(bad, runs, 0)
 
 

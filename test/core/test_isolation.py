@@ -13,7 +13,7 @@ import pytest
 from scipy import signal as sps
 
 from sea_diagnostics.core.constraints import GENERATORS
-from sea_diagnostics.core.isolation import Isolator, hypotheses, signature
+from sea_diagnostics.core.isolation import Isolator, _Sustained, hypotheses, signature
 from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.core.params import CONSTRAINTS
 from sea_diagnostics.sim.faults import FaultSpec
@@ -136,12 +136,57 @@ def test_the_faulty_sensor_is_the_only_suspect(simulator_config, monitor_config,
         assert ev.rejected == (s != sensor), (s, ev)
 
 
-def test_slow_drifts_of_the_two_angles_stay_ambiguous(simulator_config, monitor_config):
-    # A slow error of either angle only moves the spring's deflection: the residuals that
-    # read their derivatives see a ramp's rate, far under their thresholds.
+def test_a_sustained_mismatch_tells_a_load_angle_drift_from_a_motor_angle_one(
+        simulator_config, monitor_config):
+    # A slow error of either angle moves the spring's deflection, and r3 only by the ramp's
+    # rate, far under its threshold. Under "theta_m", r3 is predicted to follow that rate
+    # (K_e d/dt of the deflection): its mean staying at zero rejects theta_m.
     fault = FaultSpec("theta_l", "drift", 4.0, 0.01)
     monitor, _, _ = run(simulator_config, monitor_config, fault)
+    assert monitor.isolator.suspects == ("theta_l",)
+    assert monitor.isolator.evidence["theta_m"].by == "electrical_motor"
+    # The other way it stays ambiguous: under "theta_l", r3 is predicted to stay at zero,
+    # and a residual a hypothesis does not move is held to its threshold sample by sample
+    # only (its healthy level follows the motion, which a fault changes in closed loop).
+    fault = FaultSpec("theta_m", "drift", 4.0, 0.5)
+    monitor, _, _ = run(simulator_config, monitor_config, fault)
     assert monitor.isolator.suspects == ("theta_m", "theta_l")
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 40, 400])
+def test_the_sustained_mismatch_is_over_its_allowance_for_a_whole_window(chunk):
+    rng = np.random.default_rng(5)
+    pair = _Sustained(1, (5, 25), ("mean", "rms"))
+    healthy = rng.normal(0.0, 0.1, 100)
+    pair.learn(healthy[None], np.zeros((1, 100)))
+    stats = (lambda v: abs(v.mean()), lambda v: np.sqrt((v * v).mean()))
+    for j, stat in enumerate(stats):  # the healthy peaks, per statistic and window
+        for k, w in enumerate((5, 25)):
+            assert pair.peaks[0, j, k] == pytest.approx(
+                max(stat(healthy[e - w:e]) for e in range(w, 101)), rel=1e-12)
+    m, pred, limit = rng.normal(0.6, 0.3, 400), rng.normal(1.0, 0.1, 400), np.full(400, 0.5)
+    got = np.concatenate([pair.ratio(m[None, a:a + chunk], pred[None, a:a + chunk],
+                                     limit[None, a:a + chunk], 0.25)[0]
+                          for a in range(0, 400, chunk)])
+    # Each statistic over its allowance, the windows continuing from the healthy buffer's
+    # end; over 1 only once it has been over 1 for the window's length.
+    mm, pp = np.concatenate([healthy, m]), np.concatenate([np.zeros(100), pred])
+    want = np.zeros(400)
+    for j, stat in enumerate(stats):
+        for k, w in enumerate((5, 25)):
+            peak = pair.peaks[0, j, k]
+            over = np.array([stat(mm[e - w:e]) / (
+                max(0.5 * peak / pair.peak[0], 2.0 * peak) + 0.25 * stat(pp[e - w:e]))
+                for e in range(101, 501)])
+            lasting = [x if k >= w - 1 and over[k - w + 1:k + 1].min() > 1.0 else min(x, 1.0)
+                       for k, x in enumerate(over)]
+            want = np.maximum(want, lasting)
+    assert (want > 1.0).any() and (want <= 1.0).any()  # (the test sees both)
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+    # Chunks give one pass's answer to the last bit.
+    again = _Sustained(1, (5, 25), ("mean", "rms"))
+    again.learn(healthy[None], np.zeros((1, 100)))
+    assert np.array_equal(got, again.ratio(m[None], pred[None], limit[None], 0.25)[0])
 
 
 def test_healthy_operation_names_no_suspect(simulator_config, monitor_config):
