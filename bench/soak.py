@@ -12,12 +12,14 @@ parameter the policy accepts (``diagnostic_period_s``) or one it refuses (a thre
 latching off). Run it on an otherwise idle machine.
 
 Reported: the monitor's RSS at start (after the first minute), middle and end, its largest
-and its growth (the slope over the run after the first minute); the faults injected and the
-ones detected, by the monitor's own record (its ERROR line when a fault latches, with the
-sample's stamp) and as a controller saw them (a latched status of that joint in
-``/diagnostics``), each within the fault or up to 0.2 s after it; the largest delay of
-``/diagnostics`` at the controller; the parameter changes accepted and refused, the resets;
-the monitor's CPU; and whether it printed a traceback or died.
+and its growth (the slope over the run after the first minute), and, sampled inside it each
+minute (``bench/_memwatch``), the growth of Python's allocated memory blocks and of malloc's
+bytes in use (a leak of objects, of C memory; neither: the allocators' free space); the
+faults injected and the ones detected, by the monitor's own record (its ERROR line when a
+fault latches, with the sample's stamp) and as a controller saw them (a latched status of
+that joint in ``/diagnostics``), each within the fault or up to 0.2 s after it; the largest
+delay of ``/diagnostics`` at the controller; the parameter changes accepted and refused, the
+resets; the monitor's CPU; and whether it printed a traceback or died.
 
 To attribute a growth of memory, ``--change-every-s``, ``--reset-every-s`` and
 ``--segment-s`` make one of a robot's events more frequent (or, large, absent).
@@ -83,9 +85,14 @@ def run(args) -> str:
         monitor_yaml(7, cfg)
         # (its log to a file: an hour of WARN lines would fill a pipe and block the monitor)
         log = open(Path(tmp) / "monitor.log", "w+", encoding="utf-8")
+        # The monitor samples its own memory each minute (bench/_memwatch: what grows).
+        watch = Path(tmp) / "memwatch.jsonl"
         proc = subprocess.Popen([PY, "-m", "sea_diagnostics.nodes.monitor_node", "--ros-args",
-                                 "--params-file", str(cfg)], env=env, stdout=log,
-                                stderr=subprocess.STDOUT, text=True)
+                                 "--params-file", str(cfg)],
+                                env=dict(env, MEMWATCH=str(watch), PYTHONPATH=os.pathsep.join(
+                                    p for p in (str(ROOT / "bench" / "_memwatch"), str(ROOT),
+                                                env.get("PYTHONPATH")) if p)),
+                                stdout=log, stderr=subprocess.STDOUT, text=True)
         ctx = Context()
         rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
         node = rclpy.create_node("soak_controller", context=ctx)
@@ -180,6 +187,8 @@ def run(args) -> str:
             log.seek(0)
             err = log.read()
             log.close()
+            inside = [json.loads(x) for x in watch.read_text(encoding="utf-8").splitlines()] \
+                if watch.exists() else []
             ex.shutdown()
             node.destroy_node()
             rclpy.try_shutdown(context=ctx)
@@ -192,7 +201,7 @@ def run(args) -> str:
     if os.environ.get("SOAK_DEBUG"):
         Path(os.environ["SOAK_DEBUG"]).write_text(json.dumps(
             {"episodes": episodes, "latched": sorted(latched), "seen": sorted(detections),
-             "rss": rss, "log": err[-200000:]}))
+             "rss": rss, "memwatch": inside, "log": err[-200000:]}))
     middle = min(rss, key=lambda r: abs(r[0] - total_s / 2.0))
     return "\n".join([
         f"Soak: {args.minutes:g} min at 7 joints and 1 kHz, the load generator restarted every "
@@ -202,6 +211,9 @@ def run(args) -> str:
         f"{middle[1]:.1f} / {rss[-1][1]:.1f} / {max(r[1] for r in rss):.1f} |",
         f"| monitor RSS growth after the first minute (least-squares slope) [MB/h] | "
         f"{_slope_per_h(rss):+.2f} |",
+        "| inside the monitor, growth after the first minute: Python memory blocks per hour; "
+        f"malloc's bytes in use [MB/h] | {_growth(inside, 'python_blocks'):+,.0f}; "
+        f"{_growth(inside, 'malloc_in_use_mb'):+.2f} |",
         f"| faults injected / detected (the monitor's log) / missed | {len(episodes)} / "
         f"{len(episodes) - len(missed)} / {len(missed)} |",
         f"| faults a controller saw latched in /diagnostics / did not | "
@@ -220,6 +232,12 @@ def _slope_per_h(rss) -> float:
     import numpy as np
     t, m = np.asarray(rss, dtype=float).T if len(rss) > 1 else (np.zeros(2), np.zeros(2))
     return 3600.0 * float(np.polyfit(t, m, 1)[0]) if np.ptp(t) > 0 else 0.0
+
+
+def _growth(samples, key) -> float:
+    """Return the slope per hour of ``key`` in the monitor's memwatch ``samples`` (NaN: none)."""
+    pairs = [(x["t_s"], x[key]) for x in samples]
+    return _slope_per_h(pairs) if len(pairs) > 1 else float("nan")
 
 
 def _cpu_s(pid: int) -> float:
