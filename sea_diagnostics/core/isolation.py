@@ -52,6 +52,8 @@ BASELINE_FACTOR = 2.0
 """How far over its healthy peak a mismatch must go to contradict a hypothesis."""
 BLOCK_S = 0.02
 """While the bank runs, :meth:`Isolator.step` hands it samples in blocks this long [s]."""
+JUDGE_BLOCK = 4096
+"""The bank judges at most this many samples at once [samples] (its memory is bounded)."""
 SUSTAIN_S = (0.1, 0.25, 0.5)
 """Windows over which the mean mismatch is judged too (a sustained mismatch) [s]."""
 
@@ -539,10 +541,12 @@ class Isolator:
                 continue
             off = np.flatnonzero(calm[k:])
             stop = k + int(off[0]) if off.size else n
-            if stop > k:
-                s_, e_ = self._active(t[k:stop], rr[:, k:stop], lim[:, k:stop],
-                                      fl[:, k:stop], inv[:, k:stop])
-                suspects[k:stop], explained[k:stop] = s_, e_
+            # In pieces: the bank's arrays grow with the samples judged at once (an alarm
+            # can last minutes of a recording), and pieces give the answers of one pass.
+            for a in range(k, stop, JUDGE_BLOCK):
+                b = min(stop, a + JUDGE_BLOCK)
+                suspects[a:b], explained[a:b] = self._active(
+                    t[a:b], rr[:, a:b], lim[:, a:b], fl[:, a:b], inv[:, a:b])
             self._ring.append(np.vstack([t[k:stop], rr[:, k:stop]]))
             if stop < n:
                 self._deactivate()

@@ -13,6 +13,7 @@ import pytest
 from scipy import signal as sps
 
 from sea_diagnostics.core.constraints import GENERATORS
+from sea_diagnostics.core import isolation
 from sea_diagnostics.core.isolation import Isolator, _Sustained, hypotheses, signature
 from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.core.params import CONSTRAINTS
@@ -207,6 +208,17 @@ def test_chunks_and_samples_give_the_answers_of_one_pass(simulator_config, monit
     # 2 s after the first fault (isolation.window_s) the bank stopped and the answer is kept.
     assert one.isolator.frozen and streamed.isolator.frozen
     assert {s: (e.rejected_s, e.by) for s, e in streamed.isolator.evidence.items()} == \
+        {s: (e.rejected_s, e.by) for s, e in one.isolator.evidence.items()}
+
+
+def test_a_long_alarm_judged_in_pieces_gives_the_answers_of_one_piece(
+        simulator_config, monitor_config, monkeypatch):
+    fault = FaultSpec("tau_sea", "stuck", 3.1, 0.0)
+    one, _, whole = run(simulator_config, monitor_config, fault, seconds=6.0)
+    monkeypatch.setattr(isolation, "JUDGE_BLOCK", 37)  # (the bank's span cut 50 times)
+    cut, _, pieces = run(simulator_config, monitor_config, fault, seconds=6.0)
+    assert np.array_equal(whole, pieces) and pieces.any()
+    assert {s: (e.rejected_s, e.by) for s, e in cut.isolator.evidence.items()} == \
         {s: (e.rejected_s, e.by) for s, e in one.isolator.evidence.items()}
 
 
