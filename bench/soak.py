@@ -230,7 +230,9 @@ def run(args) -> str:
 def _slope_per_h(rss) -> float:
     """Return the least-squares slope of ``rss`` ((time [s], RSS [MB]) pairs) [MB/h]."""
     import numpy as np
-    t, m = np.asarray(rss, dtype=float).T if len(rss) > 1 else (np.zeros(2), np.zeros(2))
+    if len(rss) < 2:
+        return 0.0
+    t, m = np.asarray(rss, dtype=float).T
     return 3600.0 * float(np.polyfit(t, m, 1)[0]) if np.ptp(t) > 0 else 0.0
 
 

@@ -55,7 +55,7 @@ BLOCK_S = 0.02
 JUDGE_BLOCK = 4096
 """The bank judges at most this many samples at once [samples] (its memory is bounded)."""
 SUSTAIN_S = (0.1, 0.25, 0.5)
-"""Windows over which the mean mismatch is judged too (a sustained mismatch) [s]."""
+"""Windows over which the mismatch's statistics are judged too (a sustained mismatch) [s]."""
 
 
 def signature(channels: Mapping) -> dict:
@@ -289,6 +289,7 @@ class _Sustained:
         # Per pair, statistic and window: the healthy peak, and how many samples in a row the
         # statistic has been over its allowance.
         self.peaks = np.full(self._shape, np.inf)
+        self._shrink = np.ones(self._shape)  # how far each statistic shrank the healthy peak
         self.runs = np.zeros(self._shape, dtype=np.int64)
         # The last running sums of each pair's mismatch, prediction and their squares, shape
         # (pairs, 4, at most the longest window + 1): a window's sum is a difference of two.
@@ -306,6 +307,9 @@ class _Sustained:
                 for j, stat in enumerate(self.statistics):
                     self.peaks[:, j, k] = np.sqrt(np.maximum(np.max(means[:, 2], axis=1), 0.0)) \
                         if stat == "rms" else np.max(np.abs(means[:, 0]), axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):  # (no healthy peak: 1)
+            shrink = np.minimum(self.peaks / self.peak[:, None, None], 1.0)
+        self._shrink = np.where(np.isfinite(shrink), shrink, 1.0)
 
     def ratio(self, mismatch, prediction, limit, tolerance):
         """
@@ -320,10 +324,8 @@ class _Sustained:
         m, pred, full = self._statistics(sums, np.arange(held, held + n))
         peaks = self.peaks[..., None]
         with np.errstate(invalid="ignore", divide="ignore"):  # (no healthy peak: not judged)
-            shrink = np.minimum(peaks / self.peak[:, None, None, None], 1.0)
-            shrink = np.where(np.isfinite(shrink), shrink, 1.0)
-            allow = np.maximum(limit[:, None, None, :] * shrink, BASELINE_FACTOR * peaks) \
-                + tolerance * pred
+            allow = np.maximum(limit[:, None, None, :] * self._shrink[..., None],
+                               BASELINE_FACTOR * peaks) + tolerance * pred
             ratio = np.where(full & np.isfinite(peaks), m / allow, 0.0)
         runs = _runs(ratio > 1.0, self.runs)
         self.runs = runs[..., -1]
@@ -380,7 +382,7 @@ class _Pair:
         self.baseline = [0.0] * len(lowpass_sos)
 
     def restart(self) -> None:
-        """Forget the baselines and the recent samples (a new alarm)."""
+        """Restart the prediction filters and forget the baselines (a new alarm)."""
         for f in self.filters:
             if f is not None:
                 f.restart()
@@ -434,6 +436,7 @@ class Isolator:
         # band (a bias, a noise), its RMS in the wider one (a noise the first filters out).
         # Windows of at most a quarter of the buffer, so that the healthy peaks are peaks.
         self._rows = [(s, c) for s, pairs in self._pairs.items() for c in pairs]
+        self._row_of = {sc: k for k, sc in enumerate(self._rows)}
         windows = tuple(w for w in (round(x * fs) for x in SUSTAIN_S) if 1 < w <= size // 4)
         self._lasting = [_Sustained(len(self._rows), windows, STATISTICS[min(b, 1)])
                          for b in range(len(lowpass))] if windows and self._rows else []
@@ -668,7 +671,11 @@ class Isolator:
             for (s, c), pred in zip(self._rows, preds):
                 self._pairs[s][c].baseline[b] = float(np.max(np.abs(lr[c] - pred)))
             if self._lasting:
-                self._lasting[b].learn(np.array([lr[c] for _, c in self._rows]) - preds, preds)
+                self._lasting[b].learn(self._rows_of(lr) - preds, preds)
+
+    def _rows_of(self, by_constraint):
+        """Stack a constraint -> array mapping into the pairs' rows, shape (pairs, n)."""
+        return np.array([by_constraint[c] for _, c in self._rows])
 
     def _predictions(self, rr):
         """
@@ -722,15 +729,14 @@ class Isolator:
     def _judge(self, t, rr, lim, fl, inv):
         n = t.size
         lrs, preds, lasting = [], [], []
-        col = self._col
+        if self._lasting:
+            limits = self._rows_of({c: lim[i] for i, c in enumerate(self._names)})
         for b, lr, pred in self._predictions(rr):
             lrs.append(lr)
             preds.append(pred)
             if self._lasting:
-                lasting.append(self._lasting[b].ratio(
-                    np.array([lr[c] for _, c in self._rows]) - pred, pred,
-                    lim[[col[c] for _, c in self._rows]], self._tolerance))
-        row = {sc: k for k, sc in enumerate(self._rows)}
+                lasting.append(self._lasting[b].ratio(self._rows_of(lr) - pred, pred, limits,
+                                                      self._tolerance))
         faulted = fl.any(axis=0)
         # Since the alarm: which constraints faulted, which signals read invalid, per sample.
         ever = np.vstack([np.logical_or.accumulate(fl[i]) | (c in self._faulted)
@@ -761,7 +767,7 @@ class Isolator:
                     bad |= fl[i]
             for c, p in self._pairs[s].items():
                 i = self._names.index(c)
-                k = row[(s, c)]
+                k = self._row_of[(s, c)]
                 for b, lr in enumerate(lrs):
                     pred = preds[b][k]
                     # A model error leaves a share of the predicted response unexplained (not
