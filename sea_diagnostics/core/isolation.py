@@ -52,10 +52,23 @@ BASELINE_FACTOR = 2.0
 """How far over its healthy peak a mismatch must go to contradict a hypothesis."""
 BLOCK_S = 0.02
 """While the bank runs, :meth:`Isolator.step` hands it samples in blocks this long [s]."""
+ONSET_S = 0.1
+"""The buffer's last this long is not taken as healthy [s]: a fault begins before its first
+WARN, by up to the detection's delay, and its onset there is evidence, not baseline."""
 JUDGE_BLOCK = 4096
 """The bank judges at most this many samples at once [samples] (its memory is bounded)."""
-SUSTAIN_S = (0.1, 0.25, 0.5)
-"""Windows over which the mismatch's statistics are judged too (a sustained mismatch) [s]."""
+SUSTAIN_S = (
+    (("mean", (0.1, 0.25, 0.5, 1.0, 2.0)), ("rms", (0.1, 0.25, 0.5))),
+    (("mean", (0.01, 0.02, 0.05)), ("step", (0.01, 0.02, 0.05)), ("rms", (0.1, 0.25, 0.5))),
+)
+"""Per band, the statistics of the mismatch judged too (a sustained mismatch), each over its
+windows [s] (:class:`_Sustained`). In the detection's band, the mean (a bias, a drift's
+rate) and the RMS, over windows down to the averaging its filter already does. In the wide
+band, the mean and the step over short windows, for the area of an onset's transient (a
+``theta_m`` step's spike in ``r3``), which is over within 50 ms (over longer windows a model
+error that follows the motion changes level too), and the RMS (a noise the detection's band
+filters out). Windows of at most a quarter of ``isolation.baseline_s`` take their healthy
+peaks from the buffer; longer ones, up to the buffer's length, extrapolate them."""
 
 
 def signature(channels: Mapping) -> dict:
@@ -250,122 +263,182 @@ def describe_suspects(suspects) -> str:
     return " or ".join(suspects) if suspects else "no single sensor explains the faults"
 
 
-STATISTICS = (("mean", "rms"), ("rms",))
-"""The statistics of the sustained mismatch in the detection's band, and in the wider one."""
-
-
 class _Sustained:
     """
     Sustained mismatches in one band: statistics over windows, against their allowances.
 
-    Each statistic of a pair's mismatch over each window (its mean: a bias the noise of one
-    sample hides; its RMS: a noise) is held to the per-sample allowance, ``max(limit, 2 x
-    healthy peak) + tolerance x prediction``, made of the same statistic: the healthy peak
-    that statistic's over the buffer, the prediction's statistic, and the limit scaled by
-    how far the statistic shrinks the healthy peak (as averaging a noise shrinks it).
-    Sustained: it counts only once it has stayed over its allowance for as long as its
-    window. All the isolator's pairs at once, one row each.
+    Each test, a statistic of a pair's mismatch over a window ``W``, is held to the
+    per-sample allowance, ``max(limit, 2 x healthy peak) + tolerance x prediction``, made of
+    the same statistic: the healthy peak that statistic's over the buffer, the prediction's
+    statistic, and the limit scaled by how far the statistic shrinks the healthy peak (as
+    averaging a noise shrinks it). The statistics: the mean (a bias the noise of one sample
+    hides), the RMS (a noise), and the step, the mean over ``W`` of the means over ``W`` (a
+    triangle ``2 W`` long): the change of the mismatch's integral across its middle, what a
+    step fault leaves where a residual answers it with a transient (its area), with its two
+    ends averaged rather than two samples, so that a prediction that differentiates a noisy
+    estimator stays quiet. Sustained: a test counts only once it has stayed over its
+    allowance for as long as its window (the step: half its window, as a transient's
+    triangle stays over for ``2 W (1 - 1 / ratio)``). All the isolator's pairs at once, one
+    row each.
 
     Parameters
     ----------
     pairs : int
         Rows: the (hypothesis, residual) pairs.
-    windows : tuple of int
-        Window lengths [samples].
-    statistics : tuple of str
-        ``"mean"`` and/or ``"rms"``.
+    tests : tuple of (str, int)
+        The statistics, ``"mean"``, ``"rms"`` or ``"step"``, each with its window [samples];
+        each statistic's windows increasing.
+    learned : int, optional
+        Windows up to this long take their healthy peaks from the buffer [samples] (all by
+        default). A longer one, for which the buffer holds too few independent windows,
+        extrapolates from the longest learned window of its statistic: its peak, as a model
+        error that does not average away would keep it, and for the mean and the step their
+        shrink times ``sqrt(W_L / W)``, as averaging a white noise shrinks it (an RMS does not
+        shrink further). It needs to stay over only as long as ``W_L``, so that a drift's rate
+        is judged within the isolation's window.
 
     """
 
-    def __init__(self, pairs: int, windows: tuple, statistics: tuple):
-        self.statistics = statistics
-        self._w = np.asarray(windows, dtype=np.int64)
-        self._shape = (pairs, len(statistics), len(windows))
+    def __init__(self, pairs: int, tests: tuple, learned=None):
+        self.tests = tuple((str(st), int(w)) for st, w in tests)
+        bad = [st for st, _ in self.tests if st not in ("mean", "rms", "step")]
+        if bad:
+            raise ValueError(f"statistics must be mean, rms or step, got {bad[0]!r}")
+        self._w = np.array([w for _, w in self.tests], dtype=np.int64)
+        self._is = {st: np.array([t == st for t, _ in self.tests])
+                    for st in ("mean", "rms", "step")}
+        limit = int(self._w.max()) if learned is None else int(learned)
+        # Each test's reference: itself where learned, else the longest learned window of its
+        # statistic (-1: none, never judged).
+        self._ref = np.full(len(self.tests), -1)
+        for k, (st, w) in enumerate(self.tests):
+            mine = [i for i, (t, v) in enumerate(self.tests) if t == st and v <= limit]
+            self._ref[k] = k if w <= limit else (max(mine, key=lambda i: self.tests[i][1])
+                                                 if mine else -1)
+        ref_w = np.where(self._ref >= 0, self._w[self._ref], self._w)
+        self._extra = np.where(self._is["rms"], 1.0, np.sqrt(ref_w / self._w))
+        stay = np.minimum(self._w, ref_w)
+        self._stay = np.where(self._is["step"], np.maximum(self._w // 2, 1), stay)
+        self._steps = np.flatnonzero(self._is["step"])
+        self._shape = (pairs, len(self.tests))
         self.restart()
 
     def restart(self) -> None:
         """Forget the healthy peaks and the recent samples (a new alarm)."""
         self.peak = np.full(self._shape[0], np.inf)  # each pair's healthy per-sample peak
-        # Per pair, statistic and window: the healthy peak, and how many samples in a row the
-        # statistic has been over its allowance.
+        # Per pair and test: the healthy peak, and how many samples in a row the statistic
+        # has been over its allowance.
         self.peaks = np.full(self._shape, np.inf)
         self._shrink = np.ones(self._shape)  # how far each statistic shrank the healthy peak
         self.runs = np.zeros(self._shape, dtype=np.int64)
-        # The last running sums of each pair's mismatch, prediction and their squares, shape
-        # (pairs, 4, at most the longest window + 1): a window's sum is a difference of two.
-        self.sums = np.zeros((self._shape[0], 4, 1))
+        # Per pair: a test has lasted over its allowance since the restart (the onset
+        # before the alarm included).
+        self.lasted = np.zeros(self._shape[0], dtype=bool)
+        self._state = self._empty()
+
+    def _empty(self):
+        """
+        Return the running sums before the first sample.
+
+        Of each pair's mismatch, prediction and their squares, (pairs, 4, 1); of their means
+        over each step's window, (pairs, 2, steps, 1); and the samples seen.
+        """
+        return (np.zeros((self._shape[0], 4, 1)),
+                np.zeros((self._shape[0], 2, len(self._steps), 1)), 0)
 
     def learn(self, mismatch, prediction) -> None:
         """Take the healthy peaks from the buffer's mismatches and predictions, (pairs, n)."""
         if mismatch.shape[1] == 0:
             return
         self.peak = np.max(np.abs(mismatch), axis=1)
-        sums = self._accumulate(np.zeros((self._shape[0], 4, 1)), mismatch, prediction)
-        for k, w in enumerate(self._w):
-            if sums.shape[2] > w:  # (slices: the buffer is one piece)
-                means = (sums[:, :, w:] - sums[:, :, :-w]) / w
-                for j, stat in enumerate(self.statistics):
-                    self.peaks[:, j, k] = np.sqrt(np.maximum(np.max(means[:, 2], axis=1), 0.0)) \
-                        if stat == "rms" else np.max(np.abs(means[:, 0]), axis=1)
+        m, _, full, self._state = self._statistics(self._empty(), mismatch, prediction)
+        peaks = np.max(np.where(full, m, -np.inf), axis=-1)
+        ref = np.maximum(self._ref, 0)
+        peaks = np.where(self._ref >= 0, peaks[:, ref], np.inf)
+        self.peaks = np.where(np.isfinite(peaks), peaks, np.inf)
         with np.errstate(invalid="ignore", divide="ignore"):  # (no healthy peak: 1)
-            shrink = np.minimum(self.peaks / self.peak[:, None, None], 1.0)
+            shrink = np.minimum(self.peaks / self.peak[:, None], 1.0) * self._extra
         self._shrink = np.where(np.isfinite(shrink), shrink, 1.0)
 
     def ratio(self, mismatch, prediction, limit, tolerance):
         """
         Return how far each pair's sustained mismatch is over its allowance, (pairs, n).
 
-        Over 1 only where some statistic has stayed over its allowance for as long as its
-        window; elsewhere at most 1. ``limit``: each pair's threshold, (pairs, n).
+        Over 1 only where some test has stayed over its allowance for as long as it must;
+        elsewhere at most 1. ``limit``: each pair's threshold, (pairs, n).
         """
-        n = mismatch.shape[1]
-        held = self.sums.shape[2]
-        sums = self._accumulate(self.sums, mismatch, prediction)
-        m, pred, full = self._statistics(sums, np.arange(held, held + n))
+        m, pred, full, self._state = self._statistics(self._state, mismatch, prediction)
         peaks = self.peaks[..., None]
         with np.errstate(invalid="ignore", divide="ignore"):  # (no healthy peak: not judged)
-            allow = np.maximum(limit[:, None, None, :] * self._shrink[..., None],
+            allow = np.maximum(limit[:, None, :] * self._shrink[..., None],
                                BASELINE_FACTOR * peaks) + tolerance * pred
             ratio = np.where(full & np.isfinite(peaks), m / allow, 0.0)
         runs = _runs(ratio > 1.0, self.runs)
         self.runs = runs[..., -1]
-        lasting = np.where(runs >= self._w[:, None], ratio, np.minimum(ratio, 1.0))
-        return lasting.max(axis=(1, 2))
+        lasting = np.where(runs >= self._stay[:, None], ratio, np.minimum(ratio, 1.0))
+        worst = lasting.max(axis=1)
+        self.lasted |= (worst > 1.0).any(axis=1)
+        return worst
 
-    def _statistics(self, sums, end):
+    def _statistics(self, state, mismatch, prediction):
         """
-        Return the statistics of the windows ending at the sums ``end``.
+        Continue the running sums ``state`` over the samples; the tests' statistics.
 
         Returns
         -------
-        mismatch, prediction : ndarray, shape (pairs, statistics, windows, len(end))
-        full : ndarray of bool, shape (statistics, windows, len(end)): the window is full.
+        mismatch, prediction : ndarray, shape (pairs, tests, n)
+        full : ndarray of bool, shape (tests, n): the test's window is full.
+        state : tuple
+            The running sums to continue from, their last ``longest window + 1``.
 
         """
-        start = end[None, :] - self._w[:, None]
-        full = start >= 0
-        means = (sums[:, :, end][:, :, None, :] - sums[:, :, np.maximum(start, 0)]) \
-            / self._w[:, None]
-        m, pred = [], []
-        for stat in self.statistics:
-            if stat == "rms":
-                m.append(np.sqrt(np.maximum(means[:, 2], 0.0)))
-                pred.append(np.sqrt(np.maximum(means[:, 3], 0.0)))
-            else:
-                m.append(np.abs(means[:, 0]))
-                pred.append(np.abs(means[:, 1]))
-        return (np.stack(m, axis=1), np.stack(pred, axis=1),
-                np.broadcast_to(full, (len(m),) + full.shape))
-
-    def _accumulate(self, held, mismatch, prediction):
-        """Continue the running sums ``held`` over the samples; keep the last ones."""
+        held_sums, held_box, seen = state
+        pairs, n, held = mismatch.shape[0], mismatch.shape[1], held_sums.shape[2]
         # (add.accumulate adds in order: chunks give the sums of one pass, to the last bit)
         rows = np.stack([mismatch, prediction, mismatch * mismatch, prediction * prediction],
                         axis=1)
-        new = np.add.accumulate(np.concatenate([held[:, :, -1:], rows], axis=2), axis=2)
-        sums = np.concatenate([held[:, :, :-1], new], axis=2)
-        self.sums = sums[:, :, -(int(self._w.max()) + 1):]
-        return sums
+        new = np.add.accumulate(np.concatenate([held_sums[:, :, -1:], rows], axis=2), axis=2)
+        sums = np.concatenate([held_sums[:, :, :-1], new], axis=2)
+        # Padded in front with the first sums where the history is shorter than a window, so
+        # that every window is a slice (those not full yet are masked out).
+        pad = max(0, int(self._w.max()) - held)
+        at = pad + held
+        padded = np.concatenate([np.repeat(sums[:, :, :1], pad, axis=2), sums], axis=2) \
+            if pad else sums
+        count = seen + np.arange(1, n + 1)  # samples seen up to each one
+        full = count[None, :] >= np.where(self._is["step"], 2 * self._w - 1, self._w)[:, None]
+        m = np.empty((pairs, len(self.tests), n))
+        pred = np.empty_like(m)
+        means = np.empty((pairs, 2, len(self._steps), n))  # the steps' means over W
+        for k, (stat, w) in enumerate(self.tests):
+            rows = slice(2, 4) if stat == "rms" else slice(0, 2)
+            x = (padded[:, rows, at:] - padded[:, rows, at - w:at - w + n]) / w
+            if stat == "rms":
+                np.sqrt(np.maximum(x, 0.0, out=x), out=x)
+            elif stat == "step":
+                i = int(np.searchsorted(self._steps, k))
+                means[:, :, i] = np.where(count >= w, x, 0.0)  # (not full yet: none)
+                continue
+            np.abs(x[:, 0], out=m[:, k])
+            np.abs(x[:, 1], out=pred[:, k])
+        boxes = held_box
+        if self._steps.size:
+            # A running sum of the means over W, whose windows of W are the triangles.
+            new = np.add.accumulate(np.concatenate([held_box[..., -1:], means], axis=3),
+                                    axis=3)
+            boxes = np.concatenate([held_box[..., :-1], new], axis=3)
+            lead = max(0, int(self._w[self._steps].max()) - held_box.shape[3])
+            padded = np.concatenate([np.repeat(boxes[..., :1], lead, axis=3), boxes], axis=3) \
+                if lead else boxes
+            start = lead + held_box.shape[3]
+            for i, k in enumerate(self._steps):
+                w = self._w[k]
+                x = (padded[:, :, i, start:] - padded[:, :, i, start - w:start - w + n]) / w
+                np.abs(x[:, 0], out=m[:, k])
+                np.abs(x[:, 1], out=pred[:, k])
+        keep = int(self._w.max()) + 1
+        keep_box = int(self._w[self._steps].max()) + 1 if self._steps.size else 1
+        return m, pred, full, (sums[:, :, -keep:], boxes[..., -keep_box:], seen + n)
 
 
 class _Pair:
@@ -434,12 +507,18 @@ class Isolator:
                        for h in self.hypotheses}
         # The sustained mismatch of every pair, per band: its mean and RMS in the detection's
         # band (a bias, a noise), its RMS in the wider one (a noise the first filters out).
-        # Windows of at most a quarter of the buffer, so that the healthy peaks are peaks.
+        # Windows of at most a quarter of the buffer learn their healthy peaks there (so that
+        # they are peaks); longer ones, up to the buffer, extrapolate them (SUSTAIN_S).
         self._rows = [(s, c) for s, pairs in self._pairs.items() for c in pairs]
         self._row_of = {sc: k for k, sc in enumerate(self._rows)}
-        windows = tuple(w for w in (round(x * fs) for x in SUSTAIN_S) if 1 < w <= size // 4)
-        self._lasting = [_Sustained(len(self._rows), windows, STATISTICS[min(b, 1)])
-                         for b in range(len(lowpass))] if windows and self._rows else []
+        self._lasting = []
+        for b in range(len(lowpass)) if self._rows else ():
+            tests = tuple((stat, round(x * fs)) for stat, windows in SUSTAIN_S[min(b, 1)]
+                          for x in windows if 1 < round(x * fs) <= size)
+            if not tests or size // 4 < min(w for _, w in tests):
+                self._lasting = []  # (too short a buffer to learn a healthy peak from)
+                break
+            self._lasting.append(_Sustained(len(self._rows), tests, size // 4))
         self._estimator = {h.signal: h.estimator for h in self.hypotheses}
         self._reads = {s: {c for c in self._names if s in self._inputs[c]}
                        for s in self.signals}
@@ -447,6 +526,7 @@ class Isolator:
         # The last finite residual of each constraint, for gaps; shared with the compiled step.
         self._held = np.zeros(len(self._names))
         self._block = max(1, round(BLOCK_S * fs))
+        self._onset = round(ONSET_S * fs)
         self._pending = []  # samples step() holds for the next block
         self.active = False
         self._clear()
@@ -539,7 +619,7 @@ class Isolator:
                 stop = k + int(on[0]) if on.size else n
                 self._ring.append(np.vstack([t[k:stop], rr[:, k:stop]]))
                 if stop < n:
-                    self._activate()
+                    self._activate(lim[:, stop])
                 k = stop
                 continue
             off = np.flatnonzero(calm[k:])
@@ -651,8 +731,14 @@ class Isolator:
             self._held[self._col[c]] = out[-1]
         return out
 
-    def _activate(self) -> None:
-        """Run the bank over the buffer from steady state; its peaks are the baseline."""
+    def _activate(self, limit) -> None:
+        """
+        Run the bank over the buffer from steady state; its peaks are the baseline.
+
+        The buffer's last :data:`ONSET_S` is left out of the baseline, and its sustained
+        statistics are carried on (held to ``limit``, each constraint's threshold), so that
+        the mismatch of a fault's onset just before the alarm counts as evidence.
+        """
         self.active = True
         self._clear()
         past = self._ring.ordered()
@@ -667,11 +753,20 @@ class Isolator:
         if past.shape[1] == 0:
             return
         rr = past[1:]
+        healthy = max(0, rr.shape[1] - self._onset)
         for b, lr, preds in self._predictions(rr):
             for (s, c), pred in zip(self._rows, preds):
-                self._pairs[s][c].baseline[b] = float(np.max(np.abs(lr[c] - pred)))
+                miss = np.abs(lr[c][:healthy] - pred[:healthy])
+                self._pairs[s][c].baseline[b] = float(np.max(miss, initial=0.0))
             if self._lasting:
-                self._lasting[b].learn(self._rows_of(lr) - preds, preds)
+                mismatch = self._rows_of(lr) - preds
+                self._lasting[b].learn(mismatch[:, :healthy], preds[:, :healthy])
+                if healthy < rr.shape[1]:
+                    rest = preds.shape[1] - healthy
+                    limits = self._rows_of({c: np.full(rest, limit[i])
+                                            for i, c in enumerate(self._names)})
+                    self._lasting[b].ratio(mismatch[:, healthy:], preds[:, healthy:], limits,
+                                           self._tolerance)
 
     def _rows_of(self, by_constraint):
         """Stack a constraint -> array mapping into the pairs' rows, shape (pairs, n)."""
@@ -728,13 +823,14 @@ class Isolator:
 
     def _judge(self, t, rr, lim, fl, inv):
         n = t.size
-        lrs, preds, lasting = [], [], []
+        lrs, preds, lasting, before = [], [], [], []
         if self._lasting:
             limits = self._rows_of({c: lim[i] for i, c in enumerate(self._names)})
         for b, lr, pred in self._predictions(rr):
             lrs.append(lr)
             preds.append(pred)
             if self._lasting:
+                before.append(self._lasting[b].lasted.copy())
                 lasting.append(self._lasting[b].ratio(self._rows_of(lr) - pred, pred, limits,
                                                       self._tolerance))
         faulted = fl.any(axis=0)
@@ -759,6 +855,9 @@ class Isolator:
         for bit, s in zip(self._mask_bits(), self.signals):
             ev = self.evidence[s]
             bad = np.zeros(n, dtype=bool)
+            # Since the restart, a sustained mismatch has lasted (kept until a fault is raised:
+            # the onset's comes before it).
+            lasted = np.zeros(n, dtype=bool)
             culprit = np.full(n, -1)
             # A fault of a constraint that does not read s: s cannot have caused it.
             for i, c in enumerate(self._names):
@@ -776,6 +875,7 @@ class Isolator:
                         + tol * np.abs(pred)
                     ratio = np.abs(lr[c] - pred) / allow
                     if lasting:
+                        lasted |= np.logical_or.accumulate(lasting[b][k] > 1.0) | before[b][k]
                         np.fmax(ratio, lasting[b][k], out=ratio)
                     over = ratio > 1.0
                     if faulted.any():
@@ -787,7 +887,8 @@ class Isolator:
             if not ev.rejected:
                 runs = _runs(bad, self._run[s])
                 self._run[s] = int(runs[-1])
-                hit = np.flatnonzero(runs >= self._reject_n)
+                # (a sustained mismatch has lasted its window: it needs no more)
+                hit = np.flatnonzero((runs >= self._reject_n) | (lasted & faulted))
                 alive[:int(hit[0]) if hit.size else n] = True
                 if hit.size:
                     k = int(hit[0])

@@ -157,35 +157,40 @@ def test_a_sustained_mismatch_tells_a_load_angle_drift_from_a_motor_angle_one(
 @pytest.mark.parametrize("chunk", [1, 7, 40, 400])
 def test_the_sustained_mismatch_is_over_its_allowance_for_a_whole_window(chunk):
     rng = np.random.default_rng(5)
-    pair = _Sustained(1, (5, 25), ("mean", "rms"))
+    tests = (("mean", 5), ("mean", 25), ("rms", 5), ("rms", 25), ("step", 5), ("step", 10))
+    pair = _Sustained(1, tests)
     healthy = rng.normal(0.0, 0.1, 100)
     pair.learn(healthy[None], np.zeros((1, 100)))
-    stats = (lambda v: abs(v.mean()), lambda v: np.sqrt((v * v).mean()))
-    for j, stat in enumerate(stats):  # the healthy peaks, per statistic and window
-        for k, w in enumerate((5, 25)):
-            assert pair.peaks[0, j, k] == pytest.approx(
-                max(stat(healthy[e - w:e]) for e in range(w, 101)), rel=1e-12)
+
+    def step(v, w):  # the mean of the last w means over w: a triangle 2 w - 1 long
+        return abs(np.mean([v[e - w:e].mean() for e in range(len(v) - w + 1, len(v) + 1)]))
+    stats = {"mean": lambda v, w: abs(v[-w:].mean()),
+             "rms": lambda v, w: np.sqrt((v[-w:] ** 2).mean()), "step": step}
+    span = {"mean": lambda w: w, "rms": lambda w: w, "step": lambda w: 2 * w - 1}
+    for k, (stat, w) in enumerate(tests):  # the healthy peaks, per test
+        assert pair.peaks[0, k] == pytest.approx(
+            max(stats[stat](healthy[:e], w) for e in range(span[stat](w), 101)), rel=1e-12)
     m, pred, limit = rng.normal(0.6, 0.3, 400), rng.normal(1.0, 0.1, 400), np.full(400, 0.5)
     got = np.concatenate([pair.ratio(m[None, a:a + chunk], pred[None, a:a + chunk],
                                      limit[None, a:a + chunk], 0.25)[0]
                           for a in range(0, 400, chunk)])
     # Each statistic over its allowance, the windows continuing from the healthy buffer's
-    # end; over 1 only once it has been over 1 for the window's length.
+    # end; over 1 only once it has been over 1 for the window's length (the step: half).
     mm, pp = np.concatenate([healthy, m]), np.concatenate([np.zeros(100), pred])
     want = np.zeros(400)
-    for j, stat in enumerate(stats):
-        for k, w in enumerate((5, 25)):
-            peak = pair.peaks[0, j, k]
-            over = np.array([stat(mm[e - w:e]) / (
-                max(0.5 * peak / pair.peak[0], 2.0 * peak) + 0.25 * stat(pp[e - w:e]))
-                for e in range(101, 501)])
-            lasting = [x if k >= w - 1 and over[k - w + 1:k + 1].min() > 1.0 else min(x, 1.0)
-                       for k, x in enumerate(over)]
-            want = np.maximum(want, lasting)
+    for k, (stat, w) in enumerate(tests):
+        peak = pair.peaks[0, k]
+        over = np.array([stats[stat](mm[:e], w) / (
+            max(0.5 * peak / pair.peak[0], 2.0 * peak) + 0.25 * stats[stat](pp[:e], w))
+            for e in range(101, 501)])
+        stay = w // 2 if stat == "step" else w
+        lasting = [x if i >= stay - 1 and over[i - stay + 1:i + 1].min() > 1.0 else min(x, 1.0)
+                   for i, x in enumerate(over)]
+        want = np.maximum(want, lasting)
     assert (want > 1.0).any() and (want <= 1.0).any()  # (the test sees both)
     np.testing.assert_allclose(got, want, rtol=1e-9)
     # Chunks give one pass's answer to the last bit.
-    again = _Sustained(1, (5, 25), ("mean", "rms"))
+    again = _Sustained(1, tests)
     again.learn(healthy[None], np.zeros((1, 100)))
     assert np.array_equal(got, again.ratio(m[None], pred[None], limit[None], 0.25)[0])
 
