@@ -13,13 +13,14 @@ answers a torque bias in full. So for each single-sensor hypothesis ``s``:
 2. every other residual is predicted from it through ``H_js = G_js / G_j*s`` (zero for a
    residual that does not read ``s``), all low-passed as the detection's filter does;
 3. ``s`` is *contradicted* on a sample where some residual's mismatch ``|LPF(r_j) - LPF(H_js
-   r_j*)|`` exceeds what a healthy joint leaves: ``max(limit_j, 2 x` its healthy peak over the
-   ``isolation.baseline_s`` before the alarm) ``+ model_tolerance x max(|LPF r_j|, |LPF
-   prediction|)``, or where a statistic of the mismatch over a window of :data:`SUSTAIN_S`
-   (its mean, its RMS) stayed for the window's length over the same allowance made of that
-   statistic (:class:`_Sustained`: a lasting mismatch within the noise of one sample), or
-   where a constraint that does not read ``s`` has a fault raised; it is *rejected* after
-   ``isolation.reject_s`` of contradiction while a fault is raised.
+   r_j*)|`` exceeds what a healthy joint leaves: ``max(limit_j, 2 x`` its healthy peak over the
+   ``isolation.baseline_s`` before the alarm) ``+ model_tolerance x |LPF prediction|``; or
+   where a statistic of the mismatch over a window (:data:`SUSTAIN_S`: its mean, its RMS, its
+   step across the window's middle) stayed over the same allowance made of that statistic
+   for as long as the window (:class:`_Sustained`: a lasting mismatch within the noise of
+   one sample, or an onset transient's area); or where a constraint that does not read ``s``
+   has a fault raised. It is *rejected* after ``isolation.reject_s`` of contradiction while a
+   fault is raised, or at once on a sustained mismatch (which has lasted already).
 
 The suspects are the sensors not rejected that some faulted constraint reads; an invalid
 reading (NaN) names its sensor outright. No suspect left is the answer "no single sensor
@@ -29,7 +30,9 @@ Rejections are kept until the fault is reset, so the answer narrows as the evide
 The bank of prediction filters runs only around alarms: while every constraint is under its
 WARN level the residuals go into a ring buffer of ``isolation.baseline_s``; at the first
 sample at WARN or above the bank is run over the buffer (its healthy levels are the
-baseline) and then sample by sample until no fault is raised and every level is back to OK.
+baseline, but for its last :data:`ONSET_S`, where the fault may have begun: its sustained
+mismatch there counts as evidence) and then sample by sample until no fault is raised and
+every level is back to OK.
 Chunks of any size give the same answers.
 """
 from __future__ import annotations
@@ -41,6 +44,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .clock import SampleClock
 from .detector import Level
 from .filters import SosFilter, butter_lowpass_sos, tustin_sos
 from .signals import SIGNALS
@@ -527,6 +531,13 @@ class Isolator:
         self._held = np.zeros(len(self._names))
         self._block = max(1, round(BLOCK_S * fs))
         self._onset = round(ONSET_S * fs)
+        # The grid behind the stamps the bank judges: lost samples are filled in for its
+        # filters (up to a buffer's length), as the channels bridge them for theirs.
+        self._clock = SampleClock(fs)
+        self._fill_max = size
+        self._bridged = round(settings.max_bridged_gap_s * fs)
+        self._last = None  # the last sample judged: stamp and residuals
+        self._gap_s = math.nan  # since the activation, the last sample before a long gap
         self._pending = []  # samples step() holds for the next block
         self.active = False
         self._clear()
@@ -550,6 +561,8 @@ class Isolator:
 
     def _deactivate(self) -> None:
         self.active = False
+        self._last = None
+        self._gap_s = math.nan
         self._clear()
 
     def restart(self) -> None:
@@ -624,12 +637,21 @@ class Isolator:
                 continue
             off = np.flatnonzero(calm[k:])
             stop = k + int(off[0]) if off.size else n
+            # Lost samples filled in; the bank's answers are those of the samples given.
+            m = len(self._names)
+            both, held, real = self._filled(
+                np.vstack([t[k:stop], rr[:, k:stop]]),
+                np.vstack([lim[:, k:stop], fl[:, k:stop], inv[:, k:stop]]))
+            te, rre, lime = both[0], both[1:], held[:m]
+            fle, inve = held[m:2 * m] != 0.0, held[2 * m:] != 0.0
+            sus, exp = np.zeros(te.size, dtype=np.uint8), np.ones(te.size, dtype=bool)
             # In pieces: the bank's arrays grow with the samples judged at once (an alarm
             # can last minutes of a recording), and pieces give the answers of one pass.
-            for a in range(k, stop, JUDGE_BLOCK):
-                b = min(stop, a + JUDGE_BLOCK)
-                suspects[a:b], explained[a:b] = self._active(
-                    t[a:b], rr[:, a:b], lim[:, a:b], fl[:, a:b], inv[:, a:b])
+            for a in range(0, te.size, JUDGE_BLOCK):
+                b = min(te.size, a + JUDGE_BLOCK)
+                sus[a:b], exp[a:b] = self._active(te[a:b], rre[:, a:b], lime[:, a:b],
+                                                  fle[:, a:b], inve[:, a:b])
+            suspects[k:stop], explained[k:stop] = sus[real], exp[real]
             self._ring.append(np.vstack([t[k:stop], rr[:, k:stop]]))
             if stop < n:
                 self._deactivate()
@@ -731,6 +753,58 @@ class Isolator:
             self._held[self._col[c]] = out[-1]
         return out
 
+    def _filled(self, rows: np.ndarray, held=None) -> tuple:
+        """
+        Return the samples with lost ones filled in.
+
+        The stamps are placed on the sample grid by the bank's clock (continued from the last
+        call since the activation). Where samples are missing between two, up to a buffer's
+        length of them, the stamps and residuals are interpolated linearly between the
+        samples either side, and ``held`` (limits, faults, invalid readings) takes the later
+        sample's, so that the bank's filters see one sample per period, as the channels'
+        filters do.
+
+        Parameters
+        ----------
+        rows : ndarray, shape (1 + constraints, n)
+            Stamps [s] and residuals.
+        held : ndarray, shape (k, n), optional
+
+        Returns
+        -------
+        rows : ndarray, shape (1 + constraints, n + filled)
+        held : ndarray, shape (k, n + filled), or None
+        real : ndarray of bool, shape (n + filled,)
+            True at the samples given.
+
+        """
+        n = rows.shape[1]
+        if n == 0:
+            return rows, held, np.ones(0, dtype=bool)
+        steps, _ = self._clock.process(rows[0])
+        miss = np.where((steps > 1) & (steps - 1 <= self._fill_max), steps - 1, 0)
+        last, self._last = self._last, rows[:, -1].copy()
+        if last is None:
+            miss[0] = 0
+        # A gap longer than the channels bridge restarts their filters: from it on their
+        # residuals are not to be trusted as evidence (their restart's transient).
+        restart = np.flatnonzero(steps - 1 > self._bridged)
+        if restart.size and held is not None and math.isnan(self._gap_s):
+            k = int(restart[0])  # (the gap's last sample before it: the filled ones are not)
+            self._gap_s = float(rows[0, k - 1] if k else (last[0] if last is not None
+                                                         else rows[0, 0]))
+        if not miss.any():
+            return rows, held, np.ones(n, dtype=bool)
+        before = np.concatenate([(last if last is not None else rows[:, 0])[:, None],
+                                 rows[:, :-1]], axis=1)
+        size = miss + 1
+        at = np.repeat(np.arange(n), size)  # each output column's sample
+        # Where in its gap an output column is, as a fraction: 1 at the sample itself.
+        frac = (np.arange(at.size) - np.repeat(np.cumsum(size) - size, size) + 1) \
+            / np.repeat(size, size)
+        out = before[:, at] + (rows[:, at] - before[:, at]) * frac
+        return out, None if held is None else held[:, at], frac == 1.0
+
     def _activate(self, limit) -> None:
         """
         Run the bank over the buffer from steady state; its peaks are the baseline.
@@ -752,6 +826,9 @@ class Isolator:
             lasting.restart()
         if past.shape[1] == 0:
             return
+        self._clock.restart()
+        self._gap_s = math.nan
+        past, _, _ = self._filled(past)
         rr = past[1:]
         healthy = max(0, rr.shape[1] - self._onset)
         for b, lr, preds in self._predictions(rr):
@@ -852,6 +929,8 @@ class Isolator:
                     ev.rejected_s, ev.by = float(t[first]), f"invalid:{named}"
         suspects = np.zeros(n, dtype=np.uint8)
         tol = self._tolerance
+        # Residual mismatches are evidence up to a gap the channels restarted over.
+        trusted = t <= self._gap_s if not math.isnan(self._gap_s) else np.ones(n, dtype=bool)
         for bit, s in zip(self._mask_bits(), self.signals):
             ev = self.evidence[s]
             bad = np.zeros(n, dtype=bool)
@@ -877,12 +956,13 @@ class Isolator:
                     if lasting:
                         lasted |= np.logical_or.accumulate(lasting[b][k] > 1.0) | before[b][k]
                         np.fmax(ratio, lasting[b][k], out=ratio)
-                    over = ratio > 1.0
+                    over = (ratio > 1.0) & trusted
                     if faulted.any():
                         ev.worst = max(ev.worst, float(np.max(ratio[faulted])))
                     culprit = np.where(over & (culprit < 0), i, culprit)
                     bad |= over
             bad &= faulted  # judged only while a fault is raised
+            lasted &= trusted
             alive = np.zeros(n, dtype=bool)
             if not ev.rejected:
                 runs = _runs(bad, self._run[s])

@@ -227,6 +227,51 @@ def test_a_long_alarm_judged_in_pieces_gives_the_answers_of_one_piece(
         {s: (e.rejected_s, e.by) for s, e in one.isolator.evidence.items()}
 
 
+def lossy(data, lost, gap_at_s, gap):
+    """The samples of ``data`` but ``lost`` single ones and ``gap`` from ``gap_at_s``."""
+    keep = np.ones(data.t.size, dtype=bool)
+    keep[lost] = False
+    k = int(np.searchsorted(data.t, gap_at_s))
+    keep[k:k + gap] = False
+    return data.t[keep], {s: v[keep] for s, v in data.measured.items()}
+
+
+@pytest.mark.parametrize("sensor, kind, size", [("tau_sea", "bias", 15.0),
+                                                ("theta_l", "bias", 0.01),
+                                                ("theta_m", "bias", 0.5)])
+def test_lost_samples_are_filled_in_and_a_long_gap_ends_the_evidence(
+        simulator_config, monitor_config, sensor, kind, size):
+    sim_joint = dataclasses.replace(simulator_config.joints[0],
+                                    fault=FaultSpec(sensor, kind, 3.0, size))
+    data = Simulation(dataclasses.replace(simulator_config, joints=(sim_joint,))).advance(
+        5000)[sim_joint.name]
+    lost = np.random.default_rng(3).choice(np.arange(1000, 5000), 20, replace=False)
+    # 20 single samples lost, bridged by the channels and filled in by the bank: the answer
+    # of the samples all there. (Unfilled, the bank's filters took two periods for one and a
+    # theta_l bias stayed ambiguous in 4 of 8 such runs.)
+    full = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    full.process(data.t, data.measured)
+    assert full.isolator.suspects == (sensor,)
+    some = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    some.process(*lossy(data, lost, 9.0, 0))
+    assert some.isolator.suspects == (sensor,)
+    # A gap of 30 ms restarts the channels' filters just after the fault: the mismatches
+    # after it (the restart's transient) are no evidence, the answer stays what it was.
+    # (Before, the transient rejected the true sensor too: no suspect, in 8 of 8 such runs.)
+    gap = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    gap.process(*lossy(data, lost, 3.15, 30))
+    iso = gap.isolator
+    assert sensor in iso.suspects and iso._gap_s == pytest.approx(3.149, abs=1e-3)
+    assert all(e.rejected_s <= iso._gap_s for e in iso.evidence.values() if e.rejected)
+    # In chunks, the same to the last sample.
+    again = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+    t, x = lossy(data, lost, 3.15, 30)
+    for a in range(0, t.size, 333):
+        again.process(t[a:a + 333], {s: v[a:a + 333] for s, v in x.items()})
+    assert {s: (e.rejected_s, e.by) for s, e in again.isolator.evidence.items()} == \
+        {s: (e.rejected_s, e.by) for s, e in iso.evidence.items()}
+
+
 def test_an_invalid_reading_names_its_sensor_and_a_reset_forgets(joint, monitor_config):
     monitor = JointMonitor(joint, monitor_config.settings)
     x = at_rest(joint, 3000)
