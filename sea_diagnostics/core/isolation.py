@@ -791,8 +791,8 @@ class Isolator:
         restart = np.flatnonzero(steps - 1 > self._bridged)
         if restart.size and held is not None and math.isnan(self._gap_s):
             k = int(restart[0])  # (the gap's last sample before it: the filled ones are not)
-            self._gap_s = float(rows[0, k - 1] if k else (last[0] if last is not None
-                                                         else rows[0, 0]))
+            before_gap = rows[0, k - 1] if k else (rows[0, 0] if last is None else last[0])
+            self._gap_s = float(before_gap)
         if not miss.any():
             return rows, held, np.ones(n, dtype=bool)
         before = np.concatenate([(last if last is not None else rows[:, 0])[:, None],
