@@ -355,7 +355,8 @@ class _Sustained:
         if mismatch.shape[1] == 0:
             return
         self.peak = np.max(np.abs(mismatch), axis=1)
-        m, _, full, self._state = self._statistics(self._empty(), mismatch, prediction)
+        m, _, full, self._state = self._statistics(self._empty(), mismatch, prediction,
+                                                   predicted=False)
         peaks = np.max(np.where(full, m, -np.inf), axis=-1)
         ref = np.maximum(self._ref, 0)
         peaks = np.where(self._ref >= 0, peaks[:, ref], np.inf)
@@ -384,9 +385,12 @@ class _Sustained:
         self.lasted |= (worst > 1.0).any(axis=1)
         return worst
 
-    def _statistics(self, state, mismatch, prediction):
+    def _statistics(self, state, mismatch, prediction, predicted=True):
         """
         Continue the running sums ``state`` over the samples; the tests' statistics.
+
+        The prediction's statistics only when ``predicted`` (else ``prediction`` is returned
+        unfilled).
 
         Returns
         -------
@@ -417,14 +421,18 @@ class _Sustained:
         for k, (stat, w) in enumerate(self.tests):
             rows = slice(2, 4) if stat == "rms" else slice(0, 2)
             x = (padded[:, rows, at:] - padded[:, rows, at - w:at - w + n]) / w
-            if stat == "rms":
-                np.sqrt(np.maximum(x, 0.0, out=x), out=x)
-            elif stat == "step":
+            if stat == "step":
                 i = int(np.searchsorted(self._steps, k))
                 means[:, :, i] = np.where(count >= w, x, 0.0)  # (not full yet: none)
                 continue
+            if stat == "rms":
+                np.sqrt(np.maximum(x[:, 0], 0.0), out=m[:, k])
+                if predicted:
+                    np.sqrt(np.maximum(x[:, 1], 0.0), out=pred[:, k])
+                continue
             np.abs(x[:, 0], out=m[:, k])
-            np.abs(x[:, 1], out=pred[:, k])
+            if predicted:
+                np.abs(x[:, 1], out=pred[:, k])
         boxes = held_box
         if self._steps.size:
             # A running sum of the means over W, whose windows of W are the triangles.
@@ -439,7 +447,8 @@ class _Sustained:
                 w = self._w[k]
                 x = (padded[:, :, i, start:] - padded[:, :, i, start - w:start - w + n]) / w
                 np.abs(x[:, 0], out=m[:, k])
-                np.abs(x[:, 1], out=pred[:, k])
+                if predicted:
+                    np.abs(x[:, 1], out=pred[:, k])
         keep = int(self._w.max()) + 1
         keep_box = int(self._w[self._steps].max()) + 1 if self._steps.size else 1
         return m, pred, full, (sums[:, :, -keep:], boxes[..., -keep_box:], seen + n)
