@@ -62,8 +62,9 @@ WARN, by up to the detection's delay, and its onset there is evidence, not basel
 JUDGE_BLOCK = 4096
 """The bank judges at most this many samples at once [samples] (its memory is bounded)."""
 SUSTAIN_S = (
-    (("mean", (0.1, 0.25, 0.5, 1.0, 2.0)), ("rms", (0.1, 0.25, 0.5))),
-    (("mean", (0.01, 0.02, 0.05)), ("step", (0.01, 0.02, 0.05)), ("rms", (0.1, 0.25, 0.5))),
+    (("mean", (0.1, 0.25, 0.5, 1.0, 2.0), False), ("rms", (0.1, 0.25, 0.5), False)),
+    (("mean", (0.01, 0.02, 0.05), True), ("step", (0.01, 0.02, 0.05), True),
+     ("rms", (0.1, 0.25, 0.5), False)),
 )
 """Per band, the statistics of the mismatch judged too (a sustained mismatch), each over its
 windows [s] (:class:`_Sustained`). In the detection's band, the mean (a bias, a drift's
@@ -72,7 +73,11 @@ band, the mean and the step over short windows, for the area of an onset's trans
 ``theta_m`` step's spike in ``r3``), which is over within 50 ms (over longer windows a model
 error that follows the motion changes level too), and the RMS (a noise the detection's band
 filters out). Windows of at most a quarter of ``isolation.baseline_s`` take their healthy
-peaks from the buffer; longer ones, up to the buffer's length, extrapolate them."""
+peaks from the buffer; longer ones, up to the buffer's length, extrapolate them. The third
+field: the test looks for the onset, and is judged only from :data:`ONSET_S` before the alarm
+to as long after it (later, the transient is over, and the test would only add chances of a
+noise's excursion over 2 s: a step over 50 ms rejected a true ``theta_l`` bias 1.7 s after its
+detection, naming ``theta_m`` alone)."""
 
 
 def signature(channels: Mapping) -> dict:
@@ -289,9 +294,10 @@ class _Sustained:
     ----------
     pairs : int
         Rows: the (hypothesis, residual) pairs.
-    tests : tuple of (str, int)
-        The statistics, ``"mean"``, ``"rms"`` or ``"step"``, each with its window [samples];
-        each statistic's windows increasing.
+    tests : tuple of (str, int, bool)
+        The statistics, ``"mean"``, ``"rms"`` or ``"step"``, each with its window [samples]
+        (each statistic's windows increasing) and whether it looks for the onset: judged only
+        up to :attr:`onset_until` samples since the restart (set after :meth:`learn`).
     learned : int, optional
         Windows up to this long take their healthy peaks from the buffer [samples] (all by
         default). A longer one, for which the buffer holds too few independent windows,
@@ -304,7 +310,8 @@ class _Sustained:
     """
 
     def __init__(self, pairs: int, tests: tuple, learned=None):
-        self.tests = tuple((str(st), int(w)) for st, w in tests)
+        self.tests = tuple((str(st), int(w)) for st, w, _ in tests)
+        self._onset = np.array([bool(o) for _, _, o in tests])
         bad = [st for st, _ in self.tests if st not in ("mean", "rms", "step")]
         if bad:
             raise ValueError(f"statistics must be mean, rms or step, got {bad[0]!r}")
@@ -338,6 +345,7 @@ class _Sustained:
         # Per pair: a test has lasted over its allowance since the restart (the onset
         # before the alarm included).
         self.lasted = np.zeros(self._shape[0], dtype=bool)
+        self.onset_until = 0
         self._state = self._empty()
 
     def _empty(self):
@@ -378,6 +386,10 @@ class _Sustained:
             allow = np.maximum(limit[:, None, :] * self._shrink[..., None],
                                BASELINE_FACTOR * peaks) + tolerance * pred
             ratio = np.where(full & np.isfinite(peaks), m / allow, 0.0)
+        if self._onset.any():
+            late = self._state[2] - mismatch.shape[1] + np.arange(1, mismatch.shape[1] + 1) \
+                > self.onset_until
+            ratio[:, self._onset] = np.where(late, 0.0, ratio[:, self._onset])
         runs = _runs(ratio > 1.0, self.runs)
         self.runs = runs[..., -1]
         lasting = np.where(runs >= self._stay[:, None], ratio, np.minimum(ratio, 1.0))
@@ -526,9 +538,10 @@ class Isolator:
         self._row_of = {sc: k for k, sc in enumerate(self._rows)}
         self._lasting = []
         for b in range(len(lowpass)) if self._rows else ():
-            tests = tuple((stat, round(x * fs)) for stat, windows in SUSTAIN_S[min(b, 1)]
+            tests = tuple((stat, round(x * fs), onset)
+                          for stat, windows, onset in SUSTAIN_S[min(b, 1)]
                           for x in windows if 1 < round(x * fs) <= size)
-            if not tests or size // 4 < min(w for _, w in tests):
+            if not tests or size // 4 < min(w for _, w, _ in tests):
                 self._lasting = []  # (too short a buffer to learn a healthy peak from)
                 break
             self._lasting.append(_Sustained(len(self._rows), tests, size // 4))
@@ -847,6 +860,7 @@ class Isolator:
             if self._lasting:
                 mismatch = self._rows_of(lr) - preds
                 self._lasting[b].learn(mismatch[:, :healthy], preds[:, :healthy])
+                self._lasting[b].onset_until = rr.shape[1] + self._onset
                 if healthy < rr.shape[1]:
                     rest = preds.shape[1] - healthy
                     limits = self._rows_of({c: np.full(rest, limit[i])

@@ -158,9 +158,11 @@ def test_a_sustained_mismatch_tells_a_load_angle_drift_from_a_motor_angle_one(
 def test_the_sustained_mismatch_is_over_its_allowance_for_a_whole_window(chunk):
     rng = np.random.default_rng(5)
     tests = (("mean", 5), ("mean", 25), ("rms", 5), ("rms", 25), ("step", 5), ("step", 10))
-    pair = _Sustained(1, tests)
+    # The steps look for the onset: judged up to 300 samples since the restart only.
+    pair = _Sustained(1, tuple((st, w, st == "step") for st, w in tests))
     healthy = rng.normal(0.0, 0.1, 100)
     pair.learn(healthy[None], np.zeros((1, 100)))
+    pair.onset_until = 300
 
     def step(v, w):  # the mean of the last w means over w: a triangle 2 w - 1 long
         return abs(np.mean([v[e - w:e].mean() for e in range(len(v) - w + 1, len(v) + 1)]))
@@ -184,14 +186,17 @@ def test_the_sustained_mismatch_is_over_its_allowance_for_a_whole_window(chunk):
             max(0.5 * peak / pair.peak[0], 2.0 * peak) + 0.25 * stats[stat](pp[:e], w))
             for e in range(101, 501)])
         stay = w // 2 if stat == "step" else w
+        if stat == "step":
+            over[200:] = 0.0  # (past sample 300 since the restart)
         lasting = [x if i >= stay - 1 and over[i - stay + 1:i + 1].min() > 1.0 else min(x, 1.0)
                    for i, x in enumerate(over)]
         want = np.maximum(want, lasting)
     assert (want > 1.0).any() and (want <= 1.0).any()  # (the test sees both)
     np.testing.assert_allclose(got, want, rtol=1e-9)
     # Chunks give one pass's answer to the last bit.
-    again = _Sustained(1, tests)
+    again = _Sustained(1, tuple((st, w, st == "step") for st, w in tests))
     again.learn(healthy[None], np.zeros((1, 100)))
+    again.onset_until = 300
     assert np.array_equal(got, again.ratio(m[None], pred[None], limit[None], 0.25)[0])
 
 
