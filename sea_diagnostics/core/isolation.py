@@ -463,7 +463,9 @@ class _Sustained:
                     np.abs(x[:, 1], out=pred[:, k])
         keep = int(self._w.max()) + 1
         keep_box = int(self._w[self._steps].max()) + 1 if self._steps.size else 1
-        return m, pred, full, (sums[:, :, -keep:], boxes[..., -keep_box:], seen + n)
+        # (copies: views would keep the whole chunk's sums alive with the state)
+        return m, pred, full, (sums[:, :, -keep:].copy(), boxes[..., -keep_box:].copy(),
+                               seen + n)
 
 
 class _Pair:

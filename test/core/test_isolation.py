@@ -252,8 +252,8 @@ def test_lost_samples_are_filled_in_and_a_long_gap_ends_the_evidence(
         5000)[sim_joint.name]
     lost = np.random.default_rng(3).choice(np.arange(1000, 5000), 20, replace=False)
     # 20 single samples lost, bridged by the channels and filled in by the bank: the answer
-    # of the samples all there. (Unfilled, the bank's filters took two periods for one and a
-    # theta_l bias stayed ambiguous in 4 of 8 such runs.)
+    # of the samples all there. (Unfilled, the bank's filters took two periods for one, and a
+    # theta_l bias was left with no suspect in 4 of 8 such runs.)
     full = JointMonitor(monitor_config.joints[0], monitor_config.settings)
     full.process(data.t, data.measured)
     assert full.isolator.suspects == (sensor,)
@@ -262,7 +262,8 @@ def test_lost_samples_are_filled_in_and_a_long_gap_ends_the_evidence(
     assert some.isolator.suspects == (sensor,)
     # A gap of 30 ms restarts the channels' filters just after the fault: the mismatches
     # after it (the restart's transient) are no evidence, the answer stays what it was.
-    # (Before, the transient rejected the true sensor too: no suspect, in 8 of 8 such runs.)
+    # (Before, the transient rejected the true sensor too: no suspect, for a theta_l or a
+    # theta_m bias in 8 of 8 such runs.)
     gap = JointMonitor(monitor_config.joints[0], monitor_config.settings)
     gap.process(*lossy(data, lost, 3.15, 30))
     iso = gap.isolator
