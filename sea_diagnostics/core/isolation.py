@@ -62,7 +62,7 @@ WARN, by up to the detection's delay, and its onset there is evidence, not basel
 JUDGE_BLOCK = 4096
 """The bank judges at most this many samples at once [samples] (its memory is bounded)."""
 SUSTAIN_S = (
-    (("mean", (0.1, 0.25, 0.5, 1.0, 2.0), False), ("rms", (0.1, 0.25, 0.5), False)),
+    (("mean", (0.1, 0.25, 0.5), False), ("rms", (0.1, 0.25, 0.5), False)),
     (("mean", (0.01, 0.02, 0.05), True), ("step", (0.01, 0.02, 0.05), True),
      ("rms", (0.1, 0.25, 0.5), False)),
 )
@@ -72,8 +72,10 @@ rate) and the RMS, over windows down to the averaging its filter already does. I
 band, the mean and the step over short windows, for the area of an onset's transient (a
 ``theta_m`` step's spike in ``r3``), which is over within 50 ms (over longer windows a model
 error that follows the motion changes level too), and the RMS (a noise the detection's band
-filters out). Windows of at most a quarter of ``isolation.baseline_s`` take their healthy
-peaks from the buffer; longer ones, up to the buffer's length, extrapolate them. The third
+filters out). Only windows of at most a quarter of ``isolation.baseline_s`` are judged, so
+that their healthy peaks over the buffer are peaks (means over 1 and 2 s, their peaks taken
+from the 0.5 s one's, rejected the true ``v_m`` of 2 of 440 trials of the paper's
+configuration, whose spring residual's mean follows the motion over seconds). The third
 field: the test looks for the onset, and is judged only from :data:`ONSET_S` before the alarm
 to as long after it (later, the transient is over, and the test would only add chances of a
 noise's excursion over 2 s: a step over 50 ms rejected a true ``theta_l`` bias 1.7 s after its
@@ -298,18 +300,10 @@ class _Sustained:
         The statistics, ``"mean"``, ``"rms"`` or ``"step"``, each with its window [samples]
         (each statistic's windows increasing) and whether it looks for the onset: judged only
         up to :attr:`onset_until` samples since the restart (set after :meth:`learn`).
-    learned : int, optional
-        Windows up to this long take their healthy peaks from the buffer [samples] (all by
-        default). A longer one, for which the buffer holds too few independent windows,
-        extrapolates from the longest learned window of its statistic: its peak, as a model
-        error that does not average away would keep it, and for the mean and the step their
-        shrink times ``sqrt(W_L / W)``, as averaging a white noise shrinks it (an RMS does not
-        shrink further). It needs to stay over only as long as ``W_L``, so that a drift's rate
-        is judged within the isolation's window.
 
     """
 
-    def __init__(self, pairs: int, tests: tuple, learned=None):
+    def __init__(self, pairs: int, tests: tuple):
         self.tests = tuple((str(st), int(w)) for st, w, _ in tests)
         self._onset = np.array([bool(o) for _, _, o in tests])
         bad = [st for st, _ in self.tests if st not in ("mean", "rms", "step")]
@@ -318,18 +312,7 @@ class _Sustained:
         self._w = np.array([w for _, w in self.tests], dtype=np.int64)
         self._is = {st: np.array([t == st for t, _ in self.tests])
                     for st in ("mean", "rms", "step")}
-        limit = int(self._w.max()) if learned is None else int(learned)
-        # Each test's reference: itself where learned, else the longest learned window of its
-        # statistic (-1: none, never judged).
-        self._ref = np.full(len(self.tests), -1)
-        for k, (st, w) in enumerate(self.tests):
-            mine = [i for i, (t, v) in enumerate(self.tests) if t == st and v <= limit]
-            self._ref[k] = k if w <= limit else (max(mine, key=lambda i: self.tests[i][1])
-                                                 if mine else -1)
-        ref_w = np.where(self._ref >= 0, self._w[self._ref], self._w)
-        self._extra = np.where(self._is["rms"], 1.0, np.sqrt(ref_w / self._w))
-        stay = np.minimum(self._w, ref_w)
-        self._stay = np.where(self._is["step"], np.maximum(self._w // 2, 1), stay)
+        self._stay = np.where(self._is["step"], np.maximum(self._w // 2, 1), self._w)
         self._steps = np.flatnonzero(self._is["step"])
         self._shape = (pairs, len(self.tests))
         self.restart()
@@ -366,11 +349,9 @@ class _Sustained:
         m, _, full, self._state = self._statistics(self._empty(), mismatch, prediction,
                                                    predicted=False)
         peaks = np.max(np.where(full, m, -np.inf), axis=-1)
-        ref = np.maximum(self._ref, 0)
-        peaks = np.where(self._ref >= 0, peaks[:, ref], np.inf)
-        self.peaks = np.where(np.isfinite(peaks), peaks, np.inf)
+        self.peaks = np.where(np.isfinite(peaks), peaks, np.inf)  # (never full: not judged)
         with np.errstate(invalid="ignore", divide="ignore"):  # (no healthy peak: 1)
-            shrink = np.minimum(self.peaks / self.peak[:, None], 1.0) * self._extra
+            shrink = np.minimum(self.peaks / self.peak[:, None], 1.0)
         self._shrink = np.where(np.isfinite(shrink), shrink, 1.0)
 
     def ratio(self, mismatch, prediction, limit, tolerance):
@@ -534,19 +515,19 @@ class Isolator:
                        for h in self.hypotheses}
         # The sustained mismatch of every pair, per band: its mean and RMS in the detection's
         # band (a bias, a noise), its RMS in the wider one (a noise the first filters out).
-        # Windows of at most a quarter of the buffer learn their healthy peaks there (so that
-        # they are peaks); longer ones, up to the buffer, extrapolate them (SUSTAIN_S).
+        # Windows of at most a quarter of the buffer, so that their healthy peaks there are
+        # peaks (SUSTAIN_S).
         self._rows = [(s, c) for s, pairs in self._pairs.items() for c in pairs]
         self._row_of = {sc: k for k, sc in enumerate(self._rows)}
         self._lasting = []
         for b in range(len(lowpass)) if self._rows else ():
             tests = tuple((stat, round(x * fs), onset)
                           for stat, windows, onset in SUSTAIN_S[min(b, 1)]
-                          for x in windows if 1 < round(x * fs) <= size)
-            if not tests or size // 4 < min(w for _, w, _ in tests):
+                          for x in windows if 1 < round(x * fs) <= size // 4)
+            if not tests:
                 self._lasting = []  # (too short a buffer to learn a healthy peak from)
                 break
-            self._lasting.append(_Sustained(len(self._rows), tests, size // 4))
+            self._lasting.append(_Sustained(len(self._rows), tests))
         self._estimator = {h.signal: h.estimator for h in self.hypotheses}
         self._reads = {s: {c for c in self._names if s in self._inputs[c]}
                        for s in self.signals}
