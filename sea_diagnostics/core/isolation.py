@@ -774,6 +774,7 @@ class Isolator:
         rows : ndarray, shape (1 + constraints, n)
             Stamps [s] and residuals.
         held : ndarray, shape (k, n), optional
+            Rows taken from the later sample where one is filled in.
 
         Returns
         -------

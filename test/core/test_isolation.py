@@ -233,7 +233,7 @@ def test_a_long_alarm_judged_in_pieces_gives_the_answers_of_one_piece(
 
 
 def lossy(data, lost, gap_at_s, gap):
-    """The samples of ``data`` but ``lost`` single ones and ``gap`` from ``gap_at_s``."""
+    """Return the samples of ``data`` but ``lost`` single ones and ``gap`` from ``gap_at_s``."""
     keep = np.ones(data.t.size, dtype=bool)
     keep[lost] = False
     k = int(np.searchsorted(data.t, gap_at_s))
