@@ -17,10 +17,11 @@ answers a torque bias in full. So for each single-sensor hypothesis ``s``:
    ``isolation.baseline_s`` before the alarm) ``+ model_tolerance x |LPF prediction|``; or
    where a statistic of the mismatch over a window (:data:`SUSTAIN_S`: its mean, its RMS, its
    step across the window's middle) stayed over the same allowance made of that statistic
-   for as long as the window (:class:`_Sustained`: a lasting mismatch within the noise of
-   one sample, or an onset transient's area); or where a constraint that does not read ``s``
-   has a fault raised. It is *rejected* after ``isolation.reject_s`` of contradiction while a
-   fault is raised, or at once on a sustained mismatch (which has lasted already).
+   for as long as the window (the step: half of it; :class:`_Sustained`: a lasting mismatch
+   within the noise of one sample, or an onset transient's area); or where a constraint that
+   does not read ``s`` has a fault raised. It is *rejected* after ``isolation.reject_s`` of
+   contradiction while a fault is raised, or at once on a sustained mismatch (which has
+   lasted already).
 
 The suspects are the sensors not rejected that some faulted constraint reads; an invalid
 reading (NaN) names its sensor outright. No suspect left is the answer "no single sensor
@@ -284,13 +285,13 @@ class _Sustained:
     statistic, and the limit scaled by how far the statistic shrinks the healthy peak (as
     averaging a noise shrinks it). The statistics: the mean (a bias the noise of one sample
     hides), the RMS (a noise), and the step, the mean over ``W`` of the means over ``W`` (a
-    triangle ``2 W`` long): the change of the mismatch's integral across its middle, what a
-    step fault leaves where a residual answers it with a transient (its area), with its two
-    ends averaged rather than two samples, so that a prediction that differentiates a noisy
-    estimator stays quiet. Sustained: a test counts only once it has stayed over its
-    allowance for as long as its window (the step: half its window, as a transient's
-    triangle stays over for ``2 W (1 - 1 / ratio)``). All the isolator's pairs at once, one
-    row each.
+    triangle ``2 W - 1`` samples long): the change of the mismatch's integral across its
+    middle, what a step fault leaves where a residual answers it with a transient (its area),
+    with its two ends averaged rather than two samples, so that a prediction that
+    differentiates a noisy estimator stays quiet. Sustained: a test counts only once it has
+    stayed over its allowance for as long as its window (the step: half its window, as a
+    transient's triangle stays over for ``2 W (1 - 1 / ratio)``). All the isolator's pairs at
+    once, one row each.
 
     Parameters
     ----------
@@ -298,8 +299,8 @@ class _Sustained:
         Rows: the (hypothesis, residual) pairs.
     tests : tuple of (str, int, bool)
         The statistics, ``"mean"``, ``"rms"`` or ``"step"``, each with its window [samples]
-        (each statistic's windows increasing) and whether it looks for the onset: judged only
-        up to :attr:`onset_until` samples since the restart (set after :meth:`learn`).
+        and whether it looks for the onset: judged only up to :attr:`onset_until` samples
+        since the restart (set after :meth:`learn`).
 
     """
 
@@ -390,7 +391,8 @@ class _Sustained:
         mismatch, prediction : ndarray, shape (pairs, tests, n)
         full : ndarray of bool, shape (tests, n): the test's window is full.
         state : tuple
-            The running sums to continue from, their last ``longest window + 1``.
+            The running sums to continue from: their last ``longest window + 1``, the means'
+            sums their last ``longest step window + 1``.
 
         """
         held_sums, held_box, seen = state
@@ -514,7 +516,8 @@ class Isolator:
                                   and (h.estimator or h.signal not in channels[c].inputs)}
                        for h in self.hypotheses}
         # The sustained mismatch of every pair, per band: its mean and RMS in the detection's
-        # band (a bias, a noise), its RMS in the wider one (a noise the first filters out).
+        # band (a bias, a noise); in the wider one the onset's mean and step, and the RMS (a
+        # noise the first filters out).
         # Windows of at most a quarter of the buffer, so that their healthy peaks there are
         # peaks (SUSTAIN_S).
         self._rows = [(s, c) for s, pairs in self._pairs.items() for c in pairs]
@@ -537,9 +540,8 @@ class Isolator:
         self._block = max(1, round(BLOCK_S * fs))
         self._onset = round(ONSET_S * fs)
         # The grid behind the stamps the bank judges: lost samples are filled in for its
-        # filters (up to a buffer's length), as the channels bridge them for theirs.
+        # filters as far as the channels bridge them for theirs (max_bridged_gap_s).
         self._clock = SampleClock(fs)
-        self._fill_max = size
         self._bridged = round(settings.max_bridged_gap_s * fs)
         self._last = None  # the last sample judged: stamp and residuals
         self._gap_s = math.nan  # since the activation, the last sample before a long gap
@@ -763,11 +765,11 @@ class Isolator:
         Return the samples with lost ones filled in.
 
         The stamps are placed on the sample grid by the bank's clock (continued from the last
-        call since the activation). Where samples are missing between two, up to a buffer's
-        length of them, the stamps and residuals are interpolated linearly between the
-        samples either side, and ``held`` (limits, faults, invalid readings) takes the later
-        sample's, so that the bank's filters see one sample per period, as the channels'
-        filters do.
+        call since the activation). Where samples are missing between two, as many as the
+        channels bridge (``max_bridged_gap_s``), the stamps and residuals are interpolated
+        linearly between the samples either side (the samples given are kept exactly), and
+        ``held`` (limits, faults, invalid readings) takes the later sample's, so that the
+        bank's filters see one sample per period, as the channels' filters do.
 
         Parameters
         ----------
@@ -788,7 +790,7 @@ class Isolator:
         if n == 0:
             return rows, held, np.ones(0, dtype=bool)
         steps, _ = self._clock.process(rows[0])
-        miss = np.where((steps > 1) & (steps - 1 <= self._fill_max), steps - 1, 0)
+        miss = np.where((steps > 1) & (steps - 1 <= self._bridged), steps - 1, 0)
         last, self._last = self._last, rows[:, -1].copy()
         if last is None:
             miss[0] = 0
@@ -805,11 +807,14 @@ class Isolator:
                                  rows[:, :-1]], axis=1)
         size = miss + 1
         at = np.repeat(np.arange(n), size)  # each output column's sample
-        # Where in its gap an output column is, as a fraction: 1 at the sample itself.
-        frac = (np.arange(at.size) - np.repeat(np.cumsum(size) - size, size) + 1) \
-            / np.repeat(size, size)
-        out = before[:, at] + (rows[:, at] - before[:, at]) * frac
-        return out, None if held is None else held[:, at], frac == 1.0
+        # Where in its gap an output column is: its sample itself at the gap's size.
+        pos = np.arange(at.size) - np.repeat(np.cumsum(size) - size, size) + 1
+        real = pos == size[at]
+        out = rows[:, at]  # (the samples given exactly as given: chunks change nothing)
+        fill = ~real
+        out[:, fill] = before[:, at[fill]] + (rows[:, at[fill]] - before[:, at[fill]]) \
+            * (pos[fill] / size[at[fill]])
+        return out, None if held is None else held[:, at], real
 
     def _activate(self, limit) -> None:
         """
@@ -830,10 +835,11 @@ class Isolator:
                 p.restart()
         for lasting in self._lasting:
             lasting.restart()
-        if past.shape[1] == 0:
-            return
         self._clock.restart()
         self._gap_s = math.nan
+        self._last = None
+        if past.shape[1] == 0:
+            return
         past, _, _ = self._filled(past)
         rr = past[1:]
         healthy = max(0, rr.shape[1] - self._onset)
@@ -907,6 +913,8 @@ class Isolator:
 
     def _judge(self, t, rr, lim, fl, inv):
         n = t.size
+        # Residual mismatches are evidence up to a gap the channels restarted over.
+        trusted = t <= self._gap_s if not math.isnan(self._gap_s) else np.ones(n, dtype=bool)
         lrs, preds, lasting, before = [], [], [], []
         if self._lasting:
             limits = self._rows_of({c: lim[i] for i, c in enumerate(self._names)})
@@ -914,9 +922,11 @@ class Isolator:
             lrs.append(lr)
             preds.append(pred)
             if self._lasting:
-                before.append(self._lasting[b].lasted.copy())
-                lasting.append(self._lasting[b].ratio(self._rows_of(lr) - pred, pred, limits,
-                                                      self._tolerance))
+                held = self._lasting[b]
+                before.append(held.lasted.copy())
+                lasting.append(held.ratio(self._rows_of(lr) - pred, pred, limits,
+                                          self._tolerance))
+                held.lasted = before[-1] | ((lasting[-1] > 1.0) & trusted).any(axis=1)
         faulted = fl.any(axis=0)
         # Since the alarm: which constraints faulted, which signals read invalid, per sample.
         ever = np.vstack([np.logical_or.accumulate(fl[i]) | (c in self._faulted)
@@ -936,8 +946,6 @@ class Isolator:
                     ev.rejected_s, ev.by = float(t[first]), f"invalid:{named}"
         suspects = np.zeros(n, dtype=np.uint8)
         tol = self._tolerance
-        # Residual mismatches are evidence up to a gap the channels restarted over.
-        trusted = t <= self._gap_s if not math.isnan(self._gap_s) else np.ones(n, dtype=bool)
         for bit, s in zip(self._mask_bits(), self.signals):
             ev = self.evidence[s]
             bad = np.zeros(n, dtype=bool)
@@ -961,15 +969,19 @@ class Isolator:
                         + tol * np.abs(pred)
                     ratio = np.abs(lr[c] - pred) / allow
                     if lasting:
-                        lasted |= np.logical_or.accumulate(lasting[b][k] > 1.0) | before[b][k]
+                        # (a lasting after a gap the channels restarted over is not kept)
+                        pair = np.logical_or.accumulate((lasting[b][k] > 1.0) & trusted) \
+                            | before[b][k]
+                        culprit = np.where(pair & (culprit < 0), i, culprit)
+                        lasted |= pair
                         np.fmax(ratio, lasting[b][k], out=ratio)
                     over = (ratio > 1.0) & trusted
                     if faulted.any():
-                        ev.worst = max(ev.worst, float(np.max(ratio[faulted])))
+                        ev.worst = max(ev.worst, float(np.max(ratio[faulted & trusted],
+                                                              initial=0.0)))
                     culprit = np.where(over & (culprit < 0), i, culprit)
                     bad |= over
             bad &= faulted  # judged only while a fault is raised
-            lasted &= trusted
             alive = np.zeros(n, dtype=bool)
             if not ev.rejected:
                 runs = _runs(bad, self._run[s])

@@ -200,6 +200,11 @@ def test_the_sustained_mismatch_is_over_its_allowance_for_a_whole_window(chunk):
     assert np.array_equal(got, again.ratio(m[None], pred[None], limit[None], 0.25)[0])
 
 
+def test_a_sustained_statistic_must_be_known():
+    with pytest.raises(ValueError, match="statistics must be mean, rms or step, got 'max'"):
+        _Sustained(1, (("mean", 5, False), ("max", 5, False)))
+
+
 def test_healthy_operation_names_no_suspect(simulator_config, monitor_config):
     monitor, _, suspects = run(simulator_config, monitor_config, FaultSpec())
     assert not monitor.fault and not suspects.any() and monitor.isolator.suspects == ()
@@ -241,6 +246,22 @@ def lossy(data, lost, gap_at_s, gap):
     return data.t[keep], {s: v[keep] for s, v in data.measured.items()}
 
 
+def test_lost_samples_are_filled_in_linearly_and_the_given_ones_kept_exactly(monitor_config):
+    iso = JointMonitor(monitor_config.joints[0], monitor_config.settings).isolator
+    rng = np.random.default_rng(8)
+    t = np.arange(3000) / FS
+    keep = np.ones(t.size, dtype=bool)
+    keep[[2100, 2500, 2501, 2502]] = False  # one and three lost, after the clock locked
+    rows = np.vstack([t[keep], rng.normal(size=(len(iso._names), keep.sum()))])
+    out, _, real = iso._filled(rows)
+    assert out.shape[1] == t.size and np.array_equal(out[:, real], rows)
+    np.testing.assert_allclose(out[0], t, atol=1e-12)
+    k = int(np.flatnonzero(~real)[0])  # 2100: halfway between its neighbours
+    np.testing.assert_allclose(out[1:, k], (out[1:, k - 1] + out[1:, k + 1]) / 2, rtol=1e-12)
+    np.testing.assert_allclose(out[1:, 2501], out[1:, 2499] + (out[1:, 2503] - out[1:, 2499]) / 2,
+                               rtol=1e-12)
+
+
 @pytest.mark.parametrize("sensor, kind, size", [("tau_sea", "bias", 15.0),
                                                 ("theta_l", "bias", 0.01),
                                                 ("theta_m", "bias", 0.5)])
@@ -269,13 +290,20 @@ def test_lost_samples_are_filled_in_and_a_long_gap_ends_the_evidence(
     iso = gap.isolator
     assert sensor in iso.suspects and iso._gap_s == pytest.approx(3.149, abs=1e-3)
     assert all(e.rejected_s <= iso._gap_s for e in iso.evidence.values() if e.rejected)
-    # In chunks, the same to the last sample.
-    again = JointMonitor(monitor_config.joints[0], monitor_config.settings)
-    t, x = lossy(data, lost, 3.15, 30)
-    for a in range(0, t.size, 333):
-        again.process(t[a:a + 333], {s: v[a:a + 333] for s, v in x.items()})
-    assert {s: (e.rejected_s, e.by) for s, e in again.isolator.evidence.items()} == \
-        {s: (e.rejected_s, e.by) for s, e in iso.evidence.items()}
+    # In chunks, the same to the last sample, with and without the losses (a chunk with no
+    # loss in it must give the answers of one with: the samples given are kept exactly).
+    for drop in ((lost, 3.15, 30), (lost, 9.0, 0)):
+        t, x = lossy(data, *drop)
+        one = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+        whole = one.process(t, x) and one.isolation.suspects
+        again = JointMonitor(monitor_config.joints[0], monitor_config.settings)
+        parts = []
+        for a in range(0, t.size, 333):
+            again.process(t[a:a + 333], {s: v[a:a + 333] for s, v in x.items()})
+            parts.append(again.isolation.suspects)
+        assert np.array_equal(np.concatenate(parts), whole)
+        assert {s: (e.rejected_s, e.by) for s, e in again.isolator.evidence.items()} == \
+            {s: (e.rejected_s, e.by) for s, e in one.isolator.evidence.items()}
 
 
 def test_an_invalid_reading_names_its_sensor_and_a_reset_forgets(joint, monitor_config):
