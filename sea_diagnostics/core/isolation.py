@@ -311,10 +311,10 @@ class _Sustained:
         if bad:
             raise ValueError(f"statistics must be mean, rms or step, got {bad[0]!r}")
         self._w = np.array([w for _, w in self.tests], dtype=np.int64)
-        self._is = {st: np.array([t == st for t, _ in self.tests])
-                    for st in ("mean", "rms", "step")}
-        self._stay = np.where(self._is["step"], np.maximum(self._w // 2, 1), self._w)
-        self._steps = np.flatnonzero(self._is["step"])
+        step = np.array([t == "step" for t, _ in self.tests])
+        self._stay = np.where(step, np.maximum(self._w // 2, 1), self._w)
+        self._span = np.where(step, 2 * self._w - 1, self._w)  # samples a statistic spans
+        self._steps = np.flatnonzero(step)
         self._shape = (pairs, len(self.tests))
         self.restart()
 
@@ -409,16 +409,17 @@ class _Sustained:
         padded = np.concatenate([np.repeat(sums[:, :, :1], pad, axis=2), sums], axis=2) \
             if pad else sums
         count = seen + np.arange(1, n + 1)  # samples seen up to each one
-        full = count[None, :] >= np.where(self._is["step"], 2 * self._w - 1, self._w)[:, None]
+        full = count[None, :] >= self._span[:, None]
         m = np.empty((pairs, len(self.tests), n))
         pred = np.empty_like(m)
         means = np.empty((pairs, 2, len(self._steps), n))  # the steps' means over W
+        i = 0
         for k, (stat, w) in enumerate(self.tests):
             rows = slice(2, 4) if stat == "rms" else slice(0, 2)
             x = (padded[:, rows, at:] - padded[:, rows, at - w:at - w + n]) / w
             if stat == "step":
-                i = int(np.searchsorted(self._steps, k))
                 means[:, :, i] = np.where(count >= w, x, 0.0)  # (not full yet: none)
+                i += 1
                 continue
             if stat == "rms":
                 np.sqrt(np.maximum(x[:, 0], 0.0), out=m[:, k])
