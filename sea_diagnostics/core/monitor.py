@@ -22,6 +22,7 @@ import numpy as np
 from .constraints import GENERATORS
 from .detector import STATE_INDEX, Detector, DetectorState
 from .evaluation import ResidualEvaluator
+from .frozen import FROZEN, FrozenReadings
 from .clock import SampleClock
 from .isolation import IsolationOutput, Isolator
 from . import kernel
@@ -339,6 +340,11 @@ class JointMonitor:
         self.isolator = Isolator(self.channels, settings)
         self.isolation = IsolationOutput(np.zeros(0, np.uint8), np.zeros(0, bool))
         """The isolation of the last chunk :meth:`process` was given."""
+        self.frozen = FrozenReadings(joint, settings) if any(
+            n > 0 for n in joint.frozen_max_repeats.values()) else None
+        """The frozen-reading check (:mod:`~.frozen`), None when no sensor is checked."""
+        self.frozen_output = None
+        """Its output for the last chunk :meth:`process` was given."""
         self._packed = None
         self._kernel = None
         # the detectors' states (objects that stay; their arrays move when packed)
@@ -377,6 +383,8 @@ class JointMonitor:
             t, {c: o.r for c, o in outs.items()}, {c: o.limit for c, o in outs.items()},
             {c: o.level for c, o in outs.items()}, {c: o.fault for c, o in outs.items()},
             {s: ~np.isfinite(np.asarray(signals[s], dtype=float)) for s in self.isolator.signals})
+        if self.frozen is not None:
+            self.frozen_output = self.frozen.process(t, signals)
         return outs
 
     def step(self, t: float, values: Mapping[str, float]) -> dict:
@@ -440,9 +448,16 @@ class JointMonitor:
         result = {c: (r, e, int(level), fault != 0.0, limit, tracked)
                   for c, (r, e, level, fault, limit, tracked, given)
                   in zip(self.channels, rows) if given}
-        if code == 2:
-            self.isolator.step(t, result, values() if callable(values) else values)
+        if code == 2 or self.frozen is not None:
+            values = values() if callable(values) else values
+            if code == 2:
+                self.isolator.step(t, result, values)
+            self._step_frozen(t, values)
         return result
+
+    def _step_frozen(self, t: float, values: Mapping[str, float]) -> None:
+        if self.frozen is not None and self.frozen.input_set <= values.keys():
+            self.frozen.step(t, values)
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -472,20 +487,27 @@ class JointMonitor:
             else:
                 ch.skip(steps)  # the next sample it is given bridges this one
         self.isolator.step(t, out, values)
+        self._step_frozen(t, values)
         return out
 
     @property
     def suspects(self) -> tuple:
-        """Return the signals whose fault explains the raised faults (:mod:`~.isolation`)."""
-        return self.isolator.suspects
+        """
+        Return the signals whose fault explains the raised faults.
+
+        The sensors found frozen (:mod:`~.frozen`), when there are any: their readings are
+        the direct evidence; else the isolation's answer (:mod:`~.isolation`).
+        """
+        frozen = self.frozen.frozen if self.frozen is not None else ()
+        return frozen or self.isolator.suspects
 
     @property
     def fault(self) -> bool:
-        """Whether any constraint of this joint has a fault raised."""
+        """Whether any constraint of this joint, or its frozen-reading check, has a fault."""
         for st in self._states:
             if st.values[_LATCHED]:
                 return True
-        return False
+        return self.frozen is not None and self.frozen.fault
 
     def restart(self) -> None:
         """Start every constraint and the clock afresh (new warm-up, faults cleared)."""
@@ -493,12 +515,16 @@ class JointMonitor:
         for ch in self.channels.values():
             ch.restart()
         self.isolator.restart()
+        if self.frozen is not None:
+            self.frozen.restart()
 
     def restart_filters(self) -> None:
         """Start the clock and every constraint's filters and warm-up afresh, keeping faults."""
         self.clock.restart()
         for ch in self.channels.values():
             ch.restart_filters()
+        if self.frozen is not None:
+            self.frozen.restart_runs()
 
     def clear_faults(self) -> tuple[bool, str]:
         """
@@ -517,6 +543,9 @@ class JointMonitor:
             ok, why = ch.detector.clear_fault()
             if not ok:
                 refusals.append(f"{self.joint.name}/{name}: {why}")
+        if self.frozen is not None:
+            refusals += [f"{self.joint.name}/{FROZEN}: {why}"
+                         for why in self.frozen.clear_faults()]
         if not self.fault:
             self.isolator.clear()
         return (not refusals), "; ".join(refusals) if refusals else "faults cleared"

@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from .signals import SENSORS
 from .spec import REQUIRED, Param, build, keys_of, parameter, params_of
 from .validation import (ParameterError, flatten, refuse_unknown, require_choice,
                          require_joint_names, split_prefix)
@@ -211,12 +212,51 @@ resistance_tracking_current_a : float
                                   description="the paper's series elastic joint, or a rigid "
                                               "gearbox with an output torque sensor (no "
                                               "spring: k_sea infinite, torsional_spring off)")
+    frozen_max_repeats_theta_m: int = parameter(
+        0, key="frozen.max_repeats.theta_m", kind="int", low=0, low_inclusive=True,
+        description="frozen theta_m: more samples in a row equal to the one before (while the "
+                    "spring relation says it moved by frozen.motion.theta_m) is a fault; 0: "
+                    "not checked")
+    frozen_max_repeats_theta_l: int = parameter(
+        0, key="frozen.max_repeats.theta_l", kind="int", low=0, low_inclusive=True,
+        description="frozen theta_l: as frozen.max_repeats.theta_m")
+    frozen_max_repeats_tau_sea: int = parameter(
+        0, key="frozen.max_repeats.tau_sea", kind="int", low=0, low_inclusive=True,
+        description="frozen tau_sea: as frozen.max_repeats.theta_m")
+    frozen_max_repeats_i_m: int = parameter(
+        0, key="frozen.max_repeats.i_m", kind="int", low=0, low_inclusive=True,
+        description="frozen i_m: more samples in a row equal to the one before is a fault; 0: "
+                    "not checked")
+    frozen_max_repeats_v_m: int = parameter(
+        0, key="frozen.max_repeats.v_m", kind="int", low=0, low_inclusive=True,
+        description="frozen v_m: as frozen.max_repeats.i_m")
+    frozen_motion_theta_m: float = parameter(
+        0.0, key="frozen.motion.theta_m", unit="rad", low=0.0, low_inclusive=True,
+        description="repeats of theta_m count only once the value the spring relation gives "
+                    "it, G_r (theta_l + tau_sea / K_eq), has moved this far since the reading "
+                    "last changed; 0: they always count")
+    frozen_motion_theta_l: float = parameter(
+        0.0, key="frozen.motion.theta_l", unit="rad", low=0.0, low_inclusive=True,
+        description="as frozen.motion.theta_m, of theta_m / G_r - tau_sea / K_eq")
+    frozen_motion_tau_sea: float = parameter(
+        0.0, key="frozen.motion.tau_sea", unit="N·m", low=0.0, low_inclusive=True,
+        description="as frozen.motion.theta_m, of K_eq (theta_m / G_r - theta_l)")
 
     def __reduce__(self):
         """Pickle as a plain mapping of fields (a mappingproxy does not pickle)."""
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         values["thresholds"] = dict(self.thresholds)
         return _rebuild_joint, (values,)
+
+    @property
+    def frozen_max_repeats(self) -> Mapping:
+        """``frozen.max_repeats.<sensor>`` of every sensor [samples]; 0: not checked."""
+        return MappingProxyType({s: getattr(self, f"frozen_max_repeats_{s}") for s in SENSORS})
+
+    @property
+    def frozen_motion(self) -> Mapping:
+        """``frozen.motion.<sensor>`` of every sensor, in its unit; 0 (and i_m, v_m): none."""
+        return MappingProxyType({s: getattr(self, f"frozen_motion_{s}", 0.0) for s in SENSORS})
 
     @property
     def threshold_gains(self) -> Mapping:
@@ -272,6 +312,15 @@ resistance_tracking_current_a : float
         values = build(cls, {k: v for k, v in flat.items() if k != "constraints"}, f"{name}.",
                        unused)
         values["constraints"] = enabled
+        for s in ("theta_m", "theta_l", "tau_sea"):
+            motion = values[f"frozen_motion_{s}"]
+            if motion > 0.0 and (rigid and s == "tau_sea"
+                                 or not rigid and "torsional_spring" not in enabled):
+                raise ParameterError(
+                    f"{name}.frozen.motion.{s} must be 0 unless "
+                    + ("the joint has a spring (transmission series_elastic)" if rigid else
+                       "torsional_spring is enabled")
+                    + f": it is the spring relation that says {s} moved; got {motion!r}")
         thresholds = {}
         for c in enabled:
             p = threshold_param(c)

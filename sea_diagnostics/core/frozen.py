@@ -1,0 +1,262 @@
+"""
+Frozen readings: a sensor whose reading stops changing while the physics says it must move.
+
+A sensor that stops updating (a hung driver republishing its last value, a stuck ADC, a
+broken encoder track) repeats its reading bit for bit. The constraints see it only as the
+true signal moves away from the frozen value, slowly where it moves slowly (a stuck torque
+sensor took 0.2-0.66 s). This check looks at the reading itself (``docs/method.md``, Frozen
+readings). For each sensor ``s`` with ``frozen.max_repeats.<s>`` = ``N_s`` > 0:
+
+* ``repeats``: how many samples in a row equal the one before (0 where the reading changed;
+  a non-finite reading breaks a run: it is the constraints' invalid input);
+* the run counts only while the physics says that ``s`` moved: for ``theta_m``, ``theta_l``
+  and ``tau_sea`` with ``frozen.motion.<s>`` = ``M_s`` > 0, the value the spring relation
+  gives ``s`` from the two other readings (``theta_m = G_r (theta_l + tau_sea / K_eq)``,
+  ``theta_l = theta_m / G_r - tau_sea / K_eq``, ``tau_sea = K_eq (theta_m / G_r - theta_l)``;
+  without a spring, ``theta_m = G_r theta_l``), smoothed over :data:`SMOOTH_S`, must have moved
+  by more than ``M_s`` since the reading last changed. A quantised encoder legitimately reads
+  one value while its joint is at rest, and then the value it is implied to have stays within
+  the noise, under ``M_s``. With ``M_s`` = 0 (and always for ``i_m`` and ``v_m``) the repeats
+  count alone: for a reading whose noise makes a healthy run of ``N_s`` repeats improbable.
+* more than ``N_s`` repeats that count is a fault of ``s``, decided by a
+  :class:`~.detector.Detector` per sensor (threshold ``N_s``, no minimum violation time and no
+  warm-up: the repeats are the persistence), which latches and resets as the constraints do.
+
+``sea-diagnostics calibrate`` sets ``N_s`` and ``M_s`` from healthy data. Chunks of any size
+give the same answers, and :meth:`FrozenReadings.step` those of :meth:`FrozenReadings.process`.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+from .detector import Detector
+from .params import JointParams, MonitorSettings
+from .signals import SENSORS
+
+__all__ = ["FROZEN", "FrozenOutput", "FrozenReadings", "IMPLIED", "SMOOTH_S", "implied"]
+
+FROZEN = "frozen_sensor"
+"""The check's name in diagnostics and resets (``sea_monitor: <joint>/frozen_sensor``)."""
+
+SMOOTH_S = 0.005
+"""Time constant of the first-order smoothing of an implied value [s]: a few samples, so
+that one noisy sample of the two readings it comes from does not look like motion."""
+IMPLIED = ("theta_m", "theta_l", "tau_sea")
+"""The sensors the spring relation gives a value to from the other two."""
+
+
+def implied(signal: str, x: Mapping, g_r: float, inv_k: float):
+    """
+    Return the value the spring relation gives ``signal`` from the other two readings.
+
+    Parameters
+    ----------
+    signal : str
+        One of :data:`IMPLIED`.
+    x : Mapping
+        ``theta_m``, ``theta_l`` [rad] and ``tau_sea`` [N·m] (those read), floats or arrays.
+    g_r : float
+        Gear ratio.
+    inv_k : float
+        ``1 / K_eq`` [rad/(N·m)]; 0 for a rigid joint (no ``tau_sea`` term).
+
+    """
+    if signal == "theta_m":
+        return g_r * (x["theta_l"] + x["tau_sea"] * inv_k) if inv_k else g_r * x["theta_l"]
+    if signal == "theta_l":
+        return x["theta_m"] / g_r - x["tau_sea"] * inv_k if inv_k else x["theta_m"] / g_r
+    return (x["theta_m"] / g_r - x["theta_l"]) / inv_k
+
+
+@dataclass
+class FrozenOutput:
+    """
+    Per sample of a chunk and per checked sensor: arrays of shape (sensors, n).
+
+    Attributes
+    ----------
+    signals : tuple of str
+        The sensors checked, in :data:`~.signals.SENSORS` order (the rows).
+    repeats : ndarray
+        The repeats that count (0 where the implied value has not moved).
+    level : ndarray of int8
+    fault : ndarray of bool
+
+    """
+
+    signals: tuple
+    repeats: np.ndarray
+    level: np.ndarray
+    fault: np.ndarray
+
+    @classmethod
+    def concatenate(cls, parts: list["FrozenOutput"]) -> "FrozenOutput":
+        """Join chunks' outputs along time."""
+        return cls(parts[0].signals, *(np.concatenate([getattr(p, k) for p in parts], axis=1)
+                                       for k in ("repeats", "level", "fault")))
+
+
+class FrozenReadings:
+    """
+    The frozen-reading check of one joint's sensors, with explicit state.
+
+    Parameters
+    ----------
+    joint : JointParams
+        ``frozen.max_repeats.<s>`` and ``frozen.motion.<s>``; the gear ratio and ``K_eq``.
+    settings : MonitorSettings
+
+    """
+
+    def __init__(self, joint: JointParams, settings: MonitorSettings):
+        limits = joint.frozen_max_repeats
+        motion = joint.frozen_motion
+        self.signals = tuple(s for s in SENSORS if limits[s] > 0)
+        self.max_repeats = np.array([float(limits[s]) for s in self.signals])
+        self.motion = np.array([motion[s] for s in self.signals])
+        self._g_r = joint.gear_ratio
+        self._inv_k = 0.0 if joint.transmission == "rigid" else 1.0 / joint.k_eq
+        needs = set(self.signals)
+        for s, m in zip(self.signals, self.motion):
+            if m > 0.0:
+                needs |= {o for o in IMPLIED if o != s and (self._inv_k or o != "tau_sea")}
+        self.inputs = tuple(s for s in SENSORS if s in needs)
+        self.input_set = frozenset(self.inputs)
+        self._a = -math.expm1(-1.0 / (SMOOTH_S * settings.sample_rate_hz))
+        self._c = 1.0 - self._a
+        self.detectors = [Detector(float(n), 1.0, 0.0, settings.latch_faults, 0.0,
+                                   settings.reset_hold_s) for n in self.max_repeats]
+        # Per sensor: [last reading, repeats, smoothed implied value (NaN: not started),
+        # that value when the reading last changed].
+        self._st = np.full((len(self.signals), 4), math.nan)
+        self.restart()
+
+    def restart(self) -> None:
+        """Forget the runs and the latched faults."""
+        self.restart_runs()
+        for d in self.detectors:
+            d.restart()
+
+    def restart_runs(self) -> None:
+        """Forget the runs (a publisher restarted), keeping latched faults."""
+        self._st[:] = math.nan
+        self._st[:, 1] = 0.0
+
+    @property
+    def fault(self) -> bool:
+        """Whether some sensor's frozen fault is raised (latched)."""
+        return any(d.state.latched for d in self.detectors)
+
+    @property
+    def frozen(self) -> tuple:
+        """The sensors whose frozen fault is raised, in :data:`~.signals.SENSORS` order."""
+        return tuple(s for s, d in zip(self.signals, self.detectors) if d.state.latched)
+
+    @property
+    def repeats(self) -> dict:
+        """Sensor -> the repeats of its current run [samples]."""
+        return {s: int(r) for s, r in zip(self.signals, self._st[:, 1])}
+
+    def clear_faults(self) -> list:
+        """Clear the latched faults of sensors no longer frozen; the refusals, one per sensor."""
+        refusals = []
+        for s, d, n in zip(self.signals, self.detectors, self.max_repeats):
+            if d.state.last_over:
+                refusals.append(f"{s} is still frozen ({int(d.state.last_e)} repeats, more "
+                                f"than {int(n)})")
+            else:
+                d.clear_fault()
+        return refusals
+
+    def process(self, t, signals: Mapping) -> FrozenOutput:
+        """
+        Check a chunk.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Stamps [s].
+        signals : Mapping[str, array_like]
+            At least :attr:`inputs`, each shape (n,).
+
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        x = {s: np.atleast_1d(np.asarray(signals[s], dtype=float)) for s in self.inputs}
+        n, k = t.size, len(self.signals)
+        out = FrozenOutput(self.signals, np.zeros((k, n)), np.zeros((k, n), np.int8),
+                           np.zeros((k, n), bool))
+        if n == 0:
+            return out
+        idx = np.arange(n)
+        for row, s in enumerate(self.signals):
+            st = self._st[row]
+            y = x[s]
+            changed = y != np.concatenate([[st[0]], y[:-1]])  # NaN never equals
+            since = np.maximum.accumulate(np.where(changed, idx, -1))
+            repeats = np.where(since >= 0, idx - since, st[1] + idx + 1)
+            if self.motion[row] > 0.0:
+                smooth, st[2] = self._smooth(implied(s, x, self._g_r, self._inv_k), st[2])
+                ref = np.where(since >= 0, smooth[np.maximum(since, 0)], st[3])
+                counts = np.abs(smooth - ref) > self.motion[row]
+                st[3] = ref[-1]
+            else:
+                counts = np.ones(n, bool)
+            out.repeats[row] = np.where(counts, repeats, 0.0)
+            st[0], st[1] = y[-1], repeats[-1]
+            d = self.detectors[row].process(t, out.repeats[row], np.zeros(n, bool),
+                                            np.full(n, self.max_repeats[row]))
+            out.level[row], out.fault[row] = d.level, d.fault
+        return out
+
+    def _smooth(self, u: np.ndarray, y0: float) -> tuple:
+        """First-order smoothing of ``u`` from ``y0`` (NaN: from ``u``'s first value); a
+        non-finite sample gives NaN and the next finite one starts afresh."""
+        y = np.full(u.size, math.nan)
+        ok = np.isfinite(u)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+        last = y0
+        for a, b in zip(edges[::2], edges[1::2]):
+            prev = last if a == 0 and not math.isnan(last) else u[a]
+            y[a:b] = lfilter([self._a], [1.0, -self._c], u[a:b], zi=[self._c * prev])[0]
+            last = y[b - 1]
+        return y, (y[-1] if ok[-1] else math.nan)
+
+    def step(self, t: float, values: Mapping) -> list:
+        """
+        Check one sample: the rules of :meth:`process` in scalar form, for streaming.
+
+        Returns
+        -------
+        list of (int, int, bool)
+            Per sensor of :attr:`signals`: the repeats that count, level, fault.
+
+        """
+        out = []
+        for row, s in enumerate(self.signals):
+            st = self._st[row]
+            y = float(values[s])
+            if y == st[0]:
+                st[1] += 1.0
+            else:
+                st[1] = 0.0
+            st[0] = y
+            counts = True
+            if self.motion[row] > 0.0:
+                u = float(implied(s, values, self._g_r, self._inv_k))
+                if math.isfinite(u):
+                    prev = st[2] if not math.isnan(st[2]) else u
+                    st[2] = self._a * u + self._c * prev
+                else:
+                    st[2] = math.nan
+                if st[1] == 0.0:
+                    st[3] = st[2]
+                counts = abs(st[2] - st[3]) > self.motion[row]
+            e = st[1] if counts else 0.0
+            level, fault = self.detectors[row].step(t, e, False, self.max_repeats[row])
+            out.append((int(e), level, fault))
+        return out
