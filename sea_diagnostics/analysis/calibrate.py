@@ -42,7 +42,11 @@ from ..core.params import (CONSTRAINTS, EXCITATION, GAIN_UNITS, PAPER_CONSTRAINT
                            RESIDUAL_UNITS, JointParams, MonitorConfig)
 from ..core.spec import params_of
 from ..core.validation import ParameterError
+from ..core.frozen import IMPLIED
+from ..core.signals import SENSORS
+from ..core.signals import UNITS as SIGNAL_UNITS
 from .analyze import joint_records
+from .frozen_limits import choose_frozen
 from .identify import (ALLOWED_ZERO, BACKLASH, FRICTION, RELATION_PARAMETERS, RIPPLE, SIGNED,
                        UNITS, Estimate, IdentificationError, RelationFit, StateVariableFilter,
                        finite_stretches, identify_dynamics, identify_electrical, identify_ripple,
@@ -106,6 +110,10 @@ class CalibrationOptions:
         Least share of the variance each relation's fit must explain, in [0, 1).
     max_heldout_ratio : float
         Largest held-out residual RMS over the fit part's, >= 1.
+    frozen : bool
+        Also choose each sensor's frozen-reading check (:mod:`.frozen_limits`).
+    frozen_within_s : float
+        The longest the noise-only frozen check may take [s], > 0.
 
     """
 
@@ -125,6 +133,8 @@ class CalibrationOptions:
     split: str = "auto"
     min_r2: float = 0.9
     max_heldout_ratio: float = 5.0
+    frozen: bool = True
+    frozen_within_s: float = 0.03
 
     def validate(self, fs: float) -> None:
         """Raise :class:`ParameterError` for an option out of range."""
@@ -153,6 +163,8 @@ class CalibrationOptions:
         if not self.max_heldout_ratio >= 1.0:
             raise ParameterError(f"max_heldout_ratio must be >= 1, got "
                                  f"{self.max_heldout_ratio}")
+        if not self.frozen_within_s > 0.0:
+            raise ParameterError(f"frozen_within_s must be > 0 s, got {self.frozen_within_s}")
         unknown = [p for p in self.fixed if p not in UNITS]
         if unknown:
             raise ParameterError(f"cannot fix {', '.join(unknown)}; fixable: "
@@ -182,6 +194,8 @@ class JointCalibration:
         fit part.
     heldout_h : float
         Held-out time the thresholds come from [h].
+    frozen : dict
+        Sensor -> :class:`~.frozen_limits.FrozenChoice` (empty when not chosen).
 
     """
 
@@ -192,6 +206,7 @@ class JointCalibration:
     promises: dict = dataclasses.field(default_factory=dict)
     heldout_h: float = math.nan
     heldout_ratio: dict = dataclasses.field(default_factory=dict)
+    frozen: dict = dataclasses.field(default_factory=dict)
 
 
 def _split(record, fraction: float) -> tuple:
@@ -493,9 +508,20 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
         promises[c] = promise(_promise_parts(z), fs, thresholds[c], two_sided)
     joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds),
                                 **{f"threshold_gain_{c}": g for c, g in gains.items()})
+    frozen = {}
+    if options.frozen:
+        read = JointMonitor(joint, settings).inputs
+        frozen = choose_frozen(joint, fs, heldout_parts, [s for s in SENSORS if s in read],
+                               options.false_alarms_per_hour, options.margin,
+                               options.frozen_within_s)
+        joint = dataclasses.replace(
+            joint, **{f"frozen_max_repeats_{s}": ch.max_repeats for s, ch in frozen.items()},
+            **{f"frozen_motion_{s}": _round_up(ch.motion) for s, ch in frozen.items()
+               if s in IMPLIED})
     heldout_h = sum(t.size for t, _ in heldout_parts) / fs / 3600.0
     return JointCalibration(prior=prior, joint=joint, fits=fits, thresholds=choices,
-                            promises=promises, heldout_h=heldout_h, heldout_ratio=ratios)
+                            promises=promises, heldout_h=heldout_h, heldout_ratio=ratios,
+                            frozen=frozen)
 
 
 def split_parts(records, options: CalibrationOptions) -> tuple:
@@ -584,6 +610,10 @@ def calibrated_parameters(flat: dict, results) -> dict:
             key = f"{j.name}.threshold_gain.{c}"
             if j.threshold_gains[c] or key in flat:  # fixed thresholds stay as they were written
                 out[key] = float(f"{j.threshold_gains[c]:.6g}")
+        for s in res.frozen:
+            out[f"{j.name}.frozen.max_repeats.{s}"] = int(j.frozen_max_repeats[s])
+            if s in IMPLIED:
+                out[f"{j.name}.frozen.motion.{s}"] = float(f"{j.frozen_motion[s]:.6g}")
     return out
 
 
@@ -646,6 +676,20 @@ def format_calibration(results, options: CalibrationOptions) -> str:
         lines.append(f"Thresholds for {options.false_alarms_per_hour:g} false alarms per hour "
                      f"per constraint (Rice's formula on the held-out filtered residual), and "
                      f"at least {1 + options.margin:g} x the held-out peak.")
+    if any(res.frozen for res in results):
+        lines += ["", "| joint | sensor | repeats of the one before | most in a row | "
+                      "frozen.max_repeats | frozen.motion | how |",
+                  "|---|---|---|---|---|---|---|"]
+        for res in results:
+            for s, ch in res.frozen.items():
+                motion = f"{ch.motion:.4g} {SIGNAL_UNITS[s]}" if ch.motion else "-"
+                lines.append(f"| {res.joint.name} | {s} | {ch.share:.2%} | {ch.longest} | "
+                             f"{ch.max_repeats or 'not checked'} | {motion} | {ch.how} |")
+        lines.append(f"Frozen readings: a reading repeated more than frozen.max_repeats "
+                     f"times in a row (while the spring relation moved it by more than "
+                     f"frozen.motion) is a fault of its sensor; from the held-out data, for "
+                     f"{options.false_alarms_per_hour:g} false alarms per hour and at least "
+                     f"{1 + options.margin:g} x what it showed.")
     kept = [f"{res.joint.name}.{e.name}" for res in results for fit in res.fits.values()
             for e in fit.estimates.values() if e.kept]
     if kept:

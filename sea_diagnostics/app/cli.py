@@ -188,7 +188,8 @@ def _calibrate(args) -> int:
         strict=args.strict, friction=args.friction, backlash=args.backlash,
         ripple_cycles_per_rev=args.ripple_cycles_per_rev, scaled=args.scaled_thresholds,
         min_fit_s=args.min_fit_s, min_heldout_s=args.min_heldout_s, split=args.split,
-        min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio)
+        min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio,
+        frozen=not args.no_frozen, frozen_within_s=args.frozen_within_s)
     paths = [str(p) for p in args.recordings]
     with _runner(args) as runner:
         read = runner.map(_reader(args), paths, label="reading")
@@ -341,6 +342,14 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--max-heldout-ratio", type=float, default=5.0,
                      help="refuse when a residual's RMS on the held-out data is more than "
                           "this times the fit part's (default 5)")
+    cal.add_argument("--no-frozen", action="store_true",
+                     help="do not choose the frozen-reading check (frozen.max_repeats, "
+                          "frozen.motion); by default each sensor's is set from the held-out "
+                          "data")
+    cal.add_argument("--frozen-within-s", type=float, default=0.03,
+                     help="check a sensor by its repeats alone when its noise rules out a "
+                          "healthy run this long [s]; else by the spring relation's motion, "
+                          "or not at all (default 0.03)")
     _parallel_arguments(cal, "recordings read, then joints")
     cal.set_defaults(func=_calibrate)
     return parser

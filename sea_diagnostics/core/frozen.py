@@ -38,7 +38,8 @@ from .detector import Detector
 from .params import JointParams, MonitorSettings
 from .signals import SENSORS
 
-__all__ = ["FROZEN", "FrozenOutput", "FrozenReadings", "IMPLIED", "SMOOTH_S", "implied"]
+__all__ = ["FROZEN", "FrozenOutput", "FrozenReadings", "IMPLIED", "SMOOTH_S", "implied",
+           "repeats_of", "smooth", "smoothing_gain"]
 
 FROZEN = "frozen_sensor"
 """The check's name in diagnostics and resets (``sea_monitor: <joint>/frozen_sensor``)."""
@@ -71,6 +72,55 @@ def implied(signal: str, x: Mapping, g_r: float, inv_k: float):
     if signal == "theta_l":
         return x["theta_m"] / g_r - x["tau_sea"] * inv_k if inv_k else x["theta_m"] / g_r
     return (x["theta_m"] / g_r - x["theta_l"]) / inv_k
+
+
+def smoothing_gain(fs: float) -> float:
+    """Return the gain ``a`` of the first-order smoothing over :data:`SMOOTH_S` at ``fs`` [Hz]."""
+    return -math.expm1(-1.0 / (SMOOTH_S * fs))
+
+
+def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0) -> tuple:
+    """
+    Return how many samples in a row equal the one before, and where each run began.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n,)
+        Readings.
+    last : float
+        The reading before ``y[0]`` (NaN: none).
+    carried : float
+        The repeats at that reading.
+
+    Returns
+    -------
+    repeats : ndarray of float, shape (n,)
+    since : ndarray of int, shape (n,)
+        Index of the sample each run began at (where the reading last changed); -1 where
+        the run began before ``y``.
+
+    """
+    idx = np.arange(y.size)
+    changed = y != np.concatenate([[last], y[:-1]])  # NaN never equals
+    since = np.maximum.accumulate(np.where(changed, idx, -1))
+    return np.where(since >= 0, idx - since, carried + idx + 1).astype(float), since
+
+
+def smooth(u: np.ndarray, a: float, y0: float = math.nan) -> tuple:
+    """
+    First-order smoothing ``y[k] = a u[k] + (1 - a) y[k - 1]`` of ``u``, shape (n,), from ``y0``.
+
+    From ``u``'s first value when ``y0`` is NaN; a non-finite sample gives NaN, and the next
+    finite one starts afresh. Returns ``(y, the state to continue from)``.
+    """
+    c = 1.0 - a
+    y = np.full(u.size, math.nan)
+    ok = np.isfinite(u)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+    for lo, hi in zip(edges[::2], edges[1::2]):
+        prev = y0 if lo == 0 and not math.isnan(y0) else u[lo]
+        y[lo:hi] = lfilter([a], [1.0, -c], u[lo:hi], zi=[c * prev])[0]
+    return y, (y[-1] if u.size and ok[-1] else (y0 if not u.size else math.nan))
 
 
 @dataclass
@@ -127,7 +177,7 @@ class FrozenReadings:
                 needs |= {o for o in IMPLIED if o != s and (self._inv_k or o != "tau_sea")}
         self.inputs = tuple(s for s in SENSORS if s in needs)
         self.input_set = frozenset(self.inputs)
-        self._a = -math.expm1(-1.0 / (SMOOTH_S * settings.sample_rate_hz))
+        self._a = smoothing_gain(settings.sample_rate_hz)
         self._c = 1.0 - self._a
         self.detectors = [Detector(float(n), 1.0, 0.0, settings.latch_faults, 0.0,
                                    settings.reset_hold_s) for n in self.max_repeats]
@@ -192,17 +242,14 @@ class FrozenReadings:
                            np.zeros((k, n), bool))
         if n == 0:
             return out
-        idx = np.arange(n)
         for row, s in enumerate(self.signals):
             st = self._st[row]
             y = x[s]
-            changed = y != np.concatenate([[st[0]], y[:-1]])  # NaN never equals
-            since = np.maximum.accumulate(np.where(changed, idx, -1))
-            repeats = np.where(since >= 0, idx - since, st[1] + idx + 1)
+            repeats, since = repeats_of(y, st[0], st[1])
             if self.motion[row] > 0.0:
-                smooth, st[2] = self._smooth(implied(s, x, self._g_r, self._inv_k), st[2])
-                ref = np.where(since >= 0, smooth[np.maximum(since, 0)], st[3])
-                counts = np.abs(smooth - ref) > self.motion[row]
+                sm, st[2] = smooth(implied(s, x, self._g_r, self._inv_k), self._a, st[2])
+                ref = np.where(since >= 0, sm[np.maximum(since, 0)], st[3])
+                counts = np.abs(sm - ref) > self.motion[row]
                 st[3] = ref[-1]
             else:
                 counts = np.ones(n, bool)
@@ -212,19 +259,6 @@ class FrozenReadings:
                                             np.full(n, self.max_repeats[row]))
             out.level[row], out.fault[row] = d.level, d.fault
         return out
-
-    def _smooth(self, u: np.ndarray, y0: float) -> tuple:
-        """First-order smoothing of ``u`` from ``y0`` (NaN: from ``u``'s first value); a
-        non-finite sample gives NaN and the next finite one starts afresh."""
-        y = np.full(u.size, math.nan)
-        ok = np.isfinite(u)
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
-        last = y0
-        for a, b in zip(edges[::2], edges[1::2]):
-            prev = last if a == 0 and not math.isnan(last) else u[a]
-            y[a:b] = lfilter([self._a], [1.0, -self._c], u[a:b], zi=[self._c * prev])[0]
-            last = y[b - 1]
-        return y, (y[-1] if ok[-1] else math.nan)
 
     def step(self, t: float, values: Mapping) -> list:
         """

@@ -179,7 +179,7 @@ class MonitorNode(Node):
         changed = False
         for name in self.supervisors if joints is None else joints:
             sup = self.supervisors[name]
-            state = (sup.fault, sup.monitor.isolator.mask)
+            state = (sup.fault, sup.monitor.isolator.mask, sup.monitor.suspects)
             if self._isolation.get(name) != state:
                 self._isolation[name] = state
                 changed = True
@@ -323,13 +323,11 @@ class MonitorNode(Node):
                                 values=[KeyValue(key=k, value=v) for k, v in pairs])
 
     def _on_reset(self, request, response):
-        latched = {n: {c for c, ch in sup.monitor.channels.items() if ch.state.latched}
-                   for n, sup in self.supervisors.items()}
+        latched = {n: sup.latched() for n, sup in self.supervisors.items()}
         answers = [sup.clear_faults() for sup in self.supervisors.values()]
         response.success = all(ok for ok, _ in answers)
         response.message = "; ".join(why for ok, why in answers if not ok) or "faults cleared"
-        cleared = {n: sorted(c for c in cs if not self.supervisors[n].monitor.channels[c]
-                             .state.latched) for n, cs in latched.items()}
+        cleared = {n: sorted(cs - self.supervisors[n].latched()) for n, cs in latched.items()}
         cleared = {n: cs for n, cs in cleared.items() if cs}
         for n in cleared:
             self.resets_by_joint[n] += 1
@@ -376,6 +374,12 @@ class MonitorNode(Node):
                 if ch.state.latched and c not in joint.constraints:
                     return self._refuse(f"{joint.name}.constraints: {c} has a latched fault; "
                                         f"reset it before disabling the constraint")
+            frozen = self.supervisors[joint.name].monitor.frozen
+            for s in frozen.frozen if frozen is not None else ():
+                if joint.frozen_max_repeats[s] == 0:
+                    return self._refuse(f"{joint.name}.frozen.max_repeats.{s}: {s} has a "
+                                        f"latched frozen fault; reset it before switching the "
+                                        f"check off")
         self._apply(config)
         for c in changes:
             if c.old == c.new:

@@ -21,6 +21,7 @@ logic on flat parameter names and values, as rclpy hands them over.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..core.params import RUNTIME_CHANGE_POLICIES
@@ -43,7 +44,7 @@ LOOSENING = ("looser", "undetermined")
 NEUTRAL_KEYS = frozenset({"diagnostic_period_s", "residual_decimation", "warn_fraction"})
 """Node-wide keys whose value cannot decide whether a fault is raised."""
 
-_LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.")
+_LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.", "frozen.motion.")
 _LOWER_IS_TIGHTER_KEYS = frozenset({"stale_timeout_s", "min_violation_s"})
 _TRUE_IS_TIGHTER_KEYS = frozenset({"latch_faults", "stale_is_fault"})
 _HIGHER_IS_TIGHTER_KEYS = frozenset({"reset_hold_s"})
@@ -99,6 +100,8 @@ def direction(name: str, old, new, joints=()) -> str:
     key = _key(name, joints)
     if key in NEUTRAL_KEYS:
         return "neutral"
+    if key.startswith("frozen.max_repeats."):  # 0: not checked, as if never frozen
+        return _ordered(*(math.inf if v == 0 else v for v in (old, new)), lower_is_tighter=True)
     if key.startswith(_LOWER_IS_TIGHTER) or key in _LOWER_IS_TIGHTER_KEYS:
         return _ordered(old, new, lower_is_tighter=True)
     if key in _HIGHER_IS_TIGHTER_KEYS:

@@ -23,6 +23,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 from ..core.detector import STATE_INDEX, Level
+from ..core.frozen import FROZEN
 from ..core.monitor import JointMonitor
 from ..core.params import GAIN_UNITS, RESIDUAL_UNITS, JointParams, MonitorSettings
 from ..core.signals import UNITS
@@ -202,7 +203,11 @@ class JointSupervisor:
         if readings < self._inputs:
             self.counters["incomplete_frames"] += 1
             self._window.incomplete += 1
-        return [c for c, st in self._states if st.values[_LATCHED]]
+        was = [c for c, st in self._states if st.values[_LATCHED]]
+        frozen = self.monitor.frozen
+        if frozen is not None and frozen.fault:
+            was.append(FROZEN)
+        return was
 
     def after(self, frame, out: dict, was: list) -> tuple:
         """
@@ -236,6 +241,9 @@ class JointSupervisor:
                         f"{self._bad_reading.get(s, f'{s} reading is nan')} at "
                         f"{stamp_s:.3f} s" for s in bad)
                 self.latches.append((c, stamp_s))
+        frozen = self.monitor.frozen
+        if frozen is not None and FROZEN not in was and frozen.fault:
+            self.latches.append((FROZEN, stamp_s))
         self._latest.update(out)
         self._window.add(stamp_s)
         return stamp_s, out
@@ -274,6 +282,15 @@ class JointSupervisor:
                 st.last_over_s = ps.last_over_s  # a reset hold counts from the real last
             if prev is not None:
                 ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
+        fz, old_fz = self.monitor.frozen, old.monitor.frozen
+        if fz is not None and old_fz is not None:
+            for s, d in zip(fz.signals, fz.detectors):
+                if s in old_fz.signals:
+                    ps = old_fz.detectors[old_fz.signals.index(s)].state
+                    if ps.latched:
+                        d.state.latched = True
+                        d.state.first_violation_s, d.state.detection_s = \
+                            ps.first_violation_s, ps.detection_s
         if old.joiner.signals == self.joiner.signals:
             # The stamps and clocks it has followed stay true (old's joiner must be its own,
             # not a JoinGroup's: JoinGroup.detach first).
@@ -291,8 +308,17 @@ class JointSupervisor:
                        if self.monitor.channels[c].state.latched}
         return answer
 
+    def latched(self) -> set:
+        """Return the constraints, and :data:`~..core.frozen.FROZEN`, with a fault latched."""
+        out = {c for c, ch in self.monitor.channels.items() if ch.state.latched}
+        if self.monitor.frozen is not None and self.monitor.frozen.fault:
+            out.add(FROZEN)
+        return out
+
     def latch_reason(self, constraint: str) -> str:
         """Say why ``constraint``'s fault is latched: the failed reading, or the residual."""
+        if constraint == FROZEN:
+            return self._frozen_reason()
         if constraint in self._cause:
             return self._cause[constraint]
         ch = self.monitor.channels[constraint]
@@ -363,9 +389,40 @@ class JointSupervisor:
             out.append(Status(self.name, c, health, msg, values))
             if ch.generator.tracker is not None:
                 out.append(self._tracking_status(ch, tracked))
+        if self.monitor.frozen is not None:
+            out.append(self.frozen_status())
         out.append(self.isolation_status())
         self.last_problem = ""  # each period's messages tell that period's input problems
         return out
+
+    def _frozen_reason(self) -> str:
+        fz = self.monitor.frozen
+        return "; ".join(
+            f"{s} reading frozen (more than {int(n)} repeats"
+            + (f" while the spring relation moved it by more than {m:g} {UNITS[s]}" if m else "")
+            + f") at {_fmt(d.state.detection_s, '.6f')} s"
+            for s, d, n, m in zip(fz.signals, fz.detectors, fz.max_repeats, fz.motion)
+            if d.state.latched)
+
+    def frozen_status(self) -> Status:
+        """
+        Return the joint's frozen-reading check (:mod:`~sea_diagnostics.core.frozen`).
+
+        ERROR naming the frozen sensors while their fault is latched, else OK; its values
+        carry, per sensor checked, its repeats now, the most allowed and whether it latched.
+        """
+        fz = self.monitor.frozen
+        if fz.fault:
+            health, msg = Health.ERROR, f"fault latched: {self._frozen_reason()}"
+        else:
+            health, msg = Health.OK, "ok"
+        values = [("frozen", ",".join(fz.frozen))]
+        for s, d, n, m in zip(fz.signals, fz.detectors, fz.max_repeats, fz.motion):
+            values += [(f"repeats.{s}", str(fz.repeats[s])), (f"max_repeats.{s}", str(int(n))),
+                       (f"latched.{s}", "true" if d.state.latched else "false")]
+            if m:
+                values.append((f"motion.{s} [{UNITS[s]}]", f"{m:g}"))
+        return Status(self.name, FROZEN, health, msg, values)
 
     def isolation_status(self) -> Status:
         """
@@ -381,6 +438,8 @@ class JointSupervisor:
             health, msg = Health.OK, "isolation off (isolation.enabled false)"
         elif not self.monitor.fault:
             health, msg = Health.OK, "no fault raised"
+        elif self.monitor.frozen is not None and self.monitor.frozen.fault:
+            health, msg = Health.ERROR, f"faulty sensor: {' and '.join(suspects)} (frozen)"
         elif len(suspects) == 1:
             health, msg = Health.ERROR, f"faulty sensor: {suspects[0]}"
         elif suspects:

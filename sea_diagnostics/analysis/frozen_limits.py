@@ -1,0 +1,200 @@
+"""
+The frozen-reading check's limits from held-out healthy data (``docs/method.md``, Frozen readings).
+
+For each sensor a joint reads, from its held-out healthy readings:
+
+* ``share``: the share of samples equal to the one before, and ``longest``: the most repeats
+  in a row seen. The data may not show the joint at rest, where an encoder whose noise is
+  under its resolution reads one value for as long as it rests; so the share at rest is
+  computed too: with the reading's resolution ``q`` (its smallest change) and its noise
+  ``sigma`` before quantisation (from the second differences, which motion hardly has:
+  ``sd^2 = sigma^2 + q^2 / 12``, :func:`_noise_sd`), a true value at the middle of a step
+  repeats with probability ``sum_k P_k^2``, ``P_k`` the chance of reading step ``k``. A
+  healthy run of ``N`` repeats starts about ``fs (1 - p) p^N`` times a second when samples repeat
+  independently with probability ``p``, so ``N_rate``, the least ``N`` whose rate is the
+  target false-alarm rate for the larger of the two shares, and ``N = max(N_rate, (1 +
+  margin) longest, 2)`` bound the repeats of a healthy reading, moving or at rest. When
+  ``N`` samples last at most ``within_s``, the reading's noise alone tells a frozen sensor:
+  ``max_repeats = N``, no motion needed.
+* Otherwise (an encoder that reads one value at rest) a sensor of the spring relation is
+  checked against the value that relation gives it: ``max_repeats`` is the samples of
+  :data:`GATE_S`, and ``motion`` is ``1 + margin`` times the largest of: how far that value
+  (smoothed, :func:`~..core.frozen.smooth`) moved within a healthy run of more repeats; its
+  noise's reach over an hour, ``6 sqrt(2)`` standard deviations of the smoothed value (the
+  noise from the second differences, which motion hardly has); and the gear train's play
+  ``backlash_rad`` (``G_r`` times it for ``theta_m``, ``K_eq`` times it for ``tau_sea``), within
+  which the angles move apart while the torque stays.
+* Else the sensor is not checked (``max_repeats`` 0), and the reason says why.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.frozen import IMPLIED, implied, repeats_of, smooth, smoothing_gain
+
+__all__ = ["FrozenChoice", "GATE_S", "choose_frozen", "resolution", "share_at_rest"]
+
+GATE_S = 0.005
+"""Repeats a motion-gated sensor may show before its check counts them [s]."""
+_REACH_SD = 6.0 * math.sqrt(2.0)
+"""The reach over an hour of the difference of two smoothed noise samples, in their SDs."""
+
+
+@dataclass(frozen=True)
+class FrozenChoice:
+    """
+    The frozen check chosen for one sensor.
+
+    Attributes
+    ----------
+    max_repeats : int
+        ``frozen.max_repeats.<sensor>`` [samples]; 0: not checked.
+    motion : float
+        ``frozen.motion.<sensor>``, in the sensor's unit; 0: repeats count alone.
+    share : float
+        Share of the held-out samples equal to the one before.
+    longest : int
+        Most repeats in a row in the held-out data [samples].
+    how : str
+        How it was chosen, or why the sensor is not checked.
+
+    """
+
+    max_repeats: int
+    motion: float
+    share: float
+    longest: int
+    how: str
+
+
+def _rate_repeats(share: float, fs: float, rate_per_hour: float) -> float:
+    """The least ``N`` with ``fs (1 - share) share^N`` per second at most the rate."""
+    if share <= 0.0:
+        return 1.0
+    if share >= 1.0:
+        return math.inf
+    starts_per_hour = 3600.0 * fs * (1.0 - share)
+    return max(1.0, math.ceil(math.log(rate_per_hour / starts_per_hour) / math.log(share)))
+
+
+def resolution(y: np.ndarray) -> float:
+    """
+    The step of a quantised reading ``y``: its smallest change, when (almost) every change
+    is a whole number of it; 0 for a reading that is not quantised (or never changes).
+    """
+    d = np.abs(np.diff(y[np.isfinite(y)]))
+    d = d[d > 1e-12 * max(float(np.max(np.abs(y[np.isfinite(y)]), initial=0.0)), 1e-300)]
+    if not d.size:
+        return 0.0
+    q = float(d.min())
+    steps = d / q
+    return q if np.mean(np.abs(steps - np.round(steps)) < 1e-3) > 0.99 else 0.0
+
+
+def share_at_rest(sigma: float, q: float) -> float:
+    """
+    The chance that a reading at rest repeats: noise ``sigma``, steps of ``q``, the true value
+    at the middle of a step (where it is largest); 0 for an unquantised reading.
+    """
+    if q <= 0.0:
+        return 0.0
+    if sigma <= 0.0:
+        return 1.0
+    k = np.arange(-math.ceil(8.0 * sigma / q) - 2, math.ceil(8.0 * sigma / q) + 3)
+    edges = (np.concatenate([k - 0.5, [k[-1] + 0.5]]) * q) / (sigma * math.sqrt(2.0))
+    cdf = 0.5 * (1.0 + np.array([math.erf(x) for x in edges]))
+    return float(np.sum(np.diff(cdf) ** 2))
+
+
+def _noise_sd(u: np.ndarray) -> float:
+    """
+    Per-sample noise SD of ``u`` from its second differences, which motion hardly has.
+
+    Their SD over the central 99.8 % (an outlier does not make a reading look noisier than
+    it is; a quantised reading's differences take few values, so no median-based estimate).
+    """
+    d2 = np.diff(u[np.isfinite(u)], 2)
+    if d2.size < 3:
+        return 0.0
+    lo, hi = np.percentile(d2, [0.1, 99.9])
+    return float(np.std(d2[(d2 >= lo) & (d2 <= hi)])) / math.sqrt(6.0)
+
+
+def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin: float,
+                  within_s: float) -> dict:
+    """
+    Choose each sensor's frozen check from held-out healthy data.
+
+    Parameters
+    ----------
+    joint : JointParams
+        Its gear ratio, ``K_eq``, ``backlash_rad`` and transmission.
+    fs : float
+        Sample rate [Hz].
+    parts : list of (t, signals)
+        Held-out healthy parts, each on the sample grid (NaN where a sample is missing).
+    signals : sequence of str
+        The sensors to choose for.
+    rate_per_hour, margin : float
+        Target false-alarm rate [1/h] and the margin over what the data showed.
+    within_s : float
+        The longest the noise-only check may take to see a frozen reading [s].
+
+    Returns
+    -------
+    dict
+        Sensor -> :class:`FrozenChoice`.
+
+    """
+    rigid = joint.transmission == "rigid"
+    inv_k = 0.0 if rigid else 1.0 / joint.k_eq
+    a = smoothing_gain(fs)
+    gate = max(2, math.ceil(GATE_S * fs))
+    play = {"theta_m": joint.gear_ratio * joint.backlash_rad, "theta_l": joint.backlash_rad,
+            "tau_sea": joint.k_eq * joint.backlash_rad if not rigid else 0.0}
+    out = {}
+    for s in signals:
+        runs = [repeats_of(np.asarray(x[s], dtype=float)) for _, x in parts]
+        n = sum(r.size for r, _ in runs)
+        same = sum(int(np.count_nonzero(r > 0)) for r, _ in runs)
+        share = same / max(n - len(runs), 1)
+        longest = int(max((r.max() for r, _ in runs if r.size), default=0))
+        y = np.concatenate([np.asarray(x[s], dtype=float) for _, x in parts])
+        q = resolution(y)
+        sigma = math.sqrt(max(_noise_sd(y) ** 2 - q * q / 12.0, 0.0))
+        rest = share_at_rest(sigma, q)
+        need = max(_rate_repeats(max(share, rest), fs, rate_per_hour),
+                   math.ceil((1.0 + margin) * longest), 2)
+        if need <= within_s * fs:
+            out[s] = FrozenChoice(int(need), 0.0, share, longest,
+                                  f"noise: repeats {share:.1%} of samples ({rest:.1%} at "
+                                  f"rest), at most {longest} in a row")
+            continue
+        springless = s == "tau_sea" and rigid or not rigid and math.isnan(joint.k_eq)
+        if s not in IMPLIED or springless:
+            out[s] = FrozenChoice(0, 0.0, share, longest,
+                                  f"not checked: a healthy reading repeats "
+                                  f"{max(share, rest):.1%} of samples (at rest), and no "
+                                  f"relation says when it must move")
+            continue
+        moved, noise = 0.0, 0.0
+        for (_, x), (r, since) in zip(parts, runs):
+            u = implied(s, {k: np.asarray(v, dtype=float) for k, v in x.items()}, joint.gear_ratio,
+                        inv_k)
+            sm, _ = smooth(u, a)
+            far = np.abs(sm - sm[np.maximum(since, 0)])
+            hold = (r > gate) & np.isfinite(far)
+            if hold.any():
+                moved = max(moved, float(far[hold].max()))
+            noise = max(noise, _noise_sd(u))
+        reach = _REACH_SD * noise * math.sqrt(a / (2.0 - a))
+        motion = (1.0 + margin) * max(moved, reach, play[s])
+        out[s] = FrozenChoice(gate, motion, share, longest,
+                              f"motion: at rest it repeats {rest:.1%} of samples; within "
+                              f"healthy runs the "
+                              f"spring relation moved it {moved:.3g}, its noise reaches "
+                              f"{reach:.3g}, the play {play[s]:.3g}")
+    return out
