@@ -71,7 +71,7 @@ class FrozenChoice:
 
 
 def _rate_repeats(share: float, fs: float, rate_per_hour: float) -> float:
-    """The least ``N`` with ``fs (1 - share) share^N`` per second at most the rate."""
+    """Return the least ``N`` with ``fs (1 - share) share^N`` per second at most the rate."""
     if share <= 0.0:
         return 1.0
     if share >= 1.0:
@@ -82,8 +82,10 @@ def _rate_repeats(share: float, fs: float, rate_per_hour: float) -> float:
 
 def resolution(y: np.ndarray) -> float:
     """
-    The step of a quantised reading ``y``: its smallest change, when (almost) every change
-    is a whole number of it; 0 for a reading that is not quantised (or never changes).
+    Return the step of a quantised reading ``y``, shape (n,).
+
+    Its smallest change, when (almost) every change is a whole number of it; 0 for a
+    reading that is not quantised (or never changes).
     """
     d = np.abs(np.diff(y[np.isfinite(y)]))
     d = d[d > 1e-12 * max(float(np.max(np.abs(y[np.isfinite(y)]), initial=0.0)), 1e-300)]
@@ -96,8 +98,10 @@ def resolution(y: np.ndarray) -> float:
 
 def share_at_rest(sigma: float, q: float) -> float:
     """
-    The chance that a reading at rest repeats: noise ``sigma``, steps of ``q``, the true value
-    at the middle of a step (where it is largest); 0 for an unquantised reading.
+    Return the chance that a reading at rest repeats.
+
+    Its noise is ``sigma`` and its steps ``q`` (0: not quantised, the chance is 0); the true
+    value is at the middle of a step, where the chance is largest.
     """
     if q <= 0.0:
         return 0.0

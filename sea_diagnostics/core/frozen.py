@@ -204,7 +204,7 @@ class FrozenReadings:
 
     @property
     def frozen(self) -> tuple:
-        """The sensors whose frozen fault is raised, in :data:`~.signals.SENSORS` order."""
+        """Return the sensors whose frozen fault is raised, in :data:`~.signals.SENSORS` order."""
         return tuple(s for s, d in zip(self.signals, self.detectors) if d.state.latched)
 
     @property

@@ -39,7 +39,7 @@ def test_resolution_is_the_smallest_change():
 
 
 def fake_part(rng, n, fs=1000.0, moving=True):
-    """A joint's readings: theta_m quantised to 4096 counts, noisy analog tau_sea and i_m."""
+    """Return a joint's readings: theta_m in 4096 counts, noisy analog tau_sea, i_m in steps."""
     t = np.arange(n) / fs
     theta_l = 0.8 + (0.3 * np.sin(2 * np.pi * 0.25 * t) if moving else 0.0)
     tau = 20.0 + 0.2 * rng.standard_normal(n)
