@@ -166,6 +166,8 @@ class JointSupervisor:
         """Count what the joiner refused of one message; note the readings it took as fresh."""
         if result.refused == "zero_stamp":
             self._problem("zero_stamps", "message with a zero stamp")
+        elif result.refused == "bad_stamp":
+            self._problem("bad_stamps", f"message stamped {stamp_s!r}")
         elif result.refused == "repeated_stamp":
             self._problem("repeated_stamps", f"repeated stamp {stamp_s:.6f} s")
         elif result.refused == "late":

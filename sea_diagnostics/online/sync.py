@@ -21,12 +21,15 @@ jitter of +-45 %). Frames carry the reference's stamps.
 Readings that cannot be placed are refused with a reason, never silently:
 
 - ``zero_stamp``: a stamp of 0 (a driver that does not stamp its messages);
+- ``bad_stamp``: a stamp that is not a finite number (a recording's empty cell);
 - ``repeated_stamp``: a signal already received for that stamp;
 - ``late``: older than the last frame handed on (within ``restart_jump_s``);
 - ``stamp_backwards``: more than ``restart_jump_s`` older than the last frame handed on, as when
   a simulator or a driver restarts; the joiner starts afresh and the caller should too.
 """
 from __future__ import annotations
+
+import math
 
 __all__ = ["Frame", "JoinResult", "OFFSET_MEMORY", "StampJoiner"]
 
@@ -166,6 +169,8 @@ class StampJoiner:
             The frames handed on (oldest first), or why the readings were refused.
 
         """
+        if not math.isfinite(stamp_s):
+            return JoinResult(refused="bad_stamp")
         if stamp_s <= 0.0:
             return JoinResult(refused="zero_stamp")
         if self._reference is None:

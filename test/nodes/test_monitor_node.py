@@ -257,3 +257,37 @@ def test_disabling_a_constraint_with_a_latched_fault_is_refused(tmp_path):
                                 "reset it before disabling the constraint")
         finally:
             monitor.destroy_node()
+
+
+def test_a_torque_reading_that_freezes_while_the_joint_moves_is_named_at_once():
+    fault = ["-p", f"{J}.fault.sensor:=tau_sea", "-p", f"{J}.fault.kind:=stuck",
+             "-p", f"{J}.fault.start_s:=1.5", "-p", f"{J}.frozen.max_repeats.tau_sea:=2"]
+    with ros_context("--params-file", SIMULATOR_YAML, "--params-file", MONITOR_YAML,
+                     *fault) as (ctx, ex):
+        monitor, sim = start(ctx, ex)
+        lis = Listener(ctx, ex)
+        try:
+            name = status_name(J, "frozen_sensor")
+            st = lis.wait_status(name, lambda s: s.level == DiagnosticStatus.ERROR, 10.0)
+            assert st.level == DiagnosticStatus.ERROR and st.hardware_id == J
+            assert st.message.startswith("fault latched: tau_sea reading frozen (more than 2 "
+                                         "repeats) at ")
+            values = kv(st)
+            assert values["frozen"] == "tau_sea" and values["latched.tau_sea"] == "true"
+            assert int(values["repeats.tau_sea"]) > 2
+            assert "latched.i_m" not in values  # not checked
+            # Raised by the third repeat of the reading the fault froze: 3 samples, 3 ms.
+            origin = sim._origin_ns * 1e-9
+            fz = monitor.supervisors[J].monitor.frozen
+            detected = fz.detectors[fz.signals.index("tau_sea")].state.detection_s
+            assert 1.5 <= detected - origin < 1.505
+            assert spin_until(ex, lambda: lis.flags and lis.flags[-1].data is True)
+            iso = lis.wait_status(status_name(J, "isolation"),
+                                  lambda s: kv(s)["suspects"] == "tau_sea", 5.0)
+            assert iso.message == "faulty sensor: tau_sea (frozen)"
+            answer = lis.reset()
+            assert not answer.success
+            assert f"{J}/frozen_sensor: tau_sea is still frozen" in answer.message
+        finally:
+            for n in (monitor, sim, lis.node):
+                n.destroy_node()

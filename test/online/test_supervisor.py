@@ -38,6 +38,14 @@ def test_a_zero_stamp_before_any_other_is_counted_not_a_crash(sup, monitor_confi
     assert sup.last_problem == "message with a zero stamp"
 
 
+def test_a_stamp_that_is_not_a_number_is_refused_and_the_next_one_taken(sup, monitor_config):
+    # (a NaN stamp had been joined, and the clock then failed on the next stamp: the fuzz)
+    values = frame(monitor_config.joints[0])
+    assert sup.add(float("nan"), values, received_s=0.0) == []
+    assert sup.counters["bad_stamps"] == 1 and sup.last_problem == "message stamped nan"
+    assert sup.add(1.0, values, received_s=0.001) != []
+
+
 @pytest.mark.parametrize("bad, text", [
     (float("nan"), "tau_sea reading is nan at 1700000003.000 s"),
     (3e5, "tau_sea reading 300000 N·m is beyond +-100000 at 1700000003.000 s"),
