@@ -8,6 +8,7 @@ import dataclasses
 import math
 import sys
 import tempfile
+import types
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -17,8 +18,10 @@ import numpy as np  # noqa: E402
 
 from sea_diagnostics.app.cli import main as cli  # noqa: E402
 from sea_diagnostics.io.param_files import load_node_parameters  # noqa: E402
+from sea_diagnostics.core.frozen import FROZEN  # noqa: E402
 from sea_diagnostics.core.monitor import JointMonitor  # noqa: E402
 from sea_diagnostics.core.params import MonitorConfig  # noqa: E402
+from sea_diagnostics.core.signals import SENSORS  # noqa: E402
 from sea_diagnostics.sim.sensors import SensorSpec  # noqa: E402
 from sea_diagnostics.sim.simulation import BatchSimulation, SimulationConfig  # noqa: E402
 
@@ -132,7 +135,7 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000, timing=No
     if timing is not None:
         from sea_diagnostics.sim.timing import StampTiming
         clocks = [StampTiming(timing, 1000.0, s.spawn(1)[0]) for s in seeds]
-    names = monitors[0].joints[0].constraints
+    names = checks(monitors[0].joints[0].constraints)
     first = np.full((len(monitors), len(joints), len(names)), np.nan)
     early = np.zeros(first.shape, dtype=int)
     peak = np.zeros(first.shape)
@@ -147,7 +150,9 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000, timing=No
                 out = jm.process(piece.t, piece.measured)
                 before = piece.t < starts[j]
                 for k, name in enumerate(names):
-                    o = out[name]
+                    o = out.get(name) or _frozen_column(jm, name)
+                    if o is None:  # a sensor this configuration does not check frozen
+                        continue
                     f = o.fault
                     rises = f & ~np.concatenate([[prev[c, j, k]], f[:-1]])
                     early[c, j, k] += int(np.count_nonzero(rises & before))
@@ -161,6 +166,44 @@ def run_batch(joints, seeds, monitors, duration_s, starts, chunk=1000, timing=No
                                             float(np.max(o.e[sel] / o.limit[sel])))
     warmup = max(ch.warmup_s for ch in mons[0][0].channels.values())
     return first, early, peak, duration_s - warmup
+
+
+def checks(constraints) -> tuple:
+    """
+    Return the columns of :func:`run_batch`: the constraints, then ``frozen_sensor/<sensor>``.
+
+    The frozen check's columns are each sensor's frozen fault (:mod:`sea_diagnostics.core.
+    frozen`), never raised for a configuration that does not check that sensor.
+    """
+    return tuple(constraints) + tuple(f"{FROZEN}/{s}" for s in SENSORS)
+
+
+def reads_of(monitor) -> dict:
+    """Return the sensors each column of :func:`checks` reads, for a monitor configuration."""
+    jm = JointMonitor(monitor.joints[0], monitor.settings)
+    out = {c: set(ch.inputs) for c, ch in jm.channels.items()}
+    out.update({f"{FROZEN}/{s}": {s} for s in SENSORS})
+    return out
+
+
+def _frozen_column(jm, name):
+    """The last chunk's frozen check of one sensor as a ChannelOutput-like object, or None."""
+    sensor = name.split("/", 1)[1]
+    if jm.frozen is None or sensor not in jm.frozen.signals:
+        return None
+    out = jm.frozen_output
+    k = out.signals.index(sensor)
+    return types.SimpleNamespace(fault=out.fault[k], level=out.level[k], e=out.repeats[k],
+                                 limit=np.full(out.repeats[k].shape,
+                                               jm.frozen.max_repeats[k]))
+
+
+def without_frozen(monitor):
+    """Return ``monitor`` (a MonitorConfig) with every frozen check off."""
+    off = {f"frozen_max_repeats_{s}": 0 for s in SENSORS}
+    off.update({f"frozen_motion_{s}": 0.0 for s in ("theta_m", "theta_l", "tau_sea")})
+    return dataclasses.replace(monitor, joints=tuple(dataclasses.replace(j, **off)
+                                                     for j in monitor.joints))
 
 
 def _retimed(piece, clock, done):

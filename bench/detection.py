@@ -24,9 +24,9 @@ import time
 
 import numpy as np
 
-from _common import calibrated_monitor, paper_configs, random_joint, run_batch
+from _common import (calibrated_monitor, checks, paper_configs, random_joint, reads_of,
+                     run_batch)
 from sea_diagnostics.sim.faults import FaultSpec
-from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.core.signals import SENSORS, UNITS
 
 BIAS = {  # a grid per sensor, from below the calibrated reach to above the paper's
@@ -80,8 +80,8 @@ def run(trials, hours, seed, out_path=None, healthy_s=HEALTHY_S) -> str:
     rng = np.random.default_rng(seed)
     root = np.random.SeedSequence(seed)
     constraints = paper.joints[0].constraints
-    reads = {c: set(JointMonitor(paper.joints[0], paper.settings).channels[c].inputs)
-             for c in constraints}
+    columns = checks(constraints)
+    reads = reads_of(paper)
 
     # healthy hours
     members = max(1, int(math.ceil(hours * 3600.0 / (healthy_s - 3.0))))
@@ -112,6 +112,7 @@ def run(trials, hours, seed, out_path=None, healthy_s=HEALTHY_S) -> str:
     for c, lab in enumerate(labels):
         th = ", ".join(f"{monitors[c].joints[0].thresholds[n]:.4g}" for n in constraints)
         per = ", ".join(f"{name} {int(fa[c, :, k].sum())}" for k, name in enumerate(constraints))
+        per += f", frozen {int(fa[c, :, len(constraints):].sum())}"
         lines.append(f"| {lab} | {th} | {per} | {fa[c].sum() / healthy_h:.3g} |")
     lines += ["", "| sensor | fault | size | " + " | ".join(
         f"{lab}: detected | {lab}: time to detect median / p95 [ms]" for lab in labels) + " |",
@@ -119,7 +120,7 @@ def run(trials, hours, seed, out_path=None, healthy_s=HEALTHY_S) -> str:
     smallest = {lab: {} for lab in labels}
     for ci, (sensor, kind, mag, label) in enumerate(all_cases):
         sel = index == ci
-        watch = [k for k, c in enumerate(constraints) if sensor in reads[c]]
+        watch = [k for k, c in enumerate(columns) if sensor in reads[c]]
         cells = []
         for c, lab in enumerate(labels):
             got = first[c][sel][:, watch]

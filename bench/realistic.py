@@ -42,7 +42,7 @@ import time
 
 import numpy as np
 
-from _common import CONFIG, random_joint, run_batch
+from _common import CONFIG, checks, random_joint, reads_of, run_batch
 from sea_diagnostics.analysis.calibrate import CalibrationOptions, calibrate
 from sea_diagnostics.app.parallel import Runner
 from sea_diagnostics.core.monitor import JointMonitor
@@ -155,8 +155,8 @@ def run(args) -> str:
     monitors = [cfg for _, cfg in configs]
     t_cal = time.perf_counter() - t0
     constraints = paper.joints[0].constraints
-    reads = {c: set(JointMonitor(paper.joints[0], paper.settings).channels[c].inputs)
-             for c in constraints}
+    columns = checks(constraints)
+    reads = reads_of(paper)
 
     # healthy hours: batches of 100 joints (memory stays bounded), one process per core; the
     # joints and seeds are drawn here in order, so the results do not depend on the processes
@@ -208,23 +208,24 @@ def run(args) -> str:
              f"(calibration {t_cal:.0f} s, healthy {t_healthy:.0f} s).", ""]
     bound = 3.0 / counted_h  # 95 % upper bound of a rate when 0 events were seen
     lines += ["| configuration | thresholds (spring N·m, dynamics N·m, electrical V; "
-              "+ gain x excitation) | false alarms (spring, dynamics, electrical) | "
+              "+ gain x excitation) | false alarms (spring, dynamics, electrical; frozen) | "
               "per hour, measured | per hour, promised | peak e / threshold (healthy) |",
               "|---|---|---|---|---|---|"]
     for c, lab in enumerate(labels):
-        per = ", ".join(str(int(x)) for x in fa[c])
+        per = ", ".join(str(int(x)) for x in fa[c][:len(constraints)])
+        per += f"; frozen {int(fa[c][len(constraints):].sum())}"
         total = int(fa[c].sum())
         measured = (f"{total / counted_h:.3g}" if total else f"0 (< {bound:.2g} at 95 %)")
         promised = "-" if lab == "paper" else f"{RATE * len(constraints):g}"
         lines.append(f"| {lab} | {describe(monitors[c])} | {per} | {measured} | {promised} | "
-                     f"{', '.join(f'{x:.2f}' for x in peak[c])} |")
+                     f"{', '.join(f'{x:.2f}' for x in peak[c][:len(constraints)])} |")
     lines += ["", "| sensor | fault | size | " + " | ".join(
         f"{lab}: detected, median / p95 [ms]" for lab in labels) + " |",
               "|---|---|---|" + "---|" * len(labels)]
     full = {lab: {} for lab in labels}  # sensor -> [(size, detected in every trial)]
     for ci, (sensor, kind, mag, label) in enumerate(cases):
         sel = index == ci
-        watch = [k for k, c in enumerate(constraints) if sensor in reads[c]]
+        watch = [k for k, c in enumerate(columns) if sensor in reads[c]]
         cells = []
         for c, lab in enumerate(labels):
             got = first[c][sel][:, watch]

@@ -8,22 +8,24 @@ For each sensor a joint reads, from its held-out healthy readings:
   under its resolution reads one value for as long as it rests; so the share at rest is
   computed too: with the reading's resolution ``q`` (its smallest change) and its noise
   ``sigma`` before quantisation (from the second differences, which motion hardly has:
-  ``sd^2 = sigma^2 + q^2 / 12``, :func:`_noise_sd`), a true value at the middle of a step
-  repeats with probability ``sum_k P_k^2``, ``P_k`` the chance of reading step ``k``. A
-  healthy run of ``N`` repeats starts about ``fs (1 - p) p^N`` times a second when samples repeat
-  independently with probability ``p``, so ``N_rate``, the least ``N`` whose rate is the
-  target false-alarm rate for the larger of the two shares, and ``N = max(N_rate, (1 +
-  margin) longest, 2)`` bound the repeats of a healthy reading, moving or at rest. When
-  ``N`` samples last at most ``within_s``, the reading's noise alone tells a frozen sensor:
-  ``max_repeats = N``, no motion needed.
+  ``sd^2 = sigma^2 + q^2 / 12``, in the quietest tenth of the data, :func:`_noise_sd`), a
+  true value at the middle of a step repeats with probability ``sum_k P_k^2``, ``P_k`` the
+  chance of reading step ``k``. A healthy run of ``N`` repeats starts about ``fs (1 - p)
+  p^N`` times a second when samples repeat independently with probability ``p``, so
+  ``N_rate``, the least ``N`` whose rate is the target false-alarm rate for the larger of
+  the two shares, and ``N = max(N_rate, (1 + margin) longest, 2)`` bound the repeats of a
+  healthy reading, moving or at rest. When ``N`` samples last at most ``within_s``, the
+  reading's noise alone tells a frozen sensor: ``max_repeats = N``, no motion needed.
 * Otherwise (an encoder that reads one value at rest) a sensor of the spring relation is
   checked against the value that relation gives it: ``max_repeats`` is the samples of
-  :data:`GATE_S`, and ``motion`` is ``1 + margin`` times the largest of: how far that value
-  (smoothed, :func:`~..core.frozen.smooth`) moved within a healthy run of more repeats; its
-  noise's reach over an hour, ``6 sqrt(2)`` standard deviations of the smoothed value (the
-  noise from the second differences, which motion hardly has); and the gear train's play
-  ``backlash_rad`` (``G_r`` times it for ``theta_m``, ``K_eq`` times it for ``tau_sea``), within
-  which the angles move apart while the torque stays.
+  :data:`GATE_S`, and ``motion`` is ``1 + margin`` times the larger of how far that value
+  (smoothed, :func:`~..core.frozen.smooth`) moved within a healthy run of more repeats, and
+  the sum of what may move it while the reading rightly holds: the true value, by up to a
+  step and 4 SDs of the reading's noise (a slow motion, near a reversal, seen by no change);
+  the relation's noise, over an hour ``6 sqrt(2)`` SDs of the smoothed value (the noise from
+  the second differences); and the gear train's play ``backlash_rad`` (``G_r`` times it for
+  ``theta_m``, ``K_eq`` times it for ``tau_sea``), within which the angles move apart while
+  the torque stays.
 * Else the sensor is not checked (``max_repeats`` 0), and the reason says why.
 """
 from __future__ import annotations
@@ -41,6 +43,10 @@ GATE_S = 0.005
 """Repeats a motion-gated sensor may show before its check counts them [s]."""
 _REACH_SD = 6.0 * math.sqrt(2.0)
 """The reach over an hour of the difference of two smoothed noise samples, in their SDs."""
+_WINDOW = 100
+"""Samples per window of :func:`_noise_sd`."""
+_HOLD_SD = 4.0
+"""The reach of a reading's noise, in its SDs, over which a true value may move unseen."""
 
 
 @dataclass(frozen=True)
@@ -113,18 +119,24 @@ def share_at_rest(sigma: float, q: float) -> float:
     return float(np.sum(np.diff(cdf) ** 2))
 
 
-def _noise_sd(u: np.ndarray) -> float:
+def _noise_sd(u: np.ndarray, percentile: float) -> float:
     """
-    Per-sample noise SD of ``u`` from its second differences, which motion hardly has.
+    Return the per-sample noise SD of ``u`` from its second differences (motion hardly has).
 
-    Their SD over the central 99.8 % (an outlier does not make a reading look noisier than
-    it is; a quantised reading's differences take few values, so no median-based estimate).
+    The SD of the second differences in windows of :data:`_WINDOW` samples (never across a
+    missing one), divided by ``sqrt 6``, at ``percentile`` of the windows: a low one for the
+    quietest stretches (jittered stamps and fast motion add to the differences, so that a
+    reading would look noisier than it is at rest), a high one for the noise's reach.
     """
-    d2 = np.diff(u[np.isfinite(u)], 2)
-    if d2.size < 3:
+    d2 = u[2:] - 2.0 * u[1:-1] + u[:-2]  # NaN where a sample is missing
+    k = d2.size // _WINDOW
+    if k == 0:
         return 0.0
-    lo, hi = np.percentile(d2, [0.1, 99.9])
-    return float(np.std(d2[(d2 >= lo) & (d2 <= hi)])) / math.sqrt(6.0)
+    w = d2[:k * _WINDOW].reshape(k, _WINDOW)
+    full = np.isfinite(w).sum(axis=1) >= _WINDOW // 2
+    if not full.any():
+        return 0.0
+    return float(np.percentile(np.nanstd(w[full], axis=1), percentile)) / math.sqrt(6.0)
 
 
 def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin: float,
@@ -168,7 +180,7 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
         longest = int(max((r.max() for r, _ in runs if r.size), default=0))
         y = np.concatenate([np.asarray(x[s], dtype=float) for _, x in parts])
         q = resolution(y)
-        sigma = math.sqrt(max(_noise_sd(y) ** 2 - q * q / 12.0, 0.0))
+        sigma = math.sqrt(max(_noise_sd(y, 10.0) ** 2 - q * q / 12.0, 0.0))
         rest = share_at_rest(sigma, q)
         need = max(_rate_repeats(max(share, rest), fs, rate_per_hour),
                    math.ceil((1.0 + margin) * longest), 2)
@@ -193,12 +205,15 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
             hold = (r > gate) & np.isfinite(far)
             if hold.any():
                 moved = max(moved, float(far[hold].max()))
-            noise = max(noise, _noise_sd(u))
+            noise = max(noise, _noise_sd(u, 90.0))
         reach = _REACH_SD * noise * math.sqrt(a / (2.0 - a))
-        motion = (1.0 + margin) * max(moved, reach, play[s])
+        # How far the true value may move while the reading holds: a step and its noise.
+        hold = q + _HOLD_SD * sigma
+        motion = (1.0 + margin) * max(moved, hold + reach + play[s])
         out[s] = FrozenChoice(gate, motion, share, longest,
                               f"motion: at rest it repeats {rest:.1%} of samples; within "
                               f"healthy runs the "
-                              f"spring relation moved it {moved:.3g}, its noise reaches "
-                              f"{reach:.3g}, the play {play[s]:.3g}")
+                              f"spring relation moved it {moved:.3g}; a reading holds over "
+                              f"{hold:.3g}, the relation's noise reaches {reach:.3g}, the "
+                              f"play {play[s]:.3g}")
     return out
