@@ -187,7 +187,7 @@ def reads_of(monitor) -> dict:
 
 
 def _frozen_column(jm, name):
-    """The last chunk's frozen check of one sensor as a ChannelOutput-like object, or None."""
+    """Return the last chunk's frozen check of one sensor, like a ChannelOutput, or None."""
     sensor = name.split("/", 1)[1]
     if jm.frozen is None or sensor not in jm.frozen.signals:
         return None

@@ -17,6 +17,7 @@ median is reported.
 Run: .venv/bin/python bench/core_cost.py [--quick] [--seconds 20] [--repeats 5] [--joints 1,7]
 """
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -65,9 +66,18 @@ def _stream(joint, settings, frames, t, mode: str) -> float:
     return (time.perf_counter() - t0) / (len(frames) - skip) * 1e6
 
 
-def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
+FROZEN = dict(frozen_max_repeats_theta_m=5, frozen_max_repeats_theta_l=5,
+              frozen_max_repeats_tau_sea=2, frozen_max_repeats_i_m=9,
+              frozen_max_repeats_v_m=8, frozen_motion_theta_m=0.034,
+              frozen_motion_theta_l=5.5e-4)
+"""Frozen checks of every sensor, as calibrate chooses them on 60 s of the paper's joint."""
+
+
+def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5, frozen=False) -> str:
     sim, monitor = paper_configs()
     joint, settings = monitor.joints[0], monitor.settings
+    if frozen:
+        joint = dataclasses.replace(joint, **FROZEN)
     rows = ["| joints | streaming, one `MonitorBank.step_columns` (readings by signal): µs per "
             "frame | per joint-sample | "
             "streaming, one `MonitorBank.step`: µs per frame | per joint-sample | "
@@ -102,7 +112,8 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5) -> str:
                          f"{m / n_joints:.2f}")
         rows.append(f"| {n_joints} | {' | '.join(cells)} | {statistics.median(batch):,.0f} |")
     return "\n".join(rows) + (f"\n\n{seconds:g} s at 1 kHz per run (the first {SKIP_S:g} s "
-                              f"not timed), 3 constraints each, isolation on, median (min-max) "
+                              f"not timed), 3 constraints each, isolation on, frozen checks "
+                              f"{'on (every sensor)' if frozen else 'off'}, median (min-max) "
                               f"of {repeats} runs.")
 
 
@@ -112,6 +123,8 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, help="simulated time per run [s] (default 20)")
     ap.add_argument("--repeats", type=int, help="runs per row (default 5)")
     ap.add_argument("--joints", default="1,7,14,28", help="numbers of joints, comma separated")
+    ap.add_argument("--frozen", action="store_true",
+                    help="with every sensor's frozen-reading check (as calibrate sets them)")
     args = ap.parse_args()
     joints = tuple(int(x) for x in args.joints.split(","))
     seconds = args.seconds or (6.0 if args.quick else 20.0)
@@ -119,7 +132,7 @@ def main() -> int:
     if seconds <= SKIP_S or repeats < 1:
         ap.error(f"--seconds must be > {SKIP_S:g} (the untimed start) and --repeats >= 1, "
                  f"got {seconds:g} and {repeats}")
-    print(run(joints, seconds, repeats))
+    print(run(joints, seconds, repeats, args.frozen))
     return 0
 
 

@@ -1,6 +1,8 @@
 """
-Frozen readings in the Monte Carlo (issue 13): stuck sensors found in milliseconds, and the
-check's false alarms while moving and at rest.
+Frozen readings in the Monte Carlo (issue 13): how soon a stuck sensor, how many false alarms.
+
+Stuck sensors are found in milliseconds; the check's false alarms are counted while moving
+and at rest.
 
 Two profiles, each with the configuration ``calibrate`` gives it, with its frozen checks and
 without them (the same configuration, ``frozen.max_repeats`` 0):

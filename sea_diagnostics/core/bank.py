@@ -43,7 +43,7 @@ class MonitorBank:
         if ok and len({m.isolator._ring._size for m in self.monitors}) == 1:
             self._packed = kernel.pack_many(self.monitors)
             n_in = max(len(m.inputs) for m in self.monitors)
-            n_ch = max(len(m.channels) for m in self.monitors)
+            n_ch = max(m.out_rows for m in self.monitors)
             n = len(self.monitors)
             self._x = np.zeros((n, n_in))
             self._have = np.ones((n, n_in), dtype=np.uint8)

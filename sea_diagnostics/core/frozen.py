@@ -182,8 +182,9 @@ class FrozenReadings:
         self.detectors = [Detector(float(n), 1.0, 0.0, settings.latch_faults, 0.0,
                                    settings.reset_hold_s) for n in self.max_repeats]
         # Per sensor: [last reading, repeats, smoothed implied value (NaN: not started),
-        # that value when the reading last changed].
-        self._st = np.full((len(self.signals), 4), math.nan)
+        # that value when the reading last changed]; one flat array (shared with the
+        # compiled step, kernel.py), read as rows.
+        self._st = np.full(4 * len(self.signals), math.nan)
         self.restart()
 
     def restart(self) -> None:
@@ -195,7 +196,7 @@ class FrozenReadings:
     def restart_runs(self) -> None:
         """Forget the runs (a publisher restarted), keeping latched faults."""
         self._st[:] = math.nan
-        self._st[:, 1] = 0.0
+        self._st[1::4] = 0.0
 
     @property
     def fault(self) -> bool:
@@ -210,7 +211,7 @@ class FrozenReadings:
     @property
     def repeats(self) -> dict:
         """Sensor -> the repeats of its current run [samples]."""
-        return {s: int(r) for s, r in zip(self.signals, self._st[:, 1])}
+        return {s: int(r) for s, r in zip(self.signals, self._st[1::4])}
 
     def clear_faults(self) -> list:
         """Clear the latched faults of sensors no longer frozen; the refusals, one per sensor."""
@@ -243,7 +244,7 @@ class FrozenReadings:
         if n == 0:
             return out
         for row, s in enumerate(self.signals):
-            st = self._st[row]
+            st = self._st[4 * row:4 * row + 4]
             y = x[s]
             repeats, since = repeats_of(y, st[0], st[1])
             if self.motion[row] > 0.0:
@@ -272,7 +273,7 @@ class FrozenReadings:
         """
         out = []
         for row, s in enumerate(self.signals):
-            st = self._st[row]
+            st = self._st[4 * row:4 * row + 4]
             y = float(values[s])
             if y == st[0]:
                 st[1] += 1.0

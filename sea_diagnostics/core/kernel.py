@@ -34,18 +34,26 @@ import numpy as np
 
 from .clock import _REACQUIRE_STEPS
 from .detector import STATE_INDEX
+from .frozen import IMPLIED
 
 __all__ = ["available", "compiled", "compiled_many", "pack", "pack_many", "prepare",
            "step_joint", "step_joints"]
 
 # Program header: where the joint's shared pieces are.
-G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE = range(8)
-HEADER = 8
+(G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE, G_FROZEN,
+ G_FROZEN_AT) = range(10)
+HEADER = 10
 # One record per constraint.
 (R_KIND, R_NIN, R_IN0, R_IN1, R_IN2, R_IN3, R_CH, R_DET, R_DETP, R_EV, R_EVP, R_EX, R_EXP,
  R_EVK, R_EXC, R_F0, R_F0P, R_F1, R_F1P, R_F2, R_F2P, R_TRK, R_TRKP, R_PAR, R_TM, R_TL, R_TAU,
  R_IM, R_VM, R_DTM, R_GAP) = range(31)
 WIDTH = 31
+# One record per sensor the frozen-reading check watches (core/frozen.py), after the channels':
+# its input column, its state (FrozenReadings._st's 4), its detector's state and constants,
+# its constants [max_repeats, motion, role of IMPLIED, a, c, G_r, 1 / K_eq], and the columns of
+# theta_m, theta_l, tau_sea (-1: not read).
+F_COL, F_ST, F_DET, F_DETP, F_P, F_TM, F_TL, F_TAU = range(8)
+FROZEN_WIDTH = 8
 # A channel's state (ConstraintChannel._st): [last sample valid, samples not given since,
 # samples bridged, gap restarts, the last valid sample's inputs ...]
 CH_LAST, CH_UNSEEN, CH_BRIDGED, CH_RESTARTS, CH_X = range(5)
@@ -380,6 +388,8 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
         out[c, 6] = 1.0
         if out[c, 3] != 0.0 or out[c, 2] == 1.0 or out[c, 2] == 2.0:
             alarm = True
+    if G[G_FROZEN] > 0:
+        _frozen(S, P, G, t, x, have, out, n_ch)
     if G[G_ISO] == 0:
         return 0
     if alarm or quiet == 0:
@@ -395,6 +405,52 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
     S[ro] = (k + 1) % size
     S[ro + 1] = min(S[ro + 1] + 1.0, size)
     return 0
+
+
+def _frozen(S, P, G, t, x, have, out, n_ch):
+    """
+    Run :meth:`~.frozen.FrozenReadings.step`: each watched sensor's repeats and decision.
+
+    Its detectors' level and fault go to ``out``'s rows after the channels'. Nothing is done
+    when the sample lacks one of the check's inputs.
+    """
+    first = G[G_FROZEN_AT]
+    for f in range(G[G_FROZEN]):
+        rec = first + f * FROZEN_WIDTH
+        for k in (F_COL, F_TM, F_TL, F_TAU):
+            if G[rec + k] >= 0 and have[G[rec + k]] == 0:
+                return
+    for f in range(G[G_FROZEN]):
+        rec = first + f * FROZEN_WIDTH
+        st, p = G[rec + F_ST], G[rec + F_P]
+        y = x[G[rec + F_COL]]
+        if y == S[st]:
+            S[st + 1] += 1.0
+        else:
+            S[st + 1] = 0.0
+        S[st] = y
+        counts = True
+        if P[p + 1] > 0.0:
+            role, g_r, inv_k = P[p + 2], P[p + 5], P[p + 6]
+            if role == 0.0:
+                tl = x[G[rec + F_TL]]
+                u = g_r * (tl + x[G[rec + F_TAU]] * inv_k) if inv_k != 0.0 else g_r * tl
+            elif role == 1.0:
+                tm = x[G[rec + F_TM]]
+                u = tm / g_r - x[G[rec + F_TAU]] * inv_k if inv_k != 0.0 else tm / g_r
+            else:
+                u = (x[G[rec + F_TM]] / g_r - x[G[rec + F_TL]]) / inv_k
+            if math.isfinite(u):
+                prev = S[st + 2] if not math.isnan(S[st + 2]) else u
+                S[st + 2] = P[p + 3] * u + P[p + 4] * prev
+            else:
+                S[st + 2] = math.nan
+            if S[st + 1] == 0.0:
+                S[st + 3] = S[st + 2]
+            counts = abs(S[st + 2] - S[st + 3]) > P[p + 1]
+        e = S[st + 1] if counts else 0.0
+        _detect(S, G[rec + F_DET], P, G[rec + F_DETP], t, e, False, P[p], False, out,
+                n_ch + f)
 
 
 def available() -> bool:
@@ -422,7 +478,7 @@ def _compile():
     import numba
     g = globals()
     for name in ("_sos", "_rtf", "_current", "_residual", "_evaluate", "_detect", "_inputs",
-                 "_join", "step_joint"):
+                 "_join", "_frozen", "step_joint"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
     g["_steps"] = numba.njit(cache=True, nogil=True)(step_joints)
     return g["step_joint"]
@@ -582,7 +638,10 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
     """Return ``monitor``'s program, its state and constants added to ``pk``."""
     names = list(monitor.channels)
     col = {s: i for i, s in enumerate(monitor.inputs)}
-    G = np.full(HEADER + WIDTH * len(names), -1, dtype=np.int64)
+    fz = monitor.frozen
+    watched = fz.signals if fz is not None else ()
+    G = np.full(HEADER + WIDTH * len(names) + FROZEN_WIDTH * len(watched), -1,
+                dtype=np.int64)
     clock = monitor.clock
     G[G_CHANNELS] = len(names)
     G[G_CLOCK] = pk.state(clock, "_st")
@@ -640,4 +699,22 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
     G[G_HELD] = pk.state(iso, "_held")
     G[G_RING] = pk.state(iso._ring, "_st")
     G[G_RING_SIZE] = iso._ring._size
+    G[G_FROZEN] = len(watched)
+    G[G_FROZEN_AT] = HEADER + WIDTH * len(names)
+    if watched:
+        st = pk.state(fz, "_st")
+        for f, (sensor, det) in enumerate(zip(watched, fz.detectors)):
+            rec = G[G_FROZEN_AT] + f * FROZEN_WIDTH
+            G[rec + F_COL] = col[sensor]
+            G[rec + F_ST] = st + 4 * f
+            G[rec + F_DET] = pk.state(det.state, "values")
+            G[rec + F_DETP] = pk.const([det.warn_fraction, det.min_violation_s,
+                                        float(det.latch), det.warmup_s])
+            role = IMPLIED.index(sensor) if sensor in IMPLIED else -1
+            G[rec + F_P] = pk.const([fz.max_repeats[f], fz.motion[f], float(role), fz._a,
+                                     fz._c, fz._g_r, fz._inv_k])
+            if fz.motion[f] > 0.0:
+                for k, other in ((F_TM, "theta_m"), (F_TL, "theta_l"), (F_TAU, "tau_sea")):
+                    if other != sensor and other in col:
+                        G[rec + k] = col[other]
     return G

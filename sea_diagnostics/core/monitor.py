@@ -335,7 +335,6 @@ class JointMonitor:
         self.joint = joint
         self.settings = settings
         self.channels = {c: ConstraintChannel(c, joint, settings) for c in joint.constraints}
-        self.inputs = tuple(dict.fromkeys(k for ch in self.channels.values() for k in ch.inputs))
         self.clock = SampleClock(settings.sample_rate_hz)
         self.isolator = Isolator(self.channels, settings)
         self.isolation = IsolationOutput(np.zeros(0, np.uint8), np.zeros(0, bool))
@@ -345,6 +344,11 @@ class JointMonitor:
         """The frozen-reading check (:mod:`~.frozen`), None when no sensor is checked."""
         self.frozen_output = None
         """Its output for the last chunk :meth:`process` was given."""
+        self.inputs = tuple(dict.fromkeys(
+            [k for ch in self.channels.values() for k in ch.inputs]
+            + list(self.frozen.inputs if self.frozen is not None else ())))
+        self.out_rows = len(self.channels) + (len(self.frozen.signals) if self.frozen else 0)
+        """Rows of the compiled step's output: the channels', then the frozen check's."""
         self._packed = None
         self._kernel = None
         # the detectors' states (objects that stay; their arrays move when packed)
@@ -356,7 +360,7 @@ class JointMonitor:
             self._x = np.zeros(len(self.inputs))
             self._have = np.ones(len(self.inputs), dtype=np.uint8)
             self._partial = False  # whether _have has zeros
-            self._out = np.zeros((len(self.channels), 7))
+            self._out = np.zeros((self.out_rows, 7))
 
     def process(self, t, signals: Mapping[str, np.ndarray]) -> dict[str, ChannelOutput]:
         """
@@ -448,11 +452,8 @@ class JointMonitor:
         result = {c: (r, e, int(level), fault != 0.0, limit, tracked)
                   for c, (r, e, level, fault, limit, tracked, given)
                   in zip(self.channels, rows) if given}
-        if code == 2 or self.frozen is not None:
-            values = values() if callable(values) else values
-            if code == 2:
-                self.isolator.step(t, result, values)
-            self._step_frozen(t, values)
+        if code == 2:
+            self.isolator.step(t, result, values() if callable(values) else values)
         return result
 
     def _step_frozen(self, t: float, values: Mapping[str, float]) -> None:

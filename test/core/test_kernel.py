@@ -22,7 +22,8 @@ def frames(simulator_config):
     follows the rate); a tau_sea bias from 4.5 s (an alarm: isolation runs); 3 samples lost
     (bridged), then 200 (a restart); i_m invalid for 10 samples; v_m not given for 10; every
     third sample lost for 0.1 s (bridged again and again, as under overload); the stamps
-    jumping back 2 s at 6 s (a publisher's restart).
+    jumping back 2 s at 6 s (a publisher's restart); theta_l frozen for 40 samples, i_m for 30
+    (the frozen-reading check).
     """
     sim = Simulation(simulator_config)
     js = sim.joints["sea_joint"]
@@ -40,6 +41,10 @@ def frames(simulator_config):
             values["i_m"] = math.nan
         if 4200 <= k < 4210:
             del values["v_m"]
+        if 5500 <= k < 5540:
+            values["theta_l"] = float(rec.measured["theta_l"][5500])
+        if 5600 <= k < 5630:
+            values["i_m"] = float(rec.measured["i_m"][5600])
         out.append((float(t[k]), values))
     return out
 
@@ -63,14 +68,24 @@ JOINTS = {
                                      "motor_dynamics", "motor_velocity")),
     "rigid": dict(transmission="rigid", k_sea=math.inf, k_eq=math.nan,
                   constraints=("joint_dynamics", "electrical_motor")),
+    "frozen checks": dict(frozen_max_repeats_theta_m=5, frozen_max_repeats_theta_l=5,
+                          frozen_max_repeats_tau_sea=2, frozen_max_repeats_i_m=9,
+                          frozen_max_repeats_v_m=8, frozen_motion_theta_m=0.03,
+                          frozen_motion_theta_l=5e-4),
+    "rigid, frozen checks": dict(transmission="rigid", k_sea=math.inf, k_eq=math.nan,
+                                 constraints=("joint_dynamics", "electrical_motor"),
+                                 frozen_max_repeats_theta_m=5, frozen_motion_theta_m=0.03,
+                                 frozen_max_repeats_i_m=9),
 }
 
 
 def states(jm):
     """Every state the monitor carries, as one float vector (NaN where none yet)."""
+    frozen = [] if jm.frozen is None else \
+        [jm.frozen._st] + [d.state.values for d in jm.frozen.detectors]
     return np.concatenate([jm.clock._st, jm.isolator._held, jm.isolator._ring.ordered().ravel()]
                           + [np.concatenate([ch._st, ch.state.values]) for ch in
-                             jm.channels.values()])
+                             jm.channels.values()] + frozen)
 
 
 def assert_same(got, want, where):
@@ -108,6 +123,7 @@ def test_compiled_and_object_steps_agree(monitor_config, frames, settings, joint
         for c in a:
             assert a[c][2] == b[c][2] and a[c][3] == b[c][3]
         assert compiled.suspects == objects.suspects, k
+        assert compiled.fault == objects.fault, k
         if k % 500 == 0:
             np.testing.assert_allclose(states(compiled), states(objects), rtol=0, atol=1e-9,
                                        equal_nan=True, err_msg=f"sample {k}")
@@ -153,7 +169,8 @@ def test_a_bank_steps_each_joint_as_it_steps_alone(monitor_config, frames):
                                                      motor_velocity=5.0))
     joints = [dataclasses.replace(base, name=f"j{k}", **JOINTS[kind])
               for k, kind in enumerate(("paper", "play, ripple, friction",
-                                        "measured velocity, all five constraints", "rigid"))]
+                                        "measured velocity, all five constraints", "rigid",
+                                        "frozen checks"))]
     cfg = monitor_config.settings
     banked = [JointMonitor(j, cfg) for j in joints]
     alone = [JointMonitor(j, cfg) for j in joints]
