@@ -510,7 +510,7 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
                                 **{f"threshold_gain_{c}": g for c, g in gains.items()})
     frozen = {}
     if options.frozen:
-        read = JointMonitor(joint, settings).inputs
+        read = {k for ch in JointMonitor(joint, settings).channels.values() for k in ch.inputs}
         frozen = choose_frozen(joint, fs, heldout_parts, [s for s in SENSORS if s in read],
                                options.false_alarms_per_hour, options.margin,
                                options.frozen_within_s)

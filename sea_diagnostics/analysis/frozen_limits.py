@@ -153,7 +153,8 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
     parts : list of (t, signals)
         Held-out healthy parts, each on the sample grid (NaN where a sample is missing).
     signals : sequence of str
-        The sensors to choose for.
+        The sensors to choose for: those the joint's constraints read (a motion gate is
+        chosen only from them).
     rate_per_hour, margin : float
         Target false-alarm rate [1/h] and the margin over what the data showed.
     within_s : float
@@ -189,8 +190,12 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
                                   f"noise: repeats {share:.1%} of samples ({rest:.1%} at "
                                   f"rest), at most {longest} in a row")
             continue
-        springless = s == "tau_sea" and rigid or not rigid and math.isnan(joint.k_eq)
-        if s not in IMPLIED or springless:
+        # The relation gives s a value only from the other readings the constraints read.
+        others = [o for o in IMPLIED if o != s and not (rigid and o == "tau_sea")]
+        related = (s in IMPLIED and not (rigid and s == "tau_sea")
+                   and (rigid or "torsional_spring" in joint.constraints)
+                   and all(o in signals and all(o in x for _, x in parts) for o in others))
+        if not related:
             out[s] = FrozenChoice(0, 0.0, share, longest,
                                   f"not checked: a healthy reading repeats "
                                   f"{max(share, rest):.1%} of samples (at rest), and no "
@@ -202,9 +207,9 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
                         inv_k)
             sm, _ = smooth(u, a)
             far = np.abs(sm - sm[np.maximum(since, 0)])
-            hold = (r > gate) & np.isfinite(far)
-            if hold.any():
-                moved = max(moved, float(far[hold].max()))
+            held = (r > gate) & np.isfinite(far)
+            if held.any():
+                moved = max(moved, float(far[held].max()))
             noise = max(noise, _noise_sd(u, 90.0))
         reach = _REACH_SD * noise * math.sqrt(a / (2.0 - a))
         # How far the true value may move while the reading holds: a step and its noise.

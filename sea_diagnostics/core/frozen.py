@@ -21,6 +21,8 @@ readings). For each sensor ``s`` with ``frozen.max_repeats.<s>`` = ``N_s`` > 0:
 * more than ``N_s`` repeats that count is a fault of ``s``, decided by a
   :class:`~.detector.Detector` per sensor (threshold ``N_s``, no minimum violation time and no
   warm-up: the repeats are the persistence), which latches and resets as the constraints do.
+  A sensor frozen without a gate is named the culprit outright; a gated one is a suspect
+  beside the isolation's (:attr:`FrozenReadings.direct`).
 
 ``sea-diagnostics calibrate`` sets ``N_s`` and ``M_s`` from healthy data. Chunks of any size
 give the same answers, and :meth:`FrozenReadings.step` those of :meth:`FrozenReadings.process`.
@@ -101,7 +103,8 @@ def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0) -> t
 
     """
     idx = np.arange(y.size)
-    changed = y != np.concatenate([[last], y[:-1]])  # NaN never equals
+    # A non-finite reading is the constraints' invalid input: it never repeats.
+    changed = (y != np.concatenate([[last], y[:-1]])) | ~np.isfinite(y)
     since = np.maximum.accumulate(np.where(changed, idx, -1))
     return np.where(since >= 0, idx - since, carried + idx + 1).astype(float), since
 
@@ -209,19 +212,46 @@ class FrozenReadings:
         return tuple(s for s, d in zip(self.signals, self.detectors) if d.state.latched)
 
     @property
+    def direct(self) -> tuple:
+        """
+        Return the frozen sensors whose own reading is the evidence (no motion gate).
+
+        A gated sensor's evidence is that the spring relation moved while its reading held;
+        a fault of one of the two other readings moves that relation too (a step of
+        ``theta_l`` at rest looks like ``theta_m`` frozen), so it names a suspect, not the
+        culprit.
+        """
+        return tuple(s for s, d, m in zip(self.signals, self.detectors, self.motion)
+                     if d.state.latched and m == 0.0)
+
+    @property
     def repeats(self) -> dict:
         """Sensor -> the repeats of its current run [samples]."""
         return {s: int(r) for s, r in zip(self.signals, self._st[1::4])}
 
     def clear_faults(self) -> list:
-        """Clear the latched faults of sensors no longer frozen; the refusals, one per sensor."""
+        """
+        Clear the latched faults of sensors whose last sample was not frozen.
+
+        A motion-gated sensor (``frozen.motion``) whose reading still repeats while the joint
+        rests counts as not frozen there: its fault can be cleared, and comes back once the
+        joint moves. ``reset_hold_s`` holds as for the constraints.
+
+        Returns
+        -------
+        list of str
+            One refusal per sensor whose fault stays.
+
+        """
         refusals = []
         for s, d, n in zip(self.signals, self.detectors, self.max_repeats):
             if d.state.last_over:
                 refusals.append(f"{s} is still frozen ({int(d.state.last_e)} repeats, more "
                                 f"than {int(n)})")
-            else:
-                d.clear_fault()
+                continue
+            ok, why = d.clear_fault()
+            if not ok:
+                refusals.append(f"{s}: {why.replace('filtered residual', 'repeats')}")
         return refusals
 
     def process(self, t, signals: Mapping) -> FrozenOutput:
@@ -275,7 +305,7 @@ class FrozenReadings:
         for row, s in enumerate(self.signals):
             st = self._st[4 * row:4 * row + 4]
             y = float(values[s])
-            if y == st[0]:
+            if y == st[0] and math.isfinite(y):
                 st[1] += 1.0
             else:
                 st[1] = 0.0

@@ -424,7 +424,7 @@ def _frozen(S, P, G, t, x, have, out, n_ch):
         rec = first + f * FROZEN_WIDTH
         st, p = G[rec + F_ST], G[rec + F_P]
         y = x[G[rec + F_COL]]
-        if y == S[st]:
+        if y == S[st] and math.isfinite(y):
             S[st + 1] += 1.0
         else:
             S[st + 1] = 0.0
@@ -713,8 +713,8 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
             role = IMPLIED.index(sensor) if sensor in IMPLIED else -1
             G[rec + F_P] = pk.const([fz.max_repeats[f], fz.motion[f], float(role), fz._a,
                                      fz._c, fz._g_r, fz._inv_k])
-            if fz.motion[f] > 0.0:
+            if fz.motion[f] > 0.0:  # the readings its implied value comes from
                 for k, other in ((F_TM, "theta_m"), (F_TL, "theta_l"), (F_TAU, "tau_sea")):
-                    if other != sensor and other in col:
+                    if other != sensor and other in fz.inputs:
                         G[rec + k] = col[other]
     return G

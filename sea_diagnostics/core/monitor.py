@@ -23,6 +23,7 @@ from .constraints import GENERATORS
 from .detector import STATE_INDEX, Detector, DetectorState
 from .evaluation import ResidualEvaluator
 from .frozen import FROZEN, FrozenReadings
+from .signals import SIGNALS
 from .clock import SampleClock
 from .isolation import IsolationOutput, Isolator
 from . import kernel
@@ -496,11 +497,18 @@ class JointMonitor:
         """
         Return the signals whose fault explains the raised faults.
 
-        The sensors found frozen (:mod:`~.frozen`), when there are any: their readings are
-        the direct evidence; else the isolation's answer (:mod:`~.isolation`).
+        The sensors whose own reading froze (:mod:`~.frozen`, no motion gate), when there are
+        any: their readings are the direct evidence. Else the isolation's answer
+        (:mod:`~.isolation`) with the motion-gated sensors found frozen added: their
+        evidence is the spring relation, which a fault of another reading moves too.
         """
-        frozen = self.frozen.frozen if self.frozen is not None else ()
-        return frozen or self.isolator.suspects
+        if self.frozen is None:
+            return self.isolator.suspects
+        direct = self.frozen.direct
+        if direct:
+            return direct
+        named = set(self.isolator.suspects) | set(self.frozen.frozen)
+        return tuple(s for s in SIGNALS if s in named)
 
     @property
     def fault(self) -> bool:

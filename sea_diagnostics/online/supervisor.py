@@ -286,13 +286,13 @@ class JointSupervisor:
                 ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
         fz, old_fz = self.monitor.frozen, old.monitor.frozen
         if fz is not None and old_fz is not None:
-            for s, d in zip(fz.signals, fz.detectors):
+            # A sensor checked before and after keeps its run and its detector's state: a
+            # change neither clears its fault nor lets a reset through while it is frozen.
+            for f, (s, d) in enumerate(zip(fz.signals, fz.detectors)):
                 if s in old_fz.signals:
-                    ps = old_fz.detectors[old_fz.signals.index(s)].state
-                    if ps.latched:
-                        d.state.latched = True
-                        d.state.first_violation_s, d.state.detection_s = \
-                            ps.first_violation_s, ps.detection_s
+                    g = old_fz.signals.index(s)
+                    fz._st[4 * f:4 * f + 4] = old_fz._st[4 * g:4 * g + 4]
+                    d.state.values[:] = old_fz.detectors[g].state.values
         if old.joiner.signals == self.joiner.signals:
             # The stamps and clocks it has followed stay true (old's joiner must be its own,
             # not a JoinGroup's: JoinGroup.detach first).
@@ -440,7 +440,7 @@ class JointSupervisor:
             health, msg = Health.OK, "isolation off (isolation.enabled false)"
         elif not self.monitor.fault:
             health, msg = Health.OK, "no fault raised"
-        elif self.monitor.frozen is not None and self.monitor.frozen.fault:
+        elif self.monitor.frozen is not None and self.monitor.frozen.direct:
             health, msg = Health.ERROR, f"faulty sensor: {' and '.join(suspects)} (frozen)"
         elif len(suspects) == 1:
             health, msg = Health.ERROR, f"faulty sensor: {suspects[0]}"

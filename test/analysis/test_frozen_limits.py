@@ -55,7 +55,8 @@ def test_noisy_readings_get_the_repeats_check_and_an_encoder_the_motion_gate(mon
     rng = np.random.default_rng(11)
     joint = dataclasses.replace(monitor_config.joints[0], k_eq=5000.0, gear_ratio=105.0)
     parts = [fake_part(rng, 20_000)]
-    out = choose_frozen(joint, 1000.0, parts, ("theta_m", "tau_sea", "i_m"), 1e-3, 0.5, 0.03)
+    out = choose_frozen(joint, 1000.0, parts, ("theta_m", "theta_l", "tau_sea", "i_m"), 1e-3,
+                        0.5, 0.03)
     # tau_sea never repeats: the least allowed, 2.
     assert out["tau_sea"].max_repeats == 2 and out["tau_sea"].motion == 0.0
     # i_m: sigma / q = 4, so a sample repeats with p = 0.0705; p^N fs (1 - p) 3600 = 1e-3
@@ -70,6 +71,15 @@ def test_noisy_readings_get_the_repeats_check_and_an_encoder_the_motion_gate(mon
     # A joint without a spring: no relation gives tau_sea a value, and an encoder that rests
     # is not checked at all.
     assert out["theta_m"].how.startswith("motion:")
+    # Without the spring constraint no relation is read: the encoder is not checked (it
+    # had been given a gate the parameters then refused).
+    springless = dataclasses.replace(joint, constraints=("joint_dynamics", "electrical_motor"))
+    out = choose_frozen(springless, 1000.0, parts, ("theta_m", "theta_l", "tau_sea", "i_m"),
+                        1e-3, 0.5, 0.03)
+    assert out["theta_m"].max_repeats == 0 and out["theta_m"].how.startswith("not checked")
+    # Nor when a reading the relation needs is not among those the constraints read.
+    out = choose_frozen(joint, 1000.0, parts, ("theta_m", "tau_sea", "i_m"), 1e-3, 0.5, 0.03)
+    assert out["theta_m"].max_repeats == 0
     rest = [fake_part(rng, 5000, moving=False)]
     still = dataclasses.replace(joint, transmission="rigid")
     out = choose_frozen(still, 1000.0, rest, ("tau_sea",), 1e-3, 0.5, 0.03)

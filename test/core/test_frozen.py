@@ -1,6 +1,7 @@
 """The frozen-reading check: runs of repeats, the motion gate, latching, and its parameters."""
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -39,6 +40,8 @@ def test_repeats_count_samples_equal_to_the_one_before_and_nan_breaks_a_run():
     repeats, since = repeats_of(y)
     assert repeats.tolist() == [0, 1, 2, 0, 1, 0, 0, 0, 1]
     assert since.tolist() == [0, 0, 0, 3, 3, 5, 6, 7, 7]
+    # An infinite reading is invalid, not frozen: it never repeats.
+    assert repeats_of(np.array([np.inf, np.inf, -np.inf, -np.inf]))[0].tolist() == [0, 0, 0, 0]
     # Carried on from a previous chunk that ended with two repeats of 1.0:
     repeats, since = repeats_of(np.array([1.0, 1.0, 4.0]), last=1.0, carried=2.0)
     assert repeats.tolist() == [3, 4, 0] and since.tolist() == [-1, -1, 2]
@@ -176,3 +179,68 @@ def test_switching_a_frozen_check_off_loosens_and_on_tightens():
     assert direction("j.frozen.max_repeats.tau_sea", 3, 0, ["j"]) == "looser"
     assert direction("j.frozen.max_repeats.tau_sea", 3, 10, ["j"]) == "looser"
     assert direction("j.frozen.motion.theta_m", 0.03, 0.01, ["j"]) == "tighter"
+
+
+def test_a_reset_waits_for_reset_hold_and_a_parameter_change_keeps_the_run(
+        simulator_config, monitor_config, joint):
+    from sea_diagnostics.online.supervisor import JointSupervisor
+    run = stuck_run(simulator_config, "i_m", seconds=4.3)
+    moving = Simulation(simulator_config).joints["sea_joint"].advance(200)
+    settings = dataclasses.replace(monitor_config.settings, reset_hold_s=0.5)
+    jm = JointMonitor(joint, settings)
+    jm.process(run.t, run.measured)
+    jm.process(run.t[-1] + 0.001 * np.arange(1, 201), moving.measured)  # i_m moves again
+    ok, why = jm.clear_faults()
+    assert not ok and re.search(r"sea_joint/frozen_sensor: i_m: under threshold for 0\.2\d* s "
+                                r"only; reset_hold_s asks 0\.5 s", why), why
+    assert jm.fault and jm.suspects == ("i_m",)
+    # A parameter change while i_m is frozen: the new supervisor keeps its run and fault.
+    old = JointSupervisor(joint, monitor_config.settings)
+    old.monitor.process(run.t, run.measured)
+    new = JointSupervisor(dataclasses.replace(joint, frozen_max_repeats_i_m=12),
+                          monitor_config.settings)
+    new.inherit(old)
+    assert new.monitor.frozen.repeats["i_m"] == old.monitor.frozen.repeats["i_m"] > 200
+    ok, why = new.clear_faults()
+    assert not ok and "i_m is still frozen" in why and new.monitor.suspects == ("i_m",)
+
+
+def test_a_rigid_joints_gate_reads_no_torque(monitor_config):
+    # (the compiled step had asked for tau_sea, which a rigid joint's gate does not read)
+    rigid = dataclasses.replace(
+        monitor_config.joints[0], transmission="rigid", k_sea=math.inf, k_eq=math.nan,
+        constraints=("joint_dynamics", "electrical_motor"), frozen_max_repeats_theta_m=5,
+        frozen_motion_theta_m=0.03)
+    compiled, objects = JointMonitor(rigid, monitor_config.settings), \
+        JointMonitor(rigid, monitor_config.settings)
+    objects._packed = None
+    assert compiled.frozen.inputs == ("theta_m", "theta_l")
+    for k in range(400):
+        values = {"theta_m": 1.0, "theta_l": 0.8 + 1e-3 * k, "i_m": 0.1 * (k % 7),
+                  "v_m": 0.2 * (k % 5)}
+        if k % 2:
+            values["tau_sea"] = 10.0
+        compiled.step(k * 1e-3, values)
+        objects.step(k * 1e-3, values)
+    assert compiled.frozen.repeats == objects.frozen.repeats == {"theta_m": 399}
+    assert compiled.frozen.frozen == objects.frozen.frozen == ("theta_m",)
+
+
+def test_a_step_of_another_reading_at_rest_does_not_make_a_gated_sensor_the_culprit(
+        simulator_config, monitor_config, joint):
+    # At rest theta_m reads one value; a theta_l bias moves the spring relation, so theta_m's
+    # gate opens and it is found "frozen". It is named a suspect beside the isolation's, not
+    # the culprit: the true sensor stays among the suspects.
+    rest = dataclasses.replace(simulator_config, joints=tuple(
+        dataclasses.replace(js, trajectory=dataclasses.replace(js.trajectory,
+                                                               amplitudes=(0.0, 0.0)))
+        for js in simulator_config.joints))
+    js = Simulation(rest).joints["sea_joint"]
+    js.set_fault(FaultSpec("theta_l", "bias", 4.0, 2e-3))
+    run = js.advance(5000)
+    jm = JointMonitor(joint, monitor_config.settings)
+    jm.process(run.t, run.measured)
+    assert jm.fault
+    assert "theta_l" in jm.suspects, jm.suspects
+    if jm.frozen.frozen:
+        assert jm.frozen.direct == () and jm.frozen.frozen == ("theta_m",)
