@@ -179,7 +179,8 @@ class MonitorNode(Node):
         changed = False
         for name in self.supervisors if joints is None else joints:
             sup = self.supervisors[name]
-            state = (sup.fault, sup.monitor.isolator.mask, sup.monitor.suspects)
+            fz = sup.monitor.frozen  # (its frozen sensors change the suspects too)
+            state = (sup.fault, sup.monitor.isolator.mask, fz.frozen if fz is not None else ())
             if self._isolation.get(name) != state:
                 self._isolation[name] = state
                 changed = True

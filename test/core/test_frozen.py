@@ -242,5 +242,4 @@ def test_a_step_of_another_reading_at_rest_does_not_make_a_gated_sensor_the_culp
     jm.process(run.t, run.measured)
     assert jm.fault
     assert "theta_l" in jm.suspects, jm.suspects
-    if jm.frozen.frozen:
-        assert jm.frozen.direct == () and jm.frozen.frozen == ("theta_m",)
+    assert jm.frozen.frozen == ("theta_m",) and jm.frozen.direct == ()
