@@ -8,7 +8,8 @@ sensor took 0.2-0.66 s). This check looks at the reading itself (``docs/method.m
 readings). For each sensor ``s`` with ``frozen.max_repeats.<s>`` = ``N_s`` > 0:
 
 * ``repeats``: how many samples in a row equal the one before (0 where the reading changed;
-  a non-finite reading breaks a run: it is the constraints' invalid input);
+  a non-finite reading breaks a run, being the constraints' invalid input, and so does a gap
+  of more than ``max_bridged_gap_s``, after which the constraints' filters restart too);
 * the run counts only while the physics says that ``s`` moved: for ``theta_m``, ``theta_l``
   and ``tau_sea`` with ``frozen.motion.<s>`` = ``M_s`` > 0, the value the spring relation
   gives ``s`` from the two other readings (``theta_m = G_r (theta_l + tau_sea / K_eq)``,
@@ -81,7 +82,8 @@ def smoothing_gain(fs: float) -> float:
     return -math.expm1(-1.0 / (SMOOTH_S * fs))
 
 
-def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0) -> tuple:
+def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0,
+               breaks=None) -> tuple:
     """
     Return how many samples in a row equal the one before, and where each run began.
 
@@ -93,6 +95,8 @@ def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0) -> t
         The reading before ``y[0]`` (NaN: none).
     carried : float
         The repeats at that reading.
+    breaks : ndarray of bool, shape (n,), optional
+        Samples that begin a run whatever they read (after a gap).
 
     Returns
     -------
@@ -105,23 +109,34 @@ def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0) -> t
     idx = np.arange(y.size)
     # A non-finite reading is the constraints' invalid input: it never repeats.
     changed = (y != np.concatenate([[last], y[:-1]])) | ~np.isfinite(y)
+    if breaks is not None:
+        changed |= breaks
     since = np.maximum.accumulate(np.where(changed, idx, -1))
     return np.where(since >= 0, idx - since, carried + idx + 1).astype(float), since
 
 
-def smooth(u: np.ndarray, a: float, y0: float = math.nan) -> tuple:
+def smooth(u: np.ndarray, a: float, y0: float = math.nan, breaks=None) -> tuple:
     """
     First-order smoothing ``y[k] = a u[k] + (1 - a) y[k - 1]`` of ``u``, shape (n,), from ``y0``.
 
     From ``u``'s first value when ``y0`` is NaN; a non-finite sample gives NaN, and the next
-    finite one starts afresh. Returns ``(y, the state to continue from)``.
+    finite one starts afresh, as does a sample of ``breaks`` (shape (n,), optional). Returns
+    ``(y, the state to continue from)``.
     """
     c = 1.0 - a
     y = np.full(u.size, math.nan)
     ok = np.isfinite(u)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
-    for lo, hi in zip(edges[::2], edges[1::2]):
-        prev = y0 if lo == 0 and not math.isnan(y0) else u[lo]
+    starts = ok & ~np.concatenate([[False], ok[:-1]])
+    if breaks is not None:
+        starts |= ok & breaks
+    stops = np.flatnonzero(~ok)
+    for lo in np.flatnonzero(starts):
+        later = np.flatnonzero(starts[lo + 1:])
+        hi = lo + 1 + int(later[0]) if later.size else u.size
+        bad = stops[(stops > lo) & (stops < hi)]
+        hi = int(bad[0]) if bad.size else hi
+        prev = y0 if lo == 0 and not math.isnan(y0) and not (breaks is not None and breaks[0]) \
+            else u[lo]
         y[lo:hi] = lfilter([a], [1.0, -c], u[lo:hi], zi=[c * prev])[0]
     return y, (y[-1] if u.size and ok[-1] else (y0 if not u.size else math.nan))
 
@@ -181,6 +196,7 @@ class FrozenReadings:
         self.inputs = tuple(s for s in SENSORS if s in needs)
         self.input_set = frozenset(self.inputs)
         self._a = smoothing_gain(settings.sample_rate_hz)
+        self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
         self._c = 1.0 - self._a
         self.detectors = [Detector(float(n), 1.0, 0.0, settings.latch_faults, 0.0,
                                    settings.reset_hold_s) for n in self.max_repeats]
@@ -254,7 +270,7 @@ class FrozenReadings:
                 refusals.append(f"{s}: {why.replace('filtered residual', 'repeats')}")
         return refusals
 
-    def process(self, t, signals: Mapping) -> FrozenOutput:
+    def process(self, t, signals: Mapping, steps=None) -> FrozenOutput:
         """
         Check a chunk.
 
@@ -264,6 +280,10 @@ class FrozenReadings:
             Stamps [s].
         signals : Mapping[str, array_like]
             At least :attr:`inputs`, each shape (n,).
+        steps : ndarray of int, shape (n,), optional
+            Samples on from the previous stamp (the joint's sample clock): after a gap of
+            more than ``max_bridged_gap_s`` the runs begin afresh, as the constraints'
+            filters do.
 
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -273,12 +293,14 @@ class FrozenReadings:
                            np.zeros((k, n), bool))
         if n == 0:
             return out
+        gap = None if steps is None else np.asarray(steps) > self._max_gap + 1
         for row, s in enumerate(self.signals):
             st = self._st[4 * row:4 * row + 4]
             y = x[s]
-            repeats, since = repeats_of(y, st[0], st[1])
+            repeats, since = repeats_of(y, st[0], st[1], gap)
             if self.motion[row] > 0.0:
-                sm, st[2] = smooth(implied(s, x, self._g_r, self._inv_k), self._a, st[2])
+                sm, st[2] = smooth(implied(s, x, self._g_r, self._inv_k), self._a, st[2],
+                                   gap)
                 ref = np.where(since >= 0, sm[np.maximum(since, 0)], st[3])
                 counts = np.abs(sm - ref) > self.motion[row]
                 st[3] = ref[-1]
@@ -291,9 +313,11 @@ class FrozenReadings:
             out.level[row], out.fault[row] = d.level, d.fault
         return out
 
-    def step(self, t: float, values: Mapping) -> list:
+    def step(self, t: float, values: Mapping, steps: int = 1) -> list:
         """
         Check one sample: the rules of :meth:`process` in scalar form, for streaming.
+
+        ``steps``: samples on from the previous stamp, as :meth:`process` takes them.
 
         Returns
         -------
@@ -302,8 +326,11 @@ class FrozenReadings:
 
         """
         out = []
+        gap = steps > self._max_gap + 1
         for row, s in enumerate(self.signals):
             st = self._st[4 * row:4 * row + 4]
+            if gap:  # the run and the smoothing begin afresh
+                st[0] = st[2] = math.nan
             y = float(values[s])
             if y == st[0] and math.isfinite(y):
                 st[1] += 1.0

@@ -50,7 +50,8 @@ HEADER = 10
 WIDTH = 31
 # One record per sensor the frozen-reading check watches (core/frozen.py), after the channels':
 # its input column, its state (FrozenReadings._st's 4), its detector's state and constants,
-# its constants [max_repeats, motion, role of IMPLIED, a, c, G_r, 1 / K_eq], and the columns of
+# its constants [max_repeats, motion, role of IMPLIED, a, c, G_r, 1 / K_eq, the most samples
+# bridged], and the columns of
 # theta_m, theta_l, tau_sea (-1: not read).
 F_COL, F_ST, F_DET, F_DETP, F_P, F_TM, F_TL, F_TAU = range(8)
 FROZEN_WIDTH = 8
@@ -389,7 +390,7 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
         if out[c, 3] != 0.0 or out[c, 2] == 1.0 or out[c, 2] == 2.0:
             alarm = True
     if G[G_FROZEN] > 0:
-        _frozen(S, P, G, t, x, have, out, n_ch)
+        _frozen(S, P, G, t, x, have, out, n_ch, d)
     if G[G_ISO] == 0:
         return 0
     if alarm or quiet == 0:
@@ -407,12 +408,13 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
     return 0
 
 
-def _frozen(S, P, G, t, x, have, out, n_ch):
+def _frozen(S, P, G, t, x, have, out, n_ch, steps):
     """
     Run :meth:`~.frozen.FrozenReadings.step`: each watched sensor's repeats and decision.
 
     Its detectors' level and fault go to ``out``'s rows after the channels'. Nothing is done
-    when the sample lacks one of the check's inputs.
+    when the sample lacks one of the check's inputs; after a gap of ``steps`` over the
+    bridged ones, the runs begin afresh.
     """
     first = G[G_FROZEN_AT]
     for f in range(G[G_FROZEN]):
@@ -423,6 +425,9 @@ def _frozen(S, P, G, t, x, have, out, n_ch):
     for f in range(G[G_FROZEN]):
         rec = first + f * FROZEN_WIDTH
         st, p = G[rec + F_ST], G[rec + F_P]
+        if steps > P[p + 7] + 1.0:
+            S[st] = math.nan
+            S[st + 2] = math.nan
         y = x[G[rec + F_COL]]
         if y == S[st] and math.isfinite(y):
             S[st + 1] += 1.0
@@ -712,7 +717,7 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
                                         float(det.latch), det.warmup_s])
             role = IMPLIED.index(sensor) if sensor in IMPLIED else -1
             G[rec + F_P] = pk.const([fz.max_repeats[f], fz.motion[f], float(role), fz._a,
-                                     fz._c, fz._g_r, fz._inv_k])
+                                     fz._c, fz._g_r, fz._inv_k, float(fz._max_gap)])
             if fz.motion[f] > 0.0:  # the readings its implied value comes from
                 for k, other in ((F_TM, "theta_m"), (F_TL, "theta_l"), (F_TAU, "tau_sea")):
                     if other != sensor and other in fz.inputs:

@@ -389,7 +389,7 @@ class JointMonitor:
             {c: o.level for c, o in outs.items()}, {c: o.fault for c, o in outs.items()},
             {s: ~np.isfinite(np.asarray(signals[s], dtype=float)) for s in self.isolator.signals})
         if self.frozen is not None:
-            self.frozen_output = self.frozen.process(t, signals)
+            self.frozen_output = self.frozen.process(t, signals, steps)
         return outs
 
     def step(self, t: float, values: Mapping[str, float]) -> dict:
@@ -457,9 +457,9 @@ class JointMonitor:
             self.isolator.step(t, result, values() if callable(values) else values)
         return result
 
-    def _step_frozen(self, t: float, values: Mapping[str, float]) -> None:
+    def _step_frozen(self, t: float, values: Mapping[str, float], steps: int) -> None:
         if self.frozen is not None and self.frozen.input_set <= values.keys():
-            self.frozen.step(t, values)
+            self.frozen.step(t, values, steps)
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
@@ -489,7 +489,7 @@ class JointMonitor:
             else:
                 ch.skip(steps)  # the next sample it is given bridges this one
         self.isolator.step(t, out, values)
-        self._step_frozen(t, values)
+        self._step_frozen(t, values, steps)
         return out
 
     @property

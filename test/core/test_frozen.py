@@ -243,3 +243,27 @@ def test_a_step_of_another_reading_at_rest_does_not_make_a_gated_sensor_the_culp
     assert jm.fault
     assert "theta_l" in jm.suspects, jm.suspects
     assert jm.frozen.frozen == ("theta_m",) and jm.frozen.direct == ()
+
+
+def test_after_a_gap_longer_than_the_bridged_ones_the_runs_begin_afresh(monitor_config, joint):
+    # i_m's reading holds across 3 lost samples (bridged: the run goes on, counting what was
+    # received) and then across 100 (a gap: the run begins afresh, as the filters do).
+    rng = np.random.default_rng(8)
+    stamps = np.concatenate([np.arange(0, 50), np.arange(54, 70), np.arange(171, 180)]) * 1e-3
+    n = stamps.size
+    x = {"theta_m": rng.standard_normal(n), "theta_l": rng.standard_normal(n),
+         "tau_sea": rng.standard_normal(n), "i_m": np.full(n, 2.0),
+         "v_m": rng.standard_normal(n)}
+    batch = JointMonitor(joint, monitor_config.settings)
+    batch.process(stamps, x)
+    compiled, objects = (JointMonitor(joint, monitor_config.settings) for _ in range(2))
+    objects._packed = None
+    for k, t in enumerate(stamps):
+        for m in (compiled, objects):
+            m.step(float(t), {s: float(v[k]) for s, v in x.items()})
+    # 65 repeats of the 66 samples up to the gap, then 8 of the 9 after it.
+    assert batch.frozen.repeats["i_m"] == compiled.frozen.repeats["i_m"] \
+        == objects.frozen.repeats["i_m"] == 8
+    i = batch.frozen_output.signals.index("i_m")
+    assert batch.frozen_output.repeats[i][65] == 65 and batch.frozen_output.repeats[i][66] == 0
+    assert batch.frozen.fault and compiled.frozen.fault and objects.frozen.fault
