@@ -29,7 +29,8 @@ class ConstraintReport:
     Attributes
     ----------
     threshold : float
-        In the residual's unit; the fixed part when it scales with the excitation.
+        In the residual's unit; the fixed part when it scales with the excitation. With a
+        CUSUM (``sequential``), its ``h`` [SDs], and ``peak`` is the statistic's.
     gain : float
         How the threshold grows with the excitation (``threshold_gain``); 0: fixed.
     detection_s : float
@@ -49,6 +50,8 @@ class ConstraintReport:
         when no single signal explains them (:mod:`~sea_diagnostics.core.isolation`).
     isolated_s : float
         Stamp from which the joint's suspects were those [s]; NaN without a fault.
+    sequential : bool
+        Whether the constraint is evaluated by a CUSUM (:mod:`~..core.sequential`).
 
     """
 
@@ -63,6 +66,7 @@ class ConstraintReport:
     peak_ratio: float = math.nan
     suspects: tuple = ()
     isolated_s: float = math.nan
+    sequential: bool = False
 
     @property
     def fault(self) -> bool:
@@ -152,12 +156,13 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
             with np.errstate(invalid="ignore"):
                 over = o.invalid | (counted & (o.e > o.limit))
             reports.append(ConstraintReport(
-                joint=joint.name, constraint=c, threshold=jm.channels[c].threshold,
+                joint=joint.name, constraint=c, threshold=jm.channels[c].limit,
                 detection_s=st.detection_s, first_violation_s=st.first_violation_s,
                 over_s=float(np.count_nonzero(over)) * dt,
                 peak=float(np.nanmax(o.e[counted])) if counted.any() else math.nan,
-                gain=jm.channels[c].gain, peak_ratio=st.peak_ratio, suspects=suspects,
-                isolated_s=isolated_s))
+                gain=0.0 if jm.channels[c].sequential else jm.channels[c].gain,
+                peak_ratio=st.peak_ratio, suspects=suspects,
+                isolated_s=isolated_s, sequential=jm.channels[c].sequential is not None))
     return reports, outputs
 
 
@@ -166,9 +171,9 @@ def format_reports(reports) -> str:
     lines = ["| joint | constraint | fault | first violation [s] | detection [s] | "
              "time over [s] | peak e | threshold | peak e / threshold |", "|" + "---|" * 9]
     for r in reports:
-        unit = RESIDUAL_UNITS[r.constraint]
+        unit = "SD" if r.sequential else RESIDUAL_UNITS[r.constraint]
         fmt = (lambda x: "-" if math.isnan(x) else f"{x:.3f}")
-        limit = f"{r.threshold:g} {unit}"
+        limit = f"{'CUSUM h ' if r.sequential else ''}{r.threshold:g} {unit}"
         if r.gain:
             limit += f" + {r.gain:g} x LPF abs({EXCITATION[r.constraint]})"
         lines.append(f"| {r.joint} | {r.constraint} | {'FAULT' if r.fault else 'ok'} | "

@@ -47,6 +47,7 @@ from ..core.signals import SENSORS
 from ..core.signals import UNITS as SIGNAL_UNITS
 from .analyze import joint_records
 from .frozen_limits import choose_frozen
+from .sequential_limits import choose_cusum
 from .identify import (ALLOWED_ZERO, BACKLASH, FRICTION, RELATION_PARAMETERS, RIPPLE, SIGNED,
                        UNITS, Estimate, IdentificationError, RelationFit, StateVariableFilter,
                        finite_stretches, identify_dynamics, identify_electrical, identify_ripple,
@@ -114,6 +115,13 @@ class CalibrationOptions:
         Also choose each sensor's frozen-reading check (:mod:`.frozen_limits`).
     frozen_within_s : float
         The longest the noise-only frozen check may take [s], > 0.
+    cusum : bool
+        Evaluate every enabled constraint by a CUSUM (``evaluation.<c>: cusum``), its
+        whitening, scale and threshold chosen from the data (:mod:`.sequential_limits`).
+    cusum_order : int
+        Largest order of the whitening, >= 0.
+    cusum_drift : float
+        The CUSUM's drift ``k`` [SDs], > 0.
 
     """
 
@@ -135,6 +143,9 @@ class CalibrationOptions:
     max_heldout_ratio: float = 5.0
     frozen: bool = True
     frozen_within_s: float = 0.03
+    cusum: bool = False
+    cusum_order: int = 8
+    cusum_drift: float = 0.25
 
     def validate(self, fs: float) -> None:
         """Raise :class:`ParameterError` for an option out of range."""
@@ -165,6 +176,11 @@ class CalibrationOptions:
                                  f"{self.max_heldout_ratio}")
         if not self.frozen_within_s > 0.0:
             raise ParameterError(f"frozen_within_s must be > 0 s, got {self.frozen_within_s}")
+        if not (isinstance(self.cusum_order, int) and 0 <= self.cusum_order <= 64):
+            raise ParameterError(f"the CUSUM's whitening order must be an integer from 0 to "
+                                 f"64, got {self.cusum_order!r}")
+        if not (math.isfinite(self.cusum_drift) and self.cusum_drift > 0.0):
+            raise ParameterError(f"the CUSUM's drift must be > 0 SD, got {self.cusum_drift}")
         unknown = [p for p in self.fixed if p not in UNITS]
         if unknown:
             raise ParameterError(f"cannot fix {', '.join(unknown)}; fixable: "
@@ -196,6 +212,8 @@ class JointCalibration:
         Held-out time the thresholds come from [h].
     frozen : dict
         Sensor -> :class:`~.frozen_limits.FrozenChoice` (empty when not chosen).
+    cusum : dict
+        Constraint -> :class:`~.sequential_limits.CusumChoice` (empty when not chosen).
 
     """
 
@@ -207,6 +225,7 @@ class JointCalibration:
     heldout_h: float = math.nan
     heldout_ratio: dict = dataclasses.field(default_factory=dict)
     frozen: dict = dataclasses.field(default_factory=dict)
+    cusum: dict = dataclasses.field(default_factory=dict)
 
 
 def _split(record, fraction: float) -> tuple:
@@ -518,10 +537,18 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
             joint, **{f"frozen_max_repeats_{s}": ch.max_repeats for s, ch in frozen.items()},
             **{f"frozen_motion_{s}": _round_up(ch.motion) for s, ch in frozen.items()
                if s in IMPLIED})
+    cusum = {}
+    if options.cusum:
+        cusum = choose_cusum(joint, settings, {c: _pooled(p)[0] for c, p in fitted.items()},
+                             heldout_parts, options.false_alarms_per_hour, options.margin,
+                             options.cusum_order, options.cusum_drift)
+        joint = dataclasses.replace(joint, cusum=MappingProxyType(
+            {c: dataclasses.replace(ch.params, threshold=_round_up(ch.params.threshold))
+             for c, ch in cusum.items()}))
     heldout_h = sum(t.size for t, _ in heldout_parts) / fs / 3600.0
     return JointCalibration(prior=prior, joint=joint, fits=fits, thresholds=choices,
                             promises=promises, heldout_h=heldout_h, heldout_ratio=ratios,
-                            frozen=frozen)
+                            frozen=frozen, cusum=cusum)
 
 
 def split_parts(records, options: CalibrationOptions) -> tuple:
@@ -610,6 +637,13 @@ def calibrated_parameters(flat: dict, results) -> dict:
             key = f"{j.name}.threshold_gain.{c}"
             if j.threshold_gains[c] or key in flat:  # fixed thresholds stay as they were written
                 out[key] = float(f"{j.threshold_gains[c]:.6g}")
+        for c, p in j.cusum.items():
+            out[f"{j.name}.evaluation.{c}"] = "cusum"
+            out[f"{j.name}.cusum.threshold.{c}"] = float(f"{p.threshold:.6g}")
+            out[f"{j.name}.cusum.sigma.{c}"] = float(f"{p.sigma:.6g}")
+            out[f"{j.name}.cusum.mean.{c}"] = float(f"{p.mean:.6g}")
+            out[f"{j.name}.cusum.drift.{c}"] = float(p.drift)
+            out[f"{j.name}.cusum.whitening.{c}"] = [float(f"{a:.9g}") for a in p.whitening]
         for s in res.frozen:
             out[f"{j.name}.frozen.max_repeats.{s}"] = int(j.frozen_max_repeats[s])
             if s in IMPLIED:
@@ -690,6 +724,28 @@ def format_calibration(results, options: CalibrationOptions) -> str:
                      f"frozen.motion) is a fault of its sensor; from the held-out data, for "
                      f"{options.false_alarms_per_hour:g} false alarms per hour and at least "
                      f"{1 + options.margin:g} x what it showed.")
+    if any(res.cusum for res in results):
+        lines += ["", "| joint | constraint | whitening order | 1 - sum(a) | sigma | shift per SD "
+                      "| allowance's gain | held-out peak | Siegmund h | cusum.threshold |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for res in results:
+            for c, ch in res.cusum.items():
+                unit = RESIDUAL_UNITS[c]
+                p = res.joint.cusum[c]
+                lines.append(f"| {res.joint.name} | {c} | {len(p.whitening)} | "
+                             f"{ch.dc_gain:.3g} | {p.sigma:.4g} {unit} | "
+                             f"{ch.shift_per_sd:.4g} {unit} | "
+                             f"{res.joint.threshold_gains[c]:.4g} {GAIN_UNITS[c]} | "
+                             f"{ch.peak:.4g} | "
+                             f"{ch.siegmund:.4g} | {p.threshold:.4g} |")
+        lines.append(f"CUSUM evaluation: the residual whitened by an autoregressive model of "
+                     f"the fit part, in SDs of its innovations, summed with drift "
+                     f"{options.cusum_drift:g} SD; h from Siegmund's approximation for "
+                     f"{options.false_alarms_per_hour:g} false alarms per hour, and at least "
+                     f"{1 + options.margin:g} x the held-out peak. A constant shift of the "
+                     f"residual moves the statistic by (its size / shift per SD - drift) per "
+                     f"sample; with --scaled-thresholds the drift grows by the threshold's gain "
+                     f"x LPF abs(excitation) / shift per SD.")
     kept = [f"{res.joint.name}.{e.name}" for res in results for fit in res.fits.values()
             for e in fit.estimates.values() if e.kept]
     if kept:

@@ -180,7 +180,7 @@ def run_scenario(scenario: Scenario, simulator: SimulationConfig, monitor: Monit
         warm = samples.t >= samples.t[0] + ch.warmup_s
         detected = np.flatnonzero(out.fault)
         summary[c] = ConstraintSummary(
-            threshold=ch.threshold,
+            threshold=ch.limit,
             detection_s=float(samples.t[detected[0]]) if detected.size else math.nan,
             peak=_nanmax(out.e[warm]),
             peak_before_fault=_nanmax(out.e[warm & before]),

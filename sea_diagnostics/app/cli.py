@@ -189,7 +189,8 @@ def _calibrate(args) -> int:
         ripple_cycles_per_rev=args.ripple_cycles_per_rev, scaled=args.scaled_thresholds,
         min_fit_s=args.min_fit_s, min_heldout_s=args.min_heldout_s, split=args.split,
         min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio,
-        frozen=not args.no_frozen, frozen_within_s=args.frozen_within_s)
+        frozen=not args.no_frozen, frozen_within_s=args.frozen_within_s, cusum=args.cusum,
+        cusum_order=args.cusum_order, cusum_drift=args.cusum_drift)
     paths = [str(p) for p in args.recordings]
     with _runner(args) as runner:
         read = runner.map(_reader(args), paths, label="reading")
@@ -350,6 +351,15 @@ def build_parser() -> argparse.ArgumentParser:
                      help="check a sensor by its repeats alone when its noise rules out a "
                           "healthy run this long [s]; else by the spring relation's motion, "
                           "or not at all (default 0.03)")
+    cal.add_argument("--cusum", action="store_true",
+                     help="evaluate every enabled constraint by a CUSUM on its whitened "
+                          "residual (evaluation.<c>: cusum), its whitening, scale and "
+                          "threshold from the data, instead of the paper's low-pass")
+    cal.add_argument("--cusum-order", type=int, default=8,
+                     help="largest order of the CUSUM's whitening (default 8)")
+    cal.add_argument("--cusum-drift", type=float, default=0.25,
+                     help="the CUSUM's drift k: half the shift detected fastest, in SDs of "
+                          "the whitened residual (default 0.25)")
     _parallel_arguments(cal, "recordings read, then joints")
     cal.set_defaults(func=_calibrate)
     return parser

@@ -132,6 +132,8 @@ class Detector:
         self.warmup_s = float(warmup_s)
         self.reset_hold_s = float(reset_hold_s)
         self.state = DetectorState()
+        self.what = "filtered residual"
+        """What ``e`` is, for the reasons :meth:`clear_fault` gives."""
 
     def restart(self) -> None:
         """Forget everything, latched faults included; the next sample starts a warm-up."""
@@ -310,7 +312,7 @@ class Detector:
             return False, "a tracked model parameter is still outside its physical range"
         limit = self.threshold if math.isnan(st.last_limit) else st.last_limit
         if st.last_over or st.last_e > limit:
-            return False, (f"filtered residual {st.last_e:.6g} still above threshold "
+            return False, (f"{self.what} {st.last_e:.6g} still above threshold "
                            f"{limit:.6g}")
         if st.latched and not st.last_t >= st.warmup_end_s:
             # The filters are not settled yet, so "under threshold" means nothing.

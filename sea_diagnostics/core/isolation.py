@@ -495,6 +495,10 @@ class Isolator:
         fs = settings.sample_rate_hz
         self._names = tuple(channels)
         self._inputs = {c: channels[c].inputs for c in self._names}
+        # A constraint evaluated by a CUSUM is held to h, in SDs: its mismatches are compared
+        # with its threshold in the residual's unit instead.
+        self._allowance = {c: channels[c].threshold for c in self._names
+                           if getattr(channels[c], "sequential", None) is not None}
         self.enabled = settings.isolation_enabled
         self.hypotheses = hypotheses(channels) if self.enabled else []
         self.signals = tuple(h.signal for h in self.hypotheses)
@@ -627,7 +631,8 @@ class Isolator:
         rr = np.vstack([self._fill(c, np.asarray(r[c], dtype=float)) for c in self._names])
         lv = np.vstack([np.asarray(level[c]) for c in self._names])
         fl = np.vstack([np.asarray(fault[c], dtype=bool) for c in self._names])
-        lim = np.vstack([np.broadcast_to(np.asarray(limit[c], dtype=float), (n,))
+        lim = np.vstack([np.broadcast_to(np.asarray(self._allowance.get(c, limit[c]),
+                                                    dtype=float), (n,))
                          for c in self._names])
         inv = np.vstack([np.asarray(invalid.get(s, np.zeros(n, bool)), dtype=bool)
                          for s in self.signals]) if self.signals else np.zeros((0, n), bool)

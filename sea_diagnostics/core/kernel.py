@@ -46,8 +46,8 @@ HEADER = 10
 # One record per constraint.
 (R_KIND, R_NIN, R_IN0, R_IN1, R_IN2, R_IN3, R_CH, R_DET, R_DETP, R_EV, R_EVP, R_EX, R_EXP,
  R_EVK, R_EXC, R_F0, R_F0P, R_F1, R_F1P, R_F2, R_F2P, R_TRK, R_TRKP, R_PAR, R_TM, R_TL, R_TAU,
- R_IM, R_VM, R_DTM, R_GAP) = range(31)
-WIDTH = 31
+ R_IM, R_VM, R_DTM, R_GAP, R_SEQ, R_SEQP) = range(33)
+WIDTH = 33
 # One record per sensor the frozen-reading check watches (core/frozen.py), after the channels':
 # its input column, its state (FrozenReadings._st's 4), its detector's state and constants,
 # its constants [max_repeats, motion, role of IMPLIED, a, c, G_r, 1 / K_eq, the most samples
@@ -236,9 +236,51 @@ def _inputs(G, rec, x, have):
     return given, valid
 
 
+def _cusum(S, so, P, po, r, drift):
+    """One sample of a :class:`~.sequential.CusumEvaluator` at ``S[so:]``, its allowance given."""
+    p = int(P[po])
+    mean, sigma, cap, hold = P[po + 1], P[po + 2], P[po + 4], P[po + 5]
+    count = S[so]
+    w = r
+    if count > 0.0:
+        gp, gn = S[so + 1], S[so + 2]
+        for i in range(p):
+            w -= P[po + 7 + i] * S[so + 3 + i]
+    else:
+        gp, gn = 0.0, 0.0
+        for i in range(p):
+            w -= P[po + 7 + i] * r
+    z = (w - mean) / sigma
+    count += 1.0
+    if count <= hold:
+        gp, gn = 0.0, 0.0
+    else:
+        gp = min(cap, max(0.0, gp + (z - drift)))
+        gn = min(cap, max(0.0, gn + (-z - drift)))
+    S[so] = count
+    S[so + 1] = gp
+    S[so + 2] = gn
+    if p > 0:
+        if count > 1.0:
+            for i in range(p - 1, 0, -1):
+                S[so + 3 + i] = S[so + 2 + i]
+        else:
+            for i in range(p - 1, 0, -1):
+                S[so + 3 + i] = r
+        S[so + 3] = r
+    return gp if gp > gn else gn
+
+
 def _evaluate(S, P, G, rec, r, x):
     """Return the evaluator's filtered magnitude of residual ``r`` and its limit, for ``x``."""
     evp = G[rec + R_EVK]
+    if G[rec + R_SEQ] >= 0:
+        po = G[rec + R_SEQP]
+        drift = P[po + 3]
+        if G[rec + R_EX] >= 0:
+            drift += P[po + 6] * _sos(S, G[rec + R_EX], P, G[rec + R_EXP],
+                                      abs(x[G[rec + R_EXC]]))
+        return _cusum(S, G[rec + R_SEQ], P, po, r, drift), P[evp]
     if P[evp + 2] != 0.0:  # abs_then_filter
         ev = _sos(S, G[rec + R_EV], P, G[rec + R_EVP], abs(r))
     else:
@@ -277,7 +319,10 @@ def _join(S, P, G, rec, t, x, missing, rate_scale, out, c):
     for k in range(3):  # the generator's filters, then the evaluator's
         if G[rec + R_F0 + 2 * k] >= 0:
             S[G[rec + R_F0 + 2 * k]] = 0.0
-    S[G[rec + R_EV]] = 0.0
+    if G[rec + R_EV] >= 0:
+        S[G[rec + R_EV]] = 0.0
+    if G[rec + R_SEQ] >= 0:
+        S[G[rec + R_SEQ]] = 0.0
     if G[rec + R_EX] >= 0:
         S[G[rec + R_EX]] = 0.0
     S[G[rec + R_DET] + DET_WARMUP_END] = t + P[G[rec + R_DETP] + 3]
@@ -482,8 +527,8 @@ def compiled():
 def _compile():
     import numba
     g = globals()
-    for name in ("_sos", "_rtf", "_current", "_residual", "_evaluate", "_detect", "_inputs",
-                 "_join", "_frozen", "step_joint"):
+    for name in ("_sos", "_rtf", "_current", "_residual", "_cusum", "_evaluate", "_detect",
+                 "_inputs", "_join", "_frozen", "step_joint"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
     g["_steps"] = numba.njit(cache=True, nogil=True)(step_joints)
     return g["step_joint"]
@@ -669,9 +714,15 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
         G[rec + R_DET] = pk.state(det.state, "values")
         G[rec + R_DETP] = pk.const([det.warn_fraction, det.min_violation_s, float(det.latch),
                                     det.warmup_s])
-        G[rec + R_EV], G[rec + R_EVP] = _filter(pk, ev._filter)
-        G[rec + R_EX], G[rec + R_EXP] = _filter(pk, ev._excitation)
-        G[rec + R_EVK] = pk.const([ev.threshold, ev.gain, float(ev._abs_first)])
+        if ch.sequential is None:
+            G[rec + R_EV], G[rec + R_EVP] = _filter(pk, ev._filter)
+            G[rec + R_EX], G[rec + R_EXP] = _filter(pk, ev._excitation)
+            G[rec + R_EVK] = pk.const([ev.threshold, ev.gain, float(ev._abs_first)])
+        else:
+            G[rec + R_SEQ] = pk.state(ev, "_st")
+            G[rec + R_SEQP] = pk.const(ev.constants())
+            G[rec + R_EX], G[rec + R_EXP] = _filter(pk, ev._excitation)
+            G[rec + R_EVK] = pk.const([ev.threshold, 0.0, 0.0])
         G[rec + R_EXC] = col[ch.inputs[ch._excitation]]
         torque = getattr(gen, "_torque", None)
         if name == "torsional_spring":

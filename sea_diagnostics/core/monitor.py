@@ -22,6 +22,8 @@ import numpy as np
 from .constraints import GENERATORS
 from .detector import STATE_INDEX, Detector, DetectorState
 from .evaluation import ResidualEvaluator
+from .filters import butter_lowpass_sos
+from .sequential import CusumEvaluator
 from .frozen import FROZEN, FrozenReadings
 from .signals import SIGNALS
 from .clock import SampleClock
@@ -81,15 +83,30 @@ class ConstraintChannel:
     def __init__(self, name: str, joint: JointParams, settings: MonitorSettings):
         self.name = name
         self.threshold = joint.thresholds[name]
-        self.gain = joint.threshold_gains[name]
         self.generator = GENERATORS[name](joint, settings)
-        self.evaluator = ResidualEvaluator(settings, self.threshold, self.gain)
+        self.sequential = joint.cusum.get(name)
+        """The CUSUM's parameters (:mod:`~.sequential`), None for the paper's low-pass."""
+        fs = settings.sample_rate_hz
+        if self.sequential is None:
+            self.gain = joint.threshold_gains[name]
+            self.evaluator = ResidualEvaluator(settings, self.threshold, self.gain)
+        else:
+            self.gain = joint.threshold_gains[name]
+            self.evaluator = CusumEvaluator(
+                self.sequential, fs, math.ceil(self.generator.settling_time_s * fs), self.gain,
+                butter_lowpass_sos(settings.filter_cutoff_hz, fs))
+        self.limit = self.evaluator.threshold
+        """What the evaluation's output is held to: the threshold, or the CUSUM's h."""
         self.inputs = tuple(self.generator.inputs)
         self.input_set = frozenset(self.inputs)  # for the per-sample check that all are given
         self._excitation = self.inputs.index(EXCITATION[name])
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
-        self.detector = Detector(self.threshold, settings.warn_fraction, settings.min_violation_s,
+        # The CUSUM is its own persistence: a minimum violation time would only delay it.
+        min_violation_s = settings.min_violation_s if self.sequential is None else 0.0
+        self.detector = Detector(self.limit, settings.warn_fraction, min_violation_s,
                                  settings.latch_faults, self.warmup_s, settings.reset_hold_s)
+        if self.sequential is not None:
+            self.detector.what = "CUSUM statistic"
         self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
         # [last sample valid, samples the clock counted that this channel was not given,
         # samples bridged, gap restarts, inputs of the last valid sample]: one float array,
@@ -212,7 +229,7 @@ class ConstraintChannel:
         valid = np.isfinite(x).all(axis=0)
         r = np.full(n, np.nan)
         e = np.full(n, np.nan)
-        limit = np.full(n, self.threshold)
+        limit = np.full(n, self.limit)
         tracked = np.full(n, np.nan)
         forced = np.zeros(n, dtype=bool)
         level = np.empty(n, dtype=np.int8)
@@ -277,7 +294,7 @@ class ConstraintChannel:
         steps, self._unseen = steps + self._unseen, 0
         xs = [values[k] for k in self.inputs]
         valid = all(map(math.isfinite, xs))
-        limit, tracked, forced = self.threshold, math.nan, False
+        limit, tracked, forced = self.limit, math.nan, False
         if valid:
             if self._last_x is None or steps > 1:
                 self._join(t, xs, steps - 1, rate_scale)

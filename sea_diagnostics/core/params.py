@@ -23,11 +23,12 @@ from .spec import REQUIRED, Param, build, keys_of, parameter, params_of
 from .validation import (ParameterError, flatten, refuse_unknown, require_choice,
                          require_joint_names, split_prefix)
 
-__all__ = ["CONSTRAINTS", "EXCITATION", "FILTER_MODES", "GAIN_UNITS", "JOINTS_PARAM",
-           "JointParams", "MonitorConfig", "MonitorSettings", "PAPER_CONSTRAINTS", "READS",
-           "RESIDUAL_UNITS",
+__all__ = ["CONSTRAINTS", "CusumParams", "EVALUATIONS", "EXCITATION", "FILTER_MODES",
+           "GAIN_UNITS", "JOINTS_PARAM", "JointParams", "MonitorConfig", "MonitorSettings",
+           "PAPER_CONSTRAINTS", "READS", "RESIDUAL_UNITS",
            "RUNTIME_CHANGE_POLICIES",
-           "TRANSMISSIONS", "VELOCITY_SOURCES", "monitor_parameters", "threshold_param"]
+           "TRANSMISSIONS", "VELOCITY_SOURCES", "cusum_params", "monitor_parameters",
+           "threshold_param"]
 
 PAPER_CONSTRAINTS = ("torsional_spring", "joint_dynamics", "electrical_motor")
 """The paper's three constraints, eqs. (12), (13), (14): enabled by default."""
@@ -59,6 +60,8 @@ GAIN_UNITS = MappingProxyType(
 """Unit of ``threshold_gain.<constraint>``: the residual's per unit of its excitation."""
 
 FILTER_MODES = ("abs_then_filter", "filter_then_abs")
+EVALUATIONS = ("lowpass", "cusum")
+"""How a constraint's residual is evaluated: the paper's low-pass and threshold, or a CUSUM."""
 RUNTIME_CHANGE_POLICIES = ("locked", "tighten_only", "open")
 """The node's runtime-change policies, strictest first (:mod:`~..online.policy`)."""
 VELOCITY_SOURCES = ("differentiate", "measured")
@@ -77,8 +80,86 @@ READS = MappingProxyType({
 def threshold_param(constraint: str) -> Param:
     """Define ``threshold.<constraint>``, required when the constraint is enabled."""
     return Param(f"threshold.{constraint}", "float", REQUIRED,
-                 f"threshold of {constraint}; required when it is enabled",
+                 f"threshold of {constraint}; required when it is enabled (with evaluation "
+                 f"cusum, the residual's scale isolation compares mismatches with)",
                  RESIDUAL_UNITS[constraint], low=0.0)
+
+
+def cusum_params(constraint: str) -> tuple:
+    """
+    Define ``evaluation.<constraint>`` and the ``cusum.*.<constraint>`` parameters.
+
+    ``cusum.threshold`` and ``cusum.sigma`` are required when the evaluation is ``cusum``
+    (:mod:`~.sequential`); the others have defaults.
+    """
+    unit = RESIDUAL_UNITS[constraint]
+    when = f"; required when evaluation.{constraint} is cusum"
+    return (
+        Param(f"evaluation.{constraint}", "choice", "lowpass",
+              f"how {constraint}'s residual is evaluated: the paper's low-pass and threshold, "
+              f"or a CUSUM on the whitened residual", choices=EVALUATIONS),
+        Param(f"cusum.threshold.{constraint}", "float", REQUIRED,
+              f"h, the CUSUM's decision threshold in healthy standard deviations{when}",
+              low=0.0),
+        Param(f"cusum.sigma.{constraint}", "float", REQUIRED,
+              f"standard deviation of the healthy whitened residual{when}", unit, low=0.0),
+        Param(f"cusum.mean.{constraint}", "float", 0.0,
+              "mean of the healthy whitened residual", unit),
+        Param(f"cusum.drift.{constraint}", "float", 0.25,
+              "k, subtracted from each normalised sample: half the shift detected fastest, "
+              "in standard deviations", low=0.0),
+        Param(f"cusum.whitening.{constraint}", "float_list", (),
+              "a_1 ... a_p: the residual r_k - a_1 r_(k-1) - ... - a_p r_(k-p) is the "
+              "whitened one; empty: r itself"),
+    )
+
+
+@dataclass(frozen=True)
+class CusumParams:
+    """
+    The CUSUM evaluation of one constraint (:mod:`~.sequential`), as ``cusum.*.<c>`` give it.
+
+    Attributes
+    ----------
+    threshold : float
+        ``h`` [healthy SDs].
+    sigma, mean : float
+        SD and mean of the healthy whitened residual [the residual's unit].
+    drift : float
+        ``k`` [SDs].
+    whitening : tuple of float
+        ``a_1 ... a_p``.
+
+    """
+
+    threshold: float
+    sigma: float
+    mean: float = 0.0
+    drift: float = 0.25
+    whitening: tuple = ()
+
+
+def _cusum_of(name: str, constraint: str, flat: Mapping, enabled) -> CusumParams | None:
+    """Validate ``constraint``'s evaluation parameters; its CusumParams when it is a CUSUM."""
+    params = cusum_params(constraint)
+    values = {}
+    for p in params:
+        if p.key in flat:
+            values[p.key] = p.check(flat[p.key], f"{name}.{p.key}")
+    evaluation = values.get(params[0].key, "lowpass")
+    if evaluation != "cusum" or constraint not in enabled:
+        return None
+    for p in params[1:3]:
+        if p.key not in values:
+            raise ParameterError(p.missing_message(f"{name}.{p.key}"))
+    a = values.get(params[5].key, ())
+    if a and not 1.0 - sum(a) > 0.0:
+        raise ParameterError(
+            f"{name}.{params[5].key} must pass a constant shift of the residual through "
+            f"(1 - sum of the coefficients > 0), got a sum of {sum(a):.6g}")
+    return CusumParams(threshold=values[params[1].key], sigma=values[params[2].key],
+                       mean=values.get(params[3].key, 0.0),
+                       drift=values.get(params[4].key, 0.25), whitening=tuple(a))
 
 
 @dataclass(frozen=True)
@@ -102,6 +183,8 @@ ripple_sin, ripple_cos : float
     thresholds : Mapping[str, float]
         Threshold of each enabled constraint, in :data:`RESIDUAL_UNITS`: the base of
         ``threshold + threshold_gain x LPF{|excitation|}`` (:data:`EXCITATION`).
+    cusum : Mapping[str, CusumParams]
+        The enabled constraints whose ``evaluation.<c>`` is ``cusum``, and its parameters.
     threshold_gain_torsional_spring, threshold_gain_joint_dynamics, \
 threshold_gain_electrical_motor, threshold_gain_motor_dynamics, \
 threshold_gain_motor_velocity : float
@@ -205,6 +288,7 @@ resistance_tracking_current_a : float
         description="RMS current below which the tracked R relaxes to `resistance` rather "
                     "than follow noise")
     thresholds: Mapping = field(default_factory=lambda: MappingProxyType({}))
+    cusum: Mapping = field(default_factory=lambda: MappingProxyType({}))
     velocity_source: str = parameter("differentiate", kind="choice", choices=VELOCITY_SOURCES,
                                      description="dtheta_m from a differentiator of theta_m, "
                                                  "or the motor_states velocity")
@@ -246,6 +330,7 @@ resistance_tracking_current_a : float
         """Pickle as a plain mapping of fields (a mappingproxy does not pickle)."""
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         values["thresholds"] = dict(self.thresholds)
+        values["cusum"] = dict(self.cusum)
         return _rebuild_joint, (values,)
 
     @property
@@ -285,7 +370,8 @@ resistance_tracking_current_a : float
         if not isinstance(name, str) or not name:
             raise ParameterError(f"joint names must be non-empty strings, got {name!r}")
         flat = flatten(mapping)
-        allowed = set(keys_of(cls)) | {threshold_param(c).key for c in CONSTRAINTS}
+        allowed = set(keys_of(cls)) | {threshold_param(c).key for c in CONSTRAINTS} | {
+            p.key for c in CONSTRAINTS for p in cusum_params(c)}
         unknown = sorted(set(flat) - allowed)
         if unknown:
             raise ParameterError(f"{name}.{unknown[0]} is not a joint parameter; allowed: "
@@ -327,11 +413,15 @@ resistance_tracking_current_a : float
             if p.key not in flat:
                 raise ParameterError(p.missing_message(f"{name}.{p.key}"))
             thresholds[c] = p.check(flat[p.key], f"{name}.{p.key}")
-        return cls(name=name, thresholds=MappingProxyType(thresholds), **values)
+        cusum = {c: _cusum_of(name, c, flat, enabled) for c in CONSTRAINTS}
+        return cls(name=name, thresholds=MappingProxyType(thresholds),
+                   cusum=MappingProxyType({c: v for c, v in cusum.items() if v is not None}),
+                   **values)
 
 
 def _rebuild_joint(values: dict) -> JointParams:
-    return JointParams(**dict(values, thresholds=MappingProxyType(values["thresholds"])))
+    return JointParams(**dict(values, thresholds=MappingProxyType(values["thresholds"]),
+                              cusum=MappingProxyType(values.get("cusum", {}))))
 
 
 def _constraints(name: str, value) -> tuple:
@@ -503,4 +593,5 @@ def monitor_parameters(joints) -> dict:
     for j in joints:
         table.update((f"{j}.{p.key}", p) for p in params_of(JointParams))
         table.update((f"{j}.{p.key}", p) for p in map(threshold_param, CONSTRAINTS))
+        table.update((f"{j}.{p.key}", p) for c in CONSTRAINTS for p in cusum_params(c))
     return table

@@ -48,15 +48,17 @@ def declare(node: Node, table: dict, locked=frozenset()) -> None:
     """
     Declare every ``name: Param`` of ``table`` on ``node``, with its default.
 
-    A required parameter is declared without a value (the core reports it missing if the
-    parameter file does not give it). A value from the parameter file outside the
-    descriptor's range is declared without the range, so that the core's validation, which
-    runs next, refuses it with a message naming the parameter and what is allowed. The names
-    in ``locked`` are declared read-only whatever their definition says (the runtime-change
+    A required parameter, and one whose default is an empty list, is declared without a value
+    (the core reports a required one missing if the parameter file does not give it). A value
+    from the parameter file outside the descriptor's range is declared without the range, so
+    that the core's validation, which runs next, refuses it with a message naming the
+    parameter and what is allowed. The names in ``locked`` are declared read-only whatever
+    their definition says (the runtime-change
     policy's).
     """
     for name, param in table.items():
-        default = None if param.required else _ros_value(param.default)
+        # An empty list has no type rclpy can infer: such a default is left unset.
+        default = None if param.required or param.default == () else _ros_value(param.default)
         read_only = True if name in locked else None
         try:
             node.declare_parameter(name, default, descriptor(param, read_only))

@@ -8,6 +8,7 @@ by what it does to whether a fault is raised (:func:`direction`):
 - ``neutral``: it cannot change a fault (the diagnostics' period, the residual topic's
   decimation, the WARN fraction);
 - ``tighter``: it can only make detection stricter (a lower threshold or threshold gain, a
+  lower CUSUM threshold, drift or sigma (each sample's evidence weighs more), a
   constraint enabled, a shorter stale timeout or minimum violation time, a longer reset hold,
   latching or the stale fail-safe switched on);
 - ``looser``: the reverse of a tighter change;
@@ -44,7 +45,8 @@ LOOSENING = ("looser", "undetermined")
 NEUTRAL_KEYS = frozenset({"diagnostic_period_s", "residual_decimation", "warn_fraction"})
 """Node-wide keys whose value cannot decide whether a fault is raised."""
 
-_LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.", "frozen.motion.")
+_LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.", "frozen.motion.", "cusum.threshold.",
+                     "cusum.sigma.", "cusum.drift.")
 _LOWER_IS_TIGHTER_KEYS = frozenset({"stale_timeout_s", "min_violation_s"})
 _TRUE_IS_TIGHTER_KEYS = frozenset({"latch_faults", "stale_is_fault"})
 _HIGHER_IS_TIGHTER_KEYS = frozenset({"reset_hold_s"})

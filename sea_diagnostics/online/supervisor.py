@@ -282,7 +282,8 @@ class JointSupervisor:
                 st.latched, st.first_violation_s, st.detection_s = True, ps.first_violation_s, \
                     ps.detection_s
                 st.last_over_s = ps.last_over_s  # a reset hold counts from the real last
-            if prev is not None:
+            if prev is not None and (prev.sequential is None) == (ch.sequential is None):
+                # (a peak of the filtered residual is not one of a CUSUM's statistic)
                 ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
         fz, old_fz = self.monitor.frozen, old.monitor.frozen
         if fz is not None and old_fz is not None:
@@ -325,6 +326,9 @@ class JointSupervisor:
             return self._cause[constraint]
         ch = self.monitor.channels[constraint]
         st = ch.state
+        if ch.sequential is not None:
+            return (f"CUSUM statistic above h = {_fmt(ch.limit)} SD since "
+                    f"{_fmt(st.first_violation_s, '.6f')} s")
         return (f"filtered residual above {_fmt(st.last_limit if ch.gain else ch.threshold)} "
                 f"{RESIDUAL_UNITS[constraint]} since {_fmt(st.first_violation_s, '.6f')} s")
 
@@ -336,7 +340,10 @@ class JointSupervisor:
             unit = RESIDUAL_UNITS[c]
             st = ch.state
             r, e, level, fault, limit, tracked = self._latest.get(
-                c, (math.nan, math.nan, Level.WARMUP, False, ch.threshold, math.nan))
+                c, (math.nan, math.nan, Level.WARMUP, False, ch.limit, math.nan))
+            # What e is: the filtered residual, or the CUSUM's statistic in healthy SDs.
+            stat, e_unit = ("cusum_statistic", "SD") if ch.sequential else \
+                ("filtered_residual", unit)
             stale = self.stale(c, now_s)
             warming = level == Level.WARMUP or math.isnan(st.warmup_end_s)
             # The clock's rate, once known, is the driver's: lost messages do not lower it.
@@ -353,8 +360,9 @@ class JointSupervisor:
             elif level == Level.FAULT:
                 health, msg = Health.WARN, "fault cleared by reset; waiting for the next sample"
             elif level == Level.WARN and not math.isnan(e):
-                health, msg = Health.WARN, (f"filtered residual {_fmt(e)} {unit} above "
-                                            f"{self.settings.warn_fraction:g} x threshold")
+                health, msg = Health.WARN, (
+                    f"{stat.replace('_', ' ')} {_fmt(e)} {e_unit} above "
+                    f"{self.settings.warn_fraction:g} x {'h' if ch.sequential else 'threshold'}")
             elif level == Level.WARN:
                 health, msg = Health.WARN, "invalid readings"
             elif warming:
@@ -369,10 +377,11 @@ class JointSupervisor:
             if self.last_problem:
                 msg += f"; last input problem: {self.last_problem}"
             values = [
-                (f"filtered_residual [{unit}]", _fmt(e)),
+                (f"{stat} [{e_unit}]", _fmt(e)),
                 (f"residual [{unit}]", _fmt(r)),
-                (f"threshold [{unit}]", _fmt(limit)),
-                (f"peak_since_reset [{unit}]", _fmt(st.peak)),
+                (f"{'cusum_threshold' if ch.sequential else 'threshold'} [{e_unit}]",
+                 _fmt(limit)),
+                (f"peak_since_reset [{e_unit}]", _fmt(st.peak)),
                 ("latched", "true" if st.latched else "false"),
                 ("first_violation_stamp [s]", _fmt(st.first_violation_s, ".6f")),
                 ("detection_stamp [s]", _fmt(st.detection_s, ".6f")),
@@ -381,7 +390,12 @@ class JointSupervisor:
                 ("sample_rate [Hz]", _fmt(rate)),
                 ("clock_rate [Hz]", _fmt(clock.rate_hz) if clock.locked else "nan"),
             ]
-            if ch.gain:
+            if ch.sequential:
+                values += [(f"threshold [{unit}]", f"{ch.threshold:g}"),
+                           (f"cusum_sigma [{unit}]", f"{ch.sequential.sigma:g}")]
+                if ch.gain:  # the allowance's growth with the excitation
+                    values.append((f"threshold_gain [{GAIN_UNITS[c]}]", f"{ch.gain:g}"))
+            elif ch.gain:
                 values += [(f"threshold_base [{unit}]", f"{ch.threshold:g}"),
                            (f"threshold_gain [{GAIN_UNITS[c]}]", f"{ch.gain:g}"),
                            ("peak_over_threshold", _fmt(st.peak_ratio))]

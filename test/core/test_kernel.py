@@ -7,6 +7,7 @@ import pytest
 
 from sea_diagnostics.core import kernel
 from sea_diagnostics.core.monitor import JointMonitor
+from sea_diagnostics.core.params import CusumParams
 from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.sim.simulation import Simulation
 
@@ -72,6 +73,13 @@ JOINTS = {
                           frozen_max_repeats_tau_sea=2, frozen_max_repeats_i_m=9,
                           frozen_max_repeats_v_m=8, frozen_motion_theta_m=0.03,
                           frozen_motion_theta_l=5e-4),
+    "cusum, whitened and not, scaled": dict(
+        cusum={"torsional_spring": CusumParams(threshold=12.0, sigma=0.3, mean=0.01, drift=0.3),
+               "joint_dynamics": CusumParams(threshold=15.0, sigma=0.05,
+                                             whitening=(0.6, 0.2, -0.1)),
+               "electrical_motor": CusumParams(threshold=20.0, sigma=0.01, mean=-0.002,
+                                               whitening=(0.45,))},
+        threshold_gain_torsional_spring=0.05, threshold_gain_electrical_motor=0.1),
     "rigid, frozen checks": dict(transmission="rigid", k_sea=math.inf, k_eq=math.nan,
                                  constraints=("joint_dynamics", "electrical_motor"),
                                  frozen_max_repeats_theta_m=5, frozen_motion_theta_m=0.03,
@@ -84,8 +92,9 @@ def states(jm):
     frozen = [] if jm.frozen is None else \
         [jm.frozen._st] + [d.state.values for d in jm.frozen.detectors]
     return np.concatenate([jm.clock._st, jm.isolator._held, jm.isolator._ring.ordered().ravel()]
-                          + [np.concatenate([ch._st, ch.state.values]) for ch in
-                             jm.channels.values()] + frozen)
+                          + [np.concatenate([ch._st, ch.state.values,
+                                             getattr(ch.evaluator, "_st", [])])
+                             for ch in jm.channels.values()] + frozen)
 
 
 def assert_same(got, want, where):

@@ -7,6 +7,7 @@ import pytest
 from sea_diagnostics.core.detector import Level
 from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.core.monitor import ChannelOutput, JointMonitor
+from sea_diagnostics.core.params import CusumParams
 from sea_diagnostics.sim.simulation import Simulation
 from rounding import assert_close as close
 
@@ -40,12 +41,21 @@ def run_chunks(monitor_config, rec, sizes):
 SCALED = dict(threshold_gain_torsional_spring=0.05, threshold_gain_joint_dynamics=0.05,
               threshold_gain_electrical_motor=0.1, resistance_tracking_s=2.0)
 """Thresholds scaled with the excitation and a (fast, for a test) tracked resistance."""
+CUSUM = dict(cusum={
+    "torsional_spring": CusumParams(threshold=12.0, sigma=0.3, mean=0.01, drift=0.3),
+    "joint_dynamics": CusumParams(threshold=15.0, sigma=0.05, whitening=(0.6, 0.2, -0.1)),
+    "electrical_motor": CusumParams(threshold=20.0, sigma=0.01, whitening=(0.45,))})
+"""Every constraint evaluated by a CUSUM, two of them whitened; the bias reaches the cap."""
+CUSUM_SCALED = dict(CUSUM, threshold_gain_torsional_spring=0.05,
+                    threshold_gain_electrical_motor=0.1)
+"""The same, two of the allowances growing with the excitation."""
 
 
 @pytest.mark.parametrize("mode, latch, friction, extra", [
     ("abs_then_filter", True, 0.0, {}), ("filter_then_abs", True, 0.0, {}),
     ("abs_then_filter", False, 0.0, {}), ("filter_then_abs", True, 0.3, {}),
-    ("abs_then_filter", True, 0.0, SCALED)])
+    ("abs_then_filter", True, 0.0, SCALED), ("abs_then_filter", False, 0.0, CUSUM),
+    ("abs_then_filter", True, 0.3, CUSUM_SCALED)])
 def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recording, mode,
                                                            latch, friction, extra):
     cfg = dataclasses.replace(
@@ -135,7 +145,8 @@ def test_inputs_are_the_union_of_the_enabled_constraints(monitor_config):
 
 @pytest.mark.parametrize("mode, latch, extra", [
     ("abs_then_filter", True, {}), ("filter_then_abs", False, {}),
-    ("filter_then_abs", True, SCALED)])
+    ("filter_then_abs", True, SCALED), ("abs_then_filter", False, CUSUM),
+    ("abs_then_filter", True, CUSUM_SCALED)])
 def test_scalar_step_equals_batch(monitor_config, recording, mode, latch, extra):
     # The streaming path (floats, plain Python) against the batch path (arrays, scipy).
     cfg = dataclasses.replace(

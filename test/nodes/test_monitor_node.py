@@ -291,3 +291,44 @@ def test_a_torque_reading_that_freezes_while_the_joint_moves_is_named_at_once():
         finally:
             for n in (monitor, sim, lis.node):
                 n.destroy_node()
+
+
+def test_a_cusum_constraint_finds_a_voltage_bias_under_the_papers_threshold():
+    # The electrical residual's CUSUM, its whitening and scale from 60 s of the healthy
+    # simulated joint (analysis/sequential_limits.fit_whitening, order 1): 0.1 V of v_m bias is
+    # 0.1 x 0.61 / 0.029 = 2.1 SDs, so g grows by 1.85 per sample, past h = 40 in 22 samples.
+    # The paper's threshold of 0.2 V on LPF{|r|} does not see it.
+    cusum = ["-p", f"{J}.evaluation.electrical_motor:=cusum",
+             "-p", f"{J}.cusum.threshold.electrical_motor:=40.0",
+             "-p", f"{J}.cusum.sigma.electrical_motor:=0.029",
+             "-p", f"{J}.cusum.whitening.electrical_motor:=[0.39]"]
+    fault = ["-p", f"{J}.fault.sensor:=v_m", "-p", f"{J}.fault.kind:=bias",
+             "-p", f"{J}.fault.start_s:=2.0", "-p", f"{J}.fault.magnitude:=0.1"]
+    with ros_context("--params-file", SIMULATOR_YAML, "--params-file", MONITOR_YAML,
+                     *cusum, *fault) as (ctx, ex):
+        monitor, sim = start(ctx, ex)
+        lis = Listener(ctx, ex)
+        try:
+            ch = monitor.supervisors[J].monitor.channels["electrical_motor"]
+            assert ch.sequential.whitening == (0.39,)
+            name = status_name(J, "electrical_motor")
+            st = lis.wait_status(name, lambda s: s.level == DiagnosticStatus.ERROR, 10.0)
+            assert st.message.startswith("fault latched: CUSUM statistic above h = 40 SD "
+                                         "since ")
+            values = kv(st)
+            assert float(values["cusum_statistic [SD]"]) > 40.0
+            assert values["cusum_threshold [SD]"] == "40"
+            assert values["threshold [V]"] == "0.2" and values["cusum_sigma [V]"] == "0.029"
+            origin = sim._origin_ns * 1e-9
+            delay = float(values["detection_stamp [s]"]) - origin - 2.0
+            assert 0.0 <= delay < 0.05
+            answer = lis.reset()
+            assert not answer.success
+            assert f"{J}/electrical_motor: CUSUM statistic" in answer.message
+            assert "still above threshold 40" in answer.message
+            # Only the constraint asked is a CUSUM; the others keep the low-pass.
+            spring = kv(lis.status(status_name(J, "torsional_spring")))
+            assert "filtered_residual [N·m]" in spring and "cusum_statistic [SD]" not in spring
+        finally:
+            for n in (monitor, sim, lis.node):
+                n.destroy_node()

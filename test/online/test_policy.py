@@ -26,6 +26,14 @@ J = ("elbow",)
     ("diagnostic_period_s", 0.5, 0.1, "neutral"),
     ("warn_fraction", 0.8, 0.5, "neutral"),
     ("elbow.k_eq", 4583.7, 4583.7, "neutral"),  # the same value
+    # A CUSUM: a lower h or drift sums more evidence; a lower sigma weighs each sample more
+    # (in the residual's unit, it lowers both the drift k sigma and the threshold h sigma).
+    ("elbow.cusum.threshold.joint_dynamics", 40.0, 30.0, "tighter"),
+    ("elbow.cusum.drift.joint_dynamics", 0.25, 0.5, "looser"),
+    ("elbow.cusum.sigma.electrical_motor", 0.03, 0.02, "tighter"),
+    ("elbow.cusum.mean.electrical_motor", 0.0, 0.01, "undetermined"),
+    ("elbow.cusum.whitening.electrical_motor", [0.4], [0.3], "undetermined"),
+    ("elbow.evaluation.torsional_spring", "lowpass", "cusum", "undetermined"),
 ])
 def test_direction_of_each_kind_of_change(name, old, new, expected):
     assert direction(name, old, new, J) == expected
