@@ -39,6 +39,10 @@ from sea_diagnostics.sim.faults import FaultSpec
 
 TRIAL_S = 8.0
 HEALTHY_S = 120.0
+FLICKER = {"theta_m": 0.0015339808, "theta_l": 9.5873799e-5, "tau_sea": 0.01, "i_m": 0.005,
+           "v_m": 0.01}
+"""The toggling bit of a flickering stuck reading: the sensors' quanta (both profiles'), and
+for the torque, which is not quantised, a twentieth of its noise."""
 
 
 def at_rest(joint):
@@ -68,19 +72,21 @@ def profile(name, base, monitor, timing, make, args, seed):
         rows.append(f"| {name} | healthy, {what} | {hours:.2f} h | frozen: {frozen} ({per}); "
                     f"constraints: {int(fa[0, :, :-n_frozen].sum())} with the check, "
                     f"{int(fa[1, :, :-n_frozen].sum())} without |")
-    joints, starts, sensors = [], [], []
-    for s in SENSORS:
+    joints, starts, cases = [], [], []
+    faults = [(s, kind) for kind in ("stuck", "flicker") for s in SENSORS]
+    for s, kind in faults:
         for _ in range(args.trials):
             start = float(rng.uniform(4.0, 6.0))
-            joints.append(make(base, rng, FaultSpec(s, "stuck", start, 0.0), TRIAL_S))
+            size = FLICKER[s] if kind == "flicker" else 0.0
+            joints.append(make(base, rng, FaultSpec(s, kind, start, size), TRIAL_S))
             starts.append(start)
-            sensors.append(s)
+            cases.append(f"{s} {kind}")
     first, _, _, _ = run_batch(joints, root.spawn(len(joints)), monitors, TRIAL_S, starts,
                                1000, timing)
-    starts, sensors = np.array(starts), np.array(sensors)
+    starts, cases = np.array(starts), np.array(cases)
     stuck = []
-    for s in SENSORS:
-        sel = sensors == s
+    for s, kind in faults:
+        sel = cases == f"{s} {kind}"
         watch = [k for k, c in enumerate(columns) if s in reads[c]]
         cells = []
         for c in range(2):
@@ -92,9 +98,11 @@ def profile(name, base, monitor, timing, make, args, seed):
                          f"{np.percentile(ms, 95):.0f}" if hit.any() else f"0/{sel.sum()}, -")
         j = monitor.joints[0]
         motion = f", motion {j.frozen_motion[s]:.3g}" if j.frozen_motion[s] else ""
-        check = f"{j.frozen_max_repeats[s]}{motion}" if j.frozen_max_repeats[s] \
+        tol = f", within {j.frozen_tolerance[s]:.3g}" if j.frozen_tolerance[s] else ""
+        check = f"{j.frozen_max_repeats[s]}{tol}{motion}" if j.frozen_max_repeats[s] \
             else "not checked"
-        stuck.append(f"| {name} | {s} | {check} | {cells[0]} | {cells[1]} |")
+        what = kind if kind == "stuck" else f"flicker {FLICKER[s]:.3g}"
+        stuck.append(f"| {name} | {s} {what} | {check} | {cells[0]} | {cells[1]} |")
     return rows, stuck
 
 
@@ -127,11 +135,12 @@ def main() -> int:
         rows, st = profile(name, base, monitor, timing, make, args, int(seed))
         healthy += rows
         stuck += st
-    lines = [f"Frozen readings, seed {args.seed}: {args.trials} stuck trials per sensor "
+    lines = [f"Frozen readings, seed {args.seed}: {args.trials} stuck and {args.trials} "
+             f"flickering trials per sensor "
              f"({TRIAL_S:g} s, from 4-6 s), {args.hours:g} h healthy moving and {args.hours:g} h "
              f"at rest per profile (runs of {HEALTHY_S:g} s); realistic calibration on "
              f"{args.cal_runs} x {args.cal_s:g} s; {time.perf_counter() - t0:.0f} s.", "",
-             "| profile | sensor stuck | frozen.max_repeats | with the frozen check: detected, "
+             "| profile | sensor stuck | frozen check | with the frozen check: detected, "
              "median / p95 [ms] | without it |", "|---|---|---|---|---|", *stuck, "",
              "| profile | healthy runs | time | false alarms (latching off) |",
              "|---|---|---|---|", *healthy]

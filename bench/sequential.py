@@ -5,9 +5,12 @@ Both configurations come from one ``calibrate`` of the same healthy recordings (
 model: ``--friction --backlash --ripple-cycles-per-rev 24``, the winding resistance tracked,
 0.001 false alarms per hour per constraint, margin 0.5): the low-pass one with thresholds
 scaled with the excitation (the recommended settings, bench/realistic.py), the CUSUM one with
-``--cusum`` besides (every constraint evaluated by a CUSUM on its whitened residual; its
-threshold h from the same target rate and margin). The frozen-reading checks calibrate
-chooses are in both. Three seeded streams that never meet, as in bench/realistic.py:
+``--evaluation cusum`` (every constraint evaluated by a CUSUM on its whitened residual; its
+threshold h from the same target rate and margin, its allowance growing with the excitation
+by the scaled threshold's gain) and with ``--evaluation both`` (the two side by side, a fault
+when either is over: each at the target rate, so the sum of the two). The frozen-reading
+checks calibrate chooses are in all three. Three seeded streams that never meet, as in
+bench/realistic.py:
 
 * **calibration**: ``--cal-runs`` recordings of ``--cal-s`` seconds;
 * **healthy evaluation**: ``--hours`` of other joints, 600 s each; every rise of a fault
@@ -62,7 +65,8 @@ def configurations(paper, recordings):
         dataclasses.replace(j, resistance_tracking_s=TRACK_S) for j in paper.joints))
     out = []
     for label, extra in (("low-pass (scaled thresholds)", dict(scaled=True)),
-                         ("CUSUM", dict(scaled=True, cusum=True))):
+                         ("CUSUM", dict(scaled=True, evaluation="cusum")),
+                         ("both", dict(scaled=True, evaluation="both"))):
         options = CalibrationOptions(fixed=("inductance",), false_alarms_per_hour=RATE,
                                      **FULL, **extra)
         joints = tuple(r.joint for r in calibrate(recordings, tracked, options))
@@ -179,8 +183,9 @@ def run(args) -> tuple:
         lines.append(f"| {lab} | {describe(monitors[c])} | {per} | {measured} | "
                      f"{', '.join(f'{x:.2f}' for x in peak[c][:len(constraints)])} |")
     lines += ["", "| sensor | fault | size | " + " | ".join(
-        f"{lab}: detected, median / p95 [ms]" for lab in labels) + " | median ratio |",
-              "|---|---|---|" + "---|" * len(labels) + "---|"]
+        f"{lab}: detected, median / p95 [ms]" for lab in labels) + " | " + " | ".join(
+        f"median, {lab} / {labels[0]}" for lab in labels[1:]) + " |",
+              "|---|---|---|" + "---|" * (2 * len(labels) - 1)]
     curves = {lab: {s: [] for s in SENSORS} for lab in labels}
     every = {lab: {s: [] for s in SENSORS} for lab in labels}
     for ci, (sensor, kind, mag) in enumerate(cases):
@@ -200,10 +205,10 @@ def run(args) -> tuple:
             if kind == "bias":
                 curves[lab][sensor].append((mag, med))
                 every[lab][sensor].append((mag, bool(hit.all())))
-        ratio = (f"{medians[1] / medians[0]:.2f}" if all(map(math.isfinite, medians))
-                 and medians[0] > 0 else "-")
+        ratios = [f"{m / medians[0]:.2f}" if math.isfinite(m) and math.isfinite(medians[0])
+                  and medians[0] > 0 else "-" for m in medians[1:]]
         size = f"{mag:g} {UNITS[sensor]}" if kind != "stuck" else "-"
-        lines.append(f"| {sensor} | {kind} | {size} | " + " | ".join(cells) + f" | {ratio} |")
+        lines.append(f"| {sensor} | {kind} | {size} | " + " | ".join(cells + ratios) + " |")
     lines += ["", "| sensor | " + " | ".join(f"{lab}: smallest bias detected in every trial"
                                              for lab in labels) + " |",
               "|---|" + "---|" * len(labels)]

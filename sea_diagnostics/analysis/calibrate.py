@@ -38,7 +38,7 @@ from ..core.clock import place_on_grid
 from ..core.detector import Level
 from ..core.filters import SosFilter, butter_lowpass_sos, differentiator_sos
 from ..core.monitor import JointMonitor
-from ..core.params import (CONSTRAINTS, EXCITATION, GAIN_UNITS, PAPER_CONSTRAINTS,
+from ..core.params import (CONSTRAINTS, EVALUATIONS, EXCITATION, GAIN_UNITS, PAPER_CONSTRAINTS,
                            RESIDUAL_UNITS, JointParams, MonitorConfig)
 from ..core.spec import params_of
 from ..core.validation import ParameterError
@@ -115,9 +115,10 @@ class CalibrationOptions:
         Also choose each sensor's frozen-reading check (:mod:`.frozen_limits`).
     frozen_within_s : float
         The longest the noise-only frozen check may take [s], > 0.
-    cusum : bool
-        Evaluate every enabled constraint by a CUSUM (``evaluation.<c>: cusum``), its
-        whitening, scale and threshold chosen from the data (:mod:`.sequential_limits`).
+    evaluation : str
+        ``lowpass`` (the paper's), ``cusum`` or ``both`` for every enabled constraint
+        (``evaluation.<c>``); with a CUSUM, its whitening, scale and threshold are chosen from
+        the data (:mod:`.sequential_limits`).
     cusum_order : int
         Largest order of the whitening, >= 0.
     cusum_drift : float
@@ -143,7 +144,7 @@ class CalibrationOptions:
     max_heldout_ratio: float = 5.0
     frozen: bool = True
     frozen_within_s: float = 0.03
-    cusum: bool = False
+    evaluation: str = "lowpass"
     cusum_order: int = 8
     cusum_drift: float = 0.25
 
@@ -176,6 +177,9 @@ class CalibrationOptions:
                                  f"{self.max_heldout_ratio}")
         if not self.frozen_within_s > 0.0:
             raise ParameterError(f"frozen_within_s must be > 0 s, got {self.frozen_within_s}")
+        if self.evaluation not in EVALUATIONS:
+            raise ParameterError(f"the evaluation must be one of {', '.join(EVALUATIONS)}, got "
+                                 f"{self.evaluation!r}")
         if not (isinstance(self.cusum_order, int) and 0 <= self.cusum_order <= 64):
             raise ParameterError(f"the CUSUM's whitening order must be an integer from 0 to "
                                  f"64, got {self.cusum_order!r}")
@@ -535,15 +539,17 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
                                options.frozen_within_s)
         joint = dataclasses.replace(
             joint, **{f"frozen_max_repeats_{s}": ch.max_repeats for s, ch in frozen.items()},
+            **{f"frozen_tolerance_{s}": float(f"{ch.tolerance:.4g}") for s, ch in frozen.items()},
             **{f"frozen_motion_{s}": _round_up(ch.motion) for s, ch in frozen.items()
                if s in IMPLIED})
     cusum = {}
-    if options.cusum:
+    if options.evaluation != "lowpass":
         cusum = choose_cusum(joint, settings, {c: _pooled(p)[0] for c, p in fitted.items()},
                              heldout_parts, options.false_alarms_per_hour, options.margin,
                              options.cusum_order, options.cusum_drift)
         joint = dataclasses.replace(joint, cusum=MappingProxyType(
-            {c: dataclasses.replace(ch.params, threshold=_round_up(ch.params.threshold))
+            {c: dataclasses.replace(ch.params, threshold=_round_up(ch.params.threshold),
+                                    beside=options.evaluation == "both")
              for c, ch in cusum.items()}))
     heldout_h = sum(t.size for t, _ in heldout_parts) / fs / 3600.0
     return JointCalibration(prior=prior, joint=joint, fits=fits, thresholds=choices,
@@ -638,7 +644,7 @@ def calibrated_parameters(flat: dict, results) -> dict:
             if j.threshold_gains[c] or key in flat:  # fixed thresholds stay as they were written
                 out[key] = float(f"{j.threshold_gains[c]:.6g}")
         for c, p in j.cusum.items():
-            out[f"{j.name}.evaluation.{c}"] = "cusum"
+            out[f"{j.name}.evaluation.{c}"] = "both" if p.beside else "cusum"
             out[f"{j.name}.cusum.threshold.{c}"] = float(f"{p.threshold:.6g}")
             out[f"{j.name}.cusum.sigma.{c}"] = float(f"{p.sigma:.6g}")
             out[f"{j.name}.cusum.mean.{c}"] = float(f"{p.mean:.6g}")
@@ -648,6 +654,7 @@ def calibrated_parameters(flat: dict, results) -> dict:
             out[f"{j.name}.frozen.max_repeats.{s}"] = int(j.frozen_max_repeats[s])
             if s in IMPLIED:
                 out[f"{j.name}.frozen.motion.{s}"] = float(f"{j.frozen_motion[s]:.6g}")
+            out[f"{j.name}.frozen.tolerance.{s}"] = float(j.frozen_tolerance[s])
     return out
 
 
@@ -712,14 +719,17 @@ def format_calibration(results, options: CalibrationOptions) -> str:
                      f"at least {1 + options.margin:g} x the held-out peak.")
     if any(res.frozen for res in results):
         lines += ["", "| joint | sensor | repeats of the one before | most in a row | "
-                      "frozen.max_repeats | frozen.motion | how |",
-                  "|---|---|---|---|---|---|---|"]
+                      "frozen.max_repeats | frozen.tolerance | frozen.motion | how |",
+                  "|---|---|---|---|---|---|---|---|"]
         for res in results:
             for s, ch in res.frozen.items():
                 motion = f"{ch.motion:.4g} {SIGNAL_UNITS[s]}" if ch.motion else "-"
+                tol = f"{ch.tolerance:.4g} {SIGNAL_UNITS[s]}" if ch.tolerance else "-"
                 lines.append(f"| {res.joint.name} | {s} | {ch.share:.2%} | {ch.longest} | "
-                             f"{ch.max_repeats or 'not checked'} | {motion} | {ch.how} |")
-        lines.append(f"Frozen readings: a reading repeated more than frozen.max_repeats "
+                             f"{ch.max_repeats or 'not checked'} | {tol} | {motion} | "
+                             f"{ch.how} |")
+        lines.append(f"Frozen readings: a reading repeated (within frozen.tolerance of the "
+                     f"one before) more than frozen.max_repeats "
                      f"times in a row (while the spring relation moved it by more than "
                      f"frozen.motion) is a fault of its sensor; from the held-out data, for "
                      f"{options.false_alarms_per_hour:g} false alarms per hour and at least "

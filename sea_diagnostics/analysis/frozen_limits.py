@@ -16,6 +16,16 @@ For each sensor a joint reads, from its held-out healthy readings:
   the two shares, and ``N = max(N_rate, (1 + margin) longest, 2)`` bound the repeats of a
   healthy reading, moving or at rest. When ``N`` samples last at most ``within_s``, the
   reading's noise alone tells a frozen sensor: ``max_repeats = N``, no motion needed.
+* First with a **tolerance** ``tol``: a reading within ``tol`` of the one before repeats it,
+  so that a frozen sensor whose last bit flickers, or whose noise collapsed, is seen too.
+  ``tol`` is 1.5 steps ``q`` of a quantised reading (a change of one step either way, and
+  not of two), else :data:`TOLERANCE_SD` of the SD of a healthy difference (``sqrt 2
+  sigma``); the share at rest is then ``erf(band / (2 sigma))``, with ``band = 1.5 q`` (``tol``
+  unquantised): a difference of two noisy readings of one value is ``N(0, 2 sigma^2)``, and
+  within one step after quantisation where it is within 1.5 steps before. The share and the
+  longest run are counted with ``tol``. When
+  ``N`` so chosen lasts at most ``within_s``, that is the check (``frozen.tolerance = tol``);
+  else the same without a tolerance, as above.
 * Otherwise (an encoder that reads one value at rest) a sensor of the spring relation is
   checked against the value that relation gives it: ``max_repeats`` is the samples of
   :data:`GATE_S`, and ``motion`` is ``1 + margin`` times the larger of how far that value
@@ -37,7 +47,8 @@ import numpy as np
 
 from ..core.frozen import IMPLIED, implied, repeats_of, smooth, smoothing_gain
 
-__all__ = ["FrozenChoice", "GATE_S", "choose_frozen", "resolution", "share_at_rest"]
+__all__ = ["FrozenChoice", "GATE_S", "TOLERANCE_SD", "choose_frozen", "resolution",
+           "share_at_rest"]
 
 GATE_S = 0.005
 """Repeats a motion-gated sensor may show before its check counts them [s]."""
@@ -47,6 +58,8 @@ _WINDOW = 100
 """Samples per window of :func:`_noise_sd`."""
 _HOLD_SD = 4.0
 """The reach of a reading's noise, in its SDs, over which a true value may move unseen."""
+TOLERANCE_SD = 0.1
+"""The tolerance of a reading that is not quantised, in SDs of a healthy difference."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +79,8 @@ class FrozenChoice:
         Most repeats in a row in the held-out data [samples].
     how : str
         How it was chosen, or why the sensor is not checked.
+    tolerance : float
+        ``frozen.tolerance.<sensor>``, in the sensor's unit; 0: bit-identical repeats.
 
     """
 
@@ -74,6 +89,7 @@ class FrozenChoice:
     share: float
     longest: int
     how: str
+    tolerance: float = 0.0
 
 
 def _rate_repeats(share: float, fs: float, rate_per_hour: float) -> float:
@@ -84,6 +100,14 @@ def _rate_repeats(share: float, fs: float, rate_per_hour: float) -> float:
         return math.inf
     starts_per_hour = 3600.0 * fs * (1.0 - share)
     return max(1.0, math.ceil(math.log(rate_per_hour / starts_per_hour) / math.log(share)))
+
+
+def _share(runs) -> tuple:
+    """Return the share of samples that repeat the one before, and the longest run."""
+    n = sum(r.size for r, _ in runs)
+    same = sum(int(np.count_nonzero(r > 0)) for r, _ in runs)
+    longest = int(max((r.max() for r, _ in runs if r.size), default=0))
+    return same / max(n - len(runs), 1), longest
 
 
 def resolution(y: np.ndarray) -> float:
@@ -174,14 +198,24 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
             "tau_sea": joint.k_eq * joint.backlash_rad if not rigid else 0.0}
     out = {}
     for s in signals:
-        runs = [repeats_of(np.asarray(x[s], dtype=float)) for _, x in parts]
-        n = sum(r.size for r, _ in runs)
-        same = sum(int(np.count_nonzero(r > 0)) for r, _ in runs)
-        share = same / max(n - len(runs), 1)
-        longest = int(max((r.max() for r, _ in runs if r.size), default=0))
         y = np.concatenate([np.asarray(x[s], dtype=float) for _, x in parts])
         q = resolution(y)
         sigma = math.sqrt(max(_noise_sd(y, 10.0) ** 2 - q * q / 12.0, 0.0))
+        tol = 1.5 * q if q > 0.0 else TOLERANCE_SD * math.sqrt(2.0) * sigma
+        if tol > 0.0 and sigma > 0.0:
+            runs = [repeats_of(np.asarray(x[s], dtype=float), tolerance=tol) for _, x in parts]
+            share, longest = _share(runs)
+            rest = math.erf(tol / (2.0 * sigma))
+            need = max(_rate_repeats(max(share, rest), fs, rate_per_hour),
+                       math.ceil((1.0 + margin) * longest), 2)
+            if need <= within_s * fs:
+                out[s] = FrozenChoice(int(need), 0.0, share, longest,
+                                      f"noise: within {tol:.3g} of the one before in "
+                                      f"{share:.1%} of samples ({rest:.1%} at rest), at most "
+                                      f"{longest} in a row", tolerance=tol)
+                continue
+        runs = [repeats_of(np.asarray(x[s], dtype=float)) for _, x in parts]
+        share, longest = _share(runs)
         rest = share_at_rest(sigma, q)
         need = max(_rate_repeats(max(share, rest), fs, rate_per_hour),
                    math.ceil((1.0 + margin) * longest), 2)

@@ -189,7 +189,8 @@ def _calibrate(args) -> int:
         ripple_cycles_per_rev=args.ripple_cycles_per_rev, scaled=args.scaled_thresholds,
         min_fit_s=args.min_fit_s, min_heldout_s=args.min_heldout_s, split=args.split,
         min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio,
-        frozen=not args.no_frozen, frozen_within_s=args.frozen_within_s, cusum=args.cusum,
+        frozen=not args.no_frozen, frozen_within_s=args.frozen_within_s,
+        evaluation=args.evaluation,
         cusum_order=args.cusum_order, cusum_drift=args.cusum_drift)
     paths = [str(p) for p in args.recordings]
     with _runner(args) as runner:
@@ -253,7 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="stamp of the first sample [s] (default 1000)")
     rec.add_argument("--fault-sensor", help="theta_m, theta_l, tau_sea, i_m or v_m")
     rec.add_argument("--fault-kind", default="bias",
-                     help="bias, stuck, drift, gain, noise or dropout (default bias)")
+                     help="bias, stuck, drift, gain, noise, dropout or flicker (default "
+                          "bias)")
     rec.add_argument("--fault-start-s", type=float, default=0.0, help="fault start [s]")
     rec.add_argument("--fault-magnitude", type=float, default=0.0, help="fault size")
     rec.set_defaults(func=_record)
@@ -351,10 +353,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="check a sensor by its repeats alone when its noise rules out a "
                           "healthy run this long [s]; else by the spring relation's motion, "
                           "or not at all (default 0.03)")
-    cal.add_argument("--cusum", action="store_true",
-                     help="evaluate every enabled constraint by a CUSUM on its whitened "
-                          "residual (evaluation.<c>: cusum), its whitening, scale and "
-                          "threshold from the data, instead of the paper's low-pass")
+    cal.add_argument("--evaluation", choices=("lowpass", "cusum", "both"), default="lowpass",
+                     help="how every enabled constraint's residual is evaluated (written as "
+                          "evaluation.<c>): the paper's low-pass and threshold; a CUSUM on "
+                          "the whitened residual, its whitening, scale and threshold from the "
+                          "data; or both, a fault when either is over (default lowpass)")
     cal.add_argument("--cusum-order", type=int, default=8,
                      help="largest order of the CUSUM's whitening (default 8)")
     cal.add_argument("--cusum-drift", type=float, default=0.25,

@@ -57,7 +57,13 @@ class ResidualEvaluator:
         ``r`` and the excitation ``x`` are arrays of shape (n,) or floats; ``limit`` is a
         float when the gain is 0, else shaped as ``r``.
         """
+        e, limit, _ = self.evaluate(r, x)
+        return e, limit
+
+    def evaluate(self, r, x=0.0):
+        """Return ``(e, limit, a)``: :meth:`process`'s and ``a = LPF{|x|}`` (0.0: no gain)."""
         e = self._filter(abs(r)) if self._abs_first else abs(self._filter(r))
         if self._excitation is None:
-            return e, self.threshold
-        return e, self.threshold + self.gain * self._excitation(abs(x))
+            return e, self.threshold, 0.0
+        a = self._excitation(abs(x))
+        return e, self.threshold + self.gain * a, a

@@ -7,7 +7,8 @@ true signal moves away from the frozen value, slowly where it moves slowly (a st
 sensor took 0.2-0.66 s). This check looks at the reading itself (``docs/method.md``, Frozen
 readings). For each sensor ``s`` with ``frozen.max_repeats.<s>`` = ``N_s`` > 0:
 
-* ``repeats``: how many samples in a row equal the one before (0 where the reading changed;
+* ``repeats``: how many samples in a row equal the one before, or are within
+  ``frozen.tolerance.<s>`` of it (0 where the reading changed;
   a non-finite reading breaks a run, being the constraints' invalid input, and so does a gap
   of more than ``max_bridged_gap_s``, after which the constraints' filters restart too);
 * the run counts only while the physics says that ``s`` moved: for ``theta_m``, ``theta_l``
@@ -83,9 +84,11 @@ def smoothing_gain(fs: float) -> float:
 
 
 def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0,
-               breaks=None) -> tuple:
+               breaks=None, tolerance: float = 0.0) -> tuple:
     """
-    Return how many samples in a row equal the one before, and where each run began.
+    Return how many samples in a row repeat the one before, and where each run began.
+
+    A sample repeats the one before when it is within ``tolerance`` of it (0: equal).
 
     Parameters
     ----------
@@ -97,6 +100,8 @@ def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0,
         The repeats at that reading.
     breaks : ndarray of bool, shape (n,), optional
         Samples that begin a run whatever they read (after a gap).
+    tolerance : float
+        How far a reading may be from the one before and still repeat it, >= 0.
 
     Returns
     -------
@@ -108,7 +113,8 @@ def repeats_of(y: np.ndarray, last: float = math.nan, carried: float = 0.0,
     """
     idx = np.arange(y.size)
     # A non-finite reading is the constraints' invalid input: it never repeats.
-    changed = (y != np.concatenate([[last], y[:-1]])) | ~np.isfinite(y)
+    with np.errstate(invalid="ignore"):  # inf - inf
+        changed = ~(np.abs(y - np.concatenate([[last], y[:-1]])) <= tolerance) | ~np.isfinite(y)
     if breaks is not None:
         changed |= breaks
     since = np.maximum.accumulate(np.where(changed, idx, -1))
@@ -187,6 +193,8 @@ class FrozenReadings:
         self.signals = tuple(s for s in SENSORS if limits[s] > 0)
         self.max_repeats = np.array([float(limits[s]) for s in self.signals])
         self.motion = np.array([motion[s] for s in self.signals])
+        self.tolerance = np.array([joint.frozen_tolerance[s] for s in self.signals])
+        self._tol = self.tolerance.tolist()
         self._g_r = joint.gear_ratio
         self._inv_k = 0.0 if joint.transmission == "rigid" else 1.0 / joint.k_eq
         needs = set(self.signals)
@@ -297,7 +305,7 @@ class FrozenReadings:
         for row, s in enumerate(self.signals):
             st = self._st[4 * row:4 * row + 4]
             y = x[s]
-            repeats, since = repeats_of(y, st[0], st[1], gap)
+            repeats, since = repeats_of(y, st[0], st[1], gap, self.tolerance[row])
             if self.motion[row] > 0.0:
                 sm, st[2] = smooth(implied(s, x, self._g_r, self._inv_k), self._a, st[2],
                                    gap)
@@ -332,7 +340,7 @@ class FrozenReadings:
             if gap:  # the run and the smoothing begin afresh
                 st[0] = st[2] = math.nan
             y = float(values[s])
-            if y == st[0] and math.isfinite(y):
+            if abs(y - st[0]) <= self._tol[row] and math.isfinite(y):
                 st[1] += 1.0
             else:
                 st[1] = 0.0

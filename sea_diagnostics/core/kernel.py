@@ -51,7 +51,7 @@ WIDTH = 33
 # One record per sensor the frozen-reading check watches (core/frozen.py), after the channels':
 # its input column, its state (FrozenReadings._st's 4), its detector's state and constants,
 # its constants [max_repeats, motion, role of IMPLIED, a, c, G_r, 1 / K_eq, the most samples
-# bridged], and the columns of
+# bridged, tolerance], and the columns of
 # theta_m, theta_l, tau_sea (-1: not read).
 F_COL, F_ST, F_DET, F_DETP, F_P, F_TM, F_TL, F_TAU = range(8)
 FROZEN_WIDTH = 8
@@ -274,22 +274,32 @@ def _cusum(S, so, P, po, r, drift):
 def _evaluate(S, P, G, rec, r, x):
     """Return the evaluator's filtered magnitude of residual ``r`` and its limit, for ``x``."""
     evp = G[rec + R_EVK]
-    if G[rec + R_SEQ] >= 0:
+    seq = G[rec + R_SEQ]
+    if seq >= 0 and G[rec + R_EV] < 0:  # a CUSUM alone
         po = G[rec + R_SEQP]
         drift = P[po + 3]
         if G[rec + R_EX] >= 0:
             drift += P[po + 6] * _sos(S, G[rec + R_EX], P, G[rec + R_EXP],
                                       abs(x[G[rec + R_EXC]]))
-        return _cusum(S, G[rec + R_SEQ], P, po, r, drift), P[evp]
+        return _cusum(S, seq, P, po, r, drift), P[evp]
     if P[evp + 2] != 0.0:  # abs_then_filter
         ev = _sos(S, G[rec + R_EV], P, G[rec + R_EVP], abs(r))
     else:
         ev = abs(_sos(S, G[rec + R_EV], P, G[rec + R_EVP], r))
     limit = P[evp]
+    a = 0.0
     if G[rec + R_EX] >= 0:
-        limit = P[evp] + P[evp + 1] * _sos(S, G[rec + R_EX], P, G[rec + R_EXP],
-                                           abs(x[G[rec + R_EXC]]))
-    return ev, limit
+        a = _sos(S, G[rec + R_EX], P, G[rec + R_EXP], abs(x[G[rec + R_EXC]]))
+        limit = P[evp] + P[evp + 1] * a
+    if seq < 0:
+        return ev, limit
+    # both (sequential.BesideEvaluator): the larger ratio to its limit, against 1
+    po = G[rec + R_SEQP]
+    drift = P[po + 3]
+    if P[evp + 1] > 0.0:
+        drift = P[po + 3] + P[po + 6] * a
+    g = _cusum(S, seq, P, po, r, drift)
+    return max(ev / limit, g / (0.5 * P[po + 4])), 1.0
 
 
 def _join(S, P, G, rec, t, x, missing, rate_scale, out, c):
@@ -423,7 +433,7 @@ def step_joint(S, P, G, ring, t, x, have, quiet, out):
                 S[ch + CH_X + k] = x[G[rec + R_IN0 + k]]
         else:
             r = ev = math.nan
-            limit = P[evp]
+            limit = P[evp + 3]  # the channel's limit
             tracked, forced = math.nan, False
             S[ch + CH_LAST] = 0.0
         _detect(S, G[rec + R_DET], P, G[rec + R_DETP], t, ev, not valid, limit, forced, out, c)
@@ -474,7 +484,7 @@ def _frozen(S, P, G, t, x, have, out, n_ch, steps):
             S[st] = math.nan
             S[st + 2] = math.nan
         y = x[G[rec + F_COL]]
-        if y == S[st] and math.isfinite(y):
+        if abs(y - S[st]) <= P[p + 8] and math.isfinite(y):
             S[st + 1] += 1.0
         else:
             S[st + 1] = 0.0
@@ -714,15 +724,22 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
         G[rec + R_DET] = pk.state(det.state, "values")
         G[rec + R_DETP] = pk.const([det.warn_fraction, det.min_violation_s, float(det.latch),
                                     det.warmup_s])
-        if ch.sequential is None:
+        if ch.sequential is not None and ch.sequential.beside:
+            lp = ev.lowpass
+            G[rec + R_EV], G[rec + R_EVP] = _filter(pk, lp._filter)
+            G[rec + R_EX], G[rec + R_EXP] = _filter(pk, lp._excitation)
+            G[rec + R_EVK] = pk.const([lp.threshold, lp.gain, float(lp._abs_first), ch.limit])
+            G[rec + R_SEQ] = pk.state(ev.cusum, "_st")
+            G[rec + R_SEQP] = pk.const(ev.cusum.constants())
+        elif ch.sequential is None:
             G[rec + R_EV], G[rec + R_EVP] = _filter(pk, ev._filter)
             G[rec + R_EX], G[rec + R_EXP] = _filter(pk, ev._excitation)
-            G[rec + R_EVK] = pk.const([ev.threshold, ev.gain, float(ev._abs_first)])
+            G[rec + R_EVK] = pk.const([ev.threshold, ev.gain, float(ev._abs_first), ch.limit])
         else:
             G[rec + R_SEQ] = pk.state(ev, "_st")
             G[rec + R_SEQP] = pk.const(ev.constants())
             G[rec + R_EX], G[rec + R_EXP] = _filter(pk, ev._excitation)
-            G[rec + R_EVK] = pk.const([ev.threshold, 0.0, 0.0])
+            G[rec + R_EVK] = pk.const([ev.threshold, 0.0, 0.0, ch.limit])
         G[rec + R_EXC] = col[ch.inputs[ch._excitation]]
         torque = getattr(gen, "_torque", None)
         if name == "torsional_spring":
@@ -768,7 +785,8 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
                                         float(det.latch), det.warmup_s])
             role = IMPLIED.index(sensor) if sensor in IMPLIED else -1
             G[rec + F_P] = pk.const([fz.max_repeats[f], fz.motion[f], float(role), fz._a,
-                                     fz._c, fz._g_r, fz._inv_k, float(fz._max_gap)])
+                                     fz._c, fz._g_r, fz._inv_k, float(fz._max_gap),
+                                     fz.tolerance[f]])
             if fz.motion[f] > 0.0:  # the readings its implied value comes from
                 for k, other in ((F_TM, "theta_m"), (F_TL, "theta_l"), (F_TAU, "tau_sea")):
                     if other != sensor and other in fz.inputs:

@@ -23,7 +23,7 @@ from .constraints import GENERATORS
 from .detector import STATE_INDEX, Detector, DetectorState
 from .evaluation import ResidualEvaluator
 from .filters import butter_lowpass_sos
-from .sequential import CusumEvaluator
+from .sequential import BesideEvaluator, CusumEvaluator
 from .frozen import FROZEN, FrozenReadings
 from .signals import SIGNALS
 from .clock import SampleClock
@@ -92,11 +92,16 @@ class ConstraintChannel:
             self.evaluator = ResidualEvaluator(settings, self.threshold, self.gain)
         else:
             self.gain = joint.threshold_gains[name]
-            self.evaluator = CusumEvaluator(
-                self.sequential, fs, math.ceil(self.generator.settling_time_s * fs), self.gain,
-                butter_lowpass_sos(settings.filter_cutoff_hz, fs))
+            hold = math.ceil(self.generator.settling_time_s * fs)
+            if self.sequential.beside:
+                self.evaluator = BesideEvaluator(
+                    ResidualEvaluator(settings, self.threshold, self.gain),
+                    CusumEvaluator(self.sequential, fs, hold, self.gain))
+            else:
+                self.evaluator = CusumEvaluator(self.sequential, fs, hold, self.gain,
+                                                butter_lowpass_sos(settings.filter_cutoff_hz, fs))
         self.limit = self.evaluator.threshold
-        """What the evaluation's output is held to: the threshold, or the CUSUM's h."""
+        """What the evaluation's output is held to: the threshold, the CUSUM's h, or 1 (both)."""
         self.inputs = tuple(self.generator.inputs)
         self.input_set = frozenset(self.inputs)  # for the per-sample check that all are given
         self._excitation = self.inputs.index(EXCITATION[name])
@@ -106,7 +111,9 @@ class ConstraintChannel:
         self.detector = Detector(self.limit, settings.warn_fraction, min_violation_s,
                                  settings.latch_faults, self.warmup_s, settings.reset_hold_s)
         if self.sequential is not None:
-            self.detector.what = "CUSUM statistic"
+            self.detector.what = ("larger ratio of the filtered residual and the CUSUM to "
+                                  "their limits" if self.sequential.beside else
+                                  "CUSUM statistic")
         self._max_gap = round(settings.max_bridged_gap_s * settings.sample_rate_hz)
         # [last sample valid, samples the clock counted that this channel was not given,
         # samples bridged, gap restarts, inputs of the last valid sample]: one float array,

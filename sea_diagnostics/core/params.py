@@ -60,8 +60,9 @@ GAIN_UNITS = MappingProxyType(
 """Unit of ``threshold_gain.<constraint>``: the residual's per unit of its excitation."""
 
 FILTER_MODES = ("abs_then_filter", "filter_then_abs")
-EVALUATIONS = ("lowpass", "cusum")
-"""How a constraint's residual is evaluated: the paper's low-pass and threshold, or a CUSUM."""
+EVALUATIONS = ("lowpass", "cusum", "both")
+"""How a constraint's residual is evaluated: the paper's low-pass and threshold, a CUSUM, or
+both side by side (a fault when either is over its limit)."""
 RUNTIME_CHANGE_POLICIES = ("locked", "tighten_only", "open")
 """The node's runtime-change policies, strictest first (:mod:`~..online.policy`)."""
 VELOCITY_SOURCES = ("differentiate", "measured")
@@ -93,11 +94,12 @@ def cusum_params(constraint: str) -> tuple:
     (:mod:`~.sequential`); the others have defaults.
     """
     unit = RESIDUAL_UNITS[constraint]
-    when = f"; required when evaluation.{constraint} is cusum"
+    when = f"; required when evaluation.{constraint} is cusum or both"
     return (
         Param(f"evaluation.{constraint}", "choice", "lowpass",
               f"how {constraint}'s residual is evaluated: the paper's low-pass and threshold, "
-              f"or a CUSUM on the whitened residual", choices=EVALUATIONS),
+              f"a CUSUM on the whitened residual, or both (a fault when either is over)",
+              choices=EVALUATIONS),
         Param(f"cusum.threshold.{constraint}", "float", REQUIRED,
               f"h, the CUSUM's decision threshold in healthy standard deviations{when}",
               low=0.0),
@@ -129,6 +131,8 @@ class CusumParams:
         ``k`` [SDs].
     whitening : tuple of float
         ``a_1 ... a_p``.
+    beside : bool
+        Whether the low-pass evaluation runs beside it (``evaluation.<c>: both``).
 
     """
 
@@ -137,6 +141,7 @@ class CusumParams:
     mean: float = 0.0
     drift: float = 0.25
     whitening: tuple = ()
+    beside: bool = False
 
 
 def _cusum_of(name: str, constraint: str, flat: Mapping, enabled) -> CusumParams | None:
@@ -147,7 +152,7 @@ def _cusum_of(name: str, constraint: str, flat: Mapping, enabled) -> CusumParams
         if p.key in flat:
             values[p.key] = p.check(flat[p.key], f"{name}.{p.key}")
     evaluation = values.get(params[0].key, "lowpass")
-    if evaluation != "cusum" or constraint not in enabled:
+    if evaluation == "lowpass" or constraint not in enabled:
         return None
     for p in params[1:3]:
         if p.key not in values:
@@ -159,7 +164,8 @@ def _cusum_of(name: str, constraint: str, flat: Mapping, enabled) -> CusumParams
             f"(1 - sum of the coefficients > 0), got a sum of {sum(a):.6g}")
     return CusumParams(threshold=values[params[1].key], sigma=values[params[2].key],
                        mean=values.get(params[3].key, 0.0),
-                       drift=values.get(params[4].key, 0.25), whitening=tuple(a))
+                       drift=values.get(params[4].key, 0.25), whitening=tuple(a),
+                       beside=evaluation == "both")
 
 
 @dataclass(frozen=True)
@@ -184,7 +190,8 @@ ripple_sin, ripple_cos : float
         Threshold of each enabled constraint, in :data:`RESIDUAL_UNITS`: the base of
         ``threshold + threshold_gain x LPF{|excitation|}`` (:data:`EXCITATION`).
     cusum : Mapping[str, CusumParams]
-        The enabled constraints whose ``evaluation.<c>`` is ``cusum``, and its parameters.
+        The enabled constraints whose ``evaluation.<c>`` is ``cusum`` or ``both``, and the
+        CUSUM's parameters.
     threshold_gain_torsional_spring, threshold_gain_joint_dynamics, \
 threshold_gain_electrical_motor, threshold_gain_motor_dynamics, \
 threshold_gain_motor_velocity : float
@@ -314,6 +321,23 @@ resistance_tracking_current_a : float
     frozen_max_repeats_v_m: int = parameter(
         0, key="frozen.max_repeats.v_m", kind="int", low=0, low_inclusive=True,
         description="frozen v_m: as frozen.max_repeats.i_m")
+    frozen_tolerance_theta_m: float = parameter(
+        0.0, key="frozen.tolerance.theta_m", unit="rad", low=0.0, low_inclusive=True,
+        description="a reading within this of the one before counts as a repeat (a frozen "
+                    "sensor whose last bit flickers, or whose noise collapsed); 0: only "
+                    "bit-identical readings; must be 0 with a motion gate")
+    frozen_tolerance_theta_l: float = parameter(
+        0.0, key="frozen.tolerance.theta_l", unit="rad", low=0.0, low_inclusive=True,
+        description="as frozen.tolerance.theta_m")
+    frozen_tolerance_tau_sea: float = parameter(
+        0.0, key="frozen.tolerance.tau_sea", unit="N·m", low=0.0, low_inclusive=True,
+        description="as frozen.tolerance.theta_m")
+    frozen_tolerance_i_m: float = parameter(
+        0.0, key="frozen.tolerance.i_m", unit="A", low=0.0, low_inclusive=True,
+        description="as frozen.tolerance.theta_m")
+    frozen_tolerance_v_m: float = parameter(
+        0.0, key="frozen.tolerance.v_m", unit="V", low=0.0, low_inclusive=True,
+        description="as frozen.tolerance.theta_m")
     frozen_motion_theta_m: float = parameter(
         0.0, key="frozen.motion.theta_m", unit="rad", low=0.0, low_inclusive=True,
         description="repeats of theta_m count only once the value the spring relation gives "
@@ -337,6 +361,11 @@ resistance_tracking_current_a : float
     def frozen_max_repeats(self) -> Mapping:
         """``frozen.max_repeats.<sensor>`` of every sensor [samples]; 0: not checked."""
         return MappingProxyType({s: getattr(self, f"frozen_max_repeats_{s}") for s in SENSORS})
+
+    @property
+    def frozen_tolerance(self) -> Mapping:
+        """``frozen.tolerance.<sensor>`` of every sensor, in its unit; 0: bit-identical."""
+        return MappingProxyType({s: getattr(self, f"frozen_tolerance_{s}") for s in SENSORS})
 
     @property
     def frozen_motion(self) -> Mapping:
@@ -400,6 +429,12 @@ resistance_tracking_current_a : float
         values["constraints"] = enabled
         for s in ("theta_m", "theta_l", "tau_sea"):
             motion = values[f"frozen_motion_{s}"]
+            if motion > 0.0 and values[f"frozen_tolerance_{s}"] > 0.0:
+                raise ParameterError(
+                    f"{name}.frozen.tolerance.{s} must be 0 when frozen.motion.{s} is > 0: "
+                    f"while the joint moves slowly a quantised reading changes by steps "
+                    f"within the tolerance, and would look frozen; got "
+                    f"{values[f'frozen_tolerance_{s}']!r}")
             if motion > 0.0 and (rigid and s == "tau_sea"
                                  or not rigid and "torsional_spring" not in enabled):
                 raise ParameterError(

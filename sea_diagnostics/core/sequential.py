@@ -36,10 +36,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .evaluation import ResidualEvaluator
 from .filters import SosFilter
 from .params import CusumParams
 
-__all__ = ["CAP", "CusumEvaluator", "reflected_sum"]
+__all__ = ["BesideEvaluator", "CAP", "CusumEvaluator", "reflected_sum"]
 
 CAP = 2.0
 """The statistic's cap, in units of the threshold ``h``."""
@@ -121,7 +122,8 @@ class CusumEvaluator:
     gain : float
         Growth of the allowance with the excitation [residual unit per excitation unit], >= 0.
     excitation_sos : ndarray, shape (n_sections, 6), optional
-        The low-pass the excitation's magnitude passes through; needed when ``gain`` > 0.
+        The low-pass the excitation's magnitude passes through; without it (and with a
+        ``gain``), :meth:`sums` is given the filtered excitation instead.
 
     """
 
@@ -136,7 +138,8 @@ class CusumEvaluator:
         self.gain = float(gain)
         # SDs of allowance per unit of the filtered excitation.
         self._slope = (1.0 - sum(self._a)) * self.gain / self._sigma
-        self._excitation = SosFilter(excitation_sos) if self.gain > 0.0 else None
+        self._excitation = SosFilter(excitation_sos) if self.gain > 0.0 and \
+            excitation_sos is not None else None
         self.hold_samples = int(hold_samples)
         self.settling_time_s = self._p / sample_rate_hz
         # [samples since the restart (0: not started), g+, g-, r_(k-1) ... r_(k-p)]: one float
@@ -171,21 +174,25 @@ class CusumEvaluator:
         ``r`` is an array of shape (n,) (``e`` then too) or a float; ``x``, the excitation the
         allowance grows with, is of the same form (read only when ``gain`` > 0).
         """
+        a = self._excitation(abs(x)) if self._excitation is not None else 0.0
+        return self.sums(r, a), self.threshold
+
+    def sums(self, r, a=0.0):
+        """
+        Return the statistic of residuals ``r`` whose filtered excitation is ``a`` [SDs].
+
+        ``a`` is ``LPF{|x|}`` (a float, or shaped as ``r``); the allowance is ``drift + slope
+        a``. ``r`` is an array of shape (n,) or a float.
+        """
+        k = self._drift + self._slope * a if self.gain > 0.0 else self._drift
         if isinstance(r, float):
-            return self.step(r, x), self.threshold
-        return self._chunk(np.asarray(r, dtype=float), x), self.threshold
+            return self.step(r, float(k))
+        return self._chunk(np.asarray(r, dtype=float), k)
 
-    def _allowance(self, x):
-        """Return the drift of the sums with the excitation ``x`` [SDs]."""
-        if self._excitation is None:
-            return self._drift
-        return self._drift + self._slope * self._excitation(abs(x))
-
-    def _chunk(self, r: np.ndarray, x) -> np.ndarray:
+    def _chunk(self, r: np.ndarray, k) -> np.ndarray:
         st, p, n = self._st, self._p, r.size
         if n == 0:
             return np.zeros(0)
-        k = self._allowance(np.asarray(x, dtype=float) if self._excitation is not None else x)
         count = float(st[0])
         started = count > 0.0
         hist = st[3:][::-1] if started else np.full(p, r[0])  # oldest first
@@ -210,10 +217,9 @@ class CusumEvaluator:
             st[3:] = ext[-p:][::-1]
         return e
 
-    def step(self, r: float, x: float = 0.0) -> float:
-        """Return the statistic after one residual ``r`` [SDs], excitation ``x``, kept state."""
+    def step(self, r: float, k: float) -> float:
+        """Return the statistic after one residual ``r`` with allowance ``k`` [SDs]."""
         st = self._st
-        k = self._allowance(float(x)) if self._excitation is not None else self._drift
         count = st[0]
         if count > 0.0:
             hist, gp, gn = st[3:].tolist(), st[1], st[2]
@@ -236,3 +242,38 @@ class CusumEvaluator:
         if self._p:
             st[3:] = [r] + hist[:-1]
         return gp if gp > gn else gn
+
+
+class BesideEvaluator:
+    """
+    The low-pass evaluation and the CUSUM side by side (``evaluation.<c>: both``).
+
+    ``e = max(e_lp / limit_lp, g / h)`` against a limit of 1: a fault when either is over its
+    own limit. The CUSUM's allowance takes the low-pass limit's filtered excitation.
+
+    Parameters
+    ----------
+    lowpass : ResidualEvaluator
+    cusum : CusumEvaluator
+        Made without an excitation filter of its own.
+
+    """
+
+    threshold = 1.0
+    """The limit of the ratio."""
+
+    def __init__(self, lowpass: ResidualEvaluator, cusum: CusumEvaluator):
+        self.lowpass, self.cusum = lowpass, cusum
+        self.gain = lowpass.gain
+        self.settling_time_s = max(lowpass.settling_time_s, cusum.settling_time_s)
+
+    def restart(self) -> None:
+        """Forget both states."""
+        self.lowpass.restart()
+        self.cusum.restart()
+
+    def process(self, r, x=0.0):
+        """Return ``(e, 1.0)``: the larger ratio to its limit, of residuals ``r`` at ``x``."""
+        e, limit, a = self.lowpass.evaluate(r, x)
+        g = self.cusum.sums(r, a)
+        return np.maximum(e / limit, g / self.cusum.threshold), self.threshold

@@ -50,6 +50,7 @@ _LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.", "frozen.motion.", "cusum.t
 _LOWER_IS_TIGHTER_KEYS = frozenset({"stale_timeout_s", "min_violation_s"})
 _TRUE_IS_TIGHTER_KEYS = frozenset({"latch_faults", "stale_is_fault"})
 _HIGHER_IS_TIGHTER_KEYS = frozenset({"reset_hold_s"})
+_HIGHER_IS_TIGHTER = ("frozen.tolerance.",)  # more readings count as repeats
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,7 @@ def direction(name: str, old, new, joints=()) -> str:
         return _ordered(*(math.inf if v == 0 else v for v in (old, new)), lower_is_tighter=True)
     if key.startswith(_LOWER_IS_TIGHTER) or key in _LOWER_IS_TIGHTER_KEYS:
         return _ordered(old, new, lower_is_tighter=True)
-    if key in _HIGHER_IS_TIGHTER_KEYS:
+    if key in _HIGHER_IS_TIGHTER_KEYS or key.startswith(_HIGHER_IS_TIGHTER):
         return _ordered(old, new, lower_is_tighter=False)
     if key in _TRUE_IS_TIGHTER_KEYS:
         return _ordered(bool(old) if old is not None else None,

@@ -326,6 +326,9 @@ class JointSupervisor:
             return self._cause[constraint]
         ch = self.monitor.channels[constraint]
         st = ch.state
+        if ch.sequential is not None and ch.sequential.beside:
+            return (f"filtered residual or CUSUM statistic above its limit since "
+                    f"{_fmt(st.first_violation_s, '.6f')} s")
         if ch.sequential is not None:
             return (f"CUSUM statistic above h = {_fmt(ch.limit)} SD since "
                     f"{_fmt(st.first_violation_s, '.6f')} s")
@@ -342,8 +345,12 @@ class JointSupervisor:
             r, e, level, fault, limit, tracked = self._latest.get(
                 c, (math.nan, math.nan, Level.WARMUP, False, ch.limit, math.nan))
             # What e is: the filtered residual, or the CUSUM's statistic in healthy SDs.
-            stat, e_unit = ("cusum_statistic", "SD") if ch.sequential else \
-                ("filtered_residual", unit)
+            if ch.sequential is None:
+                stat, e_unit, limit_key = "filtered_residual", unit, "threshold"
+            elif ch.sequential.beside:  # the larger of the two ratios to their limits
+                stat, e_unit, limit_key = "ratio_to_limit", "1", "threshold"
+            else:
+                stat, e_unit, limit_key = "cusum_statistic", "SD", "cusum_threshold"
             stale = self.stale(c, now_s)
             warming = level == Level.WARMUP or math.isnan(st.warmup_end_s)
             # The clock's rate, once known, is the driver's: lost messages do not lower it.
@@ -362,7 +369,8 @@ class JointSupervisor:
             elif level == Level.WARN and not math.isnan(e):
                 health, msg = Health.WARN, (
                     f"{stat.replace('_', ' ')} {_fmt(e)} {e_unit} above "
-                    f"{self.settings.warn_fraction:g} x {'h' if ch.sequential else 'threshold'}")
+                    f"{self.settings.warn_fraction:g} x "
+                    f"{ {'threshold': 'threshold', 'cusum_threshold': 'h'}[limit_key] }")
             elif level == Level.WARN:
                 health, msg = Health.WARN, "invalid readings"
             elif warming:
@@ -379,8 +387,7 @@ class JointSupervisor:
             values = [
                 (f"{stat} [{e_unit}]", _fmt(e)),
                 (f"residual [{unit}]", _fmt(r)),
-                (f"{'cusum_threshold' if ch.sequential else 'threshold'} [{e_unit}]",
-                 _fmt(limit)),
+                (f"{limit_key} [{e_unit}]", _fmt(limit)),
                 (f"peak_since_reset [{e_unit}]", _fmt(st.peak)),
                 ("latched", "true" if st.latched else "false"),
                 ("first_violation_stamp [s]", _fmt(st.first_violation_s, ".6f")),
@@ -393,6 +400,8 @@ class JointSupervisor:
             if ch.sequential:
                 values += [(f"threshold [{unit}]", f"{ch.threshold:g}"),
                            (f"cusum_sigma [{unit}]", f"{ch.sequential.sigma:g}")]
+                if ch.sequential.beside:
+                    values.append(("cusum_threshold [SD]", f"{ch.sequential.threshold:g}"))
                 if ch.gain:  # the allowance's growth with the excitation
                     values.append((f"threshold_gain [{GAIN_UNITS[c]}]", f"{ch.gain:g}"))
             elif ch.gain:
@@ -433,11 +442,14 @@ class JointSupervisor:
         else:
             health, msg = Health.OK, "ok"
         values = [("frozen", ",".join(fz.frozen))]
-        for s, d, n, m in zip(fz.signals, fz.detectors, fz.max_repeats, fz.motion):
+        for s, d, n, m, tol in zip(fz.signals, fz.detectors, fz.max_repeats, fz.motion,
+                                   fz.tolerance):
             values += [(f"repeats.{s}", str(fz.repeats[s])), (f"max_repeats.{s}", str(int(n))),
                        (f"latched.{s}", "true" if d.state.latched else "false")]
             if m:
                 values.append((f"motion.{s} [{UNITS[s]}]", f"{m:g}"))
+            if tol:
+                values.append((f"tolerance.{s} [{UNITS[s]}]", f"{tol:g}"))
         return Status(self.name, FROZEN, health, msg, values)
 
     def isolation_status(self) -> Status:

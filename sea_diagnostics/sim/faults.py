@@ -8,6 +8,8 @@ kind          faulty reading                                        magnitude
 ============  ====================================================  ===================
 ``bias``      ``y(t) + m``                                          sensor unit
 ``stuck``     ``y(T0)``, the reading at the first sample ``>= T0``  unused
+``flicker``   ``y(T0) + m b(t)``, ``b`` 0 or 1 at random: stuck,     sensor unit, >= 0
+              its last bit toggling
 ``drift``     ``y(t) + m (t - T0)``                                 sensor unit per s
 ``gain``      ``m y(t)``                                            factor
 ``noise``     ``y(t) + m n(t)``, ``n`` standard Gaussian            standard deviation
@@ -28,7 +30,7 @@ from ..core.validation import ParameterError, flatten, require_float
 
 __all__ = ["FAULT_KINDS", "FAULT_SENSORS", "FaultInjector", "FaultSpec"]
 
-FAULT_KINDS = ("bias", "stuck", "drift", "gain", "noise", "dropout")
+FAULT_KINDS = ("bias", "stuck", "drift", "gain", "noise", "dropout", "flicker")
 FAULT_SENSORS = ("none",) + SENSORS
 
 
@@ -59,8 +61,9 @@ class FaultSpec:
                                            "settable at run time")
     magnitude: float = parameter(0.0,
                                  description="sensor unit (bias), unit/s (drift), factor "
-                                             "(gain), standard deviation >= 0 (noise); "
-                                             "settable at run time")
+                                             "(gain), standard deviation >= 0 (noise), the "
+                                             "toggling bit's size >= 0 (flicker); settable "
+                                             "at run time")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping, prefix: str = "fault.") -> "FaultSpec":
@@ -85,7 +88,7 @@ class FaultSpec:
         # The magnitude's unit and bounds depend on the sensor and the kind.
         unit = {"gain": "", "drift": f"{UNITS.get(sensor, '')}/s"}.get(kind,
                                                                        UNITS.get(sensor, ""))
-        low = 0.0 if kind == "noise" else None
+        low = 0.0 if kind in ("noise", "flicker") else None
         values["magnitude"] = require_float(f"{prefix}magnitude", magnitude, unit, low=low,
                                             low_inclusive=True)
         return cls(**values)
@@ -104,7 +107,7 @@ class FaultInjector:
     ----------
     faults : sequence of FaultSpec
     seed_sequence : numpy.random.SeedSequence
-        Source of the random streams of ``noise`` faults.
+        Source of the random streams of ``noise`` and ``flicker`` faults.
 
     """
 
@@ -131,6 +134,8 @@ class FaultInjector:
                 # Drawn for every sample so the stream does not depend on chunking or T0.
                 n = self._rngs[idx].standard_normal(t.size)
                 y[on] += f.magnitude * n[on]
+            elif f.kind == "flicker":
+                bit = self._rngs[idx].integers(0, 2, t.size)
             if not on.any():
                 continue
             if f.kind == "bias":
@@ -141,8 +146,10 @@ class FaultInjector:
                 y[on] *= f.magnitude
             elif f.kind == "dropout":
                 y[on] = np.nan
-            elif f.kind == "stuck":
+            elif f.kind in ("stuck", "flicker"):
                 if math.isnan(self._stuck[idx]):
                     self._stuck[idx] = float(y[np.argmax(on)])
                 y[on] = self._stuck[idx]
+                if f.kind == "flicker":
+                    y[on] += f.magnitude * bit[on]
         return out

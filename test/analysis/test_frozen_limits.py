@@ -57,17 +57,24 @@ def test_noisy_readings_get_the_repeats_check_and_an_encoder_the_motion_gate(mon
     parts = [fake_part(rng, 20_000)]
     out = choose_frozen(joint, 1000.0, parts, ("theta_m", "theta_l", "tau_sea", "i_m"), 1e-3,
                         0.5, 0.03)
-    # tau_sea never repeats: the least allowed, 2.
-    assert out["tau_sea"].max_repeats == 2 and out["tau_sea"].motion == 0.0
-    # i_m: sigma / q = 4, so a sample repeats with p = 0.0705; p^N fs (1 - p) 3600 = 1e-3
-    # gives N = ln(1e-3 / 3.35e6) / ln(0.0705) = 8.2 -> 9.
-    assert out["i_m"].share == pytest.approx(0.0705, abs=0.006)
-    assert out["i_m"].max_repeats == 9 and out["i_m"].motion == 0.0
+    # tau_sea is not quantised: tolerance 0.1 x sqrt 2 x sigma, within which a difference of
+    # N(0, 2 sigma^2) falls with p = erf(0.1 / sqrt 2) = 0.0796 whatever sigma; p^N fs (1 - p)
+    # 3600 = 1e-3 gives N = ln(1e-3 / 3.31e6) / ln(0.0796) = 8.7 -> 9. sigma (0.2) is taken
+    # from the quietest tenth of the windows, so a little low.
+    assert 0.8 < out["tau_sea"].tolerance / (0.1 * math.sqrt(2.0) * 0.2) <= 1.0
+    assert out["tau_sea"].max_repeats == 9 and out["tau_sea"].motion == 0.0
+    # i_m: sigma / q = 4, tolerance 1.5 q (one step either way): p = erf(1.5 / 8) = 0.209,
+    # N = ln(1e-3 / 2.85e6) / ln(0.209) = 13.9 -> 14, counted in the data: the same share.
+    # The share at rest comes from sigma of the quietest tenth, a little low: up to 16.
+    assert out["i_m"].tolerance == pytest.approx(0.0075)
+    assert out["i_m"].share == pytest.approx(0.209, abs=0.01)
+    assert 14 <= out["i_m"].max_repeats <= 16 and out["i_m"].motion == 0.0
     # theta_m moves all the time here, so it seldom repeats, but at rest (sigma / q = 0.13)
     # it would read one value: the spring relation decides, beyond G_r x theta_l's noise.
     assert out["theta_m"].share < 0.05
     assert out["theta_m"].max_repeats == math.ceil(GATE_S * 1000.0)
     assert out["theta_m"].motion > 105.0 * 5e-5 * 3
+    assert out["theta_m"].tolerance == 0.0  # an encoder that reads one value at rest
     # A joint without a spring: no relation gives tau_sea a value, and an encoder that rests
     # is not checked at all.
     assert out["theta_m"].how.startswith("motion:")
@@ -83,7 +90,7 @@ def test_noisy_readings_get_the_repeats_check_and_an_encoder_the_motion_gate(mon
     rest = [fake_part(rng, 5000, moving=False)]
     still = dataclasses.replace(joint, transmission="rigid")
     out = choose_frozen(still, 1000.0, rest, ("tau_sea",), 1e-3, 0.5, 0.03)
-    assert out["tau_sea"].max_repeats == 2  # its noise still tells
+    assert out["tau_sea"].max_repeats == 9  # its noise still tells
 
 
 def test_calibrate_writes_frozen_checks_that_stay_quiet_at_rest(
@@ -92,10 +99,13 @@ def test_calibrate_writes_frozen_checks_that_stay_quiet_at_rest(
     assert main(["record", str(rec), "--duration-s", "40"]) == 0
     assert main(["calibrate", str(rec), "--out", str(out), "--fix", "inductance"]) == 0
     table = capsys.readouterr().out
-    assert "| sea_joint | tau_sea | 0.00% | 0 | 2 | - | noise:" in table
+    row = next(line for line in table.splitlines() if line.startswith("| sea_joint | tau_sea |")
+               and "noise: within" in line)
+    assert row.split("|")[5].strip() == "9"
     cfg = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor"))
     j = cfg.joints[0]
-    assert j.frozen_max_repeats["tau_sea"] == 2
+    assert j.frozen_max_repeats["tau_sea"] == 9 and j.frozen_tolerance["tau_sea"] > 0.0
+    assert j.frozen_tolerance["theta_m"] == 0.0
     assert j.frozen_motion["theta_m"] > 0.0 and j.frozen_max_repeats["theta_m"] == 5
     # 20 s at rest, holding gravity: nothing frozen, though theta_m reads one value.
     sim_cfg = dataclasses.replace(simulator_config, joints=tuple(
@@ -107,3 +117,28 @@ def test_calibrate_writes_frozen_checks_that_stay_quiet_at_rest(
     jm.process(rest.t, rest.measured)
     assert not jm.frozen.fault
     assert repeats_of(rest.measured["theta_m"])[0].max() > 100  # runs far over max_repeats
+
+
+def test_a_frozen_reading_whose_last_bit_flickers_is_seen_with_the_tolerance(monitor_config):
+    # i_m stuck at 2 A while its ADC's last bit (5 mA) flickers at random: no two samples in
+    # a row need be equal, so bit-identical repeats miss it; within 1.5 steps of the one
+    # before, each sample repeats: more than N repeats at sample N + 1 (counted from 0).
+    rng = np.random.default_rng(12)
+    joint = dataclasses.replace(monitor_config.joints[0], k_eq=5000.0, gear_ratio=105.0)
+    healthy = fake_part(rng, 20_000)
+    choice = choose_frozen(joint, 1000.0, [healthy], ("i_m",), 1e-3, 0.5, 0.03)["i_m"]
+    flicker = 2.0 + 0.005 * rng.integers(0, 2, 2000)
+    for tol, seen in ((choice.tolerance, True), (0.0, False)):
+        j = dataclasses.replace(joint, frozen_max_repeats_i_m=choice.max_repeats,
+                                frozen_tolerance_i_m=tol, constraints=("electrical_motor",))
+        jm = JointMonitor(j, monitor_config.settings)
+        t = np.arange(2000) / 1000.0
+        out = jm.frozen.process(t, {"i_m": flicker})
+        assert bool(out.fault.any()) == seen
+        if seen:
+            assert int(np.argmax(out.fault[0])) == choice.max_repeats + 1
+    # and the healthy reading it was chosen on raises nothing
+    j = dataclasses.replace(joint, frozen_max_repeats_i_m=choice.max_repeats,
+                            frozen_tolerance_i_m=choice.tolerance)
+    assert not JointMonitor(j, monitor_config.settings).frozen.process(
+        healthy[0], healthy[1]).fault.any()

@@ -1,4 +1,4 @@
-"""The CUSUM's calibration (analysis/sequential_limits.py) and calibrate --cusum."""
+"""The CUSUM's calibration (analysis/sequential_limits.py) and calibrate --evaluation."""
 import numpy as np
 import pytest
 
@@ -63,6 +63,9 @@ def test_bad_options_are_named():
         CalibrationOptions(cusum_order=100).validate(1000.0)
     with pytest.raises(ParameterError, match=r"the CUSUM's drift must be > 0 SD, got 0\.0"):
         CalibrationOptions(cusum_drift=0.0).validate(1000.0)
+    with pytest.raises(ParameterError, match=r"the evaluation must be one of lowpass, cusum, "
+                                             r"both, got 'fast'"):
+        CalibrationOptions(evaluation="fast").validate(1000.0)
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +74,7 @@ def cusum_file(tmp_path_factory):
     assert main(["record", str(d / "healthy.csv"), "--duration-s", "60"]) == 0
     out = d / "joints.yaml"
     assert main(["calibrate", str(d / "healthy.csv"), "--out", str(out), "--fix", "inductance",
-                 "--cusum", "--cusum-order", "6"]) == 0
+                 "--evaluation", "cusum", "--cusum-order", "6"]) == 0
     return d, out
 
 

@@ -172,6 +172,17 @@ def test_frozen_parameters_are_checked(monitor_params):
         JointParams.from_mapping("sea_joint", no_spring)
     with pytest.raises(ParameterError, match=r"frozen\.motion\.i_m is not a joint parameter"):
         JointParams.from_mapping("sea_joint", dict(joint, frozen={"motion": {"i_m": 0.1}}))
+    gated = dict(joint, frozen={"motion": {"theta_m": 0.03}, "tolerance": {"theta_m": 0.002}})
+    with pytest.raises(ParameterError, match=r"sea_joint\.frozen\.tolerance\.theta_m must be 0 "
+                                             r"when frozen\.motion\.theta_m is > 0: .*got 0\.002"):
+        JointParams.from_mapping("sea_joint", gated)
+    with pytest.raises(ParameterError, match=r"frozen\.tolerance\.v_m must be >= 0 V, got -0\.1"):
+        JointParams.from_mapping("sea_joint", dict(joint, frozen={"tolerance": {"v_m": -0.1}}))
+
+
+def test_a_wider_tolerance_tightens():
+    assert direction("j.frozen.tolerance.i_m", 0.0, 0.0075, ["j"]) == "tighter"
+    assert direction("j.frozen.tolerance.i_m", 0.0075, 0.0, ["j"]) == "looser"
 
 
 def test_switching_a_frozen_check_off_loosens_and_on_tightens():

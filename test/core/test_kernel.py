@@ -73,12 +73,22 @@ JOINTS = {
                           frozen_max_repeats_tau_sea=2, frozen_max_repeats_i_m=9,
                           frozen_max_repeats_v_m=8, frozen_motion_theta_m=0.03,
                           frozen_motion_theta_l=5e-4),
+    "frozen checks with tolerances": dict(
+        frozen_max_repeats_theta_m=5, frozen_max_repeats_tau_sea=9, frozen_max_repeats_i_m=14,
+        frozen_max_repeats_v_m=12, frozen_motion_theta_m=0.03, frozen_tolerance_tau_sea=0.03,
+        frozen_tolerance_i_m=0.0075, frozen_tolerance_v_m=0.015),
     "cusum, whitened and not, scaled": dict(
         cusum={"torsional_spring": CusumParams(threshold=12.0, sigma=0.3, mean=0.01, drift=0.3),
                "joint_dynamics": CusumParams(threshold=15.0, sigma=0.05,
                                              whitening=(0.6, 0.2, -0.1)),
                "electrical_motor": CusumParams(threshold=20.0, sigma=0.01, mean=-0.002,
                                                whitening=(0.45,))},
+        threshold_gain_torsional_spring=0.05, threshold_gain_electrical_motor=0.1),
+    "both beside, one cusum alone, scaled": dict(
+        cusum={"torsional_spring": CusumParams(threshold=12.0, sigma=0.3, beside=True),
+               "joint_dynamics": CusumParams(threshold=15.0, sigma=0.05,
+                                             whitening=(0.6, 0.2, -0.1), beside=True),
+               "electrical_motor": CusumParams(threshold=20.0, sigma=0.01, whitening=(0.45,))},
         threshold_gain_torsional_spring=0.05, threshold_gain_electrical_motor=0.1),
     "rigid, frozen checks": dict(transmission="rigid", k_sea=math.inf, k_eq=math.nan,
                                  constraints=("joint_dynamics", "electrical_motor"),

@@ -49,13 +49,16 @@ CUSUM = dict(cusum={
 CUSUM_SCALED = dict(CUSUM, threshold_gain_torsional_spring=0.05,
                     threshold_gain_electrical_motor=0.1)
 """The same, two of the allowances growing with the excitation."""
+BOTH = dict(CUSUM_SCALED, cusum={c: dataclasses.replace(p, beside=c != "joint_dynamics")
+                                 for c, p in CUSUM["cusum"].items()})
+"""The low-pass beside the CUSUM on two constraints (evaluation both), one CUSUM alone."""
 
 
 @pytest.mark.parametrize("mode, latch, friction, extra", [
     ("abs_then_filter", True, 0.0, {}), ("filter_then_abs", True, 0.0, {}),
     ("abs_then_filter", False, 0.0, {}), ("filter_then_abs", True, 0.3, {}),
     ("abs_then_filter", True, 0.0, SCALED), ("abs_then_filter", False, 0.0, CUSUM),
-    ("abs_then_filter", True, 0.3, CUSUM_SCALED)])
+    ("abs_then_filter", True, 0.3, CUSUM_SCALED), ("filter_then_abs", False, 0.0, BOTH)])
 def test_sample_by_sample_random_chunks_and_one_pass_agree(monitor_config, recording, mode,
                                                            latch, friction, extra):
     cfg = dataclasses.replace(
@@ -146,7 +149,7 @@ def test_inputs_are_the_union_of_the_enabled_constraints(monitor_config):
 @pytest.mark.parametrize("mode, latch, extra", [
     ("abs_then_filter", True, {}), ("filter_then_abs", False, {}),
     ("filter_then_abs", True, SCALED), ("abs_then_filter", False, CUSUM),
-    ("abs_then_filter", True, CUSUM_SCALED)])
+    ("abs_then_filter", True, CUSUM_SCALED), ("filter_then_abs", True, BOTH)])
 def test_scalar_step_equals_batch(monitor_config, recording, mode, latch, extra):
     # The streaming path (floats, plain Python) against the batch path (arrays, scipy).
     cfg = dataclasses.replace(

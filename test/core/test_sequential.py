@@ -100,11 +100,11 @@ def test_the_start_is_steady_and_held_then_a_restart_forgets():
     e, _ = ev.process(np.full(20, 3.0))
     assert (e[:5] == 0.0).all() and (e[5:] > 0.0).all()
     ev.restart()
-    assert ev.step(3.0) == 0.0  # held again; the old g is not carried over
+    assert ev.process(3.0)[0] == 0.0  # held again; the old g is not carried over
     ev2 = evaluator(hold=0)
     ev2.process(np.full(50, 30.0))
     ev2.restart()
-    assert ev2.step(0.1) == pytest.approx(0.0)  # z = 0 at the mean: nothing summed
+    assert ev2.process(0.1)[0] == pytest.approx(0.0)  # z = 0 at the mean: nothing summed
 
 
 def test_a_negative_shift_is_summed_by_the_other_side():
@@ -141,7 +141,7 @@ def test_parameters_make_a_cusum_only_where_asked():
     ({"evaluation.torsional_spring": "cusum", "cusum.threshold.torsional_spring": 8.0},
      r"j\.cusum\.sigma\.torsional_spring is missing; it must be a number > 0 N·m"),
     ({"evaluation.torsional_spring": "cusum_fast"},
-     r"j\.evaluation\.torsional_spring must be one of lowpass, cusum; got 'cusum_fast'"),
+     r"j\.evaluation\.torsional_spring must be one of lowpass, cusum, both; got 'cusum_fast'"),
     ({"cusum.drift.electrical_motor": -1.0},
      r"j\.cusum\.drift\.electrical_motor must be > 0, got -1\.0"),
     ({"evaluation.torsional_spring": "cusum", "cusum.threshold.torsional_spring": 8.0,

@@ -40,6 +40,19 @@ def test_noise_fault_is_seeded_and_chunk_invariant():
     assert not np.array_equal(apply(spec, seed=1), a)
 
 
+def test_flicker_is_the_stuck_value_and_a_toggling_bit_seeded_and_chunk_invariant():
+    spec = FaultSpec("tau_sea", "flicker", 0.5, 0.01)
+    a = apply(spec)
+    np.testing.assert_array_equal(a[:5], Y[:5])
+    bits = (a[5:] - Y[5]) / 0.01
+    np.testing.assert_allclose(bits, np.round(bits), atol=1e-9)
+    assert set(np.round(bits).tolist()) <= {0.0, 1.0}
+    np.testing.assert_allclose(apply(spec, chunks=(4, 6)), a, rtol=1e-12)
+    long = FaultInjector([spec], np.random.SeedSequence(0)).apply(
+        np.arange(1000) / 10.0, {"tau_sea": np.ones(1000)})["tau_sea"]
+    assert 0.4 < np.mean(long[5:] > 1.0) < 0.6  # the bit is set on about half the samples
+
+
 def test_fault_on_one_sensor_leaves_the_others():
     inj = FaultInjector([FaultSpec("tau_sea", "bias", 0.0, 1.0)], np.random.SeedSequence(0))
     out = inj.apply(T, {"tau_sea": Y, "i_m": Y})

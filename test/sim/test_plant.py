@@ -118,7 +118,8 @@ def test_sensor_noise_and_quantisation(simulator_config):
     ({"fault": {"sensor": "gyro"}},
      r"j\.fault\.sensor must be one of none, theta_m, theta_l, tau_sea, i_m, v_m; got 'gyro'"),
     ({"fault": {"kind": "spike"}},
-     r"j\.fault\.kind must be one of bias, stuck, drift, gain, noise, dropout; got 'spike'"),
+     r"j\.fault\.kind must be one of bias, stuck, drift, gain, noise, dropout, flicker; "
+     r"got 'spike'"),
     ({"fault": {"start_s": -1.0}}, r"j\.fault\.start_s must be >= 0 s, got -1\.0"),
     ({"fault": {"sensor": "i_m", "kind": "noise", "magnitude": -0.1}},
      r"j\.fault\.magnitude must be >= 0 A, got -0\.1"),
