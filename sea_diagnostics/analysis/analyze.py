@@ -52,6 +52,9 @@ class ConstraintReport:
         Stamp from which the joint's suspects were those [s]; NaN without a fault.
     sequential : bool
         Whether the constraint is evaluated by a CUSUM (:mod:`~..core.sequential`).
+    beside : bool
+        Whether the low-pass runs beside it (``both``): ``threshold`` is then 1 and ``peak``
+        the larger ratio of the two to its limit.
 
     """
 
@@ -67,6 +70,7 @@ class ConstraintReport:
     suspects: tuple = ()
     isolated_s: float = math.nan
     sequential: bool = False
+    beside: bool = False
 
     @property
     def fault(self) -> bool:
@@ -162,7 +166,8 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
                 peak=float(np.nanmax(o.e[counted])) if counted.any() else math.nan,
                 gain=0.0 if jm.channels[c].sequential else jm.channels[c].gain,
                 peak_ratio=st.peak_ratio, suspects=suspects,
-                isolated_s=isolated_s, sequential=jm.channels[c].sequential is not None))
+                isolated_s=isolated_s, sequential=jm.channels[c].sequential is not None,
+                beside=jm.channels[c].sequential is not None and jm.channels[c].sequential.beside))
     return reports, outputs
 
 
@@ -171,9 +176,10 @@ def format_reports(reports) -> str:
     lines = ["| joint | constraint | fault | first violation [s] | detection [s] | "
              "time over [s] | peak e | threshold | peak e / threshold |", "|" + "---|" * 9]
     for r in reports:
-        unit = "SD" if r.sequential else RESIDUAL_UNITS[r.constraint]
+        unit = "" if r.beside else ("SD" if r.sequential else RESIDUAL_UNITS[r.constraint])
         fmt = (lambda x: "-" if math.isnan(x) else f"{x:.3f}")
-        limit = f"{'CUSUM h ' if r.sequential else ''}{r.threshold:g} {unit}"
+        limit = (f"ratio {r.threshold:g} (low-pass or CUSUM)" if r.beside else
+                 f"{'CUSUM h ' if r.sequential else ''}{r.threshold:g} {unit}")
         if r.gain:
             limit += f" + {r.gain:g} x LPF abs({EXCITATION[r.constraint]})"
         lines.append(f"| {r.joint} | {r.constraint} | {'FAULT' if r.fault else 'ok'} | "

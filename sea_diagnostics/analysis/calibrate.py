@@ -388,17 +388,23 @@ def _monitor_residuals(joint: JointParams, settings, parts) -> dict:
 
     ``a`` is the filtered magnitude of the constraint's excitation: the limit of a monitor
     whose thresholds are 0 and gains 1 (:mod:`~..core.evaluation`), which the residuals do not
-    depend on.
+    depend on; every constraint evaluated by the low-pass, whatever the given file says. A
+    stretch ends where samples were lost (its lags and differences would span them).
     """
     probe = dataclasses.replace(
         joint, thresholds=MappingProxyType(dict.fromkeys(joint.constraints, 0.0)),
-        **{f"threshold_gain_{c}": 1.0 for c in CONSTRAINTS})
+        cusum=MappingProxyType({}), **{f"threshold_gain_{c}": 1.0 for c in CONSTRAINTS})
     out = {c: [] for c in joint.constraints}
     for t, signals in parts:
         outputs = JointMonitor(probe, settings).process(t, signals)
+        lost = place_on_grid(t, settings.sample_rate_hz)[0] > 1
         for c, o in outputs.items():
             ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+            ends = ok.astype(np.int8)
+            # a sample after lost ones begins a stretch of its own
+            starts = np.flatnonzero(ok & lost & np.concatenate([[False], ok[:-1]]))
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], ends, [0]])))
+            edges = np.sort(np.concatenate([edges, starts, starts]))
             part = ([], [], [])
             for a, b in zip(edges[::2], edges[1::2]):
                 if b - a > 1:
@@ -543,6 +549,7 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
             **{f"frozen_motion_{s}": _round_up(ch.motion) for s, ch in frozen.items()
                if s in IMPLIED})
     cusum = {}
+    joint = dataclasses.replace(joint, cusum=MappingProxyType({}))  # (the given file's)
     if options.evaluation != "lowpass":
         cusum = choose_cusum(joint, settings, {c: _pooled(p)[0] for c, p in fitted.items()},
                              heldout_parts, options.false_alarms_per_hour, options.margin,
@@ -643,6 +650,10 @@ def calibrated_parameters(flat: dict, results) -> dict:
             key = f"{j.name}.threshold_gain.{c}"
             if j.threshold_gains[c] or key in flat:  # fixed thresholds stay as they were written
                 out[key] = float(f"{j.threshold_gains[c]:.6g}")
+        # The evaluation is the one asked: a given file's CUSUM belongs to the model it had.
+        for key in [k for k in out if k.startswith((f"{j.name}.evaluation.",
+                                                    f"{j.name}.cusum."))]:
+            del out[key]
         for c, p in j.cusum.items():
             out[f"{j.name}.evaluation.{c}"] = "both" if p.beside else "cusum"
             out[f"{j.name}.cusum.threshold.{c}"] = float(f"{p.threshold:.6g}")

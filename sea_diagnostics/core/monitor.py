@@ -107,7 +107,9 @@ class ConstraintChannel:
         self._excitation = self.inputs.index(EXCITATION[name])
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         # The CUSUM is its own persistence: a minimum violation time would only delay it.
-        min_violation_s = settings.min_violation_s if self.sequential is None else 0.0
+        # Beside the low-pass (both), the low-pass half keeps it, and so the ratio does.
+        alone = self.sequential is not None and not self.sequential.beside
+        min_violation_s = 0.0 if alone else settings.min_violation_s
         self.detector = Detector(self.limit, settings.warn_fraction, min_violation_s,
                                  settings.latch_faults, self.warmup_s, settings.reset_hold_s)
         if self.sequential is not None:

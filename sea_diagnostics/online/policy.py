@@ -8,12 +8,13 @@ by what it does to whether a fault is raised (:func:`direction`):
 - ``neutral``: it cannot change a fault (the diagnostics' period, the residual topic's
   decimation, the WARN fraction);
 - ``tighter``: it can only make detection stricter (a lower threshold or threshold gain, a
-  lower CUSUM threshold, drift or sigma (each sample's evidence weighs more), a
+  lower CUSUM drift or sigma (each sample's evidence weighs more), a
   constraint enabled, a shorter stale timeout or minimum violation time, a longer reset hold,
   latching or the stale fail-safe switched on);
 - ``looser``: the reverse of a tighter change;
 - ``undetermined``: neither can be said (a model parameter, a filter, the tracking, a
-  constraint swapped for another): it may loosen detection.
+  constraint swapped for another, the evaluation, a CUSUM's threshold, mean or whitening):
+  it may loosen detection.
 
 The runtime-change policy (``runtime_change_policy``, read-only, :data:`POLICIES`) then decides
 (:func:`review`): ``locked`` (the default) refuses every change that is not neutral,
@@ -45,8 +46,10 @@ LOOSENING = ("looser", "undetermined")
 NEUTRAL_KEYS = frozenset({"diagnostic_period_s", "residual_decimation", "warn_fraction"})
 """Node-wide keys whose value cannot decide whether a fault is raised."""
 
-_LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.", "frozen.motion.", "cusum.threshold.",
-                     "cusum.sigma.", "cusum.drift.")
+# (not cusum.threshold: a lower h raises a fault sooner, but its cap 2 h, lower too, lets a
+# fault that went clear sooner)
+_LOWER_IS_TIGHTER = ("threshold.", "threshold_gain.", "frozen.motion.", "cusum.sigma.",
+                     "cusum.drift.")
 _LOWER_IS_TIGHTER_KEYS = frozenset({"stale_timeout_s", "min_violation_s"})
 _TRUE_IS_TIGHTER_KEYS = frozenset({"latch_faults", "stale_is_fault"})
 _HIGHER_IS_TIGHTER_KEYS = frozenset({"reset_hold_s"})

@@ -282,7 +282,7 @@ class JointSupervisor:
                 st.latched, st.first_violation_s, st.detection_s = True, ps.first_violation_s, \
                     ps.detection_s
                 st.last_over_s = ps.last_over_s  # a reset hold counts from the real last
-            if prev is not None and (prev.sequential is None) == (ch.sequential is None):
+            if prev is not None and _evaluation(prev) == _evaluation(ch):
                 # (a peak of the filtered residual is not one of a CUSUM's statistic)
                 ch.state.peak, ch.state.peak_ratio = prev.state.peak, prev.state.peak_ratio
         fz, old_fz = self.monitor.frozen, old.monitor.frozen
@@ -536,3 +536,9 @@ class _RateWindow:
         incomplete = self.incomplete
         self.__init__()
         return rate, incomplete
+
+
+def _evaluation(channel) -> str:
+    """Return how a channel evaluates its residual: lowpass, cusum or both."""
+    seq = channel.sequential
+    return "lowpass" if seq is None else ("both" if seq.beside else "cusum")

@@ -128,3 +128,26 @@ def test_a_paper_file_is_refused_cusum_without_its_scale(tmp_path, capsys):
     assert main(["analyze", str(rec), "--params", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "sea_joint.cusum.threshold.joint_dynamics is missing; it must be a number > 0" in err
+
+
+def test_recalibrating_a_cusum_file_starts_from_the_low_pass(cusum_file, tmp_path):
+    # The probe that measures the held-out residuals evaluates by the low-pass whatever the
+    # file says (a CUSUM's statistic is no filtered residual), and the evaluation written is
+    # the one asked: the file's CUSUM belonged to the model it re-identifies.
+    d, out = cusum_file
+    first = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    again = tmp_path / "again.yaml"
+    assert main(["calibrate", str(d / "healthy.csv"), "--params", str(out), "--out",
+                 str(again), "--fix", "inductance"]) == 0
+    j = MonitorConfig.from_mapping(load_node_parameters(again, "sea_monitor")).joints[0]
+    assert j.cusum == {}
+    assert "evaluation" not in again.read_text(encoding="utf-8").split("ros__parameters")[1]
+    for c in j.constraints:
+        assert j.thresholds[c] == pytest.approx(first.thresholds[c], rel=0.02)
+    both = tmp_path / "both.yaml"
+    assert main(["calibrate", str(d / "healthy.csv"), "--params", str(out), "--out",
+                 str(both), "--fix", "inductance", "--evaluation", "both"]) == 0
+    j = MonitorConfig.from_mapping(load_node_parameters(both, "sea_monitor")).joints[0]
+    assert all(p.beside for p in j.cusum.values()) and set(j.cusum) == set(j.constraints)
+    for c in j.constraints:
+        assert j.cusum[c].threshold == pytest.approx(first.cusum[c].threshold, rel=0.05)

@@ -28,7 +28,8 @@ J = ("elbow",)
     ("elbow.k_eq", 4583.7, 4583.7, "neutral"),  # the same value
     # A CUSUM: a lower h or drift sums more evidence; a lower sigma weighs each sample more
     # (in the residual's unit, it lowers both the drift k sigma and the threshold h sigma).
-    ("elbow.cusum.threshold.joint_dynamics", 40.0, 30.0, "tighter"),
+    # a lower h raises sooner, but lowers the cap 2 h, so a fault can clear sooner
+    ("elbow.cusum.threshold.joint_dynamics", 40.0, 30.0, "undetermined"),
     ("elbow.cusum.drift.joint_dynamics", 0.25, 0.5, "looser"),
     ("elbow.cusum.sigma.electrical_motor", 0.03, 0.02, "tighter"),
     ("elbow.cusum.mean.electrical_motor", 0.0, 0.01, "undetermined"),

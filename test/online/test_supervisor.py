@@ -78,3 +78,39 @@ def test_a_fault_latched_by_a_failed_reading_says_which_and_when(sup, monitor_co
     assert st["torsional_spring"].message.startswith("fault latched: filtered residual above")
     assert {c for c, _ in sup.latches} == {"torsional_spring", "joint_dynamics"}
     assert all(t0 + 6.0 < at_s <= t0 + 6.1 for _, at_s in sup.latches)
+
+
+def test_the_status_of_each_evaluation_names_what_it_shows(monitor_config):
+    # A joint at rest with its readings consistent, then a 0.5 N·m torque bias: under the
+    # paper's spring threshold of 12 N·m, 0.5 / 0.3 - 0.25 = 1.42 SDs a sample for the CUSUM
+    # (sigma 0.3 N·m, no whitening), past h = 20 in 15 samples.
+    import dataclasses
+    from types import MappingProxyType
+
+    from sea_diagnostics.core.params import CusumParams
+    base = monitor_config.joints[0]
+    cusum = {"torsional_spring": CusumParams(20.0, 0.3),
+             "joint_dynamics": CusumParams(20.0, 0.3, beside=True)}
+    joint = dataclasses.replace(base, cusum=MappingProxyType(cusum))
+    sup = JointSupervisor(joint, monitor_config.settings)
+    values = frame(joint)
+    t0 = 1700000000.0
+    for k in range(3000):
+        sup.add(t0 + k / 1000.0, values, received_s=k / 1000.0)
+    for k in range(3000, 3100):
+        sup.add(t0 + k / 1000.0, dict(values, tau_sea=10.5), received_s=k / 1000.0)
+    st = {s.constraint: s for s in sup.statuses(3.1)}
+    spring = dict(st["torsional_spring"].values)
+    assert st["torsional_spring"].level == Health.ERROR
+    assert st["torsional_spring"].message.startswith(
+        "fault latched: CUSUM statistic above h = 20 SD since 1700000003.01")
+    assert float(spring["cusum_statistic [SD]"]) == pytest.approx(40.0)  # at its cap, 2 h
+    assert spring["cusum_threshold [SD]"] == "20" and spring["threshold [N·m]"] == "12"
+    detected = float(spring["detection_stamp [s]"]) - t0 - 3.0
+    assert detected == pytest.approx(0.014, abs=0.0015)
+    both = dict(st["joint_dynamics"].values)
+    assert set(both) >= {"ratio_to_limit [1]", "threshold [1]", "cusum_threshold [SD]",
+                         "threshold [N·m]", "cusum_sigma [N·m]"}
+    assert "filtered_residual [V]" in dict(st["electrical_motor"].values)
+    ok, why = sup.clear_faults()
+    assert not ok and "torsional_spring: CUSUM statistic 40 still above threshold 20" in why
