@@ -37,14 +37,14 @@ def paper_configs():
     return sim, monitor
 
 
-def calibrated_monitor(margin=None, friction=False, constraints=None):
+def calibrated_monitor(margin=None, friction=False, constraints=None, evaluation="lowpass"):
     """
     Return the monitor that ``sea-diagnostics calibrate`` fits, as a MonitorConfig.
 
     It is fitted to 60 s of healthy simulated data (``record`` with seed 1, then
     ``calibrate --fix inductance``, with ``--friction`` when ``friction``), starting from
     config/paper_monitor.yaml with ``constraints`` enabled when given (a threshold of 1 for
-    each added one, which calibrate replaces).
+    each added one, which calibrate replaces), each evaluated as ``evaluation`` says.
     """
     import contextlib
     import io
@@ -54,7 +54,7 @@ def calibrated_monitor(margin=None, friction=False, constraints=None):
     with tempfile.TemporaryDirectory() as tmp:
         rec, out = Path(tmp) / "healthy.mcap", Path(tmp) / "joints.yaml"
         extra = ([] if margin is None else ["--margin", str(margin)]) \
-            + (["--friction"] if friction else [])
+            + (["--friction"] if friction else []) + ["--evaluation", evaluation]
         if constraints:
             doc = yaml.safe_load((CONFIG / "paper_monitor.yaml").read_text(encoding="utf-8"))
             joint = doc["sea_monitor"]["ros__parameters"]["sea_joint"]

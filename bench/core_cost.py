@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from _common import paper_configs
+from _common import calibrated_monitor, paper_configs
 from sea_diagnostics.core import kernel
 from sea_diagnostics.core.bank import MonitorBank
 from sea_diagnostics.core.monitor import JointMonitor
@@ -73,8 +73,11 @@ FROZEN = dict(frozen_max_repeats_theta_m=5, frozen_max_repeats_theta_l=5,
 """Frozen checks of every sensor, as calibrate chooses them on 60 s of the paper's joint."""
 
 
-def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5, frozen=False) -> str:
+def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5, frozen=False,
+        evaluation=None) -> str:
     sim, monitor = paper_configs()
+    if evaluation:  # the calibrated monitor, so that a CUSUM sees residuals it was fitted to
+        monitor = calibrated_monitor(evaluation=evaluation)
     joint, settings = monitor.joints[0], monitor.settings
     if frozen:
         joint = dataclasses.replace(joint, **FROZEN)
@@ -111,10 +114,12 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5, frozen=False) -> str:
             cells.append(f"{m:.1f} ({min(runs, default=m):.1f}-{max(runs, default=m):.1f}) | "
                          f"{m / n_joints:.2f}")
         rows.append(f"| {n_joints} | {' | '.join(cells)} | {statistics.median(batch):,.0f} |")
+    which = f"calibrated, evaluation {evaluation}" if evaluation else "the paper configuration"
     return "\n".join(rows) + (f"\n\n{seconds:g} s at 1 kHz per run (the first {SKIP_S:g} s "
                               f"not timed), 3 constraints each, isolation on, frozen checks "
-                              f"{'on (every sensor)' if frozen else 'off'}, median (min-max) "
-                              f"of {repeats} runs.")
+                              f"{'on (every sensor)' if frozen else 'off'}, "
+                              f"{which}, "
+                              f"median (min-max) of {repeats} runs.")
 
 
 def main() -> int:
@@ -125,6 +130,9 @@ def main() -> int:
     ap.add_argument("--joints", default="1,7,14,28", help="numbers of joints, comma separated")
     ap.add_argument("--frozen", action="store_true",
                     help="with every sensor's frozen-reading check (as calibrate sets them)")
+    ap.add_argument("--evaluation", choices=("lowpass", "cusum", "both"),
+                    help="the calibrated monitor (bench/_common.py), every constraint "
+                         "evaluated so, instead of the paper's configuration")
     args = ap.parse_args()
     joints = tuple(int(x) for x in args.joints.split(","))
     seconds = args.seconds or (6.0 if args.quick else 20.0)
@@ -132,7 +140,7 @@ def main() -> int:
     if seconds <= SKIP_S or repeats < 1:
         ap.error(f"--seconds must be > {SKIP_S:g} (the untimed start) and --repeats >= 1, "
                  f"got {seconds:g} and {repeats}")
-    print(run(joints, seconds, repeats, args.frozen))
+    print(run(joints, seconds, repeats, args.frozen, args.evaluation))
     return 0
 
 

@@ -2,8 +2,9 @@
 A torque reading that freezes while the joint moves, through the nodes: how soon sensor_fault.
 
 Each trial runs the simulator node and the monitor node as two processes (config/paper_*.yaml,
-the monitor with ``frozen.max_repeats.tau_sea`` 2, as ``calibrate`` chooses it for this
-sensor), the simulator's torque stuck from ``--start-s`` (the joint moving), and a third
+the monitor with ``frozen.max_repeats.tau_sea`` 9 within ``frozen.tolerance.tau_sea``
+0.0246 N·m, as ``calibrate`` chooses them for this sensor), the simulator's torque stuck
+from ``--start-s`` (the joint moving), and a third
 process that listens: it takes the wall time at which the first frozen ``sea_torque``
 message arrived (the first stamped at or after the fault's start), and the wall time at which
 ``sensor_fault`` rose. The latency is the difference, measured on one clock: the monitor's
@@ -47,7 +48,8 @@ def trial(start_s: float, seed: int, env: dict) -> tuple:
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     mon = subprocess.Popen(
         [PY, "-m", "sea_diagnostics.nodes.monitor_node", "--ros-args", "--params-file",
-         str(ROOT / "config" / "paper_monitor.yaml"), "-p", f"{J}.frozen.max_repeats.tau_sea:=2"],
+         str(ROOT / "config" / "paper_monitor.yaml"), "-p", f"{J}.frozen.max_repeats.tau_sea:=9",
+         "-p", f"{J}.frozen.tolerance.tau_sea:=0.0246"],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))

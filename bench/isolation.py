@@ -51,10 +51,13 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="1 trial per case, 0.02 h healthy")
     ap.add_argument("--out", help="also write the tables to this markdown file")
     ap.add_argument("--details", help="write every trial not isolated alone to this file")
+    ap.add_argument("--evaluation", choices=("cusum", "both"),
+                    help="instead of the paper's configuration and motor_dynamics: the "
+                         "calibrated one against the same with this evaluation")
     args = ap.parse_args()
     if args.quick:
         args.trials, args.hours = 1, 0.02
-    text = run(args.trials, args.hours, args.seed, args.details)
+    text = run(args.trials, args.hours, args.seed, args.details, args.evaluation)
     print(text)
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:
@@ -122,14 +125,18 @@ def classify(sensor: str, r: dict) -> str:
     return "alone" if s == (sensor,) else "ambiguous"
 
 
-def run(trials: int, hours: float, seed: int, details=None) -> str:
+def run(trials: int, hours: float, seed: int, details=None, evaluation=None) -> str:
     t0 = time.perf_counter()
     sim, paper = paper_configs()
     # Calibrated from the same 60 s of one healthy trajectory; nothing is tuned on the trials.
-    monitors = [paper, calibrated_monitor(),
-                calibrated_monitor(constraints=paper.joints[0].constraints
-                                   + ("motor_dynamics",))]
-    labels = ["paper", "calibrated", "calibrated + motor_dynamics"]
+    if evaluation:
+        monitors = [calibrated_monitor(), calibrated_monitor(evaluation=evaluation)]
+        labels = ["calibrated", f"calibrated, evaluation {evaluation}"]
+    else:
+        monitors = [paper, calibrated_monitor(),
+                    calibrated_monitor(constraints=paper.joints[0].constraints
+                                       + ("motor_dynamics",))]
+        labels = ["paper", "calibrated", "calibrated + motor_dynamics"]
     base = sim.joints[0]
     base_noise = {s: base.sensors[s].noise_std for s in SENSORS}
     rng = np.random.default_rng(seed)

@@ -235,7 +235,7 @@ def figure(curves, path, seed) -> None:
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(SENSORS), figsize=(3.2 * len(SENSORS), 3.2))
     for ax, s in zip(axes, SENSORS):
-        for lab, marker in zip(curves, "os"):
+        for lab, marker in zip(curves, "os^"):
             mags, med = zip(*curves[lab][s])
             ax.loglog(mags, med, marker=marker, label=lab)
         ax.set_title(s)
