@@ -113,6 +113,45 @@ def configurations(paper, recordings):
     return out
 
 
+def healthy_hours(base, timing, monitors, hours, seed, runner, batch) -> tuple:
+    """
+    Run ``hours`` of healthy realistic joints through ``monitors`` (latching off).
+
+    Runs of :data:`HEALTHY_S` (or shorter, for less time), enough that the time counted after
+    warm-up is at least ``hours``, in batches of ``batch`` joints (memory stays bounded) on
+    ``runner``'s processes; the joints and seeds are drawn here in order, so the results do
+    not depend on the processes.
+
+    Returns
+    -------
+    fa, peak : ndarray, shape (configs, checks)
+        False alarms, and the largest filtered residual over its limit.
+    counted_h : float
+        Time counted after warm-up [h].
+    members : int
+    duration : float
+        Length of each run [s].
+
+    """
+    rng = np.random.default_rng(seed)
+    root = np.random.SeedSequence(seed)
+    duration = min(HEALTHY_S, hours * 3600.0)
+    warmup = max(ch.warmup_s for cfg in monitors
+                 for ch in JointMonitor(cfg.joints[0], cfg.settings).channels.values())
+    members = max(1, int(math.ceil(hours * 3600.0 / max(duration - warmup, 1.0))))
+    sizes = [min(batch, members - start) for start in range(0, members, batch)]
+    batches = [[realistic_joint(base, rng, FaultSpec(), duration) for _ in range(size)]
+               for size in sizes]
+    seeds = [root.spawn(size) for size in sizes]
+    done = runner.map(run_batch, batches, seeds, [monitors] * len(sizes), [duration] * len(sizes),
+                      [[math.inf] * size for size in sizes], [5000] * len(sizes),
+                      [timing] * len(sizes), label="healthy batches")
+    fa = sum(early.sum(axis=1) for _, early, _, _ in done)
+    peak = np.max([pk.max(axis=1) for _, _, pk, _ in done], axis=0)
+    counted_h = sum(size * counted_s / 3600.0 for size, (*_, counted_s) in zip(sizes, done))
+    return fa, peak, counted_h, members, duration
+
+
 def describe(cfg) -> str:
     """Return a configuration's thresholds, as a table cell."""
     j = cfg.joints[0]
@@ -158,26 +197,9 @@ def run(args) -> str:
     columns = checks(constraints)
     reads = reads_of(paper)
 
-    # healthy hours: batches of 100 joints (memory stays bounded), one process per core; the
-    # joints and seeds are drawn here in order, so the results do not depend on the processes
-    rng = np.random.default_rng(int(healthy_seed))
-    root = np.random.SeedSequence(int(healthy_seed))
-    duration = min(HEALTHY_S, args.hours * 3600.0)
-    warmup = max(ch.warmup_s for cfg in monitors
-                 for ch in JointMonitor(cfg.joints[0], cfg.settings).channels.values())
-    # enough runs that the time counted after warm-up is at least the hours asked for
-    members = max(1, int(math.ceil(args.hours * 3600.0 / max(duration - warmup, 1.0))))
-    sizes = [min(100, members - start) for start in range(0, members, 100)]
-    batches = [[realistic_joint(base, rng, FaultSpec(), duration) for _ in range(size)]
-               for size in sizes]
-    seeds = [root.spawn(size) for size in sizes]
     runner = Runner(jobs=args.jobs, progress=True)
-    done = runner.map(run_batch, batches, seeds, [monitors] * len(sizes), [duration] * len(sizes),
-                      [[math.inf] * size for size in sizes], [5000] * len(sizes),
-                      [timing] * len(sizes), label="healthy batches")
-    fa = sum(early.sum(axis=1) for _, early, _, _ in done)
-    peak = np.max([pk.max(axis=1) for _, _, pk, _ in done], axis=0)
-    counted_h = sum(size * counted_s / 3600.0 for size, (*_, counted_s) in zip(sizes, done))
+    fa, peak, counted_h, members, duration = healthy_hours(
+        base, timing, monitors, args.hours, int(healthy_seed), runner, 100)
     t_healthy = time.perf_counter() - t0 - t_cal
 
     # fault trials

@@ -34,10 +34,10 @@ import time
 import numpy as np
 
 from _common import CONFIG, checks, reads_of, run_batch
-from realistic import FULL, RATE, TRACK_S, calibration_set, realistic_joint
+from realistic import (FULL, RATE, TRACK_S, calibration_set, healthy_hours,
+                       realistic_joint)
 from sea_diagnostics.analysis.calibrate import CalibrationOptions, calibrate
 from sea_diagnostics.app.parallel import Runner
-from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.core.signals import SENSORS, UNITS
 from sea_diagnostics.io.param_files import load_monitor_config, load_simulation_config
 from sea_diagnostics.sim.faults import FaultSpec
@@ -56,7 +56,7 @@ NOISE = {  # added noise: 2, 5 and 10 times each sensor's own (config/realistic_
     "i_m": (0.04, 0.1, 0.2),
     "v_m": (0.1, 0.25, 0.5),
 }
-TRIAL_S, HEALTHY_S = 8.0, 600.0
+TRIAL_S = 8.0
 
 
 def configurations(paper, recordings):
@@ -126,22 +126,9 @@ def run(args) -> tuple:
     reads = reads_of(paper)
     runner = Runner(jobs=args.jobs, progress=True)
 
-    rng = np.random.default_rng(int(healthy_seed))
-    root = np.random.SeedSequence(int(healthy_seed))
-    duration = min(HEALTHY_S, args.hours * 3600.0)
-    warmup = max(ch.warmup_s for cfg in monitors
-                 for ch in JointMonitor(cfg.joints[0], cfg.settings).channels.values())
-    members = max(1, int(math.ceil(args.hours * 3600.0 / max(duration - warmup, 1.0))))
-    sizes = [min(5, members - start) for start in range(0, members, 5)]
-    batches = [[realistic_joint(base, rng, FaultSpec(), duration) for _ in range(size)]
-               for size in sizes]
-    seeds = [root.spawn(size) for size in sizes]
-    done = runner.map(run_batch, batches, seeds, [monitors] * len(sizes), [duration] * len(sizes),
-                      [[math.inf] * size for size in sizes], [5000] * len(sizes),
-                      [timing] * len(sizes), label="healthy batches")
-    fa = sum(early.sum(axis=1) for _, early, _, _ in done)
-    peak = np.max([pk.max(axis=1) for _, _, pk, _ in done], axis=0)
-    counted_h = sum(size * counted_s / 3600.0 for size, (*_, counted_s) in zip(sizes, done))
+    # batches of 5: every process has some with 10 h
+    fa, peak, counted_h, members, duration = healthy_hours(
+        base, timing, monitors, args.hours, int(healthy_seed), runner, 5)
     t_healthy = time.perf_counter() - t0 - t_cal
 
     rng = np.random.default_rng(int(fault_seed))
