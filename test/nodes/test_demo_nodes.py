@@ -1,8 +1,8 @@
 """The main job's machinery: one scenario through the monitor and simulator as two processes."""
+import math
 from pathlib import Path
 
-import pytest
-
+from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.sim.faults import FaultSpec
 from sea_diagnostics.nodes.demo import free_domains, run_scenario_nodes
 from sea_diagnostics.analysis.scenarios import Scenario, run_scenario
@@ -17,12 +17,21 @@ def test_torque_bias_through_two_node_processes(simulator_config, monitor_config
     core = run_scenario(s, simulator_config, monitor_config, 4.0)
     # The nodes see what the core sees in one process: the same detection, to a sample. A
     # best-effort sample lost between the processes is bridged by interpolation, which can move
-    # a threshold crossing by a few samples; then a few samples is what is asked.
+    # a threshold crossing by a few samples; then a few samples is what is asked. Messages lost
+    # for longer than max_bridged_gap_s restart the constraint's filters with a warm-up (a CI
+    # run lost 20 ms once): then the detection may come up to that warm-up later, never sooner,
+    # or not within the run when the warm-up outlasts it.
+    warmup = {c: ch.warmup_s for c, ch in
+              JointMonitor(monitor_config.joints[0], monitor_config.settings).channels.items()}
     for c in ("torsional_spring", "joint_dynamics"):
         lost = r.counts[c]["count.bridged_samples"] + r.counts[c]["count.gap_restarts"]
         tolerance_s = 1.5e-3 if lost == 0 else 5.5e-3
-        assert r.summary[c].detection_s == pytest.approx(core.summary[c].detection_s,
-                                                         abs=tolerance_s), (c, r.counts[c])
+        late = r.summary[c].detection_s - core.summary[c].detection_s
+        if r.counts[c]["count.gap_restarts"]:
+            assert math.isnan(late) or -tolerance_s <= late <= warmup[c] + tolerance_s, \
+                (c, r.counts[c])
+        else:
+            assert abs(late) <= tolerance_s, (c, r.counts[c])
     assert not r.summary["electrical_motor"].detected
     tors = r.summary["torsional_spring"]
     assert tors.peak_before_fault < tors.threshold
