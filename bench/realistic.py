@@ -152,6 +152,43 @@ def healthy_hours(base, timing, monitors, hours, seed, runner, batch) -> tuple:
     return fa, peak, counted_h, members, duration
 
 
+def fault_trials(base, timing, monitors, cases, trials, seed, runner, batch) -> tuple:
+    """
+    Run ``trials`` realistic joints per case ``(sensor, kind, magnitude)`` through ``monitors``.
+
+    Each trial is :data:`TRIAL_S` long with the fault from a random time in 4-6 s; the joints
+    and seeds are drawn here in order, and run in tasks of ``batch`` joints on ``runner``.
+
+    Returns
+    -------
+    first : ndarray, shape (configs, trials in all, checks)
+        First fault stamp at or after the fault's start [s] (:func:`_common.run_batch`).
+    index : ndarray of int
+        The case of each trial.
+    starts : ndarray
+        The fault's start of each trial [s].
+
+    """
+    rng = np.random.default_rng(seed)
+    root = np.random.SeedSequence(seed)
+    joints, starts, index = [], [], []
+    for ci, (sensor, kind, mag) in enumerate(cases):
+        for _ in range(trials):
+            t_f = float(rng.uniform(4.0, 6.0))
+            joints.append(realistic_joint(base, rng, FaultSpec(sensor, kind, t_f, mag),
+                                          TRIAL_S))
+            starts.append(t_f)
+            index.append(ci)
+    seeds = root.spawn(len(joints))
+    parts = [slice(k, min(len(joints), k + batch)) for k in range(0, len(joints), batch)]
+    done = runner.map(run_batch, [joints[p] for p in parts], [seeds[p] for p in parts],
+                      [monitors] * len(parts), [TRIAL_S] * len(parts),
+                      [starts[p] for p in parts], [1000] * len(parts),
+                      [timing] * len(parts), label="fault trials")
+    first = np.concatenate([f for f, _, _, _ in done], axis=1)
+    return first, np.array(index), np.array(starts)
+
+
 def describe(cfg) -> str:
     """Return a configuration's thresholds, as a table cell."""
     j = cfg.joints[0]
@@ -203,29 +240,16 @@ def run(args) -> str:
     t_healthy = time.perf_counter() - t0 - t_cal
 
     # fault trials
-    rng = np.random.default_rng(int(fault_seed))
-    root = np.random.SeedSequence(int(fault_seed))
     cases = [(s, "bias", b, f"{b:g} {UNITS[s]}") for s in SENSORS for b in BIAS[s]]
     cases += [(s, "stuck", 0.0, "-") for s in SENSORS]
-    joints, starts, index = [], [], []
-    for ci, (sensor, kind, mag, _) in enumerate(cases):
-        for _ in range(args.trials):
-            t_f = float(rng.uniform(4.0, 6.0))
-            joints.append(realistic_joint(base, rng, FaultSpec(sensor, kind, t_f, mag),
-                                          TRIAL_S))
-            starts.append(t_f)
-            index.append(ci)
-    seeds = root.spawn(len(joints))
-    halves = [slice(0, len(joints) // 2), slice(len(joints) // 2, len(joints))]
-    done = runner.map(run_batch, [joints[h] for h in halves], [seeds[h] for h in halves],
-                      [monitors] * 2, [TRIAL_S] * 2, [starts[h] for h in halves], [1000] * 2,
-                      [timing] * 2, label="fault trials")
-    first = np.concatenate([f for f, _, _, _ in done], axis=1)
-    index, starts = np.array(index), np.array(starts)
+    n_trials = len(cases) * args.trials
+    first, index, starts = fault_trials(base, timing, monitors, [c[:3] for c in cases],
+                                        args.trials, int(fault_seed), runner,
+                                        (n_trials + 1) // 2)
 
     lines = [f"Realistic profile, seed {args.seed}: calibration on {args.cal_runs} recordings "
              f"of {args.cal_s:g} s; evaluation on {counted_h:.1f} h of other healthy joints "
-             f"({members} runs of {duration:g} s, after warm-up) and {len(joints)} fault "
+             f"({members} runs of {duration:g} s, after warm-up) and {n_trials} fault "
              f"trials ({args.trials} per case, {TRIAL_S:g} s); {time.perf_counter() - t0:.0f} s "
              f"(calibration {t_cal:.0f} s, healthy {t_healthy:.0f} s).", ""]
     bound = 3.0 / counted_h  # 95 % upper bound of a rate when 0 events were seen

@@ -33,14 +33,13 @@ import time
 
 import numpy as np
 
-from _common import CONFIG, checks, reads_of, run_batch
-from realistic import (FULL, RATE, TRACK_S, calibration_set, healthy_hours,
-                       realistic_joint)
+from _common import CONFIG, checks, reads_of
+from realistic import (FULL, RATE, TRACK_S, TRIAL_S, calibration_set, fault_trials,
+                       healthy_hours)
 from sea_diagnostics.analysis.calibrate import CalibrationOptions, calibrate
 from sea_diagnostics.app.parallel import Runner
 from sea_diagnostics.core.signals import SENSORS, UNITS
 from sea_diagnostics.io.param_files import load_monitor_config, load_simulation_config
-from sea_diagnostics.sim.faults import FaultSpec
 
 BIAS = {  # per sensor: from below the CUSUM's reach to where both detect at once
     "theta_m": (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1),
@@ -56,7 +55,6 @@ NOISE = {  # added noise: 2, 5 and 10 times each sensor's own (config/realistic_
     "i_m": (0.04, 0.1, 0.2),
     "v_m": (0.1, 0.25, 0.5),
 }
-TRIAL_S = 8.0
 
 
 def configurations(paper, recordings):
@@ -131,31 +129,15 @@ def run(args) -> tuple:
         base, timing, monitors, args.hours, int(healthy_seed), runner, 5)
     t_healthy = time.perf_counter() - t0 - t_cal
 
-    rng = np.random.default_rng(int(fault_seed))
-    root = np.random.SeedSequence(int(fault_seed))
     cases = [(s, "bias", b) for s in SENSORS for b in BIAS[s]]
     cases += [(s, "noise", m) for s in SENSORS for m in NOISE[s]]
     cases += [(s, "stuck", 0.0) for s in SENSORS]
-    joints, starts, index = [], [], []
-    for ci, (sensor, kind, mag) in enumerate(cases):
-        for _ in range(args.trials):
-            t_f = float(rng.uniform(4.0, 6.0))
-            joints.append(realistic_joint(base, rng, FaultSpec(sensor, kind, t_f, mag),
-                                          TRIAL_S))
-            starts.append(t_f)
-            index.append(ci)
-    seeds = root.spawn(len(joints))
-    parts = [slice(k, min(len(joints), k + 100)) for k in range(0, len(joints), 100)]
-    done = runner.map(run_batch, [joints[p] for p in parts], [seeds[p] for p in parts],
-                      [monitors] * len(parts), [TRIAL_S] * len(parts),
-                      [starts[p] for p in parts], [1000] * len(parts),
-                      [timing] * len(parts), label="fault trials")
-    first = np.concatenate([f for f, _, _, _ in done], axis=1)
-    index, starts = np.array(index), np.array(starts)
+    first, index, starts = fault_trials(base, timing, monitors, cases, args.trials,
+                                        int(fault_seed), runner, 100)
 
     lines = [f"Realistic profile, seed {args.seed}: calibration on {args.cal_runs} recordings "
              f"of {args.cal_s:g} s; evaluation on {counted_h:.1f} h of other healthy joints "
-             f"({members} runs of {duration:g} s, after warm-up) and {len(joints)} fault "
+             f"({members} runs of {duration:g} s, after warm-up) and {len(index)} fault "
              f"trials ({args.trials} per case, {TRIAL_S:g} s); {time.perf_counter() - t0:.0f} s "
              f"(calibration {t_cal:.0f} s, healthy {t_healthy:.0f} s).", ""]
     bound = 3.0 / counted_h
