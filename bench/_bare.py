@@ -2,7 +2,8 @@
 Bare rclpy subscriber for bench/monitor_throughput.py.
 
 It has the monitor's five subscriptions, the same QoS and the same executor loop, and
-callbacks that only count. Prints the count on Ctrl-C.
+callbacks that only count. Prints the count on Ctrl-C. ``--raw``: the subscriptions take the
+serialised bytes, as the monitor's do, not a ``JointState`` each (what an rclpy user writes).
 """
 import sys
 
@@ -24,8 +25,9 @@ def main():
         count[0] += 1
 
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    raw = "--raw" in sys.argv[1:]
     for t in TOPICS:
-        node.create_subscription(JointState, t, on_msg, qos)
+        node.create_subscription(JointState, t, on_msg, qos, raw=raw)
     try:
         spin_until_shutdown(node)
     except (KeyboardInterrupt, ExternalShutdownException):

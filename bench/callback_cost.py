@@ -36,11 +36,14 @@ from sea_diagnostics.nodes.monitor_node import MonitorNode  # noqa: E402
 from sea_diagnostics.nodes.spinning import freeze_startup_objects  # noqa: E402
 
 
+START_NS = 1_000 * 10**9
+
+
 def messages(joints: int, cycles: int) -> list:
     """Return ``(topic, bytes)`` of ``cycles`` cycles of the five topics, in publishing order."""
     names = [f"j{k}" for k in range(joints)]
     values = resting_values(joints)
-    stamps = 1_000 * 10**9 + np.arange(cycles, dtype=np.int64) * 10**6
+    stamps = START_NS + np.arange(cycles, dtype=np.int64) * 10**6
     fields = {}
     for signal, (topic, field) in SIGNAL_TOPICS.items():
         if signal in values:

@@ -47,7 +47,7 @@ def _stream(joint, settings, frames, t, mode: str) -> float:
         columns = [{s: [v[s] for v in frame] for s in frame[0]} for frame in frames]
 
         def one(i):
-            bank.step_columns(t[i], columns[i], slots)
+            bank.step_frame(t[i], columns[i], slots, True)
     elif mode == "bank":
         bank = MonitorBank(monitors)
 
@@ -81,7 +81,7 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5, frozen=False,
     joint, settings = monitor.joints[0], monitor.settings
     if frozen:
         joint = dataclasses.replace(joint, **FROZEN)
-    rows = ["| joints | streaming, one `MonitorBank.step_columns` (readings by signal): µs per "
+    rows = ["| joints | streaming, one `MonitorBank.step_frame` (readings by signal): µs per "
             "frame | per joint-sample | "
             "streaming, one `MonitorBank.step`: µs per frame | per joint-sample | "
             "streaming, `JointMonitor.step` compiled: µs per frame | per joint-sample | "

@@ -147,8 +147,9 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
                          rate_hz=rate)
             cmd = [PY, "-m", "sea_diagnostics.nodes.monitor_node", "--ros-args",
                    "--params-file", str(cfg)]
-        else:
-            cmd = [PY, str(ROOT / "bench" / "_bare.py")]
+        else:  # bare, or bare_raw
+            raw = ["--raw"] if subject == "bare_raw" else []
+            cmd = [PY, str(ROOT / "bench" / "_bare.py"), *raw]
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
         ctx = Context()
@@ -294,14 +295,19 @@ def measure(env, seconds, quick=False, trials=30, log=_log, joints_only=None):
     for joints, rates in levels.items():
         lost = {"bare": False, "monitor": False}
         for rate in rates:
-            for subject in ("bare", "monitor"):
-                if lost[subject]:
-                    continue
-                # the 1 kHz level, whose costs the table reports, runs three times
-                for _ in range(3 if rate == 1000.0 and not quick else 1):
+            # the 1 kHz level, whose costs the table reports, runs three times, the subjects
+            # taking turns (with the raw bare subscriber), so that a slow spell of the
+            # machine falls on all
+            at1 = rate == 1000.0 and not quick
+            subjects = ("bare", "bare_raw", "monitor") if at1 else ("bare", "monitor")
+            for _ in range(3 if at1 else 1):
+                for subject in subjects:
+                    if lost.get(subject):
+                        continue
                     r = run_one(subject, joints, rate, seconds, env)
                     results.append(r)
-                    lost[subject] |= r["delivered"] < 0.9999 or r["monitor_losses"] > 0
+                    if subject in lost:
+                        lost[subject] |= r["delivered"] < 0.9999 or r["monitor_losses"] > 0
                     log(f"{subject:8s} {joints:2d} joints {rate:6.0f} Hz: offered "
                         f"{r['offered']:6d} received {r['received']:6d} "
                         f"({100 * r['delivered']:.2f} %), losses "
@@ -309,8 +315,8 @@ def measure(env, seconds, quick=False, trials=30, log=_log, joints_only=None):
                         f"({100 * r['cpu_fraction']:.0f} % of a core; whole run "
                         f"{r['run_cpu_us_per_msg']:.1f} us/msg), RSS {r['rss_mb']:.0f} MB")
     # saturated: offered more than either takes, so that what each gets through is measured
-    for subject in ("bare", "monitor"):
-        for _ in range(1 if quick else 3):
+    for _ in range(1 if quick else 3):
+        for subject in ("bare", "monitor"):
             r = run_one(subject, joints_only or 7, SATURATE_HZ, seconds, env)
             results.append(r)
             log(f"{subject:8s} {r['joints']:2d} joints offered {r['offered_per_s']:,.0f} msg/s: "
@@ -337,13 +343,15 @@ def table(results, seconds) -> str:
     lines = ["| joints at 1 kHz | bare: sustained msg/s | monitor: sustained msg/s | ratio | "
              "monitor at 1 kHz (median of 3 runs): delivered, CPU per message, share of a "
              "core, RSS | "
-             "bare at 1 kHz: CPU per message | latency stamp -> flag: median / p99 [ms] | "
-             "publication -> flag: median / p99 [ms] |", "|" + "---|" * 8]
+             "bare at 1 kHz: CPU per message, share of a core | monitor / bare | "
+             "bare, raw bytes, at 1 kHz: CPU per message | "
+             "latency stamp -> flag: median / p99 [ms] | "
+             "publication -> flag: median / p99 [ms] |", "|" + "---|" * 10]
     for joints in sorted({r["joints"] for r in results}):
         bare, bare_sat = sustained(results, "bare", joints, seconds)
         mon, mon_sat = sustained(results, "monitor", joints, seconds)
         at1 = {}
-        for subject in ("bare", "monitor"):
+        for subject in ("bare", "bare_raw", "monitor"):
             runs = [r for r in results if r["subject"] == subject and r["joints"] == joints
                     and r["rate_hz"] == 1000.0 and not r["latency_ms"]]
             if runs:  # medians over the runs of the level; the worst delivery
@@ -356,11 +364,13 @@ def table(results, seconds) -> str:
             ratio = f"{'<= ' if not bare_sat else ''}{mon / bare:.2f}"
         else:
             ratio = "-"
-        m, b = at1.get("monitor"), at1.get("bare")
+        m, b, raw = at1.get("monitor"), at1.get("bare"), at1.get("bare_raw")
         cells = [str(joints), _rate(bare, bare_sat), _rate(mon, mon_sat), ratio,
                  f"{100 * m['delivered']:.1f} %, {m['cpu_us_per_msg']:.0f} µs, "
                  f"{100 * m['cpu_fraction']:.0f} %, {m['rss_mb']:.0f} MB" if m else "-",
-                 f"{b['cpu_us_per_msg']:.0f} µs" if b else "-"]
+                 f"{b['cpu_us_per_msg']:.0f} µs, {100 * b['cpu_fraction']:.0f} %" if b else "-",
+                 f"{m['cpu_us_per_msg'] / b['cpu_us_per_msg']:.2f}" if m and b else "-",
+                 f"{raw['cpu_us_per_msg']:.0f} µs" if raw else "-"]
         for col in (0, 1):
             cells.append(f"{np.median(lat[:, col]):.2f} / {np.percentile(lat[:, col], 99):.2f}"
                          + (f" ({len(lat)} faults)" if col == 0 else "") if len(lat) else "-")

@@ -15,8 +15,12 @@ import math
 import numpy as np
 
 from . import kernel
+from .detector import STATE_INDEX
+from .frozen import FROZEN
 
 __all__ = ["MonitorBank", "row"]
+
+_LATCHED = STATE_INDEX["latched"]
 
 
 def row(columns, k: int) -> dict:
@@ -36,26 +40,49 @@ class MonitorBank:
 
     """
 
-    def __init__(self, monitors):
+    def __init__(self, monitors, latest=None, windows=None):
         self.monitors = list(monitors)
         self._packed = None
         ok = self.monitors and all(m._packed is not None for m in self.monitors)
         if ok and len({m.isolator._ring._size for m in self.monitors}) == 1:
             self._packed = kernel.pack_many(self.monitors)
             n_in = max(len(m.inputs) for m in self.monitors)
-            n_ch = max(m.out_rows for m in self.monitors)
             n = len(self.monitors)
             self._x = np.zeros((n, n_in))
             self._have = np.ones((n, n_in), dtype=np.uint8)
             self._partial = [False] * n  # whether a row of _have has zeros
             self._quiet = np.full(n, -1, dtype=np.int64)
-            self._out = np.zeros((n, n_ch, 7))
             self._codes = np.zeros(n, dtype=np.int64)
-        # One order of inputs for all: a frame's readings go in by column (step_columns).
+            # each isolator's quiet as last known (0 until looked at: always right)
+            self._quiet_known = np.zeros(n, dtype=np.int64)
+        n = len(self.monitors)
+        self.out = np.zeros((n, max((m.out_rows for m in self.monitors), default=0), 7))
+        # the records step_frame keeps (the caller's arrays, if it gave them)
+        self.latest = np.zeros((n, max((len(m.channels) for m in self.monitors), default=0),
+                                7)) if latest is None else latest
+        self.windows = np.zeros((n, 4)) if windows is None else windows
+        self._nan = [math.nan] * n
+        # Every detector's state, per monitor its channels' then its frozen check's: where
+        # their latched flags are in the packed state, and whose they are.
+        self._latch_states = [[ch.state for ch in m.channels.values()]
+                              + ([d.state for d in m.frozen.detectors] if m.frozen else [])
+                              for m in self.monitors]
+        sizes = [len(states) for states in self._latch_states]
+        self._latch_at = np.cumsum([0] + sizes).tolist()
+        self._latch_slot = np.repeat(np.arange(n), sizes)
+        self._latch_index = None
+        if self._packed is not None:
+            self._latch_S, _, G, starts, _ = self._packed
+            self._latch_index = np.array(
+                [i for j in range(n) for i in kernel.latched_offsets(G[starts[j]:starts[j + 1]])],
+                dtype=np.int64)
+        self.latched_before = self._latched()
+        # One order of inputs for all: a frame's readings go in by column (step_frame).
         orders = {m.inputs for m in self.monitors}
         self.inputs = orders.pop() if len(orders) == 1 else None
-        self._have_cols = None  # the inputs given in the last step_columns, as a tuple
-        self._step = None
+        self._have_cols = None  # the inputs given in the last step_frame, as a tuple
+        self._all_given = (True,) * len(self.inputs or ())
+        self._step = self._frame = None
 
     def step(self, t: float, samples) -> list:
         """
@@ -84,9 +111,10 @@ class MonitorBank:
                 continue
             self._partial[j] = m.fill_inputs(values, x[j], have[j], self._partial[j])
             quiet[j] = m.isolation_quiet()
-        self._have_cols = None  # rows of ``have`` written here: step_columns rewrites them
+        self._have_cols = None  # rows of ``have`` written here: step_frame rewrites them
+        self._quiet_known[:] = 0  # (looked at afresh here; see step_frame)
         S, P, G, starts, rings = self._packed
-        self._step(S, P, G, starts, rings, float(t), x, have, quiet, self._out, self._codes)
+        self._step(S, P, G, starts, rings, float(t), x, have, quiet, self.out, self._codes)
         result = []
         for j, (m, values, code) in enumerate(zip(self.monitors, samples,
                                                   self._codes.tolist())):
@@ -95,16 +123,19 @@ class MonitorBank:
             elif code == 1:
                 result.append(m._step_objects(t, values))
             else:
-                result.append(m.compiled_outputs(t, values, self._out[j].tolist(), code))
+                result.append(m.compiled_outputs(t, values, self.out[j].tolist(), code))
         return result
 
-    def step_columns(self, t: float, columns, slots) -> list:
+    def step_frame(self, t: float, columns, slots, every: bool = False) -> list:
         """
         One stamp of the monitors in ``slots``, given their readings by signal.
 
         The same as :meth:`step` with ``samples[k] = {s: columns[s][k] for s in columns}`` for
         ``k`` in ``slots`` and None elsewhere, without a mapping per monitor: the readings go
-        into the compiled step's rows a signal at a time.
+        into the compiled step's rows a signal at a time, and the answers stay in arrays
+        (:attr:`out`, :attr:`latest`, :attr:`windows`) unless a monitor needs more. A frame
+        of the compiled step is one compiled call and a few Python operations, whatever the
+        number of monitors.
 
         Parameters
         ----------
@@ -114,39 +145,130 @@ class MonitorBank:
             Signal -> sequence of one value per monitor (any value in the slots not stepped).
         slots : sequence of int
             The monitors given this sample, in increasing order.
+        every : bool
+            Whether ``slots`` is every monitor (the common case; faster).
 
         Returns
         -------
-        list
-            Per monitor, what :meth:`~.monitor.JointMonitor.step` returns, or None.
+        list of int
+            The slots whose latched faults changed (:meth:`was_latched` says what was latched
+            before), whose isolator took the sample, or whose sample went to the objects:
+            only their faults and isolation can have changed.
+
+        Notes
+        -----
+        After the call, for each monitor stepped: :attr:`out` (shape (monitors, rows, 7))
+        holds its rows, per constraint ``r, e, level, fault, limit, tracked, evaluated`` in
+        channel order (:meth:`outputs` makes :meth:`~.monitor.JointMonitor.step`'s mapping
+        of them); :attr:`latest` has each row it evaluated; :attr:`windows` counts the sample
+        (first stamp, last stamp, samples; the caller sets the count back to 0 when it
+        reads them).
 
         """
+        monitors, out = self.monitors, self.out
         inputs = self.inputs
-        if self._packed is None or inputs is None or (self._step is None
+        if self._packed is None or inputs is None or (self._frame is None
                                                       and not self._compile()):
-            return self.step(t, self._samples(columns, slots))
-        x, have, quiet, monitors = self._x, self._have, self._quiet, self.monitors
-        given = tuple(s in columns for s in inputs)
+            return self._frame_objects(t, columns, slots)
+        x, have = self._x, self._have
+        # (a frame of every input is the common case)
+        given = self._all_given if len(columns) == len(inputs) else \
+            tuple(s in columns for s in inputs)
         if given != self._have_cols:  # which inputs a frame carries rarely changes
             have[:, :len(inputs)] = given
             self._have_cols = given
             self._partial = [not all(given)] * len(monitors)
-        nan = [math.nan] * len(monitors)
-        x[:, :len(inputs)] = np.array([columns.get(s, nan) for s in inputs]).T
-        quiet[:] = -1
-        for k in slots:
-            quiet[k] = monitors[k].isolation_quiet()
+        x[:, :len(inputs)] = list(zip(*[columns.get(s, self._nan) for s in inputs]))
+        quiet = self._quiet_known
+        if not every:
+            # Looked at afresh: the ones left out may step alone meanwhile (their isolators
+            # then change behind the bank's back); 0 is always right.
+            quiet = self._quiet
+            quiet[:] = -1
+            for k in slots:
+                quiet[k] = monitors[k].isolation_quiet()
+            self._quiet_known[:] = 0
         S, P, G, starts, rings = self._packed
-        self._step(S, P, G, starts, rings, float(t), x, have, quiet, self._out, self._codes)
-        codes, out = self._codes.tolist(), self._out.tolist()
-        result = [None] * len(monitors)
+        codes = self._codes
+        if not self._frame(S, P, G, starts, rings, float(t), x, have, quiet, out, codes,
+                           self.latched_before, self.latest, self.windows):
+            return []
+        changed = []
+        for k, code in enumerate(codes.tolist()):
+            if code <= 0:
+                continue
+            m = monitors[k]
+            if code == 1:  # refused, nothing changed: the objects take it
+                self._objects(k, t, row(columns, k))
+            elif code & 2:  # the isolator takes the channels' outputs too
+                m.compiled_outputs(t, lambda k=k: row(columns, k), out[k].tolist(), 2)
+            if every:
+                self._quiet_known[k] = m.isolation_quiet()
+            changed.append(k)
+        return changed
+
+    def _frame_objects(self, t: float, columns, slots) -> list:
+        """:meth:`step_frame` by each monitor's own step (no compiled one)."""
+        self.latched_before = self._latched()
         for k in slots:
-            m, code = monitors[k], codes[k]
-            if code == 1:  # refused: the objects take it
-                result[k] = m._step_objects(t, row(columns, k))
-            else:
-                result[k] = m.compiled_outputs(t, lambda k=k: row(columns, k), out[k], code)
-        return result
+            self._write(k, self.monitors[k].step(t, row(columns, k)))
+            self._record(k, t)
+        return list(slots)  # (the objects' isolators take every sample)
+
+    def _objects(self, k: int, t: float, values: dict) -> None:
+        """Give monitor ``k``'s sample to its objects, after the compiled step refused it."""
+        a, b = self._latch_at[k], self._latch_at[k + 1]
+        self.latched_before[a:b] = self._latched()[a:b]
+        self._write(k, self.monitors[k]._step_objects(t, values))
+        self._record(k, t, count=False)  # (the compiled step counted it)
+
+    def _record(self, k: int, t: float, count: bool = True) -> None:
+        """Keep monitor ``k``'s evaluated rows of out in latest; count the sample."""
+        rows = self.out[k, :self.latest.shape[1]]
+        np.copyto(self.latest[k], rows, where=rows[:, 6:] != 0.0)
+        if count:
+            w = self.windows[k]
+            if w[2] == 0.0:
+                w[0] = t
+            w[1] = t
+            w[2] += 1.0
+
+    def outputs(self, k: int, rows=None) -> dict:
+        """
+        Return monitor ``k``'s answer in :attr:`out` as :meth:`~.monitor.JointMonitor.step`'s.
+
+        ``rows``: another array of :attr:`out`'s shape to read instead (a copy of it).
+        """
+        rows = self.out[k] if rows is None else rows[k]
+        return {c: (r, e, int(level), fault != 0.0, limit, tracked)
+                for c, (r, e, level, fault, limit, tracked, given)
+                in zip(self.monitors[k].channels, rows.tolist()) if given}
+
+    def was_latched(self, k: int) -> list:
+        """Return what of monitor ``k`` was latched before the last :meth:`step_frame`."""
+        flags = self.latched_before[self._latch_at[k]:self._latch_at[k + 1]].tolist()
+        names = list(self.monitors[k].channels)
+        was = [c for c, f in zip(names, flags) if f]
+        if any(flags[len(names):]):
+            was.append(FROZEN)
+        return was
+
+    def _write(self, k: int, result: dict) -> None:
+        """Put a monitor's answer (a mapping, as its step returns) into its rows of out."""
+        rows = self.out[k]
+        rows[:, 6] = 0.0
+        for c, name in enumerate(self.monitors[k].channels):
+            o = result.get(name)
+            if o is not None:
+                rows[c, :6] = o
+                rows[c, 6] = 1.0
+
+    def _latched(self) -> np.ndarray:
+        """Return every detector's latched flag, monitor by monitor (channels, then frozen)."""
+        if self._latch_index is not None:
+            return self._latch_S.take(self._latch_index)
+        return np.array([st.values[_LATCHED] for states in self._latch_states
+                         for st in states])
 
     def _samples(self, columns, slots) -> list:
         samples = [None] * len(self.monitors)
@@ -155,7 +277,7 @@ class MonitorBank:
         return samples
 
     def _compile(self) -> bool:
-        self._step = kernel.compiled_many()
+        self._step, self._frame = kernel.compiled_many(), kernel.compiled_frame()
         if self._step is None:
             self._packed = None
         return self._step is not None

@@ -36,8 +36,8 @@ from .clock import _REACQUIRE_STEPS
 from .detector import STATE_INDEX
 from .frozen import IMPLIED
 
-__all__ = ["available", "compiled", "compiled_many", "pack", "pack_many", "prepare",
-           "step_joint", "step_joints"]
+__all__ = ["available", "compiled", "compiled_frame", "compiled_many", "latched_offsets",
+           "pack", "pack_many", "prepare", "step_frame", "step_joint", "step_joints"]
 
 # Program header: where the joint's shared pieces are.
 (G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE, G_FROZEN,
@@ -62,6 +62,7 @@ KINDS = ("torsional_spring", "joint_dynamics", "electrical_motor", "motor_dynami
          "motor_velocity")
 ROLES = ("theta_m", "theta_l", "tau_sea", "i_m", "v_m", "dtheta_m")
 DET_WARMUP_END = STATE_INDEX["warmup_end_s"]
+DET_LATCHED = STATE_INDEX["latched"]
 _TIME_EPS_S = 1e-9
 # RateTrackingFilter of order 2: [started, s0, s1, rate_scale, a00 a01 a10 a11, bd0 bd1,
 # cd0 cd1, dd, steady0 steady1]
@@ -541,6 +542,7 @@ def _compile():
                  "_inputs", "_join", "_frozen", "step_joint"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
     g["_steps"] = numba.njit(cache=True, nogil=True)(step_joints)
+    g["_frame"] = numba.njit(cache=True, nogil=True)(step_frame)
     return g["step_joint"]
 
 
@@ -549,7 +551,12 @@ def compiled_many():
     return _steps if compiled() is not None else None
 
 
-_steps = None
+def compiled_frame():
+    """Return the compiled :func:`step_frame`, or None (see :func:`compiled`)."""
+    return _frame if compiled() is not None else None
+
+
+_steps = _frame = None
 
 
 def prepare(monitor) -> bool:
@@ -572,6 +579,10 @@ def prepare(monitor) -> bool:
     _steps(S, P, G, np.array([0, G.size]), ring[None].copy(), 1.0, np.zeros((1, n_in)),
            np.ones((1, n_in), dtype=np.uint8), np.ones(1, dtype=np.int64),
            np.zeros((1, n_ch, 7)), np.zeros(1, dtype=np.int64))
+    _frame(S, P, G, np.array([0, G.size]), ring[None].copy(), 1.0, np.zeros((1, n_in)),
+           np.ones((1, n_in), dtype=np.uint8), np.ones(1, dtype=np.int64),
+           np.zeros((1, monitor.out_rows, 7)), np.zeros(1, dtype=np.int64),
+           np.zeros(len(latched_offsets(G))), np.zeros((1, n_ch, 7)), np.zeros((1, 4)))
     return True
 
 
@@ -692,6 +703,73 @@ def step_joints(S, P, G, starts, rings, t, X, HAVE, quiet, OUT, codes):
         else:
             codes[j] = step_joint(S, P, G[starts[j]:starts[j + 1]], rings[j], t, X[j],
                                   HAVE[j], quiet[j], OUT[j])
+
+
+def latched_offsets(G) -> list:
+    """
+    Return where in ``S`` one program's detectors keep their latched flag.
+
+    Its constraints' detectors first, in channel order, then its frozen-reading check's.
+    """
+    det = [G[HEADER + c * WIDTH + R_DET] for c in range(G[G_CHANNELS])]
+    det += [G[G[G_FROZEN_AT] + f * FROZEN_WIDTH + F_DET] for f in range(G[G_FROZEN])]
+    return [int(d) + DET_LATCHED for d in det]
+
+
+def step_frame(S, P, G, starts, rings, t, X, HAVE, quiet, OUT, codes, before, latest, windows):
+    """
+    :func:`step_joints`, and what the caller keeps of each sample, at one stamp.
+
+    Besides what :func:`step_joints` does: each stepped monitor's latched flags (its
+    constraints' detectors', then its frozen check's, as :func:`latched_offsets` lists them;
+    one monitor after the other) are copied to ``before`` first, and its code gets 4 added
+    when one of them changed; the evaluated rows of ``OUT`` (column 6 not 0) are copied
+    to ``latest`` (shape (monitors, rows, 7): the first ``rows`` only); and the sample is
+    counted in ``windows`` (shape (monitors, 4): first stamp, set when the count is 0, last
+    stamp, count). A refused sample (code 1) is counted, not copied: the objects take it.
+
+    Returns
+    -------
+    int
+        How many monitors' codes are not 0 (their sample needs more than this).
+
+    """
+    attention = 0
+    rows = latest.shape[1]
+    a = 0  # where the monitor's flags begin in ``before``
+    for j in range(starts.size - 1):
+        g = G[starts[j]:starts[j + 1]]
+        n_ch, n_fz, fz = g[G_CHANNELS], g[G_FROZEN], g[G_FROZEN_AT]
+        if quiet[j] < 0:
+            codes[j] = -1
+            a += n_ch + n_fz
+            continue
+        for c in range(n_ch):
+            before[a + c] = S[g[HEADER + c * WIDTH + R_DET] + DET_LATCHED]
+        for f in range(n_fz):
+            before[a + n_ch + f] = S[g[fz + f * FROZEN_WIDTH + F_DET] + DET_LATCHED]
+        code = step_joint(S, P, g, rings[j], t, X[j], HAVE[j], quiet[j], OUT[j])
+        moved = False
+        for c in range(n_ch):
+            moved |= S[g[HEADER + c * WIDTH + R_DET] + DET_LATCHED] != before[a + c]
+        for f in range(n_fz):
+            moved |= S[g[fz + f * FROZEN_WIDTH + F_DET] + DET_LATCHED] != before[a + n_ch + f]
+        a += n_ch + n_fz
+        if moved:
+            code += 4
+        codes[j] = code
+        if code != 0:
+            attention += 1
+        if code != 1:
+            for c in range(rows):
+                if OUT[j, c, 6] != 0.0:
+                    for k in range(7):
+                        latest[j, c, k] = OUT[j, c, k]
+        if windows[j, 2] == 0.0:
+            windows[j, 0] = t
+        windows[j, 1] = t
+        windows[j, 2] += 1.0
+    return attention
 
 
 def _program(pk: _Packer, monitor) -> np.ndarray:

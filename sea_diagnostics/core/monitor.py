@@ -472,14 +472,14 @@ class JointMonitor:
         Return what :meth:`step` returns from the compiled step's output rows.
 
         ``rows`` is its ``out`` as lists (one of 7 per channel, in :attr:`channels` order;
-        rows past them are ignored). With ``code`` 2 the isolator takes the sample too, with
-        ``values`` (the readings, or a function returning them).
+        rows past them are ignored). With ``code``'s bit 2 set the isolator takes the sample
+        too, with ``values`` (the readings, or a function returning them).
         """
         self.compiled_steps += 1
         result = {c: (r, e, int(level), fault != 0.0, limit, tracked)
                   for c, (r, e, level, fault, limit, tracked, given)
                   in zip(self.channels, rows) if given}
-        if code == 2:
+        if code & 2:
             self.isolator.step(t, result, values() if callable(values) else values)
         return result
 

@@ -220,6 +220,10 @@ class JointStateReader:
         self._names_mask = 0  # its bytes as a little-endian integer with padding bits 0 ...
         self._names_key = 0  # ... and the bytes themselves so masked
         self._names: list = []
+        # The arrays' layout after the cached names, as the last message had them: where they
+        # begin, one struct for the three counts and their values, where each lies in its
+        # answer, and the counts. A message of the same counts is decoded in one call.
+        self._arrays = None
 
     def read(self, data: bytes) -> tuple:
         """
@@ -251,6 +255,17 @@ class JointStateReader:
         if start == self._names_at and data[1] == self._names_order and int.from_bytes(
                 data[4 + start:4 + start + size], "little") & self._names_mask == self._names_key:
             off = start + size
+            layout = self._arrays
+            if layout is not None and layout[0] == off:
+                _, fixed, cuts, counts = layout
+                try:
+                    got = fixed.unpack_from(body, off)
+                except struct.error:  # shorter than the last one: the general way says how
+                    got = None
+                if got is not None and (got[cuts[0]], got[cuts[2]], got[cuts[4]]) == counts:
+                    return sec + nanosec * 1e-9, self._names, (
+                        got[cuts[0] + 1:cuts[1]], got[cuts[2] + 1:cuts[3]],
+                        got[cuts[4] + 1:cuts[5]])
         else:
             names, off, padding = _names(body, end, start, count)
             mask = bytearray(b"\xff" * (off - start))
@@ -260,8 +275,31 @@ class JointStateReader:
             self._names_key = int.from_bytes(body[start:off], "little") & self._names_mask
             self._names_at, self._names_len, self._names = start, off - start, names
             self._names_order = data[1]
-        arrays = []
+        arrays, first = [], off
         for _ in JOINT_STATE_FIELDS:
             at, n, off = _array(body, end, off)
             arrays.append(struct.unpack_from(f"{end}{n}d", body, at) if n else ())
+        self._arrays = (first, *_arrays_struct(end, first, [len(a) for a in arrays]))
         return sec + nanosec * 1e-9, self._names, tuple(arrays)
+
+
+def _arrays_struct(end: str, off: int, counts: list) -> tuple:
+    """
+    Return one struct for the three float64[] from body offset ``off``, of these ``counts``.
+
+    With where, in what it unpacks, each count and the end of its values lie, and the counts.
+    """
+    fmt, cuts, at, k = [end], [], off, 0
+    for n in counts:
+        pad = -at % 4
+        fmt.append(f"{pad}xI")
+        at += pad + 4
+        cuts.append(k)
+        k += 1
+        if n:
+            pad = -at % 8  # CDR aligns doubles to 8 from the body's start
+            fmt.append(f"{pad}x{n}d")
+            at += pad + 8 * n
+            k += n
+        cuts.append(k)
+    return struct.Struct("".join(fmt)), tuple(cuts), tuple(counts)

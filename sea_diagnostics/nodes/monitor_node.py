@@ -97,7 +97,6 @@ class MonitorNode(Node):
         self.oversized_messages = self.undecodable_messages = 0
         self.messages = 0
         self._last_unknown = ""
-        self._decimation_count = {}
         self._residual_batch = {}  # stamp -> (names, r, e, limit) for one ~/residuals message
         self._fault_flag = None
         self._stale = False
@@ -221,7 +220,8 @@ class MonitorNode(Node):
             more = f" ... ({len(unknown)} names)" if len(unknown) > 5 else ""
             self._last_unknown = f"{topic}: unknown joints {', '.join(unknown[:5])}{more}"
         readings = None  # joint -> {signal: value}, split only if a group needs it so
-        stepped = []  # joints whose filters took a sample: only their faults can have changed
+        attention = []  # joints whose faults or isolation can have changed
+        batch = self._residual_batch
         for group in self._groups:  # one stamp join for the joints that come alike
             # All members in the message and joined (the usual case): their readings by
             # signal, without a mapping per joint.
@@ -235,38 +235,23 @@ class MonitorNode(Node):
                     for joint, why in missing.items():
                         self.supervisors[joint].note_missing(topic, why)
                 taken = group.add(stamp, readings, now, topic)
-            for sup, evaluated in taken:
+            for stamp_s, *rows in taken.residuals:  # one ~/residuals message per stamp
+                for mine, theirs in zip(batch.setdefault(stamp_s, ([], [], [], [])), rows):
+                    mine += theirs
+            for sup in taken.attention:
                 joint = sup.name
-                if evaluated:
-                    stepped.append(joint)
-                    self._publish_residuals(joint, evaluated)
+                attention.append(joint)
                 while sup.latches:
                     c, at_s = sup.latches.pop(0)
                     self.get_logger().error(f"{joint}/{c}: fault latched at {at_s:.6f} s: "
                                             f"{sup.latch_reason(c)}")
-        if stepped:
+        if batch:
             self._flush_residuals()
+        if attention:
             # Latched faults change here; staleness is the watchdog's (cheaper per message).
-            if any(self._joint_fault.get(j) != self.supervisors[j].fault for j in stepped):
+            if any(self._joint_fault.get(j) != self.supervisors[j].fault for j in attention):
                 self._publish_fault_if_changed()
-            self._publish_suspects_if_changed(stamp, stepped)
-
-    def _publish_residuals(self, joint: str, evaluated: list) -> None:
-        """Take every ``residual_decimation``-th sample of ``joint`` for ``~/residuals``."""
-        n = self.config.settings.residual_decimation
-        count = self._decimation_count.get(joint, 0)
-        for stamp_s, out in evaluated:
-            count += 1
-            if count < n or not out:
-                continue
-            count = 0
-            names, r, e, limit = self._residual_batch.setdefault(stamp_s, ([], [], [], []))
-            for c, v in out.items():
-                names.append(f"{joint}/{c}")
-                r.append(v[0])  # residual r
-                e.append(v[1])  # filtered residual e
-                limit.append(v[4])  # the threshold e is compared with
-        self._decimation_count[joint] = count
+            self._publish_suspects_if_changed(stamp, attention)
 
     def _flush_residuals(self) -> None:
         """Publish what a message's samples gave: one message per stamp, all joints in it."""

@@ -15,16 +15,73 @@ last stamp, and each topic's clock offset within a thousandth of the tolerance),
 group's offsets, which followed every message of each topic. The answers are those of one
 joiner per joint, up to those offsets' nanoseconds. The members' samples of a frame are
 stepped together (:class:`~sea_diagnostics.core.bank.MonitorBank`).
+
+What the node keeps of each member between messages (when each signal was last received, each
+constraint's latest output, the frames of the sample-rate window) is an array over the
+members, each member's a row of it, so that a message or a frame costs a fixed number of
+array operations, not a Python loop per joint; only a member whose faults or isolation can
+have changed (:meth:`~sea_diagnostics.core.bank.MonitorBank.step_frame`) is looked at
+alone.
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..core.bank import MonitorBank, row
-from .supervisor import ABSURD_LIMITS
+from .supervisor import ABSURD_LIMITS, SIGNAL_COLUMN, Decimator
 from .sync import StampJoiner
 
-__all__ = ["JoinGroup", "group_supervisors"]
+__all__ = ["JoinGroup", "Taken", "group_supervisors"]
+
+
+class Taken:
+    """
+    What a group made of one message.
+
+    Attributes
+    ----------
+    attention : list of JointSupervisor
+        The members whose faults, latches or isolation can have changed: only these need
+        looking at (their ``latches`` drained, the fault flag and the suspects).
+    residuals : list
+        ``(stamp_s, names, r, e, limit)`` of the samples due on ``~/residuals``
+        (``residual_decimation``): ``names`` ``<joint>/<constraint>``.
+    frames : list
+        ``(stamp_s, out, slots)`` of each frame the joined members took: a copy of the
+        bank's output rows, and which members took it.
+    solo : list
+        ``(supervisor, evaluated)`` of the members that took the message alone.
+    joined : tuple of int
+        The joined members that took the message (with or without a frame).
+
+    """
+
+    __slots__ = ("group", "attention", "residuals", "frames", "solo", "joined")
+
+    def __init__(self, group):
+        self.group = group
+        self.attention, self.residuals, self.frames, self.solo = [], [], [], []
+        self.joined = ()
+
+    def evaluated(self) -> list:
+        """
+        Return ``(supervisor, evaluated)`` for each member that took the message.
+
+        ``evaluated`` as :meth:`~.supervisor.JointSupervisor.add` returns it:
+        ``(stamp_s, {constraint: (r, e, level, fault, limit, tracked)})`` per sample.
+        """
+        members, bank = self.group.members, self.group.bank
+        got = {k: [] for k in self.joined}
+        for t, out, slots in self.frames:
+            for k in slots:
+                got[k].append((t, bank.outputs(k, out)))
+        return [(members[k], got[k]) for k in self.joined] + self.solo
+
+    def _attend(self, sup) -> None:
+        if sup not in self.attention:
+            self.attention.append(sup)
 
 
 class JoinGroup:
@@ -40,13 +97,32 @@ class JoinGroup:
     """
 
     def __init__(self, supervisors):
-        self.members = list(supervisors)
-        self.bank = MonitorBank([sup.monitor for sup in self.members])
+        self.members = members = list(supervisors)
         self.joiner: StampJoiner | None = None  # values: a list over members per signal
         self._joined: list[int] = []
         self._joined_names: list[str] = []
-        self._names = tuple(sup.name for sup in self.members)
-        for k in range(len(self.members)):
+        self._names = tuple(sup.name for sup in members)
+        n = len(members)
+        self._inputs = min(len(sup.monitor.inputs) for sup in members)
+        # The members' rows, stacked: each member's array becomes a view of its row.
+        self._received = np.stack([sup._received for sup in members])
+        self._windows = np.stack([sup._window.v for sup in members])
+        channels = [len(sup.monitor.channels) for sup in members]
+        self._rows = max(channels)
+        self._latest = np.zeros((n, self._rows, 7))
+        for k, sup in enumerate(members):
+            self._latest[k, :channels[k]] = sup._latest
+            sup._received, sup._window.v = self._received[k], self._windows[k]
+            sup._latest = self._latest[k, :channels[k]]
+        # (which the bank's compiled frame writes)
+        self.bank = MonitorBank([sup.monitor for sup in members], self._latest, self._windows)
+        # ~/residuals of the group's frames: the names of each member's constraints' rows
+        self._decimator = Decimator()
+        self._residual_names = np.empty((n, self._rows), dtype=object)
+        for k, sup in enumerate(members):
+            for c, name in enumerate(sup.monitor.channels):
+                self._residual_names[k, c] = f"{sup.name}/{name}"
+        for k in range(n):
             self._join(k)
 
     @property
@@ -104,12 +180,13 @@ class JoinGroup:
 
         Returns
         -------
-        list
-            ``(supervisor, evaluated)`` for each member the message had readings for, with
-            ``evaluated`` as :meth:`~.supervisor.JointSupervisor.add` returns it.
+        Taken
+            What the members made of the message (:meth:`Taken.evaluated`: for each member
+            the message had readings for).
 
         """
-        members, out = self.members, []
+        members = self.members
+        out = Taken(self)
         joined = self._joined
         if joined:
             names = self._joined_names
@@ -130,9 +207,21 @@ class JoinGroup:
                 if k not in self._joined:
                     r = readings.get(sup.name)
                     if r is not None:
-                        out.append((sup, sup.add(stamp_s, r, received_s, source)))
+                        evaluated = sup.add(stamp_s, r, received_s, source)
+                        out.solo.append((sup, evaluated))
+                        out._attend(sup)
+                        self._solo_residuals(sup, evaluated, out.residuals)
                         self._join(k)
         return out
+
+    def _solo_residuals(self, sup, evaluated: list, residuals: list) -> None:
+        """Add the samples of ``evaluated`` due on ``~/residuals`` (a member alone)."""
+        n = sup.settings.residual_decimation
+        for t, o in evaluated:
+            if sup.decimator.due(n, bool(o)):
+                names = [f"{sup.name}/{c}" for c in o]
+                residuals.append((t, names, [v[0] for v in o.values()],
+                                  [v[1] for v in o.values()], [v[4] for v in o.values()]))
 
     @property
     def names(self) -> tuple:
@@ -154,7 +243,7 @@ class JoinGroup:
         (:attr:`all_joined`). The same as :meth:`add` with those readings.
         """
         if not columns:
-            return []
+            return Taken(self)
         return self._add_joined(stamp_s, columns, received_s, source)
 
     def _split_unlike(self, keys: list) -> None:
@@ -168,9 +257,10 @@ class JoinGroup:
             if x is None or frozenset(x) != common:
                 self._split(k)
 
-    def _add_joined(self, stamp_s, readings: dict, received_s, source) -> list:
+    def _add_joined(self, stamp_s, readings: dict, received_s, source) -> Taken:
         """Join one message's ``readings`` (signal -> one value per joined member)."""
         members, joined, n = self.members, self._joined, len(self.members)
+        every = len(joined) == n
         values = self._checked(readings, joined, n)
         joiner = self.joiner
         last = joiner.last_stamp_s
@@ -180,22 +270,42 @@ class JoinGroup:
                 members[k].restarted(last, stamp_s)
             result = joiner.add(stamp_s, values, source)
         if result.refused is None and not result.repeated:  # the common case: all fresh
-            fresh = dict.fromkeys(readings, received_s)
-            for k in joined:
-                members[k].note_fresh(fresh)
+            at = slice(None) if every else joined
+            for s in readings:
+                self._received[at, SIGNAL_COLUMN[s]] = received_s
         else:
             for k in joined:  # (only the readings' signals matter here)
                 members[k].account(result, stamp_s, last, readings, received_s)
-        evaluated = {k: [] for k in joined}
-        bank = self.bank
+        taken = Taken(self)
+        taken.joined = tuple(joined)
         for f in result.frames:  # each frame's sample of every member in one call
-            t, columns = f.stamp_s, f.values
-            was = [members[k].before_sample(len(columns)) for k in joined]
-            outs = bank.step_columns(t, columns, joined)
-            for k, before in zip(joined, was):
-                evaluated[k].append(members[k].took(t, outs[k], before,
-                                                    lambda k=k: row(columns, k)))
-        return [(members[k], evaluated[k]) for k in joined]
+            self._frame(f.stamp_s, f.values, joined, every, taken)
+        return taken
+
+    def _frame(self, t: float, columns: dict, joined: list, every: bool, taken: Taken):
+        """Step one frame of the joined members; keep its outputs; note who needs a look."""
+        members, bank = self.members, self.bank
+        if len(columns) < self._inputs:
+            for k in joined:
+                members[k].before_sample(len(columns))  # counts the incomplete frame
+        changed = bank.step_frame(t, columns, joined, every)
+        for k in changed:
+            sup = members[k]
+            sup.latch_check(t, bank.outputs(k), bank.was_latched(k),
+                            lambda k=k: row(columns, k))
+            taken._attend(sup)
+        frame = bank.out.copy()
+        taken.frames.append((t, frame, tuple(joined)))
+        at = slice(None) if every else joined
+        rows = self._rows
+        if self._decimator.due(members[0].settings.residual_decimation,
+                               lambda: bool((frame[at, :rows, 6] != 0.0).any())):
+            given = frame[at, :rows, 6] != 0.0
+            names = self._residual_names[at][given].tolist()
+            values = frame[at, :rows]
+            taken.residuals.append((t, names, values[..., 0][given].tolist(),
+                                    values[..., 1][given].tolist(),
+                                    values[..., 4][given].tolist()))
 
     def _checked(self, readings: dict, joined: list, n: int) -> dict:
         """Return ``readings`` checked, as signal -> one value per member (NaN elsewhere)."""

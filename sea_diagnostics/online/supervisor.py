@@ -22,15 +22,17 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..core.detector import STATE_INDEX, Level
 from ..core.frozen import FROZEN
 from ..core.monitor import JointMonitor
 from ..core.params import GAIN_UNITS, RESIDUAL_UNITS, JointParams, MonitorSettings
-from ..core.signals import UNITS
+from ..core.signals import SIGNALS, UNITS
 from .sync import StampJoiner
 
-__all__ = ["ABSURD_LIMITS", "Health", "JointSupervisor", "RATE_TOLERANCE", "RESTART_JUMP_S",
-           "Status"]
+__all__ = ["ABSURD_LIMITS", "Decimator", "Health", "JointSupervisor", "RATE_TOLERANCE",
+           "RESTART_JUMP_S", "SIGNAL_COLUMN", "Status"]
 
 ABSURD_LIMITS = {
     "theta_m": 1e6,     # rad: 160,000 motor turns
@@ -41,6 +43,9 @@ ABSURD_LIMITS = {
     "v_m": 1e4,         # V
 }
 """A reading whose magnitude exceeds this is not a measurement but a broken sensor or driver."""
+
+SIGNAL_COLUMN = {s: k for k, s in enumerate(SIGNALS)}
+"""Where each signal's receive time is in a supervisor's ``_received`` row."""
 
 RESTART_JUMP_S = 1.0
 """Stamps going back by more than this are a restart of the publisher [s]."""
@@ -98,8 +103,15 @@ class JointSupervisor:
         self.last_problem = ""
         self._bad_reading = {}  # signal -> what was wrong with its last failed reading
         self._cause = {}  # constraint -> the failed readings that latched its fault
-        self._last_received = {}  # signal -> receive time [s]
-        self._latest = {}  # constraint -> (r, e, level, fault, limit, tracked)
+        # Receive time [s] per signal (SIGNAL_COLUMN), -inf for never; the latest output of
+        # each constraint (r, e, level, fault, limit, tracked, and 1 once evaluated); the
+        # rate window: arrays, which a JoinGroup stacks over its members (rows of its own).
+        self._received = np.full(len(SIGNAL_COLUMN), -math.inf)
+        self._latest = np.zeros((len(self.monitor.channels), 7))
+        self._latest[:, :2] = self._latest[:, 5] = math.nan
+        self._latest[:, 2] = Level.WARMUP
+        self._row = {c: k for k, c in enumerate(self.monitor.channels)}
+        self.decimator = Decimator()  # ~/residuals of the samples it takes alone
         self.latches = []  # (constraint, stamp [s]) of faults latched since last drained
         self._inputs = len(self.monitor.inputs)  # a frame of fewer readings is incomplete
         # The detectors' states, read once per frame for what was latched before it (the
@@ -176,13 +188,19 @@ class JointSupervisor:
         repeated = result.repeated
         if result.refused is None:
             # Only readings the joiner took count as fresh: a frozen or zero stamp goes stale.
-            self.note_fresh({s: received_s for s in checked if s not in repeated})
+            self.note_fresh([s for s in checked if s not in repeated], received_s)
         for signal in repeated:
             self._problem("repeated_stamps", f"{signal} repeated at stamp {stamp_s:.6f} s")
 
-    def note_fresh(self, received: dict) -> None:
-        """Note readings the joiner took: signal -> receive time [s] (for staleness)."""
-        self._last_received.update(received)
+    def note_fresh(self, signals, received_s: float) -> None:
+        """Note readings of ``signals`` the joiner took, received at ``received_s`` [s]."""
+        row = self._received
+        for s in signals:
+            row[SIGNAL_COLUMN[s]] = received_s
+
+    def received(self) -> dict:
+        """Return signal -> when its last reading the joiner took was received [s]."""
+        return {s: float(t) for s, t in zip(SIGNALS, self._received) if t > -math.inf}
 
     def note_missing(self, topic: str, why: str) -> None:
         """Count a message of ``topic`` that did not carry this joint's reading."""
@@ -204,7 +222,7 @@ class JointSupervisor:
         """:meth:`before` for a frame of ``readings`` signals."""
         if readings < self._inputs:
             self.counters["incomplete_frames"] += 1
-            self._window.incomplete += 1
+            self._window.v[3] += 1.0
         was = [c for c, st in self._states if st.values[_LATCHED]]
         frozen = self.monitor.frozen
         if frozen is not None and frozen.fault:
@@ -230,6 +248,21 @@ class JointSupervisor:
         ``values`` is the sample's readings (signal -> value), or a function returning them:
         they are looked at only when the sample latches a fault.
         """
+        self.latch_check(stamp_s, out, was, values)
+        latest, rows = self._latest, self._row
+        for c, o in out.items():
+            latest[rows[c], :6] = o
+            latest[rows[c], 6] = 1.0
+        self._window.add(stamp_s)
+        return stamp_s, out
+
+    def latch_check(self, stamp_s: float, out: dict, was: list, values) -> None:
+        """
+        Queue the faults the sample at ``stamp_s`` [s] latched, with their causes.
+
+        ``out`` is what the monitor made of it, ``was`` what was latched before (the
+        constraints and :data:`~..core.frozen.FROZEN`), ``values`` as for :meth:`took`.
+        """
         channels = self.monitor.channels
         for c, o in out.items():
             if o[3] and c not in was and channels[c].state.latched:
@@ -246,9 +279,6 @@ class JointSupervisor:
         frozen = self.monitor.frozen
         if frozen is not None and FROZEN not in was and frozen.fault:
             self.latches.append((FROZEN, stamp_s))
-        self._latest.update(out)
-        self._window.add(stamp_s)
-        return stamp_s, out
 
     # ---------------------------------------------------------------------------------------
 
@@ -256,8 +286,9 @@ class JointSupervisor:
         """Return inputs of ``constraint`` not received within ``stale_timeout_s`` of ``now_s``."""
         limit = self.settings.stale_timeout_s
         # A signal never received is stale from the start: fail-safe until data arrives.
+        row = self._received
         return [s for s in self.monitor.channels[constraint].inputs
-                if now_s - self._last_received.get(s, -math.inf) > limit]
+                if now_s - row[SIGNAL_COLUMN[s]] > limit]
 
     def any_stale(self, now_s: float) -> bool:
         """Whether some enabled constraint has a stale input."""
@@ -302,7 +333,7 @@ class JointSupervisor:
         self.last_problem = old.last_problem
         self._cause = {c: why for c, why in old._cause.items()
                        if c in self.monitor.channels and self.monitor.channels[c].state.latched}
-        self._last_received = dict(old._last_received)
+        self._received[:] = old._received
 
     def clear_faults(self) -> tuple[bool, str]:
         """Clear latched faults that are back under threshold (see JointMonitor.clear_faults)."""
@@ -342,8 +373,10 @@ class JointSupervisor:
         for c, ch in self.monitor.channels.items():
             unit = RESIDUAL_UNITS[c]
             st = ch.state
-            r, e, level, fault, limit, tracked = self._latest.get(
-                c, (math.nan, math.nan, Level.WARMUP, False, ch.limit, math.nan))
+            r, e, level, fault, limit, tracked, given = self._latest[self._row[c]].tolist()
+            if not given:
+                limit = ch.limit
+            level, fault = int(level), fault != 0.0
             # What e is: the filtered residual, or the CUSUM's statistic in healthy SDs.
             if ch.sequential is None:
                 stat, e_unit, limit_key = "filtered_residual", unit, "threshold"
@@ -516,26 +549,56 @@ def _verdict(ev, suspected: bool) -> str:
 
 
 class _RateWindow:
-    """Frames and stamp span since the last diagnostics, for the measured sample rate."""
+    """
+    Frames and stamp span since the last diagnostics, for the measured sample rate.
+
+    Kept in ``v``: [first stamp, last stamp, frames, incomplete frames], an array that a
+    :class:`~.group.JoinGroup` makes a row of its own (it adds its frames to all at once).
+    """
+
+    FIRST, LAST, COUNT, INCOMPLETE = range(4)
 
     def __init__(self):
-        self.first = math.nan
-        self.last = math.nan
-        self.count = 0
-        self.incomplete = 0
+        self.v = np.array([math.nan, math.nan, 0.0, 0.0])
+
+    @property
+    def incomplete(self) -> int:
+        """Return the incomplete frames of the window."""
+        return int(self.v[3])
 
     def add(self, stamp_s: float) -> None:
-        if self.count == 0:
-            self.first = stamp_s
-        self.last = stamp_s
-        self.count += 1
+        v = self.v
+        if v[2] == 0.0:
+            v[0] = stamp_s
+        v[1] = stamp_s
+        v[2] += 1.0
 
     def close(self) -> tuple[float, int]:
-        span = self.last - self.first
-        rate = (self.count - 1) / span if self.count > 1 and span > 0 else math.nan
-        incomplete = self.incomplete
-        self.__init__()
-        return rate, incomplete
+        first, last, count, incomplete = self.v.tolist()
+        span = last - first
+        rate = (count - 1) / span if count > 1 and span > 0 else math.nan
+        self.v[:] = (math.nan, math.nan, 0.0, 0.0)
+        return rate, int(incomplete)
+
+
+class Decimator:
+    """Say which samples go to ``~/residuals``: every n-th one that evaluated something."""
+
+    def __init__(self):
+        self.count = 0
+
+    def due(self, n: int, evaluated) -> bool:
+        """
+        Count one sample; say whether it is the n-th (then count afresh).
+
+        ``evaluated``: whether the sample evaluated a constraint, or a function saying it,
+        asked only from the n-th sample on (a sample that evaluated none is not published).
+        """
+        self.count += 1
+        if self.count < n or not (evaluated() if callable(evaluated) else evaluated):
+            return False
+        self.count = 0
+        return True
 
 
 def _evaluation(channel) -> str:

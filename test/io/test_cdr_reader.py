@@ -149,3 +149,17 @@ def test_the_byte_order_is_part_of_what_is_recognised():
     # (and too short for them).
     with pytest.raises(struct.error):
         reader.read(b"\0\0" + little[2:])
+
+
+def test_the_arrays_of_the_last_layout_are_read_at_once_and_a_change_is_seen():
+    # The reader unpacks the arrays of a message laid out as the last one in one call; other
+    # counts with the same names, or a message cut short, go the general way.
+    reader = JointStateReader(max_names=4)
+    names = ["j0", "j1"]
+    for position, effort in (([1.0, 2.0], []), ([3.0, 4.0], []), ([], [5.0, 6.0]),
+                             ([7.0, 8.0], [9.0, 10.0]), ([11.0], [12.0, 13.0, 14.0])):
+        data = serialise(3, 0, "", names, position, [], effort)
+        assert reader.read(data) == (3.0, names, (tuple(position), (), tuple(effort)))
+    with pytest.raises(ValueError, match="shorter than its arrays"):
+        reader.read(data[:-8])
+    assert reader.read(data)[2] == ((11.0,), (), (12.0, 13.0, 14.0))

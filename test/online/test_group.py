@@ -57,7 +57,7 @@ def messages(seed, n_cycles=1500):
 
 def snapshot(sup):
     j = sup.joiner
-    return (dict(sup.counters), dict(sup._last_received), round(j.last_stamp_s, 6),
+    return (dict(sup.counters), sup.received(), round(j.last_stamp_s, 6),
             sorted(j._offsets), [(round(f.stamp_s, 6), f.source, sorted(f.values))
                                  for f in j._pending],
             sup.fault, [(c, round(t, 6)) for c, t in sup.latches])
@@ -79,8 +79,8 @@ def taken(group, stamp, readings, received, topic, by_columns):
     names = group.names
     if by_columns and group.all_joined and all(n in readings for n in names):
         columns = {s: [readings[n][s] for n in names] for s in readings[names[0]]}
-        return group.add_columns(stamp, columns, received, topic), True
-    return group.add(stamp, readings, received, topic), False
+        return group.add_columns(stamp, columns, received, topic).evaluated(), True
+    return group.add(stamp, readings, received, topic).evaluated(), False
 
 
 @pytest.mark.parametrize("seed, by_columns", [(1, False), (2, False), (3, False), (1, True)])
