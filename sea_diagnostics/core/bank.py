@@ -82,6 +82,7 @@ class MonitorBank:
         self.inputs = orders.pop() if len(orders) == 1 else None
         self._have_cols = None  # the inputs given in the last step_frame, as a tuple
         self._all_given = (True,) * len(self.inputs or ())
+        self._input_set = frozenset(self.inputs or ())
         self._step = self._frame = None
 
     def step(self, t: float, samples) -> list:
@@ -172,7 +173,7 @@ class MonitorBank:
             return self._frame_objects(t, columns, slots)
         x, have = self._x, self._have
         # (a frame of every input is the common case)
-        given = self._all_given if len(columns) == len(inputs) else \
+        given = self._all_given if columns.keys() == self._input_set else \
             tuple(s in columns for s in inputs)
         if given != self._have_cols:  # which inputs a frame carries rarely changes
             have[:, :len(inputs)] = given

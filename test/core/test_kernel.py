@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from sea_diagnostics.core import kernel
+from sea_diagnostics.core.frozen import FROZEN
 from sea_diagnostics.core.monitor import JointMonitor
 from sea_diagnostics.core.params import CusumParams
 from sea_diagnostics.sim.faults import FaultSpec
@@ -217,3 +218,74 @@ def test_a_bank_steps_each_joint_as_it_steps_alone(monitor_config, frames):
                 np.testing.assert_allclose(states(a), states(b), rtol=0, atol=1e-9,
                                            equal_nan=True)
     assert min(m.compiled_steps for m in banked) > 0.9 * len(frames)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_banks_frame_is_each_joints_step_and_names_whose_faults_moved(monitor_config, frames,
+                                                                       compiled):
+    """
+    MonitorBank.step_frame: a frame of readings by signal gives each joint its own step.
+
+    Joints of one set of inputs but other kinds (frozen checks, a CUSUM beside, scaled
+    thresholds) in one bank; now and then a joint is left out of the frame. Besides each
+    joint's outputs, what the frame keeps (the latest evaluated rows, the samples counted)
+    and what it says (the joints whose latched faults moved, which must include every joint
+    whose fault changed; the compiled step names only those, those whose isolator took the
+    sample and those refused) are checked against the joints stepped alone. Also with the
+    objects taking every frame (no compiled step).
+    """
+    from sea_diagnostics.core.bank import MonitorBank
+    base = monitor_config.joints[0]
+    kinds = ("paper", "frozen checks", "both beside, one cusum alone, scaled",
+             "scaled thresholds, tracked resistance")
+    joints = [dataclasses.replace(base, name=f"j{k}", **JOINTS[kind])
+              for k, kind in enumerate(kinds)]
+    cfg = monitor_config.settings
+    banked = [JointMonitor(j, cfg) for j in joints]
+    alone = [JointMonitor(j, cfg) for j in joints]
+    assert len({m.inputs for m in banked}) == 1
+    for m in alone:
+        m._packed = None
+    bank = MonitorBank(banked)
+    if not compiled:
+        bank._packed = None
+    rng = np.random.default_rng(8)
+    n = len(joints)
+    latest = [{} for _ in joints]
+    counted = [0] * n
+    moved = quiet = 0  # quiet: joint-samples the compiled step took without a look
+    for k, (t, values) in enumerate(frames):
+        slots = [j for j in range(n) if rng.random() >= 0.02]
+        columns = {s: [v if j in slots else rng.normal() for j in range(n)]
+                   for s, v in values.items()}
+        faults = [m.fault for m in alone]
+        latched = [{c for c, ch in m.channels.items() if ch.state.latched}
+                   | ({FROZEN} if m.frozen is not None and m.frozen.fault else set())
+                   for m in alone]
+        changed = bank.step_frame(t, columns, slots, len(slots) == n)
+        assert changed == sorted(changed) and set(changed) <= set(slots)
+
+        for j in slots:
+            want = alone[j].step(t, values)
+            assert_same(bank.outputs(j), want, f"sample {k}, j{j}")
+            assert banked[j].fault == alone[j].fault, (k, j)
+            m = alone[j]
+            now = {c for c, ch in m.channels.items() if ch.state.latched} \
+                | ({FROZEN} if m.frozen is not None and m.frozen.fault else set())
+            if now != latched[j] or m.fault != faults[j]:
+                assert j in changed, (k, j)
+                assert set(bank.was_latched(j)) == latched[j], (k, j)
+                moved += 1
+            elif compiled and bank._codes[j] == 0:
+                assert j not in changed, (k, j)
+                quiet += 1
+            latest[j].update(want)
+            counted[j] += 1
+            rows = bank.latest[j]
+            for c, (name, o) in enumerate(zip(banked[j].channels, rows.tolist())):
+                if name in latest[j]:
+                    assert_same({name: tuple(o[:6])}, {name: latest[j][name]}, (k, j))
+    assert bank.windows[:, 2].tolist() == counted
+    assert moved > 0  # the bias latched faults, the frozen readings too
+    # (the paper's fixed thresholds WARN often on this stream: isolation looks then)
+    assert quiet > 2000 if compiled else quiet == 0
