@@ -66,6 +66,27 @@ def _stream(joint, settings, frames, t, mode: str) -> float:
     return (time.perf_counter() - t0) / (len(frames) - skip) * 1e6
 
 
+def simulated_frames(sim, n_joints: int, seconds: float) -> tuple:
+    """
+    Return ``n_joints`` simulated joints at 1 kHz: their records, frames and stamps.
+
+    Frames: per sample, per joint its readings (signal -> value). Seeds from one sequence.
+    """
+    chunks = BatchSimulation([sim.joints[0]] * n_joints,
+                             np.random.SeedSequence(7).spawn(n_joints)).advance(
+        int(round(seconds * 1000)))
+    frames = [[{k: float(v[i]) for k, v in c.measured.items()} for c in chunks]
+              for i in range(chunks[0].t.size)]
+    return chunks, frames, chunks[0].t.tolist()
+
+
+def frame_cost(n_joints: int, seconds: float = 10.0) -> float:
+    """Return µs per frame of one ``MonitorBank.step_frame`` for the paper's joints."""
+    sim, monitor = paper_configs()
+    _, frames, t = simulated_frames(sim, n_joints, seconds)
+    return _stream(monitor.joints[0], monitor.settings, frames, t, "columns")
+
+
 FROZEN = dict(frozen_max_repeats_theta_m=5, frozen_max_repeats_theta_l=5,
               frozen_max_repeats_tau_sea=2, frozen_max_repeats_i_m=9,
               frozen_max_repeats_v_m=8, frozen_motion_theta_m=0.034,
@@ -89,13 +110,8 @@ def run(joints=(1, 7, 14, 28), seconds=20.0, repeats=5, frozen=False,
             "batch: joint-samples per s |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for n_joints in joints:
-        chunks = BatchSimulation([sim.joints[0]] * n_joints,
-                                 np.random.SeedSequence(7).spawn(n_joints)).advance(
-            int(round(seconds * 1000)))
-        n = chunks[0].t.size
-        frames = [[{k: float(v[i]) for k, v in c.measured.items()} for c in chunks]
-                  for i in range(n)]
-        t = chunks[0].t.tolist()
+        chunks, frames, t = simulated_frames(sim, n_joints, seconds)
+        n = len(t)
         by_column, banked, fast, slow, batch = [], [], [], [], []
         for _ in range(repeats):
             if kernel.available():

@@ -37,6 +37,12 @@ SECTIONS = (
      "The monitor node's message callback called directly (decoding, joining, the monitors, "
      "the diagnostics' bookkeeping, `~/residuals`), without rclpy's executor or DDS, which a "
      "bare subscriber pays too: per message, per frame and per joint-sample."),
+    ("Cost against joints: core, callback, node", "scale.py", [],
+     ["--joints", "1", "--repeats", "1", "--seconds", "2.5"],
+     "Per frame (five messages at 1 kHz) against the number of joints: the numeric core's "
+     "`MonitorBank.step_frame`, the node's callback called directly, and the node's CPU "
+     "through DDS beside a bare rclpy subscriber's, the two taking turns; `--figure` draws "
+     "them."),
     ("Compiled step's start-up", "jit_startup.py", [], ["--repeats", "1"],
      "What numba costs a node's start: compiling the streaming step on the first start after "
      "an install (cold cache), loading it on every later one (warm cache), against the Python "

@@ -18,6 +18,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
     for heading, row in (
             ("### Numeric core", "| 7 | "),
             ("### The node's own cost against joints", "| 7 | "),
+            ("### Cost against joints: core, callback, node", "| 1 | "),
             ("### Compiled step's start-up", "| warm cache (numba loads) | "),
             ("### Simulated joint", "| real-time factor"),
             ("### Monitor throughput and latency", "| 7 | "),
