@@ -41,8 +41,8 @@ def measure(joints, repeats: int, seconds: float, log=print) -> dict:
                 row[key + "_share"].append(r["cpu_fraction"])
                 if subject == "monitor":
                     row["delivered"].append(r["delivered"])
-        log(f"{n} joints: " + ", ".join(f"{k} {statistics.median(v):.3g}"
-                                       for k, v in row.items()), file=sys.stderr)
+        medians = ", ".join(f"{k} {statistics.median(v):.3g}" for k, v in row.items())
+        log(f"{n} joints: {medians}", file=sys.stderr)
     return out
 
 

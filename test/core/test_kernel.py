@@ -221,8 +221,8 @@ def test_a_bank_steps_each_joint_as_it_steps_alone(monitor_config, frames):
 
 
 @pytest.mark.parametrize("compiled", [True, False])
-def test_a_banks_frame_is_each_joints_step_and_names_whose_faults_moved(monitor_config, frames,
-                                                                       compiled):
+def test_a_banks_frame_is_each_joints_step_and_names_whose_faults_moved(
+        monitor_config, frames, compiled):
     """
     MonitorBank.step_frame: a frame of readings by signal gives each joint its own step.
 
