@@ -22,6 +22,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -184,6 +185,11 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
                                      str(joints), "--rate", str(rate), "--seconds",
                                      str(seconds), "--drop-topic", drop_topic, *extra],
                                     env=env, stdout=subprocess.PIPE, text=True)
+            # read as it comes: the latency runs' JSON can outgrow the pipe, and the load
+            # would wait on it for ever
+            output = []
+            reader = threading.Thread(target=lambda: output.append(load.stdout.read()))
+            reader.start()
             c0 = cpu_s(proc.pid)
             t0 = time.monotonic()
             next_sample = t0
@@ -200,7 +206,8 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
                 if soak_sample_s and time.monotonic() >= next_sample:
                     rss.append((round(time.monotonic() - t0), rss_mb(proc.pid)))
                     next_sample += soak_sample_s
-            printed = load.stdout.read().strip().splitlines()
+            reader.join()
+            printed = output[0].strip().splitlines()
             first = printed[0].split() if printed else ["0", "nan", "nan"]
             sent, began, ended = int(first[0]), float(first[1]), float(first[2])
             published = {int(k): v for k, v in json.loads(printed[1]).items()} \

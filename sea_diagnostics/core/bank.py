@@ -81,6 +81,7 @@ class MonitorBank:
         orders = {m.inputs for m in self.monitors}
         self.inputs = orders.pop() if len(orders) == 1 else None
         self._have_cols = None  # the inputs given in the last step_frame, as a tuple
+        self._isolate = []  # (monitor, stamp, its rows, its readings) for finish()
         self._all_given = (True,) * len(self.inputs or ())
         self._input_set = frozenset(self.inputs or ())
         self._step = self._frame = None
@@ -127,7 +128,8 @@ class MonitorBank:
                 result.append(m.compiled_outputs(t, values, self.out[j].tolist(), code))
         return result
 
-    def step_frame(self, t: float, columns, slots, every: bool = False) -> list:
+    def step_frame(self, t: float, columns, slots, every: bool = False,
+                   defer: bool = False) -> list:
         """
         One stamp of the monitors in ``slots``, given their readings by signal.
 
@@ -148,6 +150,10 @@ class MonitorBank:
             The monitors given this sample, in increasing order.
         every : bool
             Whether ``slots`` is every monitor (the common case; faster).
+        defer : bool
+            Leave the isolators' part of the sample (around an alarm) to :meth:`finish`, so
+            that the caller can publish a fault first; the next step, or :meth:`finish`,
+            does it.
 
         Returns
         -------
@@ -166,6 +172,8 @@ class MonitorBank:
         reads them).
 
         """
+        if self._isolate:
+            self.finish()
         monitors, out = self.monitors, self.out
         inputs = self.inputs
         if self._packed is None or inputs is None or (self._frame is None
@@ -202,11 +210,29 @@ class MonitorBank:
             if code == 1:  # refused, nothing changed: the objects take it
                 self._objects(k, t, row(columns, k))
             elif code & 2:  # the isolator takes the channels' outputs too
-                m.compiled_outputs(t, lambda k=k: row(columns, k), out[k].tolist(), 2)
+                self._isolate.append((k, t, out[k].tolist(), lambda k=k: row(columns, k)))
+                changed.append(k)
+                continue
             if every:
                 self._quiet_known[k] = m.isolation_quiet()
             changed.append(k)
+        if not defer:
+            self.finish()
         return changed
+
+    def finish(self) -> None:
+        """Let the isolators take what :meth:`step_frame` left them (``defer``)."""
+        work, self._isolate = self._isolate, []
+        for k, t, rows, values in work:
+            m = self.monitors[k]
+            m.compiled_outputs(t, values, rows, 2)
+            self._quiet_known[k] = m.isolation_quiet()
+
+    def stepped_alone(self, k: int) -> None:
+        """Say that monitor ``k`` takes samples by itself: its isolator is looked at afresh."""
+        self.finish()
+        if self._packed is not None:
+            self._quiet_known[k] = 0
 
     def _frame_objects(self, t: float, columns, slots) -> list:
         """:meth:`step_frame` by each monitor's own step (no compiled one)."""

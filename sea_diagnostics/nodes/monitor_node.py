@@ -220,38 +220,41 @@ class MonitorNode(Node):
             more = f" ... ({len(unknown)} names)" if len(unknown) > 5 else ""
             self._last_unknown = f"{topic}: unknown joints {', '.join(unknown[:5])}{more}"
         readings = None  # joint -> {signal: value}, split only if a group needs it so
-        attention = []  # joints whose faults or isolation can have changed
+        attention = []  # supervisors whose faults or isolation can have changed
         batch = self._residual_batch
         for group in self._groups:  # one stamp join for the joints that come alike
             # All members in the message and joined (the usual case): their readings by
-            # signal, without a mapping per joint.
+            # signal, without a mapping per joint. The isolation's part of the samples waits
+            # until the fault flag is out (below).
             columns = None if absent or not group.all_joined else \
                 splitter.columns(topic, names, arrays, group.names)
             if columns is not None:
-                taken = group.add_columns(stamp, columns, now, topic)
+                taken = group.add_columns(stamp, columns, now, topic, defer=True)
             else:
                 if readings is None:
                     readings, missing, _ = splitter.split(topic, names, arrays)
                     for joint, why in missing.items():
                         self.supervisors[joint].note_missing(topic, why)
-                taken = group.add(stamp, readings, now, topic)
+                taken = group.add(stamp, readings, now, topic, defer=True)
             for stamp_s, *rows in taken.residuals:  # one ~/residuals message per stamp
                 for mine, theirs in zip(batch.setdefault(stamp_s, ([], [], [], [])), rows):
                     mine += theirs
-            for sup in taken.attention:
-                joint = sup.name
-                attention.append(joint)
-                while sup.latches:
-                    c, at_s = sup.latches.pop(0)
-                    self.get_logger().error(f"{joint}/{c}: fault latched at {at_s:.6f} s: "
-                                            f"{sup.latch_reason(c)}")
+            attention += taken.attention
+        # Latched faults change here; staleness is the watchdog's (cheaper per message).
+        if attention and any(self._joint_fault.get(sup.name) != sup.fault
+                             for sup in attention):
+            self._publish_fault_if_changed()
+        for group in self._groups:
+            group.finish()
+        for sup in attention:
+            while sup.latches:
+                c, at_s = sup.latches.pop(0)
+                self.get_logger().error(f"{sup.name}/{c}: fault latched at {at_s:.6f} s: "
+                                        f"{sup.latch_reason(c)}")
         if batch:
             self._flush_residuals()
         if attention:
-            # Latched faults change here; staleness is the watchdog's (cheaper per message).
-            if any(self._joint_fault.get(j) != self.supervisors[j].fault for j in attention):
-                self._publish_fault_if_changed()
-            self._publish_suspects_if_changed(stamp, attention)
+            self._publish_suspects_if_changed(stamp, [sup.name for sup in attention])
 
     def _flush_residuals(self) -> None:
         """Publish what a message's samples gave: one message per stamp, all joints in it."""

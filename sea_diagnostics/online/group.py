@@ -151,6 +151,7 @@ class JoinGroup:
 
     def _split(self, k: int) -> None:
         """Give member ``k`` a joiner of its own, in the group's state."""
+        self.bank.stepped_alone(k)
         self.members[k].joiner = self.joiner.copy(
             lambda values: row(values, k))
         self._joined.remove(k)
@@ -163,7 +164,8 @@ class JoinGroup:
         for k in list(self._joined):
             self._split(k)
 
-    def add(self, stamp_s: float, readings: dict, received_s: float, source=None) -> list:
+    def add(self, stamp_s: float, readings: dict, received_s: float, source=None,
+            defer: bool = False) -> "Taken":
         """
         Take the readings of one message.
 
@@ -177,6 +179,9 @@ class JoinGroup:
             Receive-clock time [s].
         source : hashable, optional
             The topic.
+        defer : bool
+            Leave the isolation's part of the joined members' samples to :meth:`finish`
+            (the node publishes a fault first).
 
         Returns
         -------
@@ -203,6 +208,7 @@ class JoinGroup:
                 out = self._add_joined(stamp_s, {s: [r[s] for r in got] for s in got[0]},
                                        received_s, source)
         if len(self._joined) < len(members):
+            self.bank.finish()  # (the members alone step their own isolators)
             for k, sup in enumerate(members):
                 if k not in self._joined:
                     r = readings.get(sup.name)
@@ -212,7 +218,13 @@ class JoinGroup:
                         out._attend(sup)
                         self._solo_residuals(sup, evaluated, out.residuals)
                         self._join(k)
+        if not defer:
+            self.bank.finish()
         return out
+
+    def finish(self) -> None:
+        """Let the isolators take what an ``add(..., defer=True)`` left them."""
+        self.bank.finish()
 
     def _solo_residuals(self, sup, evaluated: list, residuals: list) -> None:
         """Add the samples of ``evaluated`` due on ``~/residuals`` (a member alone)."""
@@ -234,7 +246,7 @@ class JoinGroup:
         return len(self._joined) == len(self.members)
 
     def add_columns(self, stamp_s: float, columns: dict, received_s: float,
-                    source=None) -> list:
+                    source=None, defer: bool = False) -> "Taken":
         """
         :meth:`add` for a message carrying every member, its readings by signal.
 
@@ -244,7 +256,10 @@ class JoinGroup:
         """
         if not columns:
             return Taken(self)
-        return self._add_joined(stamp_s, columns, received_s, source)
+        taken = self._add_joined(stamp_s, columns, received_s, source)
+        if not defer:
+            self.bank.finish()
+        return taken
 
     def _split_unlike(self, keys: list) -> None:
         """Split off the joined members whose signals in a message are not the most common."""
@@ -288,7 +303,7 @@ class JoinGroup:
         if len(columns) < self._inputs:
             for k in joined:
                 members[k].before_sample(len(columns))  # counts the incomplete frame
-        changed = bank.step_frame(t, columns, joined, every)
+        changed = bank.step_frame(t, columns, joined, every, defer=True)
         for k in changed:
             sup = members[k]
             sup.latch_check(t, bank.outputs(k), bank.was_latched(k),
