@@ -74,13 +74,18 @@ def taken(group, stamp, readings, received, topic, by_columns):
     Give ``group`` one message; return what it took and whether by columns.
 
     By :meth:`JoinGroup.add_columns` when ``by_columns`` and it can (every member joined and
-    in the message), else by :meth:`JoinGroup.add`.
+    in the message), else by :meth:`JoinGroup.add`; the isolation's part deferred to
+    :meth:`JoinGroup.finish`, as the node does.
     """
     names = group.names
-    if by_columns and group.all_joined and all(n in readings for n in names):
+    by = by_columns and group.all_joined and all(n in readings for n in names)
+    if by:
         columns = {s: [readings[n][s] for n in names] for s in readings[names[0]]}
-        return group.add_columns(stamp, columns, received, topic).evaluated(), True
-    return group.add(stamp, readings, received, topic).evaluated(), False
+        got = group.add_columns(stamp, columns, received, topic, defer=True)
+    else:
+        got = group.add(stamp, readings, received, topic, defer=True)
+    group.finish()  # (as the node does, once it has published a fault)
+    return got.evaluated(), by
 
 
 @pytest.mark.parametrize("seed, by_columns", [(1, False), (2, False), (3, False), (1, True)])
@@ -111,6 +116,10 @@ def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed, by_column
                                            atol=1e-5 * max(1.0, np.nanmax(np.abs(b),
                                                                           initial=0.0)))
         assert [a.fault for a in grouped] == [b.fault for b in alone]
+        # ... and the isolation alike (the group's isolators take their part at the end)
+        assert [a.monitor.suspects for a in grouped] == [b.monitor.suspects for b in alone]
+        assert [a.monitor.isolator.mask for a in grouped] == \
+            [b.monitor.isolator.mask for b in alone]
         rejoined |= split_seen and len(group.joined) == len(JOINTS)
         split_seen |= len(group.joined) < len(JOINTS)
     assert split_seen and rejoined  # the stream split members off, and they joined again
