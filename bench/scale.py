@@ -69,7 +69,7 @@ def figure(out: dict, path: str) -> None:
     import matplotlib.pyplot as plt
     med = statistics.median
     joints = list(out)
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    fig, ax = plt.subplots(figsize=(5.5, 4.6))
     for key, label, marker in (("core", "core: MonitorBank.step_frame", "o"),
                                ("callback", "node's callback (no DDS)", "s"),
                                ("node", "node via DDS (CPU)", "^"),
@@ -81,7 +81,7 @@ def figure(out: dict, path: str) -> None:
     ax.set_ylabel("µs per frame (5 messages)")
     ax.set_xticks(joints)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
