@@ -62,20 +62,13 @@ class MonitorBank:
                                 7)) if latest is None else latest
         self.windows = np.zeros((n, 4)) if windows is None else windows
         self._nan = [math.nan] * n
-        # Every detector's state, per monitor its channels' then its frozen check's: where
-        # their latched flags are in the packed state, and whose they are.
+        # Every detector's state, per monitor its channels' then its frozen check's (the
+        # order in which the compiled frame keeps their latched flags), and where each
+        # monitor's begin.
         self._latch_states = [[ch.state for ch in m.channels.values()]
                               + ([d.state for d in m.frozen.detectors] if m.frozen else [])
                               for m in self.monitors]
-        sizes = [len(states) for states in self._latch_states]
-        self._latch_at = np.cumsum([0] + sizes).tolist()
-        self._latch_slot = np.repeat(np.arange(n), sizes)
-        self._latch_index = None
-        if self._packed is not None:
-            self._latch_S, _, G, starts, _ = self._packed
-            self._latch_index = np.array(
-                [i for j in range(n) for i in kernel.latched_offsets(G[starts[j]:starts[j + 1]])],
-                dtype=np.int64)
+        self._latch_at = np.cumsum([0] + [len(st) for st in self._latch_states]).tolist()
         self.latched_before = self._latched()
         # One order of inputs for all: a frame's readings go in by column (step_frame).
         orders = {m.inputs for m in self.monitors}
@@ -244,8 +237,6 @@ class MonitorBank:
 
     def _objects(self, k: int, t: float, values: dict) -> None:
         """Give monitor ``k``'s sample to its objects, after the compiled step refused it."""
-        a, b = self._latch_at[k], self._latch_at[k + 1]
-        self.latched_before[a:b] = self._latched()[a:b]
         self._write(k, self.monitors[k]._step_objects(t, values))
         self._record(k, t, count=False)  # (the compiled step counted it)
 
@@ -292,16 +283,8 @@ class MonitorBank:
 
     def _latched(self) -> np.ndarray:
         """Return every detector's latched flag, monitor by monitor (channels, then frozen)."""
-        if self._latch_index is not None:
-            return self._latch_S.take(self._latch_index)
         return np.array([st.values[_LATCHED] for states in self._latch_states
                          for st in states])
-
-    def _samples(self, columns, slots) -> list:
-        samples = [None] * len(self.monitors)
-        for k in slots:
-            samples[k] = row(columns, k)
-        return samples
 
     def _compile(self) -> bool:
         self._step, self._frame = kernel.compiled_many(), kernel.compiled_frame()

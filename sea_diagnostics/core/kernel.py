@@ -36,8 +36,8 @@ from .clock import _REACQUIRE_STEPS
 from .detector import STATE_INDEX
 from .frozen import IMPLIED
 
-__all__ = ["available", "compiled", "compiled_frame", "compiled_many", "latched_offsets",
-           "pack", "pack_many", "prepare", "step_frame", "step_joint", "step_joints"]
+__all__ = ["available", "compiled", "compiled_frame", "compiled_many", "pack", "pack_many",
+           "prepare", "step_frame", "step_joint", "step_joints"]
 
 # Program header: where the joint's shared pieces are.
 (G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE, G_FROZEN,
@@ -582,7 +582,7 @@ def prepare(monitor) -> bool:
     _frame(S, P, G, np.array([0, G.size]), ring[None].copy(), 1.0, np.zeros((1, n_in)),
            np.ones((1, n_in), dtype=np.uint8), np.ones(1, dtype=np.int64),
            np.zeros((1, monitor.out_rows, 7)), np.zeros(1, dtype=np.int64),
-           np.zeros(len(latched_offsets(G))), np.zeros((1, n_ch, 7)), np.zeros((1, 4)))
+           np.zeros(monitor.out_rows), np.zeros((1, n_ch, 7)), np.zeros((1, 4)))
     return True
 
 
@@ -705,24 +705,13 @@ def step_joints(S, P, G, starts, rings, t, X, HAVE, quiet, OUT, codes):
                                   HAVE[j], quiet[j], OUT[j])
 
 
-def latched_offsets(G) -> list:
-    """
-    Return where in ``S`` one program's detectors keep their latched flag.
-
-    Its constraints' detectors first, in channel order, then its frozen-reading check's.
-    """
-    det = [G[HEADER + c * WIDTH + R_DET] for c in range(G[G_CHANNELS])]
-    det += [G[G[G_FROZEN_AT] + f * FROZEN_WIDTH + F_DET] for f in range(G[G_FROZEN])]
-    return [int(d) + DET_LATCHED for d in det]
-
-
 def step_frame(S, P, G, starts, rings, t, X, HAVE, quiet, OUT, codes, before, latest, windows):
     """
     :func:`step_joints`, and what the caller keeps of each sample, at one stamp.
 
     Besides what :func:`step_joints` does: each stepped monitor's latched flags (its
-    constraints' detectors', then its frozen check's, as :func:`latched_offsets` lists them;
-    one monitor after the other) are copied to ``before`` first, and its code gets 4 added
+    constraints' detectors' in channel order, then its frozen check's; one monitor after the
+    other) are copied to ``before`` first, and its code gets 4 added
     when one of them changed; the evaluated rows of ``OUT`` (column 6 not 0) are copied
     to ``latest`` (shape (monitors, rows, 7): the first ``rows`` only); and the sample is
     counted in ``windows`` (shape (monitors, 4): first stamp, set when the count is 0, last
