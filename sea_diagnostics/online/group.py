@@ -302,7 +302,7 @@ class JoinGroup:
         members, bank = self.members, self.bank
         if len(columns) < self._inputs:
             for k in joined:
-                members[k].before_sample(len(columns))  # counts the incomplete frame
+                members[k].count_incomplete()
         changed = bank.step_frame(t, columns, joined, every, defer=True)
         for k in changed:
             sup = members[k]

@@ -221,13 +221,17 @@ class JointSupervisor:
     def before_sample(self, readings: int) -> list:
         """:meth:`before` for a frame of ``readings`` signals."""
         if readings < self._inputs:
-            self.counters["incomplete_frames"] += 1
-            self._window.v[3] += 1.0
+            self.count_incomplete()
         was = [c for c, st in self._states if st.values[_LATCHED]]
         frozen = self.monitor.frozen
         if frozen is not None and frozen.fault:
             was.append(FROZEN)
         return was
+
+    def count_incomplete(self) -> None:
+        """Count a frame handed on without all the joint's signals."""
+        self.counters["incomplete_frames"] += 1
+        self._window.v[3] += 1.0
 
     def after(self, frame, out: dict, was: list) -> tuple:
         """
