@@ -551,6 +551,7 @@ class Isolator:
         self._last = None  # the last sample judged: stamp and residuals
         self._gap_s = math.nan  # since the activation, the last sample before a long gap
         self._pending = []  # samples step() holds for the next block
+        self._unheard()
         self.active = False
         self._clear()
 
@@ -561,6 +562,8 @@ class Isolator:
         self._run = dict.fromkeys(self.signals, 0)
         self._invalid = set()
         self._faulted = set()
+        # Per constraint: the stamp it was last evaluated at since the activation [s].
+        self._evaluated_s = np.full(len(self._names), math.nan)
         self._current = 0  # suspects bit mask at the last sample
         self._fault_now = False
         self._first_fault_s = math.nan  # stamp of the first sample with a fault raised
@@ -570,6 +573,12 @@ class Isolator:
         """Forget the evidence (a reset): the next alarm starts from the buffer again."""
         self.flush()
         self._deactivate()
+        self._unheard()
+
+    def _unheard(self) -> None:
+        """Forget each constraint's last decision (:meth:`step` holds it over samples)."""
+        nan = math.nan
+        self._decided = [(nan, nan, Level.OK, False, nan, nan) for _ in self._names]
 
     def _deactivate(self) -> None:
         self.active = False
@@ -655,6 +664,8 @@ class Isolator:
             both, held, real = self._filled(
                 np.vstack([t[k:stop], rr[:, k:stop]]),
                 np.vstack([lim[:, k:stop], fl[:, k:stop], inv[:, k:stop]]))
+            self._note_restart(t[k:stop], np.vstack([np.asarray(r[c], dtype=float)[k:stop]
+                                                     for c in self._names]))
             te, rre, lime = both[0], both[1:], held[:m]
             fle, inve = held[m:2 * m] != 0.0, held[2 * m:] != 0.0
             sus, exp = np.zeros(te.size, dtype=np.uint8), np.ones(te.size, dtype=bool)
@@ -696,17 +707,23 @@ class Isolator:
         """
         if not self.enabled:
             return ()
+        # A constraint not evaluated at t (a frame some topics did not come for) keeps its
+        # last decision: the joint is not calm because the message that says so was lost.
+        decided = self._decided
         alarm = False
-        for o in out.values():
+        for i, c in enumerate(self._names):
+            o = out.get(c)
+            if o is not None:
+                decided[i] = (math.nan, math.nan, o[2], o[3], o[4], math.nan)
+            o = decided[i]
             if o[3] or o[2] == 1 or o[2] == 2:  # a fault, WARN or FAULT
                 alarm = True
-                break
         if self.frozen and not self._pending:
             # The answer is kept: only the buffer, and whether the joint is calm again.
             self._hold(out)
             self._ring.append_one(t, self._held)
-            fault = any(o[3] for o in out.values())
-            if not fault and all(o[2] == 0 or o[2] == 3 for o in out.values()):
+            fault = any(o[3] for o in decided)
+            if not fault and all(o[2] == 0 or o[2] == 3 for o in decided):
                 self._deactivate()
                 return ()
             self._current = self._kept if fault else 0
@@ -718,9 +735,7 @@ class Isolator:
             self._ring.append_one(t, self._held)
             return ()
         # Around an alarm, in blocks: the bank's cost is per call, not per sample.
-        nan = math.nan
-        self._pending.append((t, [out.get(c, (nan, nan, Level.OK, False, nan, nan))
-                                  for c in self._names],
+        self._pending.append((t, [out.get(c, decided[i]) for i, c in enumerate(self._names)],
                               tuple(s for s in self.signals
                                     if s in values and not math.isfinite(values[s]))))
         if len(self._pending) >= self._block:
@@ -821,6 +836,32 @@ class Isolator:
         out[:, fill] = before[:, at[fill]] + (rows[:, at[fill]] - before[:, at[fill]]) \
             * (pos[fill] / size[at[fill]])
         return out, None if held is None else held[:, at], real
+
+    def _note_restart(self, t, r) -> None:
+        """
+        End the evidence where a channel restarted its filters over a gap in its own inputs.
+
+        A channel restarts when its inputs were missing for longer than it bridges, which the
+        samples' stamps do not show when only some topics were lost (frames incomplete about
+        a gap): a constraint evaluated again that long after it last was, since the
+        activation. ``t`` (n,) the stamps [s], ``r`` (constraints, n) the residuals as given
+        (NaN: not evaluated).
+        """
+        seen = np.isfinite(r)
+        fs = self._clock.rate_hz
+        gap_s = math.inf
+        for i in range(r.shape[0]):
+            at = np.flatnonzero(seen[i])
+            if not at.size:
+                continue
+            prev = np.concatenate([[self._evaluated_s[i]], t[at[:-1]]])
+            # (not evaluated before, since the activation: nothing to have restarted over)
+            over = np.flatnonzero(np.round((t[at] - prev) * fs) - 1 > self._bridged)
+            if over.size:  # the evidence ends with the last sample it was evaluated at
+                gap_s = min(gap_s, float(prev[over[0]]))
+            self._evaluated_s[i] = t[at[-1]]
+        if gap_s < math.inf and math.isnan(self._gap_s):
+            self._gap_s = gap_s
 
     def _activate(self, limit) -> None:
         """

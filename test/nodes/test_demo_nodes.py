@@ -39,5 +39,10 @@ def test_torque_bias_through_two_node_processes(simulator_config, monitor_config
     # The isolation the node published names the torque sensor, as the core does. (Once, in a
     # CI run, the node path left theta_l unrejected beside it where the core had rejected it
     # within 45 ms: under investigation, issue 12; the main job's 10 s runs check it alone.)
+    # A channel restarted over lost messages ends the evidence where it restarted: then the
+    # answer may stay wider, never without the torque sensor (test/online/
+    # test_lossy_isolation.py; a CI run that lost messages had named three sensors).
     assert core.suspects == ("tau_sea",)
-    assert "tau_sea" in r.suspects and set(r.suspects) <= {"theta_l", "tau_sea"}
+    assert "tau_sea" in r.suspects
+    if not any(r.counts[c]["count.gap_restarts"] for c in ("torsional_spring", "joint_dynamics")):
+        assert set(r.suspects) <= {"theta_l", "tau_sea"}, r.counts
