@@ -16,7 +16,7 @@ import numpy as np
 from scipy import signal
 
 __all__ = ["RateTrackingFilter", "SosFilter", "butter_lowpass_sos", "differentiator_sos",
-           "first_order_lowpass_sos", "settling_time_s", "tustin_sos"]
+           "first_order_lowpass_sos", "settling_time_s", "tustin_sos", "use_compiled_chunks"]
 
 
 def tustin_sos(num, den, fs: float) -> np.ndarray:
@@ -100,6 +100,22 @@ def settling_time_s(sos: np.ndarray, fs: float, fraction: float = 1e-3) -> float
 
 _SHORT_CHUNK = 32
 """Chunks up to this long are filtered by :meth:`SosFilter.step`, sample by sample."""
+_COMPILED_CHUNK = 4096
+"""Chunks up to this long go to the compiled loop, where there is one
+(:func:`use_compiled_chunks`); longer ones to :func:`scipy.signal.sosfilt`."""
+_compiled_chunk = None
+
+
+def use_compiled_chunks(loop) -> None:
+    """
+    Filter chunks by ``loop(state, constants, x, y)`` from now on (the compiled step's).
+
+    :mod:`~.kernel` hands over its compiled :func:`~.kernel.sos_chunk` when numba compiled
+    the step: the same recursion as :meth:`SosFilter.step`, for a chunk, in one call, where
+    :func:`scipy.signal.sosfilt` costs tens of µs a call and the steps one each a sample.
+    """
+    global _compiled_chunk
+    _compiled_chunk = loop
 
 
 class SosFilter:
@@ -144,6 +160,7 @@ class SosFilter:
         self._zi_unit = signal.sosfilt_zi(self.sos)
         self._zi_flat = self._zi_unit.ravel()
         self._coef = [tuple(map(float, row)) for row in self.sos]
+        self._const = self.constants()
         # [started, z0, z1 per section]: a float array, so that the compiled step
         # (:mod:`~.kernel`) and this object share one state.
         self._st = np.zeros(1 + 2 * len(self._coef))
@@ -183,6 +200,11 @@ class SosFilter:
         x = np.asarray(x, dtype=float)
         if x.size == 0:
             return x.copy()
+        if _compiled_chunk is not None and x.size <= _COMPILED_CHUNK:
+            x = np.ascontiguousarray(x)  # (one layout: another would compile another loop)
+            y = np.empty_like(x)
+            _compiled_chunk(self._st, self._const, x, y)
+            return y
         if x.size <= _SHORT_CHUNK:  # scipy's call overhead is tens of µs; a step is one
             return np.array([self.step(v) for v in x.tolist()])
         zi = self.zi if self._st[0] else self._zi_unit * x[0]

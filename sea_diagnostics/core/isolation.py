@@ -55,7 +55,7 @@ __all__ = ["Evidence", "Hypothesis", "IsolationOutput", "Isolator", "describe_su
 
 BASELINE_FACTOR = 2.0
 """How far over its healthy peak a mismatch must go to contradict a hypothesis."""
-BLOCK_S = 0.02
+BLOCK_S = 0.05
 """While the bank runs, :meth:`Isolator.step` hands it samples in blocks this long [s]."""
 ONSET_S = 0.1
 """The buffer's last this long is not taken as healthy [s]: a fault begins before its first

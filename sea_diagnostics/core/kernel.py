@@ -34,10 +34,11 @@ import numpy as np
 
 from .clock import _REACQUIRE_STEPS
 from .detector import STATE_INDEX
+from .filters import use_compiled_chunks
 from .frozen import IMPLIED
 
 __all__ = ["available", "compiled", "compiled_frame", "compiled_many", "pack", "pack_many",
-           "prepare", "step_frame", "step_joint", "step_joints"]
+           "prepare", "sos_chunk", "step_frame", "step_joint", "step_joints"]
 
 # Program header: where the joint's shared pieces are.
 (G_CHANNELS, G_CLOCK, G_CLOCK_P, G_LOCK, G_ISO, G_HELD, G_RING, G_RING_SIZE, G_FROZEN,
@@ -85,6 +86,17 @@ def _sos(S, so, P, po, x):
         S[z + 1] = P[c + 2] * x - P[c + 4] * y
         x = y
     return x
+
+
+def sos_chunk(st, const, x, y):
+    """
+    Filter the chunk ``x`` into ``y`` by a :class:`~.filters.SosFilter`'s recursion.
+
+    ``st`` is the filter's state (``[started, z ...]``), ``const`` its
+    :meth:`~.filters.SosFilter.constants`; both shape (k,), ``x`` and ``y`` shape (n,).
+    """
+    for k in range(x.shape[0]):
+        y[k] = _sos(st, 0, const, 0, x[k])
 
 
 def _rtf(S, so, u):
@@ -543,6 +555,10 @@ def _compile():
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
     g["_steps"] = numba.njit(cache=True, nogil=True)(step_joints)
     g["_frame"] = numba.njit(cache=True, nogil=True)(step_frame)
+    chunk = numba.njit(cache=True, nogil=True)(sos_chunk)
+    x = np.zeros(1)
+    chunk(np.zeros(3), np.array([1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), x, x.copy())
+    use_compiled_chunks(chunk)
     return g["step_joint"]
 
 

@@ -289,3 +289,21 @@ def test_a_banks_frame_is_each_joints_step_and_names_whose_faults_moved(
     assert moved > 0  # the bias latched faults, the frozen readings too
     # (the paper's fixed thresholds WARN often on this stream: isolation looks then)
     assert quiet > 2000 if compiled else quiet == 0
+
+
+def test_a_chunk_through_the_compiled_loop_is_the_steps_to_the_last_bit():
+    # The isolator's filters take blocks of tens of samples: the compiled loop runs the
+    # recursion of SosFilter.step (same order of operations), sharing its state.
+    from sea_diagnostics.core import filters
+    from sea_diagnostics.core.filters import SosFilter, butter_lowpass_sos, tustin_sos
+
+    assert kernel.compiled() is not None and filters._compiled_chunk is not None
+    sos = np.vstack([tustin_sos([1.0, 0.0], [0.01, 1.0], 1000.0), butter_lowpass_sos(5.0, 1e3)])
+    x = np.random.default_rng(12).normal(size=300)
+    stepped = SosFilter(sos)
+    want = [stepped.step(v) for v in x.tolist()]
+    chunked = SosFilter(sos)
+    got = np.concatenate([chunked(x[:1]), chunked(x[1:50]), [chunked(float(x[50]))],
+                          chunked(np.repeat(x[51:], 2)[::2])])  # (strided: made contiguous)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(chunked.zi, stepped.zi)
