@@ -38,6 +38,12 @@ from .conversions import stamp_to_s
 __all__ = ["free_domains", "run_all", "run_scenario_nodes"]
 
 STAMP_ORIGIN_S = 1000.0  # the simulator's first stamp, so fault times are known exactly
+DEMO_QOS_DEPTH = 1000
+"""The monitor's ``qos_depth`` here (1 s at 1 kHz; the default is 100): its processes share
+the machine with the simulator and this recorder, and on a shared machine they stall now
+and then for over 100 ms, after which the monitor lost messages the recorder (depth 500)
+had all of. The scenarios show detection and isolation; the loss handling has runs of its
+own (``test/nodes/test_timing_nodes.py``, ``test/online/test_lossy_isolation.py``)."""
 
 
 def _executable(name: str, module: str) -> list:
@@ -139,7 +145,8 @@ def run_scenario_nodes(scenario, config_dir: Path, duration_s: float, domain_id:
     try:
         procs.append(subprocess.Popen(
             _executable("monitor", "sea_diagnostics.nodes.monitor_node")
-            + ["--ros-args", "--params-file", str(config_dir / "paper_monitor.yaml")],
+            + ["--ros-args", "--params-file", str(config_dir / "paper_monitor.yaml"),
+               "-p", f"qos_depth:={DEMO_QOS_DEPTH}"],
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
         _spin_until(executor, lambda: rec.diags or procs[0].poll() is not None, 30.0)
         if procs[0].poll() is not None:

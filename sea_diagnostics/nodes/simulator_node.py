@@ -10,6 +10,7 @@ the jitter, lost cycles and clock drift of a real driver on purpose. Fault param
 """
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -31,6 +32,10 @@ __all__ = ["SimulatorNode", "main"]
 
 TIMER_PERIOD_S = 0.01
 MAX_SAMPLES_PER_TICK = 100  # after a stall, catch up over several ticks instead of one burst
+CATCH_UP = 3.0
+"""After a stall, the simulation catches up at most this many times faster than the clock: a
+burst of ten periods' samples a tick filled a subscriber's queue of 100 at once (the monitor's
+qos_depth), which a real driver, publishing as it measures, never does."""
 
 
 class SimulatorNode(Node):
@@ -91,7 +96,9 @@ class SimulatorNode(Node):
             self._wait_for = 0
         elapsed_s = (self.get_clock().now().nanoseconds - self._start_ns) * 1e-9
         due = int(elapsed_s * self.config.rate_hz) + 1 - self._produced
-        n = min(max(due, 0), MAX_SAMPLES_PER_TICK)
+        most = min(MAX_SAMPLES_PER_TICK,
+                   max(1, math.ceil(CATCH_UP * self.config.rate_hz * TIMER_PERIOD_S)))
+        n = min(max(due, 0), most)
         if n == 0:
             return
         chunks = self.sim.advance(n)
