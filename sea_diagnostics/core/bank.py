@@ -75,6 +75,11 @@ class MonitorBank:
         self.inputs = orders.pop() if len(orders) == 1 else None
         self._have_cols = None  # the inputs given in the last step_frame, as a tuple
         self._isolate = []  # (monitor, stamp, its rows, its readings) for finish()
+        self._busy = [0] * n  # per monitor, samples handed over and not yet settled
+        self.await_handed_over = None
+        """Set by an owner that hands the isolators' work to another thread
+        (:meth:`hand_over`): called with no argument, it returns once all of it is settled.
+        The bank calls it before it uses an isolator itself while some is not."""
         self._all_given = (True,) * len(self.inputs or ())
         self._input_set = frozenset(self.inputs or ())
         self._step = self._frame = None
@@ -97,6 +102,7 @@ class MonitorBank:
             Per monitor, what :meth:`~.monitor.JointMonitor.step` returns, or None.
 
         """
+        self._settled()
         if self._packed is None or (self._step is None and not self._compile()):
             return [None if v is None else m.step(t, v) for m, v in zip(self.monitors, samples)]
         x, have, quiet = self._x, self._have, self._quiet
@@ -187,8 +193,9 @@ class MonitorBank:
             # then change behind the bank's back); 0 is always right.
             quiet = self._quiet
             quiet[:] = -1
-            for k in slots:
-                quiet[k] = monitors[k].isolation_quiet()
+            busy = self._busy
+            for k in slots:  # (an isolator with work handed over is not to be touched)
+                quiet[k] = 0 if busy[k] else monitors[k].isolation_quiet()
             self._quiet_known[:] = 0
         S, P, G, starts, rings = self._packed
         codes = self._codes
@@ -201,6 +208,8 @@ class MonitorBank:
                 continue
             m = monitors[k]
             if code == 1:  # refused, nothing changed: the objects take it
+                if self._busy[k]:
+                    self._settled()
                 self._objects(k, t, row(columns, k))
             elif code & 2:  # the isolator takes the channels' outputs too
                 self._isolate.append((k, t, out[k].tolist(), lambda k=k: row(columns, k)))
@@ -215,11 +224,58 @@ class MonitorBank:
 
     def finish(self) -> None:
         """Let the isolators take what :meth:`step_frame` left them (``defer``)."""
+        self._settled()  # (what was handed over comes first)
         work, self._isolate = self._isolate, []
         for k, t, rows, values in work:
             m = self.monitors[k]
             m.compiled_outputs(t, values, rows, 2)
             self._quiet_known[k] = m.isolation_quiet()
+
+    def hand_over(self) -> list:
+        """
+        Return what :meth:`step_frame` left the isolators (``defer``), for another thread.
+
+        The other thread gives each item, in order, to :meth:`isolate`, then to
+        :meth:`settle`; meanwhile the compiled step leaves those isolators alone, and
+        :attr:`await_handed_over` must be set. The answers are those of :meth:`finish`
+        however late the items are taken (tested).
+
+        Returns
+        -------
+        list of tuple
+            ``(monitor, stamp, its rows, its readings)``, the readings a mapping.
+
+        """
+        work, self._isolate = self._isolate, []
+        for k, _, _, _ in work:
+            self._busy[k] += 1
+        return [(k, t, rows, values()) for k, t, rows, values in work]
+
+    def isolate(self, item) -> None:
+        """Let one isolator take a sample :meth:`hand_over` gave (no other state is touched)."""
+        k, t, rows, values = item
+        self.monitors[k].compiled_outputs(t, values, rows, 2)
+
+    def settle(self, item) -> None:
+        """
+        Say that :meth:`isolate` took ``item``: its isolator is the bank's again when idle.
+
+        Not at the same time as the bank's other methods (the owner's lock).
+        """
+        k = item[0]
+        self._busy[k] -= 1
+        if not self._busy[k] and self._packed is not None:
+            self._quiet_known[k] = self.monitors[k].isolation_quiet()
+
+    @property
+    def handed_over(self) -> int:
+        """Return how many samples handed over are not settled yet."""
+        return sum(self._busy)
+
+    def _settled(self) -> None:
+        """Return once what was handed over is settled (at once when nothing was)."""
+        if self.await_handed_over is not None and any(self._busy):
+            self.await_handed_over()
 
     def stepped_alone(self, k: int) -> None:
         """Say that monitor ``k`` takes samples by itself: its isolator is looked at afresh."""
@@ -229,6 +285,7 @@ class MonitorBank:
 
     def _frame_objects(self, t: float, columns, slots) -> list:
         """:meth:`step_frame` by each monitor's own step (no compiled one)."""
+        self._settled()
         self.latched_before = self._latched()
         for k in slots:
             self._write(k, self.monitors[k].step(t, row(columns, k)))

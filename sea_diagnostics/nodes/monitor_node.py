@@ -39,6 +39,7 @@ from ..online.policy import (LOOSENING, NEUTRAL_KEYS, POLICY_PARAM, Change, desc
 from ..online.group import group_supervisors
 from ..online.supervisor import Health, JointSupervisor
 from .conversions import ReadingSplitter, ns_to_stamp
+from .isolation_worker import IsolationWorker
 from .parameters import declare, values
 from .spinning import run
 
@@ -48,6 +49,7 @@ LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
           Health.ERROR: DiagnosticStatus.ERROR, Health.STALE: DiagnosticStatus.STALE}
 
 MAX_NAMES = 1024
+GIL_SWITCH_S = 0.0005
 """A message naming more joints than this is ignored and counted, at a cost that does not
 grow with its size (a driver bug or an attack, not a robot)."""
 
@@ -88,7 +90,10 @@ class MonitorNode(Node):
         self.supervisors = {j.name: JointSupervisor(j, self.config.settings)
                             for j in self.config.joints}
         self._splitter = ReadingSplitter(self._signals_by_joint())
-        self._groups = group_supervisors(self.supervisors.values())
+        # The isolators work on a thread of their own (nodes/isolation_worker.py).
+        self._iso_status = {}  # joint -> its isolation status, as the worker last left it
+        self._worker = IsolationWorker(self._after_isolation, self.get_logger().error)
+        self._groups = self._grouped()
         # Compiled before the first message, which would otherwise wait for it (core/kernel).
         self.compiled = all([prepare(sup.monitor) for sup in self.supervisors.values()])
         self.get_logger().info("streaming step: " + ("compiled (numba)" if self.compiled
@@ -139,7 +144,12 @@ class MonitorNode(Node):
         self._watchdog = self.create_timer(min(s.stale_timeout_s / 5.0, 0.1),
                                            self._publish_fault_if_changed, clock=self._steady)
         self._publish_fault_if_changed()
-        self._publish_suspects_if_changed(0.0)
+        self._after_isolation(0.0, None)
+
+    def destroy_node(self) -> None:
+        """Stop the isolation thread (after the work queued), then the node."""
+        self._worker.stop()
+        super().destroy_node()
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -149,6 +159,19 @@ class MonitorNode(Node):
         # time.monotonic reads the clock rclpy's STEADY_TIME reads (CLOCK_MONOTONIC), without
         # building a Time: a twentieth of the message callback's cost.
         return time.monotonic()
+
+    def _grouped(self) -> list:
+        """Group the supervisors; their banks wait for the isolation thread when they must."""
+        groups = group_supervisors(self.supervisors.values())
+        for group in groups:
+            group.bank.await_handed_over = self._worker.wait_idle
+        return groups
+
+    def _after_isolation(self, stamp_s: float, joints) -> None:
+        """After the isolators took a message's samples: ``~/suspects``, the statuses."""
+        self._publish_suspects_if_changed(stamp_s, joints)
+        for name in self.supervisors if joints is None else joints:
+            self._iso_status[name] = self.supervisors[name].isolation_status()
 
     def _signals_by_joint(self) -> dict:
         return {n: set(sup.monitor.inputs) for n, sup in self.supervisors.items()}
@@ -213,6 +236,18 @@ class MonitorNode(Node):
             self._last_unknown = f"{topic}: a message that is not a JointState ({e}): ignored"
             return
         now = self._now_s()
+        with self._worker.cond:  # (no bank is told its isolation is done meanwhile)
+            attention = self._take(topic, stamp, names, arrays, now)
+        for sup in attention:
+            while sup.latches:
+                c, at_s = sup.latches.pop(0)
+                self.get_logger().error(f"{sup.name}/{c}: fault latched at {at_s:.6f} s: "
+                                        f"{sup.latch_reason(c)}")
+        if self._residual_batch:
+            self._flush_residuals()
+
+    def _take(self, topic: str, stamp: float, names, arrays, now: float) -> list:
+        """Step the groups by one message; publish the fault flag; hand the isolation over."""
         splitter = self._splitter
         absent, unknown = splitter.issues(topic, names)
         if unknown:
@@ -244,17 +279,10 @@ class MonitorNode(Node):
         if attention and any(self._joint_fault.get(sup.name) != sup.fault
                              for sup in attention):
             self._publish_fault_if_changed()
-        for group in self._groups:
-            group.finish()
-        for sup in attention:
-            while sup.latches:
-                c, at_s = sup.latches.pop(0)
-                self.get_logger().error(f"{sup.name}/{c}: fault latched at {at_s:.6f} s: "
-                                        f"{sup.latch_reason(c)}")
-        if batch:
-            self._flush_residuals()
-        if attention:
-            self._publish_suspects_if_changed(stamp, [sup.name for sup in attention])
+        work = [w for w in (group.hand_over() for group in self._groups) if w[1]]
+        if work or attention:
+            self._worker.put(work, stamp, [sup.name for sup in attention])
+        return attention
 
     def _flush_residuals(self) -> None:
         """Publish what a message's samples gave: one message per stamp, all joints in it."""
@@ -271,8 +299,8 @@ class MonitorNode(Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         node = self.get_name()
-        for sup in self.supervisors.values():
-            for st in sup.statuses(now):
+        for name, sup in self.supervisors.items():
+            for st in sup.statuses(now, self._iso_status.get(name)):
                 arr.status.append(DiagnosticStatus(
                     level=LEVELS[st.level], name=f"{node}: {st.joint}/{st.constraint}",
                     hardware_id=st.joint, message=st.message,
@@ -312,6 +340,11 @@ class MonitorNode(Node):
                                 values=[KeyValue(key=k, value=v) for k, v in pairs])
 
     def _on_reset(self, request, response):
+        with self._worker.cond:  # (idle, and nothing put meanwhile: the isolators are ours)
+            self._worker.wait_idle()
+            return self._reset(response)
+
+    def _reset(self, response):
         latched = {n: sup.latched() for n, sup in self.supervisors.items()}
         answers = [sup.clear_faults() for sup in self.supervisors.values()]
         response.success = all(ok for ok, _ in answers)
@@ -330,7 +363,7 @@ class MonitorNode(Node):
         else:
             self.get_logger().warning(f"~/reset_faults refused: {response.message}")
         self._publish_fault_if_changed()
-        self._publish_suspects_if_changed(self.get_clock().now().nanoseconds * 1e-9)
+        self._after_isolation(self.get_clock().now().nanoseconds * 1e-9, None)
         return response
 
     def _audit_read_only(self, params):
@@ -369,7 +402,10 @@ class MonitorNode(Node):
                     return self._refuse(f"{joint.name}.frozen.max_repeats.{s}: {s} has a "
                                         f"latched frozen fault; reset it before switching the "
                                         f"check off")
-        self._apply(config)
+        with self._worker.cond:
+            self._worker.wait_idle()
+            self._apply(config)
+            self._after_isolation(self.get_clock().now().nanoseconds * 1e-9, None)
         for c in changes:
             if c.old == c.new:
                 continue
@@ -404,7 +440,7 @@ class MonitorNode(Node):
                 self.supervisors[new_joint.name].settings = config.settings
         self.config = config
         self._splitter = ReadingSplitter(self._signals_by_joint())
-        self._groups = group_supervisors(self.supervisors.values())
+        self._groups = self._grouped()
         if "diagnostic_period_s" in changed:
             # Destroyed, not only cancelled: a cancelled timer stays with the node and its
             # clock, one more per change, for ever.
@@ -415,6 +451,9 @@ class MonitorNode(Node):
 
 def main(args=None) -> int:
     """``ros2 run sea_diagnostics monitor``."""
+    # The isolation thread gives the GIL up within this long when a message comes (the
+    # interpreter's default is 5 ms) [s].
+    sys.setswitchinterval(GIL_SWITCH_S)
     return run(MonitorNode, args)
 
 

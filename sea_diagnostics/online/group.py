@@ -226,6 +226,14 @@ class JoinGroup:
         """Let the isolators take what an ``add(..., defer=True)`` left them."""
         self.bank.finish()
 
+    def hand_over(self) -> tuple:
+        """
+        Return ``(bank, items)``: what :meth:`finish` would do, for another thread.
+
+        :meth:`~sea_diagnostics.core.bank.MonitorBank.hand_over` says how it is taken.
+        """
+        return self.bank, self.bank.hand_over()
+
     def _solo_residuals(self, sup, evaluated: list, residuals: list) -> None:
         """Add the samples of ``evaluated`` due on ``~/residuals`` (a member alone)."""
         n = sup.settings.residual_decimation

@@ -370,8 +370,13 @@ class JointSupervisor:
         return (f"filtered residual above {_fmt(st.last_limit if ch.gain else ch.threshold)} "
                 f"{RESIDUAL_UNITS[constraint]} since {_fmt(st.first_violation_s, '.6f')} s")
 
-    def statuses(self, now_s: float) -> list:
-        """One :class:`Status` per enabled constraint; closes the rate and sync window."""
+    def statuses(self, now_s: float, isolation: "Status | None" = None) -> list:
+        """
+        One :class:`Status` per enabled constraint; closes the rate and sync window.
+
+        ``isolation``: the isolation's status as worked out already (where another thread
+        runs the isolators), else :meth:`isolation_status` now.
+        """
         rate, incomplete = self._window.close()
         out = []
         for c, ch in self.monitor.channels.items():
@@ -453,7 +458,7 @@ class JointSupervisor:
                 out.append(self._tracking_status(ch, tracked))
         if self.monitor.frozen is not None:
             out.append(self.frozen_status())
-        out.append(self.isolation_status())
+        out.append(self.isolation_status() if isolation is None else isolation)
         self.last_problem = ""  # each period's messages tell that period's input problems
         return out
 

@@ -158,3 +158,55 @@ def test_joints_that_need_other_signals_are_other_groups(monitor_config):
     sups = supervisors(monitor_config) + [JointSupervisor(elec, monitor_config.settings)]
     groups = group_supervisors(sups)
     assert sorted(g.joined for g in groups) == [("e",), JOINTS]
+
+
+@pytest.mark.parametrize("seed, lag", [(1, 7), (2, 50)])
+def test_isolation_handed_over_and_taken_late_answers_as_taken_at_once(monitor_config, seed,
+                                                                       lag):
+    # The node hands the isolators' part of each message to a thread of its own, which may
+    # lag; here the lag is played in one thread: the work of `lag` messages taken at once, and
+    # all of it whenever the bank must use an isolator itself (await_handed_over).
+    grouped, alone = supervisors(monitor_config), supervisors(monitor_config)
+    group = JoinGroup(grouped)
+    now = supervisors(monitor_config)
+    at_once = JoinGroup(now)  # (a group whose isolators take their part at once)
+    queue = []
+
+    def take_all():
+        while queue:
+            bank, items = queue.pop(0)
+            for item in items:
+                bank.isolate(item)
+                bank.settle(item)
+
+    group.bank.await_handed_over = take_all
+    handed = 0
+    for n, (stamp, readings, received, topic) in enumerate(messages(seed)):
+        group.add(stamp, readings, received, topic, defer=True)
+        bank, items = group.hand_over()
+        handed += len(items)
+        queue.append((bank, items))
+        at_once.add(stamp, readings, received, topic)
+        for sup in alone:
+            if sup.name in readings:
+                sup.add(stamp, readings[sup.name], received, topic)
+        if n % lag == 0:
+            take_all()
+            assert group.bank.handed_over == 0
+            assert [a.monitor.isolator.mask for a in grouped] == \
+                [b.monitor.isolator.mask for b in alone]
+            assert [a.monitor.suspects for a in grouped] == [b.monitor.suspects for b in alone]
+    take_all()
+    assert handed > 0  # (the isolators did work around alarms)
+    for a, b, c in zip(grouped, alone, now):
+        assert snapshot(a) == snapshot(b) == snapshot(c)
+        ia, ib, ic = a.monitor.isolator, b.monitor.isolator, c.monitor.isolator
+        assert {s: (e.rejected_s, e.by) for s, e in ia.evidence.items()} == \
+            {s: (e.rejected_s, e.by) for s, e in ic.evidence.items()}
+        for s, e in ib.evidence.items():  # (alone: stamps nanoseconds apart, as above)
+            assert ia.evidence[s].by == e.by
+            want = pytest.approx(e.rejected_s, abs=1e-7, nan_ok=True)
+            assert ia.evidence[s].rejected_s == want
+        # the buffer as the group taking it at once left it, to the bit
+        np.testing.assert_array_equal(ia._ring.ordered(), ic._ring.ordered())
+        np.testing.assert_array_equal(ia._held, ic._held)
