@@ -251,10 +251,22 @@ class MonitorBank:
             self._busy[k] += 1
         return [(k, t, rows, values()) for k, t, rows, values in work]
 
+    def hand_over_clear(self, k: int) -> tuple:
+        """
+        Return an item that makes monitor ``k``'s isolator forget its evidence (a reset).
+
+        Taken like :meth:`hand_over`'s, in order with them.
+        """
+        self._busy[k] += 1
+        return (k, None, None, None)
+
     def isolate(self, item) -> None:
         """Let one isolator take a sample :meth:`hand_over` gave (no other state is touched)."""
         k, t, rows, values = item
-        self.monitors[k].compiled_outputs(t, values, rows, 2)
+        if t is None:
+            self.monitors[k].isolator.clear()
+        else:
+            self.monitors[k].compiled_outputs(t, values, rows, 2)
 
     def settle(self, item) -> None:
         """

@@ -561,9 +561,16 @@ class JointMonitor:
         if self.frozen is not None:
             self.frozen.restart_runs()
 
-    def clear_faults(self) -> tuple[bool, str]:
+    def clear_faults(self, isolation: bool = True) -> tuple[bool, str]:
         """
         Clear latched faults of the constraints that are back under threshold.
+
+        Parameters
+        ----------
+        isolation : bool
+            Also let the isolator forget its evidence once no fault is left (False: the
+            caller does that, ``isolator.clear()``, in order with the isolators' work it
+            handed to another thread).
 
         Returns
         -------
@@ -581,6 +588,6 @@ class JointMonitor:
         if self.frozen is not None:
             refusals += [f"{self.joint.name}/{FROZEN}: {why}"
                          for why in self.frozen.clear_faults()]
-        if not self.fault:
+        if isolation and not self.fault:
             self.isolator.clear()
         return (not refusals), "; ".join(refusals) if refusals else "faults cleared"

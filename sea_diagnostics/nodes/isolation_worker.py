@@ -52,7 +52,7 @@ class IsolationWorker:
         Queue one message's work: ``[(bank, items)]`` from ``MonitorBank.hand_over``.
 
         ``joints``: the names whose isolation the message can have changed (even with no
-        items, their suspects are looked at after the work queued before).
+        items, their suspects are looked at after the work queued before); None: all.
         """
         with self.cond:
             self._queue.append((work, stamp_s, joints))

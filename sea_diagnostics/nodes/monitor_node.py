@@ -340,13 +340,20 @@ class MonitorNode(Node):
                                 values=[KeyValue(key=k, value=v) for k, v in pairs])
 
     def _on_reset(self, request, response):
-        with self._worker.cond:  # (idle, and nothing put meanwhile: the isolators are ours)
-            self._worker.wait_idle()
+        with self._worker.cond:  # (no bank is told its isolation is done meanwhile)
             return self._reset(response)
 
     def _reset(self, response):
         latched = {n: sup.latched() for n, sup in self.supervisors.items()}
-        answers = [sup.clear_faults() for sup in self.supervisors.values()]
+        # The detectors here; an isolator forgets its evidence on the isolation thread, in
+        # order with the samples handed to it (a reset does not wait for that work).
+        answers = [sup.clear_faults(isolation=False) for sup in self.supervisors.values()]
+        work = []
+        for group in self._groups:
+            items = [group.bank.hand_over_clear(k) for k, sup in enumerate(group.members)
+                     if not sup.monitor.fault]
+            if items:
+                work.append((group.bank, items))
         response.success = all(ok for ok, _ in answers)
         response.message = "; ".join(why for ok, why in answers if not ok) or "faults cleared"
         cleared = {n: sorted(cs - self.supervisors[n].latched()) for n, cs in latched.items()}
@@ -363,7 +370,7 @@ class MonitorNode(Node):
         else:
             self.get_logger().warning(f"~/reset_faults refused: {response.message}")
         self._publish_fault_if_changed()
-        self._after_isolation(self.get_clock().now().nanoseconds * 1e-9, None)
+        self._worker.put(work, self.get_clock().now().nanoseconds * 1e-9, None)
         return response
 
     def _audit_read_only(self, params):

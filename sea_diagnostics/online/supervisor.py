@@ -339,9 +339,9 @@ class JointSupervisor:
                        if c in self.monitor.channels and self.monitor.channels[c].state.latched}
         self._received[:] = old._received
 
-    def clear_faults(self) -> tuple[bool, str]:
+    def clear_faults(self, isolation: bool = True) -> tuple[bool, str]:
         """Clear latched faults that are back under threshold (see JointMonitor.clear_faults)."""
-        answer = self.monitor.clear_faults()
+        answer = self.monitor.clear_faults(isolation)
         self._cause = {c: why for c, why in self._cause.items()
                        if self.monitor.channels[c].state.latched}
         return answer

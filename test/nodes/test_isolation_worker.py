@@ -7,10 +7,12 @@ lock taken here) while the fault comes in: the callback must return, the flag go
 isolators' work wait; once the thread may go on, it names the torque sensor, as the core does.
 """
 import dataclasses
+import threading
 
 import numpy as np
 import rclpy
 from rclpy.context import Context
+from std_srvs.srv import Trigger
 
 from nodeutil import MONITOR_YAML
 from sea_diagnostics.io.cdr import encode_joint_states
@@ -57,6 +59,14 @@ def test_the_fault_flag_goes_out_while_the_isolation_thread_is_held(simulator_co
             assert worker.pending > 0 and sup.monitor.suspects == ()
             assert node.supervisors["sea_joint"].isolation_status().message != \
                 "faulty sensor: tau_sea"
+            # Nor does a reset wait for the thread (refused here: the bias is still on).
+            answer = []
+            reset = threading.Thread(target=lambda: answer.append(
+                node._on_reset(Trigger.Request(), Trigger.Response())))
+            reset.start()
+            reset.join(timeout=10.0)
+            assert answer and not answer[0].success and "still above threshold" in \
+                answer[0].message
         worker.wait_idle()
         assert sup.monitor.suspects == ("tau_sea",)
         assert node._iso_status["sea_joint"].message == "faulty sensor: tau_sea"
