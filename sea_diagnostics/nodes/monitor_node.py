@@ -168,9 +168,13 @@ class MonitorNode(Node):
         return groups
 
     def _after_isolation(self, stamp_s: float, joints) -> None:
-        """After the isolators took a message's samples: ``~/suspects``, the statuses."""
-        self._publish_suspects_if_changed(stamp_s, joints)
-        for name in self.supervisors if joints is None else joints:
+        """
+        After the isolators took a message's samples: ``~/suspects``, some statuses.
+
+        The isolation statuses of the joints whose suspects or fault changed, for diagnostics
+        that come while the isolators work (between batches they are read afresh).
+        """
+        for name in self._publish_suspects_if_changed(stamp_s, joints):
             self._iso_status[name] = self.supervisors[name].isolation_status()
 
     def _signals_by_joint(self) -> dict:
@@ -196,18 +200,18 @@ class MonitorNode(Node):
         carried. One ``JointState`` for every joint: ``name`` ``<joint>/<signal>`` for each
         signal its constraints read, ``position`` 1.0 for a suspect and 0.0 otherwise,
         ``effort`` the hypothesis' largest mismatch over its allowance (above 1 contradicts
-        it), stamped with the sample that changed it.
+        it), stamped with the sample that changed it. Returns the joints that changed.
         """
-        changed = False
+        changed = []
         for name in self.supervisors if joints is None else joints:
             sup = self.supervisors[name]
             fz = sup.monitor.frozen  # (its frozen sensors change the suspects too)
             state = (sup.fault, sup.monitor.isolator.mask, fz.frozen if fz is not None else ())
             if self._isolation.get(name) != state:
                 self._isolation[name] = state
-                changed = True
+                changed.append(name)
         if not changed:
-            return
+            return changed
         msg = JointState()
         msg.header.stamp = ns_to_stamp(max(0, round(stamp_s * 1e9)))
         for name, sup in self.supervisors.items():
@@ -218,6 +222,7 @@ class MonitorNode(Node):
                 msg.position.append(1.0 if sig in suspects else 0.0)
                 msg.effort.append(iso.evidence[sig].worst)
         self._suspects_pub.publish(msg)
+        return changed
 
     # -- callbacks -------------------------------------------------------------------------
 
@@ -299,12 +304,21 @@ class MonitorNode(Node):
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         node = self.get_name()
-        for name, sup in self.supervisors.items():
-            for st in sup.statuses(now, self._iso_status.get(name)):
-                arr.status.append(DiagnosticStatus(
-                    level=LEVELS[st.level], name=f"{node}: {st.joint}/{st.constraint}",
-                    hardware_id=st.joint, message=st.message,
-                    values=[KeyValue(key=k, value=v) for k, v in st.values]))
+        # The isolation's statuses afresh while the isolation thread is between batches,
+        # else as it left them (no wait here for its work).
+        fresh = self._worker.lock.acquire(blocking=False)
+        try:
+            statuses = [st for name, sup in self.supervisors.items()
+                        for st in sup.statuses(now, None if fresh
+                                               else self._iso_status.get(name))]
+        finally:
+            if fresh:
+                self._worker.lock.release()
+        for st in statuses:
+            arr.status.append(DiagnosticStatus(
+                level=LEVELS[st.level], name=f"{node}: {st.joint}/{st.constraint}",
+                hardware_id=st.joint, message=st.message,
+                values=[KeyValue(key=k, value=v) for k, v in st.values]))
         inputs = DiagnosticStatus(
             level=DiagnosticStatus.WARN if self._last_unknown else DiagnosticStatus.OK,
             name=f"{node}: inputs", hardware_id=node,
