@@ -60,6 +60,13 @@ SECTIONS = (
      "messages, and measures what each gets through. Latency: a +100 N·m torque bias on one "
      "joint every 0.5 s, from the stamp (or the publication) of the sample on which the "
      "monitor detected it to the arrival of `sensor_fault` = true in another process."),
+    ("Fault flag latency while the isolators work", "isolation_latency.py",
+     ["--repeats", "3"], ["--joints", "1", "--seconds", "5"],
+     "The monitor node's callback given 14 joints' messages paced at 1 kHz in real time, a "
+     "+100 N·m torque bias on a joint every 0.5 s and a reset 0.3 s after each (so the "
+     "isolators start over their buffers and judge all the time, on their own thread): from "
+     "the arrival of the cycle that raised `sensor_fault` to the end of its callback, and how "
+     "far the callback ran behind the arrivals. No DDS: the node's own part."),
     ("Detection statistics", "detection.py", [], ["--quick"],
      "A row is one sensor, fault kind and size over seeded trials with random trajectories, "
      "loads and noise: how many trials a constraint reading that sensor detected, and how long "

@@ -22,6 +22,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
             ("### Compiled step's start-up", "| warm cache (numba loads) | "),
             ("### Simulated joint", "| real-time factor"),
             ("### Monitor throughput and latency", "| 7 | "),
+            ("### Fault flag latency while the isolators work", "| 5 | "),
             ("### Detection statistics", "| tau_sea | bias | 5 N·m |"),
             ("### Offline analysis", "| `sea-diagnostics analyze`, whole command"),
             ("### Calibration payoff", "| torsional stiffness K_eq"),
