@@ -280,6 +280,11 @@ class MonitorBank:
             self._quiet_known[k] = self.monitors[k].isolation_quiet()
 
     @property
+    def deferred(self) -> bool:
+        """Whether :meth:`step_frame` left the isolators work (``defer``) not yet taken."""
+        return bool(self._isolate)
+
+    @property
     def handed_over(self) -> int:
         """Return how many samples handed over are not settled yet."""
         return sum(self._busy)

@@ -284,7 +284,7 @@ class MonitorNode(Node):
         if attention and any(self._joint_fault.get(sup.name) != sup.fault
                              for sup in attention):
             self._publish_fault_if_changed()
-        work = [w for w in (group.hand_over() for group in self._groups) if w[1]]
+        work = [group.hand_over() for group in self._groups if group.bank.deferred]
         if work or attention:
             self._worker.put(work, stamp, [sup.name for sup in attention])
         return attention
