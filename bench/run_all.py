@@ -67,6 +67,13 @@ SECTIONS = (
      "isolators start over their buffers and judge all the time, on their own thread): from "
      "the arrival of the cycle that raised `sensor_fault` to the end of its callback, and how "
      "far the callback ran behind the arrivals. No DDS: the node's own part."),
+    ("Isolation when a reader loses messages", "lossy_isolation.py", [],
+     ["--seeds", "100:101", "--longest-ms", "60"],
+     "The paper's joint with a fault from 3 s through one `JointSupervisor`, message by "
+     "message; three times after the onset the reader stalls and loses a stretch of every "
+     "topic, each starting up to two samples apart, so the frames about it are incomplete. "
+     "Per fault and stall length, over 20 seeds: the faulty sensor the only suspect, "
+     "ambiguous with it, or left out."),
     ("Detection statistics", "detection.py", [], ["--quick"],
      "A row is one sensor, fault kind and size over seeded trials with random trajectories, "
      "loads and noise: how many trials a constraint reading that sensor detected, and how long "

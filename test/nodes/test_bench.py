@@ -23,6 +23,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
             ("### Simulated joint", "| real-time factor"),
             ("### Monitor throughput and latency", "| 7 | "),
             ("### Fault flag latency while the isolators work", "| 5 | "),
+            ("### Isolation when a reader loses messages", "| tau_sea bias 15 | 60 ms |"),
             ("### Detection statistics", "| tau_sea | bias | 5 N·m |"),
             ("### Offline analysis", "| `sea-diagnostics analyze`, whole command"),
             ("### Calibration payoff", "| torsional stiffness K_eq"),
