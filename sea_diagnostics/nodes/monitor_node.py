@@ -427,6 +427,9 @@ class MonitorNode(Node):
             self._worker.wait_idle()
             self._apply(config)
             self._after_isolation(self.get_clock().now().nanoseconds * 1e-9, None)
+            # (a re-initialised joint's status afresh, whether or not its suspects changed)
+            self._iso_status = {n: sup.isolation_status()
+                                for n, sup in self.supervisors.items()}
         for c in changes:
             if c.old == c.new:
                 continue
