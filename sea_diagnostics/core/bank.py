@@ -213,6 +213,9 @@ class MonitorBank:
                 self._objects(k, t, row(columns, k))
             elif code & 2:  # the isolator takes the channels' outputs too
                 self._isolate.append((k, t, out[k].tolist(), lambda k=k: row(columns, k)))
+                # Not quiet while it has samples to take: the compiled step must not buffer
+                # the next one itself before they are taken (here or on another thread).
+                self._quiet_known[k] = 0
                 changed.append(k)
                 continue
             if every:
@@ -247,9 +250,10 @@ class MonitorBank:
 
         """
         work, self._isolate = self._isolate, []
-        for k, _, _, _ in work:
+        items = [(k, t, rows, values()) for k, t, rows, values in work]
+        for k, _, _, _ in items:
             self._busy[k] += 1
-        return [(k, t, rows, values()) for k, t, rows, values in work]
+        return items
 
     def hand_over_clear(self, k: int) -> tuple:
         """
@@ -258,6 +262,8 @@ class MonitorBank:
         Taken like :meth:`hand_over`'s, in order with them.
         """
         self._busy[k] += 1
+        if self._packed is not None:
+            self._quiet_known[k] = 0
         return (k, None, None, None)
 
     def isolate(self, item) -> None:
@@ -267,6 +273,14 @@ class MonitorBank:
             self.monitors[k].isolator.clear()
         else:
             self.monitors[k].compiled_outputs(t, values, rows, 2)
+
+    def recover(self, item) -> None:
+        """
+        Start ``item``'s isolator afresh after :meth:`isolate` failed on it.
+
+        Its state is then unknown: its buffer is emptied, its evidence forgotten.
+        """
+        self.monitors[item[0]].isolator.restart()
 
     def settle(self, item) -> None:
         """

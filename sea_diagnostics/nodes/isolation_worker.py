@@ -55,6 +55,10 @@ class IsolationWorker:
         items, their suspects are looked at after the work queued before); None: all.
         """
         with self.cond:
+            if self._stop or not self._thread.is_alive():  # (late, at a shutdown: here)
+                self._pending += 1
+                self._do(work, stamp_s, joints)
+                return
             self._queue.append((work, stamp_s, joints))
             self._pending += 1
             self.cond.notify_all()
@@ -62,7 +66,12 @@ class IsolationWorker:
     def wait_idle(self) -> None:
         """Return once everything put so far is done (the caller may hold :attr:`cond`)."""
         with self.cond:
-            self.cond.wait_for(lambda: self._pending == 0)
+            while self._pending:
+                if not self._thread.is_alive():  # (it cannot end with work queued; if it did)
+                    while self._queue:
+                        self._do(*self._queue.popleft())
+                    return
+                self.cond.wait(timeout=1.0)
 
     @property
     def pending(self) -> int:
@@ -83,21 +92,36 @@ class IsolationWorker:
                 self.cond.wait_for(lambda: self._queue or self._stop)
                 if not self._queue:
                     return
-                work, stamp_s, joints = self._queue.popleft()
-            try:
-                with self.lock:
-                    for bank, items in work:
-                        for item in items:
+                batch = self._queue.popleft()
+            self._do(*batch)
+
+    def _do(self, work: list, stamp_s: float, joints) -> None:
+        """Take one batch; whatever fails, settle it, so that no bank waits for ever."""
+        try:
+            with self.lock:
+                for bank, items in work:
+                    for item in items:
+                        try:
                             bank.isolate(item)
+                        except Exception as exc:  # noqa: BLE001 (the others go on)
+                            self._failed(stamp_s, exc)
+                            bank.recover(item)
+                try:
                     self._after_batch(stamp_s, joints)
-            except Exception as exc:  # noqa: BLE001 (the thread must go on: a bank waits)
-                self._report(f"isolation failed on a sample stamped {stamp_s:.6f} s: "
-                             f"{type(exc).__name__}: {exc}")
-            finally:
-                with self.cond:
-                    for bank, items in work:
-                        for item in items:
-                            bank.settle(item)
-                    self._pending -= 1
-                    self.batches += 1
-                    self.cond.notify_all()
+                except Exception as exc:  # noqa: BLE001
+                    self._failed(stamp_s, exc)
+        finally:
+            with self.cond:
+                for bank, items in work:
+                    for item in items:
+                        bank.settle(item)
+                self._pending -= 1
+                self.batches += 1
+                self.cond.notify_all()
+
+    def _failed(self, stamp_s: float, exc: Exception) -> None:
+        try:
+            self._report(f"isolation failed on a sample stamped {stamp_s:.6f} s: "
+                         f"{type(exc).__name__}: {exc}")
+        except Exception:  # noqa: BLE001 (a report that fails must not end the thread)
+            pass

@@ -14,6 +14,7 @@ logged at WARN and counted in the ``<node>: audit`` status. All logic lives in
 """
 from __future__ import annotations
 
+import math
 import struct
 import sys
 import time
@@ -49,9 +50,14 @@ LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
           Health.ERROR: DiagnosticStatus.ERROR, Health.STALE: DiagnosticStatus.STALE}
 
 MAX_NAMES = 1024
-GIL_SWITCH_S = 0.0005
 """A message naming more joints than this is ignored and counted, at a cost that does not
 grow with its size (a driver bug or an attack, not a robot)."""
+ISO_STATUS_S = 0.1
+"""While a joint's isolator judges, the isolation thread works its status out again at most this
+often [s] (of sample stamps), for diagnostics that come while it works."""
+GIL_SWITCH_S = 0.0005
+"""The interpreter's switch interval in the monitor's process [s] (the default is 5 ms): how
+long a message waits at most for the isolation thread to give the interpreter up."""
 
 # Settings whose change needs no new pipeline: they are read where they are used.
 _LIVE_SETTINGS = {"stale_timeout_s", "stale_is_fault", "diagnostic_period_s",
@@ -92,6 +98,7 @@ class MonitorNode(Node):
         self._splitter = ReadingSplitter(self._signals_by_joint())
         # The isolators work on a thread of their own (nodes/isolation_worker.py).
         self._iso_status = {}  # joint -> its isolation status, as the worker last left it
+        self._iso_status_s = {}  # joint -> the stamp it was worked out at [s]
         self._worker = IsolationWorker(self._after_isolation, self.get_logger().error)
         self._groups = self._grouped()
         # Compiled before the first message, which would otherwise wait for it (core/kernel).
@@ -174,8 +181,14 @@ class MonitorNode(Node):
         The isolation statuses of the joints whose suspects or fault changed, for diagnostics
         that come while the isolators work (between batches they are read afresh).
         """
-        for name in self._publish_suspects_if_changed(stamp_s, joints):
-            self._iso_status[name] = self.supervisors[name].isolation_status()
+        changed = set(self._publish_suspects_if_changed(stamp_s, joints))
+        for name in self.supervisors if joints is None else joints:
+            # Changed, or its evidence moving while it judges: at most every ISO_STATUS_S.
+            if name in changed or (self.supervisors[name].monitor.isolator.active and
+                                   stamp_s - self._iso_status_s.get(name, -math.inf)
+                                   >= ISO_STATUS_S):
+                self._iso_status[name] = self.supervisors[name].isolation_status()
+                self._iso_status_s[name] = stamp_s
 
     def _signals_by_joint(self) -> dict:
         return {n: set(sup.monitor.inputs) for n, sup in self.supervisors.items()}
@@ -192,7 +205,7 @@ class MonitorNode(Node):
             self._fault_flag = flag
             self._fault_pub.publish(Bool(data=flag))
 
-    def _publish_suspects_if_changed(self, stamp_s: float, joints=None) -> None:
+    def _publish_suspects_if_changed(self, stamp_s: float, joints=None) -> list:
         """
         Publish ``~/suspects`` when some joint's suspects or fault state changed.
 

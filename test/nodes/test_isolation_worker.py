@@ -80,7 +80,12 @@ def test_a_failed_batch_is_reported_and_the_thread_goes_on():
 
     class Broken:
         def isolate(self, item):
-            raise ValueError(f"bad item {item}")
+            if item == 7:
+                raise ValueError(f"bad item {item}")
+            done.append(("took", item))
+
+        def recover(self, item):
+            done.append(("recovered", item))
 
         def settle(self, item):
             done.append(item)
@@ -88,13 +93,19 @@ def test_a_failed_batch_is_reported_and_the_thread_goes_on():
     worker = IsolationWorker(lambda stamp, joints: done.append(("after", joints)),
                              reports.append)
     try:
-        worker.put([(Broken(), [7])], 12.5, ["j0"])
+        worker.put([(Broken(), [7, 8])], 12.5, ["j0"])
         worker.put([], 13.0, ["j1"])
         worker.wait_idle()
         assert reports == ["isolation failed on a sample stamped 12.500000 s: ValueError: "
                            "bad item 7"]
-        # settled all the same (a bank would wait for ever), and the next batch done
-        assert done == [7, ("after", ["j1"])] and worker.batches == 2
+        # the failed one's isolator started afresh, the rest of the batch taken, all settled
+        # (a bank would wait for ever), and the next batch done
+        assert done == [("recovered", 7), ("took", 8), ("after", ["j0"]), 7, 8,
+                        ("after", ["j1"])] and worker.batches == 2
     finally:
         worker.stop()
     assert not worker._thread.is_alive()
+    # After a stop (a message still delivered at a shutdown) the work is done at once.
+    worker.put([(Broken(), [9])], 14.0, None)
+    worker.wait_idle()
+    assert done[-3:] == [("took", 9), ("after", None), 9] and worker.batches == 3

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sea_diagnostics.io.topics import TOPICS
+from sea_diagnostics.io.topics import SIGNAL_TOPICS, TOPICS
 from sea_diagnostics.online.group import JoinGroup, group_supervisors
 from sea_diagnostics.online.supervisor import JointSupervisor
 
@@ -210,3 +210,47 @@ def test_isolation_handed_over_and_taken_late_answers_as_taken_at_once(monitor_c
         # the buffer as the group taking it at once left it, to the bit
         np.testing.assert_array_equal(ia._ring.ordered(), ic._ring.ordered())
         np.testing.assert_array_equal(ia._held, ic._held)
+
+
+def test_a_warning_alone_handed_over_late_leaves_the_buffer_as_taken_at_once(
+        monitor_config, simulator_config):
+    # A short WARN (a 3 N·m torque bias for 100 ms: no fault latched) hands the isolator a
+    # few samples; the calm ones after it must wait for them, not go into its buffer by the
+    # compiled step first (the review found them there, ahead of the warning's).
+    from sea_diagnostics.sim.simulation import Simulation
+
+    data = Simulation(simulator_config).advance(4000)[simulator_config.joints[0].name]
+    x = {s: np.stack([v, v], axis=1) for s, v in data.measured.items()}
+    x["tau_sea"][3000:3100, 0] += 3.0
+    late, now = supervisors(monitor_config)[:2], supervisors(monitor_config)[:2]
+    lagging, at_once = JoinGroup(late), JoinGroup(now)
+    queue = []
+
+    def take_all():
+        while queue:
+            bank, items = queue.pop(0)
+            for item in items:
+                bank.isolate(item)
+                bank.settle(item)
+
+    lagging.bank.await_handed_over = take_all
+    topics = {}
+    for s in late[0].monitor.inputs:
+        topics.setdefault(SIGNAL_TOPICS[s][0], []).append(s)
+    handed = 0
+    for k in range(data.t.size):
+        for topic, signals in topics.items():
+            columns = {s: x[s][k].tolist() for s in signals}
+            lagging.add_columns(100.0 + data.t[k], columns, data.t[k], topic, defer=True)
+            bank, items = lagging.hand_over()
+            handed += len(items)
+            queue.append((bank, items))
+            at_once.add_columns(100.0 + data.t[k], columns, data.t[k], topic)
+        if k % 200 == 199:  # (the warning over before its samples are taken)
+            take_all()
+    take_all()
+    assert handed > 0 and not any(sup.fault for sup in late + now)
+    for a, c in zip(late, now):
+        np.testing.assert_array_equal(a.monitor.isolator._ring.ordered(),
+                                      c.monitor.isolator._ring.ordered())
+        assert a.monitor.isolator.active == c.monitor.isolator.active
