@@ -88,6 +88,26 @@ def taken(group, stamp, readings, received, topic, by_columns):
     return got.evaluated(), by
 
 
+def late_taker(group):
+    """
+    Play the node's isolation thread late, in this thread: ``(queue, take_all)``.
+
+    Put ``group.hand_over()`` on ``queue``; ``take_all()`` takes what is queued, in order, as
+    the thread does, and is what the bank awaits when it must use an isolator itself.
+    """
+    queue = []
+
+    def take_all():
+        while queue:
+            bank, items = queue.pop(0)
+            for item in items:
+                bank.isolate(item)
+                bank.settle(item)
+
+    group.bank.await_handed_over = take_all
+    return queue, take_all
+
+
 @pytest.mark.parametrize("seed, by_columns", [(1, False), (2, False), (3, False), (1, True)])
 def test_a_group_answers_as_one_joiner_per_joint(monitor_config, seed, by_columns):
     grouped, alone = supervisors(monitor_config), supervisors(monitor_config)
@@ -170,16 +190,7 @@ def test_isolation_handed_over_and_taken_late_answers_as_taken_at_once(monitor_c
     group = JoinGroup(grouped)
     now = supervisors(monitor_config)
     at_once = JoinGroup(now)  # (a group whose isolators take their part at once)
-    queue = []
-
-    def take_all():
-        while queue:
-            bank, items = queue.pop(0)
-            for item in items:
-                bank.isolate(item)
-                bank.settle(item)
-
-    group.bank.await_handed_over = take_all
+    queue, take_all = late_taker(group)
     handed = 0
     for n, (stamp, readings, received, topic) in enumerate(messages(seed)):
         group.add(stamp, readings, received, topic, defer=True)
@@ -224,16 +235,7 @@ def test_a_warning_alone_handed_over_late_leaves_the_buffer_as_taken_at_once(
     x["tau_sea"][3000:3100, 0] += 3.0
     late, now = supervisors(monitor_config)[:2], supervisors(monitor_config)[:2]
     lagging, at_once = JoinGroup(late), JoinGroup(now)
-    queue = []
-
-    def take_all():
-        while queue:
-            bank, items = queue.pop(0)
-            for item in items:
-                bank.isolate(item)
-                bank.settle(item)
-
-    lagging.bank.await_handed_over = take_all
+    queue, take_all = late_taker(lagging)
     topics = {}
     for s in late[0].monitor.inputs:
         topics.setdefault(SIGNAL_TOPICS[s][0], []).append(s)
