@@ -229,10 +229,9 @@ class MonitorBank:
         """Let the isolators take what :meth:`step_frame` left them (``defer``)."""
         self._settled()  # (what was handed over comes first)
         work, self._isolate = self._isolate, []
-        for k, t, rows, values in work:
-            m = self.monitors[k]
-            m.compiled_outputs(t, values, rows, 2)
-            self._quiet_known[k] = m.isolation_quiet()
+        for item in work:
+            self.isolate(item)
+            self._quiet_known[item[0]] = self.monitors[item[0]].isolation_quiet()
 
     def hand_over(self) -> list:
         """
