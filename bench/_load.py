@@ -3,16 +3,18 @@ Load generator for bench/monitor_throughput.py: the five input topics for N join
 
 Prints the number of cycles published, with the monotonic times publishing began and ended.
 Publishes one JointState per topic per cycle for all joints, joints at rest satisfying every
-constraint, at ``--rate`` cycles per second paced by the wall clock in 10 ms bursts (as the
-simulator node does), for ``--seconds``. ``--drop-topic`` leaves one topic out every other
+constraint, at ``--rate`` cycles per second paced by the wall clock in bursts of ``--burst-s``
+(10 ms by default, as the simulator node does; woken at each burst's boundary), for
+``--seconds``. ``--drop-topic`` leaves one topic out every other
 second, to exercise the stamp-join buffers with missing inputs. ``--fault-every-s P`` adds
 a +100 N·m bias to joint 0's ``tau_sea`` for the first ``--fault-len-s`` of every period P
 (from 4 s on, after the warm-up); the publication times of those samples are printed as JSON
 after the count, for the latency measurement, and then each fault's first stamp and joint.
 ``--fault-seed S`` biases a joint drawn at random (seeded) for each fault instead of joint 0.
 """
-import json
 import argparse
+import json
+import math
 import time
 
 import numpy as np
@@ -96,7 +98,11 @@ def main():
             for topic, data in encoded.items():
                 pubs[topic].publish(data[i].tobytes())
         sent = due
-        time.sleep(args.burst_s)
+        # Woken at the next burst boundary (not a burst after this one's end), so that with
+        # 1 ms bursts a sample goes out within the sleep's overshoot of its stamp, as a
+        # driver's would.
+        now = time.monotonic() - start
+        time.sleep(max(0.0, (math.floor(now / args.burst_s) + 1) * args.burst_s - now))
     # the count, then when publishing began and ended (CLOCK_MONOTONIC, one clock for all
     # processes: the subject's CPU is measured over a window of it)
     print(sent, start, time.monotonic(), flush=True)

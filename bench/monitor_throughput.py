@@ -136,6 +136,7 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
     from std_msgs.msg import Bool
     from std_srvs.srv import Trigger
 
@@ -159,16 +160,15 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
         diags, diag_log, rises, flag = [], [], [], [False]
         pending_reset = []
 
-        def on_diag(msg):
-            diags.append(msg)
-            diag_log.append((time.time_ns(), msg))
+        def on_diag(data):  # read after the run: decoding here took this process's CPU
+            diag_log.append((time.time_ns(), data))
 
         def on_flag(msg):
             if msg.data and not flag[0]:
                 rises.append(time.time_ns())
                 pending_reset.append(time.monotonic() + 0.3)
             flag[0] = msg.data
-        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50, raw=True)
         reset = None
         if latency:
             node.create_subscription(Bool, "sensor_fault", on_flag, QoSProfile(
@@ -217,6 +217,8 @@ def run_one(subject, joints, rate, seconds, env, drop_topic="", soak_sample_s=No
                 ex.spin_once(timeout_sec=0.05)
             c1 = cpu_s(proc.pid)
             mem = rss_mb(proc.pid)
+            diag_log = [(t, deserialize_message(d, DiagnosticArray)) for t, d in diag_log]
+            diags = [arr for _, arr in diag_log]
         finally:
             proc.send_signal(signal.SIGINT)
             out, _ = proc.communicate(timeout=20)

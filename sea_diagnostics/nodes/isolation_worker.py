@@ -9,14 +9,18 @@ goes on; this thread gives it to the isolators in order and then says so to the 
 (``MonitorBank.settle``), which leaves a joint's isolator alone until then. The answers are
 those of the callback doing it itself, however late they come (``test/online/test_group.py``).
 
-Two locks: :attr:`IsolationWorker.cond`, which the node holds while it steps the banks and
-hands work over and which settling takes (so a bank is never stepped while it is told its
-work is done), and :attr:`IsolationWorker.lock`, held while an isolator works, for whatever
-reads the isolators elsewhere.
+The thread never touches a bank's own bookkeeping: it hands the batches it has done back, and
+the node settles them on its own thread when it next steps the banks
+(:meth:`IsolationWorker.settle_done`). So the callback takes no lock a message: a lock
+shared with the thread had cost it the interpreter's switch interval each time the thread held
+it (a sixth of its time with faults coming every 0.5 s at 14 joints, bench/isolation_latency.py).
+:attr:`IsolationWorker.lock` is held while an isolator works, for whatever reads the isolators
+elsewhere; :attr:`IsolationWorker.cond` only wakes a wait for the thread's work.
 """
 from __future__ import annotations
 
 import collections
+import queue
 import threading
 
 __all__ = ["IsolationWorker"]
@@ -25,6 +29,9 @@ __all__ = ["IsolationWorker"]
 class IsolationWorker:
     """
     Runs handed-over isolation work, batch by batch, in the order given.
+
+    Every method but the thread's own is called from one thread, the owner's (the node's
+    executor): :meth:`put`, :meth:`settle_done`, :meth:`wait_idle`, :meth:`stop`.
 
     Parameters
     ----------
@@ -37,11 +44,13 @@ class IsolationWorker:
     """
 
     def __init__(self, after_batch, report):
-        self.cond = threading.Condition(threading.RLock())
+        self.cond = threading.Condition()
         self.lock = threading.Lock()
         self._after_batch, self._report = after_batch, report
-        self._queue = collections.deque()
-        self._pending = 0  # batches put and not yet done
+        self._queue = queue.SimpleQueue()
+        self._done = collections.deque()  # batches' work done and not yet settled
+        self._put = 0  # batches put (written by the owner only)
+        self._finished = 0  # batches done (written by the thread only, once it runs)
         self._stop = False
         self.batches = 0
         self._thread = threading.Thread(target=self._run, name="sea_isolation", daemon=True)
@@ -54,49 +63,60 @@ class IsolationWorker:
         ``joints``: the names whose isolation the message can have changed (even with no
         items, their suspects are looked at after the work queued before); None: all.
         """
-        with self.cond:
-            if self._stop or not self._thread.is_alive():  # (late, at a shutdown: here)
-                self._pending += 1
-                self._do(work, stamp_s, joints)
-                return
-            self._queue.append((work, stamp_s, joints))
-            self._pending += 1
-            self.cond.notify_all()
+        self._put += 1
+        if self._stop or not self._thread.is_alive():  # (late, at a shutdown: here)
+            self._do(work, stamp_s, joints)
+            self.settle_done()
+            return
+        self._queue.put((work, stamp_s, joints))
+
+    def settle_done(self) -> None:
+        """Tell the banks which of their items the thread has taken (``MonitorBank.settle``)."""
+        done = self._done
+        while done:
+            for bank, items in done.popleft():
+                for item in items:
+                    bank.settle(item)
 
     def wait_idle(self) -> None:
-        """Return once everything put so far is done (the caller may hold :attr:`cond`)."""
-        with self.cond:
-            while self._pending:
-                if not self._thread.is_alive():  # (it cannot end with work queued; if it did)
-                    while self._queue:
-                        self._do(*self._queue.popleft())
-                    return
-                self.cond.wait(timeout=1.0)
+        """Return once everything put so far is done and settled."""
+        if self._finished < self._put:
+            with self.cond:
+                while self._finished < self._put:
+                    if not self._thread.is_alive():  # (it cannot end with work queued)
+                        while True:
+                            try:
+                                batch = self._queue.get_nowait()
+                            except queue.Empty:
+                                break
+                            if batch is not None:
+                                self._do(*batch)
+                        break
+                    self.cond.wait(timeout=1.0)
+        self.settle_done()
 
     @property
     def pending(self) -> int:
         """Return the batches put and not yet done."""
-        return self._pending
+        return self._put - self._finished
 
     def stop(self) -> None:
         """Finish what is queued and end the thread."""
-        with self.cond:
-            self._stop = True
-            self.cond.notify_all()
+        self._stop = True
+        self._queue.put(None)
         if self._thread is not threading.current_thread():
             self._thread.join(timeout=10.0)
+        self.settle_done()
 
     def _run(self) -> None:
         while True:
-            with self.cond:
-                self.cond.wait_for(lambda: self._queue or self._stop)
-                if not self._queue:
-                    return
-                batch = self._queue.popleft()
+            batch = self._queue.get()
+            if batch is None:
+                return
             self._do(*batch)
 
     def _do(self, work: list, stamp_s: float, joints) -> None:
-        """Take one batch; whatever fails, settle it, so that no bank waits for ever."""
+        """Take one batch; whatever fails, hand it back, so that no bank waits for ever."""
         try:
             with self.lock:
                 for bank, items in work:
@@ -111,11 +131,9 @@ class IsolationWorker:
                 except Exception as exc:  # noqa: BLE001
                     self._failed(stamp_s, exc)
         finally:
+            self._done.append(work)
             with self.cond:
-                for bank, items in work:
-                    for item in items:
-                        bank.settle(item)
-                self._pending -= 1
+                self._finished += 1
                 self.batches += 1
                 self.cond.notify_all()
 

@@ -20,7 +20,7 @@ import sys
 import time
 from dataclasses import fields
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -33,6 +33,7 @@ from ..core.kernel import prepare
 from ..core.params import JOINTS_PARAM, MonitorConfig, MonitorSettings, monitor_parameters
 from ..core.validation import ParameterError, require_joint_names
 from ..io.cdr import JointStateReader, OversizedMessage
+from ..io.diagnostics_cdr import DiagnosticArrayEncoder
 from ..io.param_files import MONITOR_NODE
 from ..io.topics import TOPICS
 from ..online.policy import (LOOSENING, NEUTRAL_KEYS, POLICY_PARAM, Change, describe,
@@ -46,8 +47,10 @@ from .spinning import run
 
 __all__ = ["LEVELS", "MAX_NAMES", "MonitorNode", "main"]
 
-LEVELS = {Health.OK: DiagnosticStatus.OK, Health.WARN: DiagnosticStatus.WARN,
-          Health.ERROR: DiagnosticStatus.ERROR, Health.STALE: DiagnosticStatus.STALE}
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK[0], DiagnosticStatus.WARN[0],
+                          DiagnosticStatus.ERROR[0], DiagnosticStatus.STALE[0])
+LEVELS = {Health.OK: OK, Health.WARN: WARN, Health.ERROR: ERROR, Health.STALE: STALE}
+"""Each health's ``DiagnosticStatus`` level, as an int."""
 
 MAX_NAMES = 1024
 """A message naming more joints than this is ignored and counted, at a cost that does not
@@ -131,6 +134,7 @@ class MonitorNode(Node):
                                                lambda m, t=t: self._on_message(t, m), qos_in,
                                                raw=True)
                       for t in TOPICS]
+        self._diag_encoder = DiagnosticArrayEncoder()
         self._diag_pub = self.create_publisher(
             DiagnosticArray, "/diagnostics",
             QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
@@ -254,8 +258,8 @@ class MonitorNode(Node):
             self._last_unknown = f"{topic}: a message that is not a JointState ({e}): ignored"
             return
         now = self._now_s()
-        with self._worker.cond:  # (no bank is told its isolation is done meanwhile)
-            attention = self._take(topic, stamp, names, arrays, now)
+        self._worker.settle_done()  # (the banks are told here what the thread has taken)
+        attention = self._take(topic, stamp, names, arrays, now)
         for sup in attention:
             while sup.latches:
                 c, at_s = sup.latches.pop(0)
@@ -314,8 +318,6 @@ class MonitorNode(Node):
 
     def _on_period(self) -> None:
         now = self._now_s()
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
         node = self.get_name()
         # The isolation's statuses afresh while the isolation thread is between batches,
         # else as it left them (no wait here for its work).
@@ -327,50 +329,43 @@ class MonitorNode(Node):
         finally:
             if fresh:
                 self._worker.lock.release()
-        for st in statuses:
-            arr.status.append(DiagnosticStatus(
-                level=LEVELS[st.level], name=f"{node}: {st.joint}/{st.constraint}",
-                hardware_id=st.joint, message=st.message,
-                values=[KeyValue(key=k, value=v) for k, v in st.values]))
-        inputs = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if self._last_unknown else DiagnosticStatus.OK,
-            name=f"{node}: inputs", hardware_id=node,
-            message=self._last_unknown or "ok",
-            values=[KeyValue(key="count.messages", value=str(self.messages)),
-                    KeyValue(key="count.unknown_joints", value=str(self.unknown_joints)),
-                    KeyValue(key="count.oversized_messages",
-                             value=str(self.oversized_messages)),
-                    KeyValue(key="count.undecodable_messages",
-                             value=str(self.undecodable_messages))])
+        # (level, name, message, hardware_id, values) per status, written as CDR bytes
+        # (io/diagnostics_cdr.py): as message objects the array took milliseconds.
+        out = [(LEVELS[st.level], f"{node}: {st.joint}/{st.constraint}", st.message,
+                st.joint, st.values) for st in statuses]
+        inputs = [("count.messages", str(self.messages)),
+                  ("count.unknown_joints", str(self.unknown_joints)),
+                  ("count.oversized_messages", str(self.oversized_messages)),
+                  ("count.undecodable_messages", str(self.undecodable_messages))]
+        out.append((WARN if self._last_unknown else OK, f"{node}: inputs", self._last_unknown
+                    or "ok", node, inputs))
         self._last_unknown = ""
-        arr.status.append(inputs)
-        arr.status.append(self._audit_status(node))
-        self._diag_pub.publish(arr)
+        out.append(self._audit_status(node))
+        self._diag_pub.publish(self._diag_encoder.encode(self.get_clock().now().nanoseconds,
+                                                         out))
         self._publish_fault_if_changed(always=True)
 
-    def _audit_status(self, node: str) -> DiagnosticStatus:
-        """Return the monitor's own status: the policy, what was changed and reset, how often."""
+    def _audit_status(self, node: str) -> tuple:
+        """
+        Return the monitor's own status: the policy, what was changed and reset, how often.
+
+        As ``(level, name, message, hardware_id, values)``.
+        """
         if self._loosened:
-            level, message = DiagnosticStatus.WARN, (
+            level, message = WARN, (
                 f"detection loosened at run time ({self._loosened}); ~/reset_faults "
                 f"acknowledges it")
         else:
-            level, message = DiagnosticStatus.OK, f"{POLICY_PARAM} {self.policy}"
+            level, message = OK, f"{POLICY_PARAM} {self.policy}"
         pairs = [(POLICY_PARAM, self.policy),
                  ("count.changes_accepted", str(self.changes_accepted)),
                  ("count.changes_refused", str(self.changes_refused)),
                  ("last_change", self._last_change or "none"),
                  ("count.resets", str(self.resets))]
         pairs += [(f"count.resets.{j}", str(n)) for j, n in self.resets_by_joint.items()]
-        return DiagnosticStatus(level=level, name=f"{node}: audit", hardware_id=node,
-                                message=message,
-                                values=[KeyValue(key=k, value=v) for k, v in pairs])
+        return level, f"{node}: audit", message, node, pairs
 
     def _on_reset(self, request, response):
-        with self._worker.cond:  # (no bank is told its isolation is done meanwhile)
-            return self._reset(response)
-
-    def _reset(self, response):
         latched = {n: sup.latched() for n, sup in self.supervisors.items()}
         # The detectors here; an isolator forgets its evidence on the isolation thread, in
         # order with the samples handed to it (a reset does not wait for that work).
@@ -436,13 +431,11 @@ class MonitorNode(Node):
                     return self._refuse(f"{joint.name}.frozen.max_repeats.{s}: {s} has a "
                                         f"latched frozen fault; reset it before switching the "
                                         f"check off")
-        with self._worker.cond:
-            self._worker.wait_idle()
-            self._apply(config)
-            self._after_isolation(self.get_clock().now().nanoseconds * 1e-9, None)
-            # (a re-initialised joint's status afresh, whether or not its suspects changed)
-            self._iso_status = {n: sup.isolation_status()
-                                for n, sup in self.supervisors.items()}
+        self._worker.wait_idle()
+        self._apply(config)
+        self._after_isolation(self.get_clock().now().nanoseconds * 1e-9, None)
+        # (a re-initialised joint's status afresh, whether or not its suspects changed)
+        self._iso_status = {n: sup.isolation_status() for n, sup in self.supervisors.items()}
         for c in changes:
             if c.old == c.new:
                 continue

@@ -335,7 +335,10 @@ class JoinGroup:
         values = {}
         for s, col in readings.items():
             limit = ABSURD_LIMITS[s]
-            if not all(-limit <= x <= limit for x in col):  # NaN and inf fail as well
+            # Every x in [-limit, limit]: NaN makes the sum NaN (so do inf and -inf, beyond
+            # the limits anyway), and without NaN min and max are exact.
+            total = sum(col)
+            if total != total or min(col) < -limit or max(col) > limit:
                 break  # some reading is bad: each member checks and counts its own
             if len(joined) < n:
                 slots = [math.nan] * n

@@ -201,9 +201,12 @@ class StampJoiner:
                 self._track(frame.source, frame.stamp_s - stamp_s)
                 frame.stamp_s, frame.source = stamp_s, source
             values = frame.values
-            repeated = tuple(k for k in readings if k in values)
-            for k, v in readings.items():
-                values.setdefault(k, v)
+            if values.keys().isdisjoint(readings):  # (the usual case)
+                values.update(readings)
+            else:
+                repeated = tuple(k for k in readings if k in values)
+                for k, v in readings.items():
+                    values.setdefault(k, v)
         result = JoinResult(repeated=repeated)
         values = frame.values
         if len(values) >= self._needed and self.signals <= values.keys():

@@ -76,7 +76,7 @@ def test_the_fault_flag_goes_out_while_the_isolation_thread_is_held(simulator_co
 
 
 def test_a_failed_batch_is_reported_and_the_thread_goes_on():
-    reports, done = [], []
+    reports, done, settled_on = [], [], set()
 
     class Broken:
         def isolate(self, item):
@@ -89,6 +89,7 @@ def test_a_failed_batch_is_reported_and_the_thread_goes_on():
 
         def settle(self, item):
             done.append(item)
+            settled_on.add(threading.current_thread())
 
     worker = IsolationWorker(lambda stamp, joints: done.append(("after", joints)),
                              reports.append)
@@ -98,10 +99,10 @@ def test_a_failed_batch_is_reported_and_the_thread_goes_on():
         worker.wait_idle()
         assert reports == ["isolation failed on a sample stamped 12.500000 s: ValueError: "
                            "bad item 7"]
-        # the failed one's isolator started afresh, the rest of the batch taken, all settled
-        # (a bank would wait for ever), and the next batch done
-        assert done == [("recovered", 7), ("took", 8), ("after", ["j0"]), 7, 8,
-                        ("after", ["j1"])] and worker.batches == 2
+        # the failed one's isolator started afresh, the rest of the batch taken, and the next
+        # batch done; all settled (a bank would wait for ever), on this thread, by the wait
+        assert done == [("recovered", 7), ("took", 8), ("after", ["j0"]), ("after", ["j1"]),
+                        7, 8] and worker.batches == 2
     finally:
         worker.stop()
     assert not worker._thread.is_alive()
@@ -109,3 +110,5 @@ def test_a_failed_batch_is_reported_and_the_thread_goes_on():
     worker.put([(Broken(), [9])], 14.0, None)
     worker.wait_idle()
     assert done[-3:] == [("took", 9), ("after", None), 9] and worker.batches == 3
+    # A bank's bookkeeping is only ever touched by its owner's thread.
+    assert settled_on == {threading.current_thread()}
