@@ -5,15 +5,15 @@ Around an alarm each joint's isolator judges its hypotheses in blocks, and start
 buffer when an alarm begins (tens of milliseconds of array work, ``docs/method.md``). In the
 message callback that work delayed the messages behind it, and with them the detection of
 the next joint's fault. The callback now hands the work over (``MonitorBank.hand_over``) and
-goes on; this thread gives it to the isolators in order and then says so to the bank
-(``MonitorBank.settle``), which leaves a joint's isolator alone until then. The answers are
+goes on; this thread gives it to the isolators in order, and the node then says so to the
+bank (``MonitorBank.settle``), which leaves a joint's isolator alone until then. The answers are
 those of the callback doing it itself, however late they come (``test/online/test_group.py``).
 
 The thread never touches a bank's own bookkeeping: it hands the batches it has done back, and
 the node settles them on its own thread when it next steps the banks
-(:meth:`IsolationWorker.settle_done`). So the callback takes no lock a message: a lock
-shared with the thread had cost it the interpreter's switch interval each time the thread held
-it (a sixth of its time with faults coming every 0.5 s at 14 joints, bench/isolation_latency.py).
+(:meth:`IsolationWorker.settle_done`). So the callback takes no lock a message: with a lock
+shared with the thread, the callback lost the interpreter for up to a switch interval each time
+the thread held it.
 :attr:`IsolationWorker.lock` is held while an isolator works, for whatever reads the isolators
 elsewhere; :attr:`IsolationWorker.cond` only wakes a wait for the thread's work.
 """
