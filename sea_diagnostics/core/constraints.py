@@ -35,7 +35,7 @@ from .params import JointParams, MonitorSettings
 from .tracking import ParameterTracker
 
 __all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "MotorDynamics", "MotorVelocity",
-           "TorsionalSpring", "dead_zone"]
+           "TorsionalSpring", "dead_zone", "spring_torque"]
 
 _STATIC = np.array([1.0])
 
@@ -57,6 +57,11 @@ class TorsionalSpring:
 
     ``r1 = K_eq (theta_m / G_r - theta_l) - tau_sea``  [N·m]
 
+    With a spring characteristic beyond the linear one (``spring_terms`` ``c_2 ... c_n``),
+    ``K_eq d`` becomes ``f(d) = K_eq d + c_2 d^2 + ... + c_n d^n`` (:func:`spring_torque`):
+    eq. (15) with ``G_1 = G_r`` is ``c_2 = K_2``, and odd and even terms fit a spring that
+    stiffens, softens, or is stiffer one way than the other.
+
     With a gear train's lost motion ``b = backlash_rad`` > 0, the deflection passes through
     a dead zone of half-width ``b / 2`` first: ``r1 = K_eq D(theta_m / G_r - theta_l) -
     tau_sea`` with ``D(d) = sign(d) max(|d| - b / 2, 0)``. Under a load of one sign (gravity)
@@ -72,13 +77,20 @@ class TorsionalSpring:
         self._k_eq = joint.k_eq
         self._g_r = joint.gear_ratio
         self._half_play = 0.5 * joint.backlash_rad
+        self._terms = tuple(joint.spring_terms)
         self.settling_time_s = 0.0
 
     def restart(self) -> None:
         """Nothing to forget: the constraint is algebraic."""
 
     def fault_response(self, signal: str) -> tuple:
-        """``(num, den)`` in s from an error on ``signal`` to ``r1`` (static; outside the play)."""
+        """
+        ``(num, den)`` in s from an error on ``signal`` to ``r1``.
+
+        Static, outside the play, and about zero deflection (the slope ``K_eq``): a
+        characteristic's higher terms change the gain with the deflection, which the linear
+        prediction leaves out.
+        """
         gain = {"theta_m": self._k_eq / self._g_r, "theta_l": -self._k_eq, "tau_sea": -1.0}
         return _tf([gain[signal]])
 
@@ -87,7 +99,38 @@ class TorsionalSpring:
         d = x["theta_m"] / self._g_r - x["theta_l"]
         if self._half_play > 0.0:
             d = dead_zone(d, self._half_play)
-        return self._k_eq * d - x["tau_sea"]
+        return spring_torque(d, self._k_eq, self._terms) - x["tau_sea"]
+
+
+def spring_torque(d, k_eq: float, terms=()):
+    """
+    Return the spring characteristic ``f(d) = k_eq d + c_2 d^2 + ... + c_n d^n`` [N·m].
+
+    Parameters
+    ----------
+    d : float or numpy.ndarray
+        Deflection [rad], past the gear train's dead zone; any shape.
+    k_eq : float
+        The linear term [N·m/rad].
+    terms : sequence of float
+        ``c_2 ... c_n`` [N·m/rad^k]; empty: linear.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        In the form of ``d``.
+
+    Examples
+    --------
+    >>> spring_torque(0.5, 100.0, (8.0, -4.0))  # 100 * 0.5 + 8 * 0.25 - 4 * 0.125
+    51.5
+
+    """
+    # Horner, highest term first; the same order of operations as the compiled step's
+    poly = 0.0
+    for c in reversed(terms):
+        poly = (poly + c) * d
+    return (k_eq + poly) * d
 
 
 def dead_zone(d, half_width: float):

@@ -136,7 +136,10 @@ def _residual(S, P, G, rec, x, rate_scale, out, c):
         d = x[G[rec + R_TM]] / P[par + 1] - x[G[rec + R_TL]]
         if P[par + 2] > 0.0:
             d = math.copysign(max(abs(d) - P[par + 2], 0.0), d)
-        return P[par] * d - x[G[rec + R_TAU]]
+        poly = 0.0  # the characteristic's terms beyond K_eq, as constraints.spring_torque
+        for k in range(int(P[par + 3]) - 1, -1, -1):
+            poly = (poly + P[par + 4 + k]) * d
+        return (P[par] + poly) * d - x[G[rec + R_TAU]]
     if kind == 1:
         tl, tau = x[G[rec + R_TL]], x[G[rec + R_TAU]]
         k_sea, k_i = P[par], P[par + 1]
@@ -826,7 +829,7 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
         G[rec + R_EXC] = col[ch.inputs[ch._excitation]]
         torque = getattr(gen, "_torque", None)
         if name == "torsional_spring":
-            par = [gen._k_eq, gen._g_r, gen._half_play]
+            par = [gen._k_eq, gen._g_r, gen._half_play, float(len(gen._terms)), *gen._terms]
         elif name == "joint_dynamics":
             par = [gen._k_sea, gen._k_i]
             filters = [gen._p, getattr(gen, "_acc", None), torque.velocity]

@@ -66,6 +66,8 @@ both side by side (a fault when either is over its limit)."""
 RUNTIME_CHANGE_POLICIES = ("locked", "tighten_only", "open")
 """The node's runtime-change policies, strictest first (:mod:`~..online.policy`)."""
 VELOCITY_SOURCES = ("differentiate", "measured")
+MAX_SPRING_TERMS = 4
+"""The most terms beyond the linear one a spring characteristic may have (degree 5)."""
 TRANSMISSIONS = ("series_elastic", "rigid")
 
 READS = MappingProxyType({
@@ -183,6 +185,9 @@ class JointParams:
 ripple_sin, ripple_cos : float
         The optional terms beyond the paper's model: dry friction and torque ripple in the
         joint dynamics, the gear train's lost motion in the spring; 0: off.
+    spring_terms : tuple of float
+        ``c_2 ... c_n`` [N·m/rad^k]: the spring characteristic's terms beyond ``k_eq``
+        (:func:`~.constraints.spring_torque`); empty: linear.
     constraints : tuple of str
         Enabled constraints, a subset of :data:`CONSTRAINTS`, in that order; by default
         the paper's three (:data:`PAPER_CONSTRAINTS`).
@@ -247,6 +252,11 @@ resistance_tracking_current_a : float
                                     description="b, total lost motion of the gear train at its "
                                                 "output, a dead zone of the deflection in the "
                                                 "spring constraint; 0: none, as in the paper")
+    spring_terms: tuple = parameter(
+        (), key="spring.terms", kind="float_list", unit="N·m/rad^k",
+        description="c_2 ... c_n, the spring characteristic beyond K_eq: tau_sea = K_eq d + "
+                    "c_2 d^2 + ... + c_n d^n, d the deflection (past the dead zone); at most "
+                    f"{MAX_SPRING_TERMS} terms; empty: linear, as the paper's model")
     ripple_cycles_per_rev: float = parameter(
         0.0, key="ripple.cycles_per_rev", low=0.0, low_inclusive=True,
         description="n, periods of the motor's torque ripple (cogging, commutation) per motor "
@@ -427,6 +437,15 @@ resistance_tracking_current_a : float
         values = build(cls, {k: v for k, v in flat.items() if k != "constraints"}, f"{name}.",
                        unused)
         values["constraints"] = enabled
+        if len(values["spring_terms"]) > MAX_SPRING_TERMS:
+            raise ParameterError(
+                f"{name}.spring.terms must hold at most {MAX_SPRING_TERMS} numbers (c_2 ... "
+                f"c_{MAX_SPRING_TERMS + 1}), got {len(values['spring_terms'])}: "
+                f"{list(values['spring_terms'])!r}")
+        if values["spring_terms"] and rigid:
+            raise ParameterError(f"{name}.spring.terms must be empty for transmission rigid: "
+                                 f"a rigid joint has no series spring; got "
+                                 f"{list(values['spring_terms'])!r}")
         for s in ("theta_m", "theta_l", "tau_sea"):
             motion = values[f"frozen_motion_{s}"]
             if motion > 0.0 and values[f"frozen_tolerance_{s}"] > 0.0:

@@ -9,7 +9,8 @@ Physics, in the package's sign convention (``tau_sea > 0`` drives the load towar
   ``J ddtheta_g = K_T G_r i - B dtheta_g - F_c tanh(dtheta_g / w_c) - tau_s``
   with ``J = J_rotor G_r^2 + J_gear`` and ``B = B_rotor G_r^2 + B_gear``;
 - the elastic element of eq. (15):
-  ``tau_s = K1 (theta_m / G_r - theta_l) + K2 (theta_m / G1 - theta_l)^2``;
+  ``tau_s = K1 (theta_m / G_r - theta_l) + K2 (theta_m / G1 - theta_l)^2``, and, when given,
+  a characteristic's higher terms ``c_2 D^2 + ... + c_n D^n`` (``spring_terms``);
 - a load with inertia, viscous damping and gravity:
   ``J_l ddtheta_l = tau_s - B_l dtheta_l - m g l sin(theta_l)``;
 - optional nuisances the monitor's model leaves out, all off by default
@@ -45,6 +46,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.linalg import expm
 
+from ..core.constraints import spring_torque
+from ..core.params import MAX_SPRING_TERMS
 from ..core.spec import build_exact, parameter
 from ..core.validation import ParameterError, require_float
 
@@ -72,6 +75,11 @@ class PlantParams:
     k2: float = _p(65.6561270, "N·m/rad²", "quadratic spring term of eq. (15), 0.02 N·m/deg²",
                    low=None, low_inclusive=True)
     g1: float = _p(105.05, "", "G1, the ratio in eq. (15)'s quadratic term")
+    spring_terms: tuple = parameter(
+        (), kind="float_list", unit="N·m/rad^k",
+        description="c_2 ... c_n added to eq. (15): k1 D + k2 q^2 + c_2 D^2 + ... + c_n D^n, D "
+                    "the deflection past the backlash's dead zone (the monitor's spring.terms); "
+                    f"at most {MAX_SPRING_TERMS}; empty: eq. (15) alone")
     k_t: float = _p(0.07, "N·m/A", "K_T, motor torque constant")
     k_e: float = _p(0.07, "V·s/rad", "K_e, back-EMF constant")
     resistance: float = _p(0.35, "Ω", "R, motor terminal resistance")
@@ -121,6 +129,11 @@ class PlantParams:
 
     def __post_init__(self):
         """Refuse a payload change that leaves a load without inertia or with negative m g l."""
+        if len(self.spring_terms) > MAX_SPRING_TERMS:
+            raise ParameterError(
+                f"spring_terms must hold at most {MAX_SPRING_TERMS} numbers (c_2 ... "
+                f"c_{MAX_SPRING_TERMS + 1}), got {len(self.spring_terms)}: "
+                f"{list(self.spring_terms)!r}")
         if self.load_inertia + self.payload_inertia <= 0.0:
             raise ParameterError(
                 f"load_inertia + payload_inertia must be > 0 kg·m², got "
@@ -157,11 +170,21 @@ class PlantParams:
                        payload_inertia=0.0, payload_gravity_torque=0.0)
 
     def spring_torque(self, theta_m, theta_l):
-        """Eq. (15), through the backlash's dead zone, in the package's convention [N·m]."""
+        """
+        Eq. (15), through the backlash's dead zone, in the package's convention [N·m].
+
+        With :attr:`spring_terms` added: ``c_2 D^2 + ... + c_n D^n`` of the deflection ``D``
+        past the dead zone.
+        """
         d = theta_m / self.gear_ratio - theta_l
         half = 0.5 * self.backlash_rad
-        return self.k1 * (d - np.clip(d, -half, half)) + self.k2 * (theta_m / self.g1
-                                                                    - theta_l) ** 2
+        dz = d - np.clip(d, -half, half)
+        return spring_torque(dz, self.k1, self.spring_terms) + self.k2 * (
+            theta_m / self.g1 - theta_l) ** 2
+
+    def _terms5(self) -> tuple:
+        """``c_2 ... c_5``, zeros where not given."""
+        return tuple(self.spring_terms) + (0.0,) * (MAX_SPRING_TERMS - len(self.spring_terms))
 
 
 @dataclass(frozen=True)
@@ -288,7 +311,7 @@ def _coefficients(p: PlantParams, h: float, substeps: int) -> tuple:
         p.current_limit, p.coulomb_friction, p.coulomb_velocity_rad_s, p.gravity_torque,
         0.5 * p.backlash_rad, p.ripple_torque, p.ripple_cycles_per_rev * p.gear_ratio,
         p.resistance * p.resistance_temp_coeff_per_k, p.thermal_resistance_k_per_w,
-        math.exp(-h * substeps / p.thermal_time_constant_s))
+        math.exp(-h * substeps / p.thermal_time_constant_s), *p._terms5())
 
 
 def _equilibrium(p: PlantParams, theta_l: float) -> list:
@@ -300,10 +323,15 @@ def _equilibrium(p: PlantParams, theta_l: float) -> list:
     tau = p.gravity_torque * math.sin(theta_l)
     # Outside the backlash's dead zone, on the side the load pulls to.
     theta_g = theta_l + tau / p.k1 + math.copysign(0.5 * p.backlash_rad, tau)
-    for _ in range(20):  # Newton on eq. (15); its quadratic term is tiny
+    c = p._terms5()
+    for _ in range(20):  # Newton on eq. (15) and spring_terms
         q = p.gear_ratio * theta_g / p.g1 - theta_l
         f = p.spring_torque(p.gear_ratio * theta_g, theta_l) - tau
-        theta_g -= f / (p.k1 + 2.0 * p.k2 * q * p.gear_ratio / p.g1)
+        dz = theta_g - theta_l - max(min(theta_g - theta_l, 0.5 * p.backlash_rad),
+                                     -0.5 * p.backlash_rad)
+        slope = p.k1 + dz * (2.0 * c[0] + dz * (3.0 * c[1] + dz * (4.0 * c[2] + dz * 5.0
+                                                                   * c[3])))
+        theta_g -= f / (slope + 2.0 * p.k2 * q * p.gear_ratio / p.g1)
     return [tau / (p.k_t * p.gear_ratio), float(theta_g), 0.0, theta_l, 0.0, 0.0,
             p.initial_temperature_rise_k]
 
@@ -362,7 +390,7 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
      a30, a31, a32, a33, a34, a40, a41, a42, a43, a44,
      b00, b01, b02, b10, b11, b12, b20, b21, b22, b30, b31, b32, b40, b41, b42,
      gr, k1, k2, g1, kp, kd, kti, r, ke, kpi, kii_h, vmax, imax, fc, wc, grav,
-     half_bl, ripple, ripple_w, dr_k, rth, decay) = coef
+     half_bl, ripple, ripple_w, dr_k, rth, decay, sc2, sc3, sc4, sc5) = coef
     sin, tanh, minimum, maximum = ops
     u_ff, theta_g_d, dtheta_d = refs
     i, thg, wg, thl, wl, z, temp = state
@@ -380,7 +408,10 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
             q = gr * thg / g1 - thl
             # eq. (15)'s quadratic term, and the backlash's dead zone cancelling the linear
             # spring inside it
-            tau_nl = k2 * q * q - k1 * maximum(minimum(thg - thl, half_bl), -half_bl)
+            play = maximum(minimum(thg - thl, half_bl), -half_bl)
+            dz = thg - thl - play  # the deflection past the dead zone, for spring_terms
+            higher = dz * dz * (sc2 + dz * (sc3 + dz * (sc4 + dz * sc5)))
+            tau_nl = k2 * q * q - k1 * play + higher
             if s == 0:
                 out[3, k] = k1 * (thg - thl) + tau_nl
             err = i_cmd - i

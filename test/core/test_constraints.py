@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sea_diagnostics.core.constraints import (ElectricalMotor, JointDynamics, MotorDynamics,
-                                              MotorVelocity, TorsionalSpring, dead_zone)
+                                              MotorVelocity, TorsionalSpring, dead_zone,
+                                              spring_torque)
 from sea_diagnostics.core.params import MonitorSettings
 
 FS = 1000.0
@@ -56,6 +57,36 @@ def test_torsional_residual_with_backlash_vanishes_through_the_dead_zone(joint):
     # Without the play in the model, the same healthy joint leaves K_eq b / 2 = 0.69 N·m.
     plain = TorsionalSpring(joint, MonitorSettings()).residual(x)
     assert plain[0] == pytest.approx(0.5 * b * joint.k_eq)
+
+
+def test_spring_torque_is_the_polynomial():
+    d = np.array([-2e-3, -5e-4, 0.0, 1e-3, 3e-3])
+    k, terms = 5000.0, (2.0e5, -1.0e7, 3.0e9)
+    want = k * d + terms[0] * d**2 + terms[1] * d**3 + terms[2] * d**4
+    np.testing.assert_allclose(spring_torque(d, k, terms), want, rtol=1e-12)
+    assert spring_torque(1e-3, k, terms) == pytest.approx(float(want[3]), rel=1e-12)
+    # no terms: exactly the linear spring, bit for bit
+    assert np.array_equal(spring_torque(d, k), k * d) and spring_torque(1e-3, k, ()) == k * 1e-3
+
+
+def test_torsional_residual_with_eq_15s_quadratic_term(joint):
+    # eq. (15) with G_1 = G_r: tau = K1 d + K2 d^2 (the package's sign of d), K1 = 100 N·m/deg,
+    # K2 = 0.02 N·m/deg^2. The characteristic explains it to rounding; the linear K1 leaves
+    # K2 d^2, and the paper's K_eq = 80 N·m/deg leaves the fifth of K1 d besides.
+    k1, k2 = math.degrees(100.0), 0.02 * math.degrees(1.0) ** 2
+    theta_l = np.array([0.3, -0.8, 1.1])
+    d = np.array([0.02, -0.015, 0.004])  # up to 115 N·m, the paper's amplitudes
+    x = {"theta_m": joint.gear_ratio * (theta_l + d), "theta_l": theta_l,
+         "tau_sea": k1 * d + k2 * d * d}
+    curved = TorsionalSpring(dataclasses.replace(joint, k_eq=k1, spring_terms=(k2,)),
+                             MonitorSettings())
+    np.testing.assert_allclose(curved.residual(x), 0.0, atol=1e-9)
+    one = {key: float(v[1]) for key, v in x.items()}
+    assert curved.residual(one) == pytest.approx(0.0, abs=1e-9)
+    linear = TorsionalSpring(dataclasses.replace(joint, k_eq=k1), MonitorSettings())
+    np.testing.assert_allclose(linear.residual(x), -k2 * d * d, rtol=1e-6)
+    # The prediction isolation uses is the slope at zero deflection, K_eq, for both.
+    assert curved.fault_response("theta_l") == linear.fault_response("theta_l")
 
 
 def test_joint_dynamics_with_torque_ripple_reads_theta_m_and_explains_the_ripple(joint):

@@ -61,6 +61,8 @@ JOINTS = {
     "paper": {},
     "play, ripple, friction": dict(backlash_rad=1e-4, ripple_cycles_per_rev=24.0,
                                    ripple_sin=0.3, ripple_cos=-0.2, coulomb_friction=0.3),
+    "a spring characteristic of degree 4, with play": dict(
+        backlash_rad=1e-4, spring_terms=(2.0e4, -3.0e6, 1.0e8)),
     "scaled thresholds, tracked resistance": dict(
         threshold_gain_torsional_spring=0.05, threshold_gain_joint_dynamics=0.05,
         threshold_gain_electrical_motor=0.1, resistance_tracking_s=2.0),

@@ -61,6 +61,12 @@ def test_dotted_and_nested_keys_are_the_same(monitor_params):
     ("velocity_source", "encoder",
      r"sea_joint\.velocity_source must be one of differentiate, measured; got 'encoder'"),
     ("k_eqq", 1.0, r"sea_joint\.k_eqq is not a joint parameter; allowed: "),
+    ("spring.terms", 65.6, r"sea_joint\.spring\.terms must be a list of numbers, got 65\.6"),
+    ("spring.terms", [1.0, math.nan],
+     r"sea_joint\.spring\.terms must be a finite number in N·m/rad\^k, got nan"),
+    ("spring.terms", [1.0, 2.0, 3.0, 4.0, 5.0],
+     r"sea_joint\.spring\.terms must hold at most 4 numbers \(c_2 \.\.\. c_5\), got 5: "
+     r"\[1\.0, 2\.0, 3\.0, 4\.0, 5\.0\]"),
 ])
 def test_bad_joint_value_is_refused(monitor_params, key, value, match):
     section = joint_section(monitor_params)
@@ -212,3 +218,17 @@ def test_rigid_joint_parameters(monitor_params):
         JointParams.from_mapping("arm_4", dict(section, transmission="series_elastic"))
     with pytest.raises(ParameterError, match=r"arm_4\.inertia is missing"):
         JointParams.from_mapping("arm_4", {k: v for k, v in section.items() if k != "inertia"})
+
+
+def test_a_spring_characteristic_is_read_and_refused_on_a_rigid_joint(monitor_params):
+    section = joint_section(monitor_params)
+    section["spring.terms"] = [65.6, -1.0e4]
+    assert JointParams.from_mapping("sea_joint", section).spring_terms == (65.6, -1.0e4)
+    assert JointParams.from_mapping("sea_joint", joint_section(monitor_params)).spring_terms \
+        == ()
+    rigid = {k: v for k, v in section.items() if k not in ("k_sea", "k_eq")}
+    rigid.update({"transmission": "rigid", "constraints": ["joint_dynamics"]})
+    with pytest.raises(ParameterError, match=r"sea_joint\.spring\.terms must be empty for "
+                                             r"transmission rigid: a rigid joint has no series "
+                                             r"spring; got \[65\.6, -10000\.0\]"):
+        JointParams.from_mapping("sea_joint", rigid)

@@ -22,6 +22,34 @@ def test_paper_spring_in_si_units():
     assert p.spring_torque(theta_m, 0.0) == pytest.approx(expected, rel=1e-9)
 
 
+def test_a_spring_characteristic_in_the_plant_is_the_monitors():
+    # A polynomial spring through a dead zone (k2 = 0, so that eq. (15)'s G1 term is out):
+    # the true torque is the characteristic of the true deflection, and the monitor's
+    # torsional constraint given the same characteristic leaves nothing of it.
+    import dataclasses
+
+    from sea_diagnostics.core.constraints import TorsionalSpring
+    from sea_diagnostics.core.params import JointParams, MonitorSettings
+    terms = (-2.0e5, 1.0e7)  # -10 and +3.4 N·m at 7 mrad: stiffer one way than the other
+    p = PlantParams(k2=0.0, backlash_rad=2e-4, spring_terms=terms)
+    out = SeaPlant(p, Trajectory()).advance(6000)
+    assert np.ptp(out["tau_sea"]) > 20.0  # the sweep spans the characteristic
+    np.testing.assert_allclose(p.spring_torque(out["theta_m"], out["theta_l"]), out["tau_sea"],
+                               rtol=1e-12, atol=1e-9)
+    joint = JointParams(name="j", gear_ratio=p.gear_ratio, k_eq=p.k1, backlash_rad=2e-4,
+                        spring_terms=terms, k_sea=p.k1, inertia=p.inertia,
+                        damping=p.damping, k_t=p.k_t, resistance=p.resistance, k_e=p.k_e,
+                        thresholds={"torsional_spring": 1.0})
+    x = {s: out[s] for s in ("theta_m", "theta_l", "tau_sea")}
+    r = TorsionalSpring(joint, MonitorSettings()).residual(x)
+    np.testing.assert_allclose(r, 0.0, atol=1e-9)
+    linear = TorsionalSpring(dataclasses.replace(joint, spring_terms=()), MonitorSettings())
+    assert np.max(np.abs(linear.residual(x))) > 1.0  # what a linear K_eq leaves
+    with pytest.raises(ParameterError, match=r"spring_terms must hold at most 4 numbers "
+                                             r"\(c_2 \.\.\. c_5\), got 5: \[1, 2, 3, 4, 5\]"):
+        PlantParams(spring_terms=(1, 2, 3, 4, 5))
+
+
 def test_reflected_inertia_and_damping():
     p = PlantParams()
     assert p.inertia == pytest.approx(1.5e-5 * 105 ** 2 + 0.01)
@@ -166,6 +194,8 @@ def test_batch_members_equal_single_plants():
          dataclasses.replace(Trajectory(), center=0.5, frequencies_hz=(0.4, 0.9))),
         (dataclasses.replace(PlantParams(), voltage_limit=2.0),
          dataclasses.replace(Trajectory(), amplitudes=(0.8, 0.2))),
+        (dataclasses.replace(PlantParams(), backlash_rad=2e-4, spring_terms=(-2e5, 1e7, 3e8)),
+         Trajectory()),
     ]
     batch = SeaPlantBatch(members)
     singles = [SeaPlant(p, tr) for p, tr in members]
