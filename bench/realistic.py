@@ -62,7 +62,9 @@ BIAS = {  # per sensor, from below the calibrated reach to above the paper's
 TRIAL_S, HEALTHY_S = 8.0, 600.0
 RATE = 1e-3  # false alarms per hour per constraint asked of calibrate
 TRACK_S = 300.0  # memory of the resistance tracking: the winding's thermal time constant
-FULL = dict(friction=True, backlash=True, ripple_cycles_per_rev=24.0)  # the full model
+# The full model. The spring linear (with its play): the documented figures were measured
+# before calibrate chose a characteristic (issue 15 evaluates that on this profile).
+FULL = dict(friction=True, backlash=True, ripple_cycles_per_rev=24.0, spring_degree=1)
 
 
 def realistic_joint(base, rng, fault, duration_s):

@@ -23,7 +23,9 @@ varied motion, or ``fixed`` to keep its value on purpose).
 Beyond the paper's model, ``friction`` adds a Coulomb term to the joint dynamics,
 ``backlash`` the gear train's play to the spring, and ``ripple_cycles_per_rev`` a torque
 ripple periodic in the motor angle, fitted to the dynamics residual once the rest of that
-relation is identified (:func:`~.identify.identify_ripple`).
+relation is identified (:func:`~.identify.identify_ripple`). The spring's characteristic
+beyond ``K_eq`` is fitted after the linear spring, its degree chosen by held-out error
+(:mod:`.spring_fit`, ``spring_degree``).
 """
 from __future__ import annotations
 
@@ -47,6 +49,7 @@ from ..core.signals import SENSORS
 from ..core.signals import UNITS as SIGNAL_UNITS
 from .analyze import joint_records
 from .frozen_limits import choose_frozen
+from .spring_fit import MAX_DEGREE, fit_spring
 from .sequential_limits import choose_cusum
 from .identify import (ALLOWED_ZERO, BACKLASH, FRICTION, RELATION_PARAMETERS, RIPPLE, SIGNED,
                        UNITS, Estimate, IdentificationError, RelationFit, StateVariableFilter,
@@ -95,6 +98,10 @@ class CalibrationOptions:
     backlash : bool
         Identify the gear train's play ``backlash_rad`` in the spring (also done when the
         given parameters have ``backlash_rad > 0``).
+    spring_degree : int
+        The spring characteristic's degree (:mod:`.spring_fit`): 0 chooses it from 1 to 5 by
+        held-out error (written as ``spring.terms`` when above 1); 1 keeps the linear
+        ``K_eq``; 2-5 fits that degree.
     ripple_cycles_per_rev : float
         ``n`` > 0: identify a torque ripple ``a sin(n theta_m) + c cos(n theta_m)`` in the
         joint dynamics (written with ``ripple.cycles_per_rev`` n); 0: as the given
@@ -135,6 +142,7 @@ class CalibrationOptions:
     strict: bool = False
     friction: bool = False
     backlash: bool = False
+    spring_degree: int = 0
     ripple_cycles_per_rev: float = 0.0
     min_fit_s: float = 10.0
     min_heldout_s: float = 10.0
@@ -165,6 +173,10 @@ class CalibrationOptions:
         if not (math.isfinite(self.ripple_cycles_per_rev) and self.ripple_cycles_per_rev >= 0.0):
             raise ParameterError(f"the ripple's periods per motor revolution must be >= 0 (0: "
                                  f"none), got {self.ripple_cycles_per_rev}")
+        if not (isinstance(self.spring_degree, int) and 0 <= self.spring_degree <= MAX_DEGREE):
+            raise ParameterError(f"the spring's degree must be an integer from 1 to "
+                                 f"{MAX_DEGREE}, or 0 to choose it by held-out error; got "
+                                 f"{self.spring_degree!r}")
         if not self.margin >= 0.0:
             raise ParameterError(f"the margin must be >= 0, got {self.margin}")
         if self.split not in SPLITS:
@@ -373,6 +385,10 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
         fit = _fit_keeping(c, joint, settings, stretches, svf, options, values, sources,
                            friction)
         values.update({p: e.value for p, e in fit.estimates.items()})
+        if c == "torsional_spring" and "k_eq" not in options.fixed:  # (fixed: as given)
+            fit = _with_characteristic(fit, joint, stretches, svf, options, values)
+            values["spring_terms"] = fit.spring.terms if fit.spring is not None else ()
+            values.update({p: e.value for p, e in fit.estimates.items()})
         if c == "joint_dynamics" and joint.ripple_cycles_per_rev > 0.0:
             ripple = _fit_keeping(RIPPLE_FIT, joint, settings, stretches, svf, options, values,
                                   sources)
@@ -380,6 +396,35 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
             fit = dataclasses.replace(fit, estimates={**fit.estimates, **ripple.estimates})
         fits[c] = fit
     return values, fits
+
+
+def _with_characteristic(fit: RelationFit, joint: JointParams, stretches, svf, options,
+                         values: dict) -> RelationFit:
+    """
+    ``fit`` with the spring's characteristic beyond ``K_eq``, where the data choose one.
+
+    Left as it is when ``K_eq`` is fixed or the degree asked is 1, and when the held-out
+    error chooses degree 1 (the linear fit's ``K_eq`` and ``G_r`` then stand, as before
+    characteristics). Otherwise ``K_eq`` is the characteristic's linear term, with ``G_r``
+    and the play as the linear fit (or the given parameters) have them.
+    """
+    if "k_eq" in options.fixed or options.spring_degree == 1:
+        return fit
+    g_r = values.get("gear_ratio", joint.gear_ratio)
+    play = values.get(BACKLASH, joint.backlash_rad)
+    ratio = fit.estimates.get("gear_ratio")
+    refine = ratio is not None and not ratio.fixed and not ratio.kept
+    spring = fit_spring(stretches, svf, g_r, play, degree=options.spring_degree or None,
+                        refine_gear_ratio=refine)
+    if spring.degree == 1:
+        return dataclasses.replace(fit, spring=spring)
+    estimates = {**fit.estimates, "k_eq": dataclasses.replace(
+        fit.estimates["k_eq"], value=spring.k_eq, ci95=spring.k_eq_ci95)}
+    if refine:
+        estimates["gear_ratio"] = dataclasses.replace(ratio, value=spring.gear_ratio,
+                                                      ci95=spring.gear_ratio_ci95)
+    return dataclasses.replace(fit, estimates=estimates, rms=spring.rms, r2=spring.r2,
+                               spring=spring)
 
 
 def _monitor_residuals(joint: JointParams, settings, parts) -> dict:
@@ -645,6 +690,8 @@ def calibrated_parameters(flat: dict, results) -> dict:
             out[f"{j.name}.{KEYS[p]}"] = float(getattr(j, p))
         if j.ripple_cycles_per_rev > 0.0:
             out[f"{j.name}.ripple.cycles_per_rev"] = float(j.ripple_cycles_per_rev)
+        if j.spring_terms or res.prior.spring_terms or f"{j.name}.spring.terms" in flat:
+            out[f"{j.name}.spring.terms"] = [float(f"{c:.9g}") for c in j.spring_terms]
         for c, v in j.thresholds.items():
             out[f"{j.name}.threshold.{c}"] = float(f"{v:.6g}")
             key = f"{j.name}.threshold_gain.{c}"
@@ -690,6 +737,24 @@ def format_calibration(results, options: CalibrationOptions) -> str:
                 lines.append(
                     f"| {res.joint.name} | {e.name} [{unit or '-'}] | "
                     f"{getattr(res.prior, e.name):.6g} | {e.value:.6g} | " + status)
+    springs = [(res.joint.name, res.fits["torsional_spring"].spring) for res in results
+               if "torsional_spring" in res.fits and res.fits["torsional_spring"].spring]
+    if springs:
+        lines += ["", "| joint | spring degree | held-out RMS by degree 1, 2, ... [N·m] | "
+                      "K_eq, spring.terms | deflection range [rad] | 95 % band [N·m] | "
+                      "secant stiffness at the range's ends [N·m/rad] |",
+                  "|---|---|---|---|---|---|---|"]
+        for name, sp in springs:
+            cv = ", ".join(f"{v:.4g} ± {e:.2g}" for v, e in zip(sp.heldout_rms, sp.heldout_se))
+            ends = ", ".join(f"{sp.secant_n_m_per_rad(d):.6g}" if d else "-"
+                             for d in sp.range_rad)
+            lines.append(f"| {name} | {sp.degree} | {cv} | {sp.k_eq:.6g}"
+                         f"{''.join(f', {c:.6g}' for c in sp.terms)} | "
+                         f"{sp.range_rad[0]:.4g} to {sp.range_rad[1]:.4g} | {sp.band:.3g} | "
+                         f"{ends} |")
+        lines.append("Spring characteristic: the lowest degree whose held-out error (5 folds "
+                     "of the fit part) is within a standard error of the best; degree 1 is "
+                     "the linear K_eq, as identified above.")
     lines += ["", "| joint | constraint | fit RMS | R² | held-out / fit RMS | threshold given "
                   "| held-out peak | Rice level | new threshold | promised false alarms per hour "
                   "(held-out parts) |", "|---|---|---|---|---|---|---|---|---|---|"]

@@ -124,6 +124,9 @@ class RelationFit:
         Samples used.
     lag : int
         Newey-West truncation lag [samples].
+    spring : SpringFit or None
+        The torsional relation's characteristic and how its degree was chosen
+        (:mod:`.spring_fit`); None where none was fitted.
 
     """
 
@@ -132,6 +135,7 @@ class RelationFit:
     r2: float
     samples: int
     lag: int
+    spring: object = None
 
 
 class StateVariableFilter:

@@ -186,6 +186,7 @@ def _calibrate(args) -> int:
         holdout_fraction=args.holdout_fraction, false_alarms_per_hour=args.false_alarms_per_hour,
         margin=args.margin, max_relative_ci=args.max_relative_ci, fixed=fixed,
         strict=args.strict, friction=args.friction, backlash=args.backlash,
+        spring_degree=0 if args.spring_degree == "auto" else int(args.spring_degree),
         ripple_cycles_per_rev=args.ripple_cycles_per_rev, scaled=args.scaled_thresholds,
         min_fit_s=args.min_fit_s, min_heldout_s=args.min_heldout_s, split=args.split,
         min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio,
@@ -319,6 +320,11 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--backlash", action="store_true",
                      help="identify the gear train's play in the spring constraint, written as "
                           "backlash_rad (done anyway when --params gives backlash_rad > 0)")
+    cal.add_argument("--spring-degree", choices=("auto", "1", "2", "3", "4", "5"),
+                     default="auto",
+                     help="degree of the spring characteristic tau_sea = f(deflection), "
+                          "written as k_eq and spring.terms: auto (default) chooses it by "
+                          "held-out error; 1 is the linear K_eq")
     cal.add_argument("--ripple-cycles-per-rev", type=float, default=0.0, metavar="N",
                      help="identify a torque ripple a sin(N theta_m) + c cos(N theta_m) in the "
                           "joint dynamics, N periods per motor revolution (cogging: the slot "

@@ -178,10 +178,18 @@ def test_backlash_ripple_and_friction_are_identified_from_the_realistic_profile(
     assert "cycles_per_rev: 24.0" in written and "backlash_rad:" in written
     # The paper's linear spring folds the one-signed play into a lower K_eq instead.
     plain = tmp_path / "plain.yaml"
-    assert main(["calibrate", str(realistic), "--out", str(plain), *FIX_L]) == 0
+    assert main(["calibrate", str(realistic), "--out", str(plain), *FIX_L,
+                 "--spring-degree", "1"]) == 0
     p = MonitorConfig.from_mapping(load_node_parameters(plain, "sea_monitor")).joints[0]
     assert p.k_eq < 0.97 * 5729.58
     assert p.thresholds["torsional_spring"] > 1.5 * j.thresholds["torsional_spring"]
+    # A characteristic chosen by held-out error (the default) takes in most of what the
+    # play leaves: under a load of one sign the play is a smooth offset of the deflection.
+    curved = tmp_path / "curved.yaml"
+    assert main(["calibrate", str(realistic), "--out", str(curved), *FIX_L]) == 0
+    c = MonitorConfig.from_mapping(load_node_parameters(curved, "sea_monitor")).joints[0]
+    assert c.spring_terms and c.thresholds["torsional_spring"] < \
+        1.2 * j.thresholds["torsional_spring"] < p.thresholds["torsional_spring"]
 
 
 def test_a_negative_ripple_harmonic_is_refused(healthy, tmp_path, capsys):
