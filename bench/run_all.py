@@ -85,6 +85,10 @@ SECTIONS = (
      "as the start-up is paid once)."),
     ("Calibration payoff", "calibration_payoff.py", [], ["--quick"],
      "What `calibrate` on 60 s of healthy data changes on the paper's plant."),
+    ("Spring characteristic", "spring.py", [], ["--quick"],
+     "The paper's plant and a curved spring, each calibrated on 120 s of one run with the "
+     "characteristic `calibrate` chooses and with the linear K_eq, evaluated on other random "
+     "joints: false alarms, the least threshold with none, the torque-bias detection limit."),
     ("Calibration speed", "calibrate_speed.py", [], ["--minutes", "0.5"],
      "The whole `sea-diagnostics calibrate` command on an hour of 7 joints at 1 kHz, in one "
      "process and in one per core, from one recording and from four; the target is under a "

@@ -391,6 +391,8 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
      b00, b01, b02, b10, b11, b12, b20, b21, b22, b30, b31, b32, b40, b41, b42,
      gr, k1, k2, g1, kp, kd, kti, r, ke, kpi, kii_h, vmax, imax, fc, wc, grav,
      half_bl, ripple, ripple_w, dr_k, rth, decay, sc2, sc3, sc4, sc5) = coef
+    # (the terms' arithmetic only where some plant has them: it is a tenth of the loop)
+    curved = any(bool(np.any(np.asarray(c) != 0.0)) for c in (sc2, sc3, sc4, sc5))
     sin, tanh, minimum, maximum = ops
     u_ff, theta_g_d, dtheta_d = refs
     i, thg, wg, thl, wl, z, temp = state
@@ -409,9 +411,10 @@ def _integrate(n: int, substeps: int, coef: tuple, state: list, refs: tuple, ops
             # eq. (15)'s quadratic term, and the backlash's dead zone cancelling the linear
             # spring inside it
             play = maximum(minimum(thg - thl, half_bl), -half_bl)
-            dz = thg - thl - play  # the deflection past the dead zone, for spring_terms
-            higher = dz * dz * (sc2 + dz * (sc3 + dz * (sc4 + dz * sc5)))
-            tau_nl = k2 * q * q - k1 * play + higher
+            tau_nl = k2 * q * q - k1 * play
+            if curved:  # spring_terms, of the deflection past the dead zone
+                dz = thg - thl - play
+                tau_nl = tau_nl + dz * dz * (sc2 + dz * (sc3 + dz * (sc4 + dz * sc5)))
             if s == 0:
                 out[3, k] = k1 * (thg - thl) + tau_nl
             err = i_cmd - i

@@ -27,6 +27,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
             ("### Detection statistics", "| tau_sea | bias | 5 N·m |"),
             ("### Offline analysis", "| `sea-diagnostics analyze`, whole command"),
             ("### Calibration payoff", "| torsional stiffness K_eq"),
+            ("### Spring characteristic", "| curved | characteristic | "),
             ("### Calibration speed", "| one recording | 1 | "),
             ("### Realistic profile", "| full model, scaled (recommended) | "),
             ("### Abusive input", "| 100,000 | ")):
