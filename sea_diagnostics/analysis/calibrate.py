@@ -304,7 +304,8 @@ def _fit(c: str, joint: JointParams, settings, stretches, svf, fixed: dict, valu
         return identify_ripple(stretches, dataclasses.replace(joint, **values), settings, fixed)
     if c == "torsional_spring":
         return identify_torsional(stretches, svf, fixed, joint.gear_ratio,
-                                  BACKLASH in optional and BACKLASH not in fixed)
+                                  BACKLASH in optional and BACKLASH not in fixed,
+                                  joint.spring_terms)
     if c == "joint_dynamics":
         return identify_dynamics(stretches, svf, fixed,
                                  values.get("gear_ratio", joint.gear_ratio), joint.k_sea,
@@ -335,6 +336,13 @@ def _fit_keeping(c: str, joint: JointParams, settings, stretches, svf, options, 
     optional = _optional(c, joint, options)
     names = RELATION_PARAMETERS.get(c, ()) + optional
     fixed = {p: getattr(joint, p) for p in names if p in options.fixed}
+
+    def keep_spring_whole():
+        # A given characteristic kept with its K_eq keeps its G_r: a linear fit of G_r would
+        # take in the curve.
+        if c == "torsional_spring" and "k_eq" in fixed and joint.spring_terms:
+            fixed["gear_ratio"] = joint.gear_ratio
+    keep_spring_whole()
     kept = {}
     while True:
         fit = _fit(c, joint, settings, stretches, svf, fixed, values, friction, optional)
@@ -346,6 +354,7 @@ def _fit_keeping(c: str, joint: JointParams, settings, stretches, svf, options, 
         for e in bad:
             fixed[e.name] = getattr(joint, e.name)
             kept[e.name] = e
+        keep_spring_whole()
     estimates = {p: dataclasses.replace(e, kept=_described(kept[p])) if p in kept else e
                  for p, e in fit.estimates.items()}
     return dataclasses.replace(fit, estimates=estimates)
@@ -385,8 +394,10 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
         fit = _fit_keeping(c, joint, settings, stretches, svf, options, values, sources,
                            friction)
         values.update({p: e.value for p, e in fit.estimates.items()})
-        if c == "torsional_spring" and "k_eq" not in options.fixed:  # (fixed: as given)
-            fit = _with_characteristic(fit, joint, stretches, svf, options, values)
+        k_eq = fit.estimates.get("k_eq")
+        if c == "torsional_spring" and k_eq is not None and not k_eq.fixed:
+            # (a K_eq fixed or kept keeps the given spring, its characteristic included)
+            fit = _with_characteristic(fit, joint, stretches, svf, options, values, sources)
             values["spring_terms"] = fit.spring.terms if fit.spring is not None else ()
             values.update({p: e.value for p, e in fit.estimates.items()})
         if c == "joint_dynamics" and joint.ripple_cycles_per_rev > 0.0:
@@ -399,17 +410,20 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
 
 
 def _with_characteristic(fit: RelationFit, joint: JointParams, stretches, svf, options,
-                         values: dict) -> RelationFit:
+                         values: dict, sources: str) -> RelationFit:
     """
     ``fit`` with the spring's characteristic beyond ``K_eq``, where the data choose one.
 
-    Left as it is when ``K_eq`` is fixed or the degree asked is 1, and when the held-out
-    error chooses degree 1 (the linear fit's ``K_eq`` and ``G_r`` then stand, as before
-    characteristics). Otherwise ``K_eq`` is the characteristic's linear term, with ``G_r``
-    and the play as the linear fit (or the given parameters) have them.
+    Left as it is when ``K_eq`` is fixed or kept (not identifiable), when the degree asked
+    is 1, when the held-out error chooses degree 1 (the linear fit's ``K_eq`` and ``G_r``
+    then stand, as before characteristics), and when the characteristic's linear term is
+    not identifiable (``strict``: refused). Otherwise ``K_eq`` is the characteristic's linear
+    term, ``G_r`` found again with it where the linear fit identified it, the play as the
+    linear fit (or the given parameters) have it.
     """
-    if "k_eq" in options.fixed or options.spring_degree == 1:
-        return fit
+    e = fit.estimates.get("k_eq")
+    if e is None or e.fixed or e.kept or options.spring_degree == 1:
+        return fit  # (a K_eq this data cannot identify is kept, and no curve fitted on it)
     g_r = values.get("gear_ratio", joint.gear_ratio)
     play = values.get(BACKLASH, joint.backlash_rad)
     ratio = fit.estimates.get("gear_ratio")
@@ -418,8 +432,14 @@ def _with_characteristic(fit: RelationFit, joint: JointParams, stretches, svf, o
                         refine_gear_ratio=refine)
     if spring.degree == 1:
         return dataclasses.replace(fit, spring=spring)
-    estimates = {**fit.estimates, "k_eq": dataclasses.replace(
-        fit.estimates["k_eq"], value=spring.k_eq, ci95=spring.k_eq_ci95)}
+    curved = dataclasses.replace(e, value=spring.k_eq, ci95=spring.k_eq_ci95)
+    if _unidentifiable(dataclasses.replace(fit, estimates={"k_eq": curved}), options):
+        # The curve's linear term is not identified (its slope at zero, pushed back from
+        # one-signed data): the linear spring stands, unless strict.
+        if options.strict:
+            raise _not_identifiable(joint.name, [curved], options, sources)
+        return fit
+    estimates = {**fit.estimates, "k_eq": curved}
     if refine:
         estimates["gear_ratio"] = dataclasses.replace(ratio, value=spring.gear_ratio,
                                                       ci95=spring.gear_ratio_ci95)

@@ -31,7 +31,7 @@ from types import MappingProxyType
 import numpy as np
 from scipy import signal
 
-from ..core.constraints import JointDynamics
+from ..core.constraints import JointDynamics, dead_zone, spring_torque
 from ..core.filters import SosFilter, settling_time_s, tustin_sos
 from ..core.params import JointParams
 from ..core.spec import params_of
@@ -358,7 +358,7 @@ def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> Relati
 
 
 def identify_torsional(stretches, svf, fixed: dict, gear_ratio: float,
-                       backlash: bool = False) -> RelationFit:
+                       backlash: bool = False, terms=()) -> RelationFit:
     """
     Fit eq. (3) as ``tau_sea = c1 theta_m - K_eq theta_l - d sign(theta_m / G_r - theta_l)``.
 
@@ -366,19 +366,29 @@ def identify_torsional(stretches, svf, fixed: dict, gear_ratio: float,
     outside its dead zone, fitted only with ``backlash``. ``fixed`` may hold k_eq,
     gear_ratio and backlash_rad; a fixed play ``b`` is taken out of the motor angle first
     (``theta_m - G_r b / 2 sign``, with ``gear_ratio`` [-], the given G_r, for the sign and
-    for that correction), as the monitor takes it out of the deflection.
+    for that correction), as the monitor takes it out of the deflection. With ``k_eq`` and
+    ``gear_ratio`` both fixed, ``terms`` are the given characteristic's ``c_2 ... c_n``
+    (:func:`~..core.constraints.spring_torque`), which the fixed part then holds.
     """
     def sign(s):
         return np.sign(s["theta_m"] / gear_ratio - s["theta_l"])
 
     play = 0.0 if backlash else fixed.get(BACKLASH, 0.0)
-    terms = {"tau_sea": (lambda s: s["tau_sea"], 0), "theta_l": (lambda s: s["theta_l"], 0),
-             "theta_m": (lambda s: s["theta_m"] - 0.5 * play * gear_ratio * sign(s), 0)}
+    signals = {"tau_sea": (lambda s: s["tau_sea"], 0), "theta_l": (lambda s: s["theta_l"], 0),
+               "theta_m": (lambda s: s["theta_m"] - 0.5 * play * gear_ratio * sign(s), 0)}
     if backlash:
-        terms["sign"] = (sign, 0)
-    f = filtered_terms(stretches, svf, terms)
+        signals["sign"] = (sign, 0)
+    curve = terms and "k_eq" in fixed and "gear_ratio" in fixed
+    if curve:
+        def given(s):
+            d = dead_zone(s["theta_m"] / fixed["gear_ratio"] - s["theta_l"], 0.5 * play)
+            return spring_torque(d, fixed["k_eq"], terms)
+        signals["given"] = (given, 0)
+    f = filtered_terms(stretches, svf, signals)
     y, th_m, th_l = f["tau_sea"], f["theta_m"], f["theta_l"]
-    if "k_eq" in fixed and "gear_ratio" in fixed:
+    if curve:
+        y_fit, columns, params = y - f["given"], {}, {}
+    elif "k_eq" in fixed and "gear_ratio" in fixed:
         y_fit, columns = y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}
         params = {}
     elif "gear_ratio" in fixed:

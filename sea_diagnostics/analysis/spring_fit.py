@@ -14,9 +14,10 @@ over the deflections the data span is from the Newey-West covariance of the coef
 ``G_r`` identified by the linear fit absorbs part of a curved characteristic (the deflection
 is a small difference of the angles, and a ratio off by 0.1 % tilts it by a tenth of its
 size), so with ``refine_gear_ratio`` the ratio is found again with the characteristic: the
-fit's RMS is minimised over ``G_r`` (within 1 % of the linear fit's), the degree chosen again
-at that ratio, and the ratio's interval comes with the coefficients' from the relation
-linearised at the optimum (its derivative in ``G_r`` one more column).
+fit's RMS is minimised over ``G_r`` (within 1 % of the linear fit's) for the degree chosen,
+the held-out errors are worked out again at that ratio (the degree kept), and the ratio's
+interval comes with the coefficients' from the relation linearised at the optimum (its
+derivative in ``G_r`` one more column).
 """
 from __future__ import annotations
 
@@ -192,7 +193,8 @@ def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
     if refine_gear_ratio and chosen > 1:
         gear_ratio = _refined_ratio(stretches, svf, gear_ratio, half, chosen)
         f = _filtered(stretches, svf, gear_ratio, half, top)
-        rms_cv, se, chosen = _choose(f, top, max_degree, degree)
+        # the held-out errors again at that ratio; the degree stays the one it was found for
+        rms_cv, se, chosen = _choose(f, top, max_degree, chosen)
     y = f["tau_sea"]
     columns = {f"d{k}": f[f"d{k}"] for k in range(1, chosen + 1)}
     coef, cov, residual, _ = linear_fit(y, columns)

@@ -125,3 +125,27 @@ def test_a_spring_degree_out_of_range_is_refused(recordings, capsys):
               "--spring-degree", "6"])
     assert exc.value.code == 2
     assert "invalid choice: '6'" in capsys.readouterr().err
+
+
+def test_fix_k_eq_keeps_the_given_spring_and_its_gear_ratio(recordings):
+    # A linear fit of G_r would take in the given curve (0.1 % here): it is kept as given.
+    doc = yaml.safe_load((CONFIG / "paper_monitor.yaml").read_text(encoding="utf-8"))
+    joint = doc["sea_monitor"]["ros__parameters"]["sea_joint"]
+    joint.update({"k_eq": K1, "spring": {"terms": [-1.9e5, 9.5e6]}})
+    given, out = recordings / "given.yaml", recordings / "fixed_cal.yaml"
+    given.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    assert main(["calibrate", str(recordings / "curved.csv"), "--params", str(given),
+                 "--out", str(out), "--fix", "k_eq,inductance"]) == 0
+    j = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    assert (j.k_eq, j.gear_ratio, j.spring_terms) == (K1, G_R, (-1.9e5, 9.5e6))
+    assert "gear_ratio [-] | 105 | 105 | - | fixed |" in out.read_text(encoding="utf-8")
+
+
+def test_a_k_eq_kept_or_fixed_gets_no_characteristic():
+    from sea_diagnostics.analysis import calibrate as cal
+    from sea_diagnostics.analysis.identify import Estimate, RelationFit
+    kept = RelationFit({"k_eq": Estimate("k_eq", 4583.7, fixed=True, kept="4000 ± 900"),
+                        "gear_ratio": Estimate("gear_ratio", 105.0, 0.1)}, 0.3, 0.99, 1000, 5)
+    # (no data is read: it returns before fitting anything)
+    assert cal._with_characteristic(kept, None, [], None, CalibrationOptions(), {}, "x") \
+        is kept
