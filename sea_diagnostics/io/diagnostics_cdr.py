@@ -5,7 +5,8 @@ The monitor publishes one array of every joint's statuses each diagnostic period
 rclpy message objects (a ``KeyValue`` per value: over 700 at 14 joints) and converted by
 rclpy, it took 4-6 ms of the node's only thread each time, during which messages waited
 (bench/monitor_throughput.py's latency runs). Written here as bytes and published raw, the
-array costs a fraction of that. Tested equal to rclpy's own serialisation.
+array costs a fraction of that. Tested to read back, through rclpy, as what rclpy itself
+writes (rclpy leaves its padding bytes unwritten, so not byte for byte).
 """
 from __future__ import annotations
 
