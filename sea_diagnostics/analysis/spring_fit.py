@@ -97,11 +97,12 @@ def _lstsq(a: np.ndarray, y: np.ndarray) -> np.ndarray:
     return coef / scale
 
 
-def _filtered(stretches, svf, gear_ratio: float, half: float, degree: int, extra=None):
+def _filtered(stretches, svf, gear_ratio: float, half: float, degree: int, extra=None,
+              torque: bool = True):
     """Return the filtered torque and powers of the deflection (and ``extra``'s terms)."""
     def deflection(s):
         return dead_zone(s["theta_m"] / gear_ratio - s["theta_l"], half)
-    terms = {"tau_sea": (lambda s: s["tau_sea"], 0)}
+    terms = {"tau_sea": (lambda s: s["tau_sea"], 0)} if torque else {}
     for k in range(1, degree + 1):
         terms[f"d{k}"] = (lambda s, k=k: deflection(s) ** k, 0)
     terms.update(extra(deflection) if extra else {})
@@ -129,12 +130,11 @@ def _choose(f: dict, top: int, max_degree: int, degree) -> tuple:
     return rms_cv, se, degree
 
 
-def _refined_ratio(stretches, svf, gear_ratio: float, half: float, degree: int) -> float:
-    """``G_r`` that minimises the fit's RMS with a characteristic of ``degree``."""
+def _refined_ratio(stretches, svf, y: np.ndarray, gear_ratio: float, half: float,
+                   degree: int) -> float:
+    """``G_r`` that minimises the fit's RMS with a characteristic of ``degree``; ``y``: F{tau}."""
     def rss(g):
-        f = _filtered(stretches, svf, g, half, degree)
-        a = _design(f, degree)
-        y = f["tau_sea"]
+        a = _design(_filtered(stretches, svf, g, half, degree, torque=False), degree)
         return float(np.sum((y - a @ _lstsq(a, y)) ** 2))
     res = minimize_scalar(rss, bounds=(0.99 * gear_ratio, 1.01 * gear_ratio),
                           method="bounded", options={"xatol": 1e-7 * gear_ratio})
@@ -191,7 +191,7 @@ def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
     rms_cv, se, chosen = _choose(f, top, max_degree, degree)
     g_ci = 0.0
     if refine_gear_ratio and chosen > 1:
-        gear_ratio = _refined_ratio(stretches, svf, gear_ratio, half, chosen)
+        gear_ratio = _refined_ratio(stretches, svf, f["tau_sea"], gear_ratio, half, chosen)
         f = _filtered(stretches, svf, gear_ratio, half, top)
         # the held-out errors again at that ratio; the degree stays the one it was found for
         rms_cv, se, chosen = _choose(f, top, max_degree, chosen)
@@ -210,8 +210,8 @@ def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
                 return -np.polynomial.polynomial.polyval(deflection(s), slope) * moving \
                     * s["theta_m"] / gear_ratio ** 2
             return {"dg": (column, 0)}
-        fg = _filtered(stretches, svf, gear_ratio, half, chosen, extra)
-        _, cov_g, _, _ = linear_fit(residual, {**{k: fg[k] for k in columns}, "dg": fg["dg"]})
+        dg = _filtered(stretches, svf, gear_ratio, half, 0, extra, torque=False)["dg"]
+        _, cov_g, _, _ = linear_fit(residual, {**columns, "dg": dg})
         cov = cov_g[:chosen, :chosen]
         g_ci = float(Z95 * math.sqrt(cov_g[chosen, chosen]))
     d_all = np.concatenate([dead_zone(s["theta_m"] / gear_ratio - s["theta_l"], half)
