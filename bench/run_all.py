@@ -89,6 +89,10 @@ SECTIONS = (
      "The paper's plant and a curved spring, each calibrated on 120 s of one run with the "
      "characteristic `calibrate` chooses and with the linear K_eq, evaluated on other random "
      "joints: false alarms, the least threshold with none, the torque-bias detection limit."),
+    ("Irregular logs", "irregular.py", [], ["--quick"],
+     "One run of the paper's plant logged at 1 kHz and by an irregular logger (545 Hz on "
+     "average, intervals 0.7-16 ms, 200 ms pauses): the parameters each calibrates, and, on "
+     "other random joints, false alarms and torque-bias detection with each log."),
     ("Calibration speed", "calibrate_speed.py", [], ["--minutes", "0.5"],
      "The whole `sea-diagnostics calibrate` command on an hour of 7 joints at 1 kHz, in one "
      "process and in one per core, from one recording and from four; the target is under a "

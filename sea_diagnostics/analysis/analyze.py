@@ -16,9 +16,12 @@ from ..core.detector import Level
 from ..core.isolation import describe_suspects, summarise
 from ..core.monitor import JointMonitor
 from ..core.params import EXCITATION, RESIDUAL_UNITS, MonitorConfig
-from ..io.recording import Recording, RecordingError
+from ..core.resample import RESAMPLE_MODES, judge_timing
+from ..core.resample import resample as to_grid
+from ..io.recording import JointRecord, Recording, RecordingError
 
-__all__ = ["ConstraintReport", "analyze", "format_reports", "joint_records"]
+__all__ = ["ConstraintReport", "RESAMPLE_MODES", "analyze", "format_reports", "joint_records",
+           "on_grid"]
 
 
 @dataclass
@@ -77,9 +80,52 @@ class ConstraintReport:
         return not math.isnan(self.detection_s)
 
 
-def joint_records(recording: Recording, config: MonitorConfig, source: str):
+def on_grid(record: JointRecord, settings, mode: str, label: str) -> tuple:
+    """
+    Return ``(record, note)``: the record on the monitor's grid, and what was done, or "".
+
+    ``mode`` ``auto`` resamples stamps that fit no grid at ``settings.sample_rate_hz``
+    (:func:`~sea_diagnostics.core.resample.judge_timing`), ``on`` every record, ``off``
+    none. Resampling (:mod:`~sea_diagnostics.core.resample`) is onto that rate, interpolating
+    within intervals of up to ``settings.max_bridged_gap_s``; longer ones stay gaps. A record
+    whose stamps do not increase is left as it is, for the monitor to report.
+    """
+    if mode not in RESAMPLE_MODES:
+        raise ValueError(f"resample must be one of {', '.join(RESAMPLE_MODES)}, got {mode!r}")
+    fs, gap_s = settings.sample_rate_hz, settings.max_bridged_gap_s
+    if mode == "off" or record.t.size < 2 or not (np.diff(record.t) > 0.0).all():
+        return record, ""
+    timing = judge_timing(record.t, fs, gap_s)
+    if mode == "auto" and not timing.irregular:
+        return record, ""
+    names = list(record.signals)
+    t, x = to_grid(record.t, np.stack([record.signals[k] for k in names]), fs, gap_s)
+    outages = int(np.count_nonzero(np.diff(record.t) > gap_s))
+    why = f"stamps fit no {fs:g} Hz grid ({timing.describe()})" if timing.irregular else \
+        "resampling asked for"
+    note = (f"{label}: {why}: resampled onto {fs:g} Hz, {record.t.size} samples -> {t.size}, "
+            f"linear within intervals up to {gap_s:g} s; {outages} longer "
+            f"interval{'s' if outages != 1 else ''} left as gaps")
+    return JointRecord(t, dict(zip(names, x))), note
+
+
+def joint_records(recording: Recording, config: MonitorConfig, source: str,
+                  resample: str = "auto", notes=None):
     """
     Each configured joint with its record and a fresh :class:`JointMonitor`, checked.
+
+    Parameters
+    ----------
+    recording : Recording
+        The joints' records.
+    config : MonitorConfig
+        The joints to take, and the settings their monitors and resampling use.
+    source : str
+        The recording's name, for messages.
+    resample : str
+        One of :data:`RESAMPLE_MODES` (:func:`on_grid`).
+    notes : list, optional
+        Receives a line for each record resampled.
 
     Yields
     ------
@@ -108,12 +154,19 @@ def joint_records(recording: Recording, config: MonitorConfig, source: str):
         missing = [s for s in jm.inputs if s not in rec.signals]
         if missing:
             raise RecordingError(f"{source}: joint {joint.name} has no {', '.join(missing)}")
+        rec, note = on_grid(rec, config.settings, resample, f"{source}: joint {joint.name}")
+        if note and notes is not None:
+            notes.append(note)
         yield joint, rec, jm
 
 
-def analyze(recording: Recording, config: MonitorConfig, source: str = "recording") -> tuple:
+def analyze(recording: Recording, config: MonitorConfig, source: str = "recording",
+            resample: str = "auto", notes=None) -> tuple:
     """
     Run every configured joint of ``recording`` through the monitor's pipeline.
+
+    A joint whose stamps fit no grid at the monitor's rate is resampled onto it first
+    (``resample``, :func:`on_grid`); ``notes`` (a list) receives a line for each.
 
     Examples
     --------
@@ -149,7 +202,7 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
 
     """
     reports, outputs = [], {}
-    for joint, rec, jm in joint_records(recording, config, source):
+    for joint, rec, jm in joint_records(recording, config, source, resample, notes):
         out = jm.process(rec.t, rec.signals)
         outputs[joint.name] = (rec.t, out)
         dt = 1.0 / config.settings.sample_rate_hz

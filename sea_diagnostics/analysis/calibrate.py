@@ -47,7 +47,7 @@ from ..core.validation import ParameterError
 from ..core.frozen import IMPLIED
 from ..core.signals import SENSORS
 from ..core.signals import UNITS as SIGNAL_UNITS
-from .analyze import joint_records
+from .analyze import RESAMPLE_MODES, joint_records
 from .frozen_limits import choose_frozen
 from .spring_fit import MAX_DEGREE, fit_spring
 from .sequential_limits import choose_cusum
@@ -106,8 +106,12 @@ class CalibrationOptions:
         ``n`` > 0: identify a torque ripple ``a sin(n theta_m) + c cos(n theta_m)`` in the
         joint dynamics (written with ``ripple.cycles_per_rev`` n); 0: as the given
         parameters say (identified when theirs is > 0).
-    min_fit_s, min_heldout_s : float
-        Least usable healthy data for identification and for thresholds, per joint [s].
+    min_fit_s : float
+        Least usable healthy data for identification, per joint [s]; 0 (the default): no
+        floor, the parameters' intervals decide (``max_relative_ci``; a relation whose every
+        parameter is undetermined is refused).
+    min_heldout_s : float
+        Least usable held-out data for thresholds, per joint [s].
     scaled : bool
         Thresholds that scale with each constraint's excitation (``threshold_gain``), instead
         of fixed ones.
@@ -130,6 +134,9 @@ class CalibrationOptions:
         Largest order of the whitening, >= 0.
     cusum_drift : float
         The CUSUM's drift ``k`` [SDs], > 0.
+    resample : str
+        ``auto`` (stamps that fit no grid at the monitor's rate are resampled onto it), ``on``
+        or ``off`` (:func:`~.analyze.on_grid`).
 
     """
 
@@ -144,7 +151,7 @@ class CalibrationOptions:
     backlash: bool = False
     spring_degree: int = 0
     ripple_cycles_per_rev: float = 0.0
-    min_fit_s: float = 10.0
+    min_fit_s: float = 0.0
     min_heldout_s: float = 10.0
     scaled: bool = False
     split: str = "auto"
@@ -155,6 +162,7 @@ class CalibrationOptions:
     evaluation: str = "lowpass"
     cusum_order: int = 8
     cusum_drift: float = 0.25
+    resample: str = "auto"
 
     def validate(self, fs: float) -> None:
         """Raise :class:`ParameterError` for an option out of range."""
@@ -167,9 +175,11 @@ class CalibrationOptions:
         for name in ("false_alarms_per_hour", "max_relative_ci"):
             if not getattr(self, name) > 0.0:
                 raise ParameterError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("min_fit_s", "min_heldout_s"):
-            if not getattr(self, name) > 0.0:
-                raise ParameterError(f"{name} must be > 0 s, got {getattr(self, name)}")
+        if not self.min_fit_s >= 0.0:
+            raise ParameterError(f"min_fit_s must be >= 0 s (0: no floor), got "
+                                 f"{self.min_fit_s}")
+        if not self.min_heldout_s > 0.0:
+            raise ParameterError(f"min_heldout_s must be > 0 s, got {self.min_heldout_s}")
         if not (math.isfinite(self.ripple_cycles_per_rev) and self.ripple_cycles_per_rev >= 0.0):
             raise ParameterError(f"the ripple's periods per motor revolution must be >= 0 (0: "
                                  f"none), got {self.ripple_cycles_per_rev}")
@@ -197,6 +207,9 @@ class CalibrationOptions:
                                  f"64, got {self.cusum_order!r}")
         if not (math.isfinite(self.cusum_drift) and self.cusum_drift > 0.0):
             raise ParameterError(f"the CUSUM's drift must be > 0 SD, got {self.cusum_drift}")
+        if self.resample not in RESAMPLE_MODES:
+            raise ParameterError(f"resample must be one of {', '.join(RESAMPLE_MODES)}, got "
+                                 f"{self.resample!r}")
         unknown = [p for p in self.fixed if p not in UNITS]
         if unknown:
             raise ParameterError(f"cannot fix {', '.join(unknown)}; fixable: "
@@ -230,6 +243,8 @@ class JointCalibration:
         Sensor -> :class:`~.frozen_limits.FrozenChoice` (empty when not chosen).
     cusum : dict
         Constraint -> :class:`~.sequential_limits.CusumChoice` (empty when not chosen).
+    resampled : tuple of str
+        A line for each of the joint's recordings that was resampled onto the grid.
 
     """
 
@@ -242,6 +257,7 @@ class JointCalibration:
     heldout_ratio: dict = dataclasses.field(default_factory=dict)
     frozen: dict = dataclasses.field(default_factory=dict)
     cusum: dict = dataclasses.field(default_factory=dict)
+    resampled: tuple = ()
 
 
 def _split(record, fraction: float) -> tuple:
@@ -280,7 +296,8 @@ def _unidentifiable(fit: RelationFit, options) -> list:
 
 
 def _described(e: Estimate) -> str:
-    return f"{e.value:.6g} ± {e.ci95:.3g} {UNITS[e.name]} (95 %)"
+    unit = UNITS[e.name]
+    return f"{e.value:.6g} ± {e.ci95:.3g}{' ' + unit if unit else ''} (95 %)"
 
 
 def _not_identifiable(joint: str, bad, options, sources: str) -> IdentificationError:
@@ -290,6 +307,16 @@ def _not_identifiable(joint: str, bad, options, sources: str) -> IdentificationE
         f"parameter needs an allowed value and a 95 % interval within "
         f"{options.max_relative_ci:.0%} of it. Record longer or more varied motion, or "
         f"keep the value from --params with --fix {','.join(e.name for e in bad)}")
+
+
+def _determines_none(joint: str, c: str, bad, options, sources: str) -> IdentificationError:
+    described = "; ".join(f"{joint}.{e.name} = {_described(e)}" for e in bad)
+    return IdentificationError(
+        f"{sources}: this data determines none of the {c} model's parameters ({described}; "
+        f"identifiable: a 95 % interval within {options.max_relative_ci:.0%} of the value). "
+        f"How much data is enough depends on how much it excites the joint, not on its "
+        f"length: record motion that moves the joint through its range, at varied speeds, or "
+        f"keep the given model with --fix {','.join(e.name for e in bad)}")
 
 
 def _fit(c: str, joint: JointParams, settings, stretches, svf, fixed: dict, values: dict,
@@ -355,6 +382,10 @@ def _fit_keeping(c: str, joint: JointParams, settings, stretches, svf, options, 
             fixed[e.name] = getattr(joint, e.name)
             kept[e.name] = e
         keep_spring_whole()
+        if c in RELATION_PARAMETERS and kept and all(p in fixed for p in names):
+            # The data determine nothing of this model: not calibrated, whatever its length.
+            raise _determines_none(joint.name, c, [kept[p] for p in names if p in kept],
+                                   options, sources)
     estimates = {p: dataclasses.replace(e, kept=_described(kept[p])) if p in kept else e
                  for p, e in fit.estimates.items()}
     return dataclasses.replace(fit, estimates=estimates)
@@ -380,13 +411,14 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
             continue
         stretches = _stretches(fit_parts, grids, channels[c].inputs, min_samples)
         usable_s = sum(next(iter(s.values())).size - svf.settle_samples for s in stretches) / fs
-        if usable_s < options.min_fit_s:
+        if usable_s <= 0.0 or usable_s < options.min_fit_s:
+            need = (f"at least {options.min_fit_s:g} s needed" if options.min_fit_s > 0.0
+                    else "one is needed")
             raise IdentificationError(
                 f"{sources}: joint {joint.name} has {usable_s:.1f} s of finite, gap-free data "
                 f"for the {c} model (stretches of at least {min_samples / fs:.2f} s count, in "
-                f"the first {1 - options.holdout_fraction:.0%} of each recording), at least "
-                f"{options.min_fit_s:g} s needed; record more healthy operation or hold out a "
-                f"smaller share")
+                f"the first {1 - options.holdout_fraction:.0%} of each recording), {need}; "
+                f"record more healthy operation or hold out a smaller share")
         friction = None
         if c == "joint_dynamics" and FRICTION in _optional(c, joint, options):
             friction = (differentiator_sos(settings.differentiator_cutoff_hz, fs),
@@ -683,14 +715,20 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions,
     options.validate(fs)
     sources = ", ".join(s for s, _ in recordings)
     per_joint = {j.name: [] for j in config.joints}
+    notes = {j.name: [] for j in config.joints}
     for source, rec in recordings:
-        for joint, record, _ in joint_records(rec, config, source):
+        lines = []  # joint_records adds a joint's line before it yields the joint
+        for joint, record, _ in joint_records(rec, config, source, options.resample, lines):
             per_joint[joint.name].append(record)
+            notes[joint.name] += lines
+            lines.clear()
     splits = [split_parts(per_joint[j.name], options) for j in config.joints]
     n = len(config.joints)
-    return list(map_fn(calibrate_joint, config.joints, [config.settings] * n,
-                       [f for f, _, _ in splits], [h for _, h, _ in splits], [options] * n,
-                       [sources] * n))
+    results = map_fn(calibrate_joint, config.joints, [config.settings] * n,
+                     [f for f, _, _ in splits], [h for _, h, _ in splits], [options] * n,
+                     [sources] * n)
+    return [dataclasses.replace(res, resampled=tuple(notes[res.joint.name]))
+            for res in results]
 
 
 def _round_up(x: float, digits: int = 4) -> float:
@@ -852,6 +890,10 @@ def format_calibration(results, options: CalibrationOptions) -> str:
                      f"residual moves the statistic by (its size / shift per SD - drift) per "
                      f"sample; with --scaled-thresholds the drift grows by the threshold's gain "
                      f"x LPF abs(excitation) / shift per SD.")
+    resampled = [line for res in results for line in res.resampled]
+    if resampled:
+        lines += ["", "Resampled (stamps that fit no grid at the monitor's rate; "
+                      "docs/recordings.md, Irregular stamps):", *(f"- {x}" for x in resampled)]
     kept = [f"{res.joint.name}.{e.name}" for res in results for fit in res.fits.values()
             for e in fit.estimates.values() if e.kept]
     if kept:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ..analysis.identify import IdentificationError
 from ..core.params import MonitorConfig
+from ..core.resample import RESAMPLE_MODES
 from ..core.validation import ParameterError
 from ..io.package_files import PackageFileError, config_dir
 from ..io.param_files import (MONITOR_NODE, SIMULATOR_NODE, load_monitor_config,
@@ -128,7 +129,7 @@ def _runner(args):
     return Runner(jobs=args.jobs, scheduler=args.scheduler)
 
 
-def _analyze_one(path, read, config, plots) -> tuple:
+def _analyze_one(path, read, config, plots, resample="auto") -> tuple:
     """
     Analyse one recording: ``(text, exit code)``; a bad input is reported, not raised.
 
@@ -136,11 +137,14 @@ def _analyze_one(path, read, config, plots) -> tuple:
     """
     from ..analysis.analyze import analyze, format_reports
 
+    notes = []
     try:
-        reports, outputs = analyze(read(path), config, source=str(path))
+        reports, outputs = analyze(read(path), config, source=str(path), resample=resample,
+                                   notes=notes)
     except (ParameterError, RecordingError) as exc:
         return f"error: {exc}", 2
-    lines = [format_reports(reports)]
+    lines = [*(f"resampled: {x}" for x in notes), *([""] if notes else []),
+             format_reports(reports)]
     if plots:
         from .report import plot_analysis
         lines += [f"wrote {p}" for p in plot_analysis(outputs, reports, Path(plots))]
@@ -158,7 +162,8 @@ def _analyze(args) -> int:
                                               for p in paths])
     with _runner(args) as runner:
         done = runner.map(_analyze_one, paths, [_reader(args)] * len(paths),
-                          [config] * len(paths), plots, label="recordings")
+                          [config] * len(paths), plots, [args.resample] * len(paths),
+                          label="recordings")
     if len(paths) == 1:
         text, code = done[0]
         print(text, file=sys.stderr if code == 2 else sys.stdout)
@@ -192,7 +197,7 @@ def _calibrate(args) -> int:
         min_r2=args.min_r2, max_heldout_ratio=args.max_heldout_ratio,
         frozen=not args.no_frozen, frozen_within_s=args.frozen_within_s,
         evaluation=args.evaluation,
-        cusum_order=args.cusum_order, cusum_drift=args.cusum_drift)
+        cusum_order=args.cusum_order, cusum_drift=args.cusum_drift, resample=args.resample)
     paths = [str(p) for p in args.recordings]
     with _runner(args) as runner:
         read = runner.map(_reader(args), paths, label="reading")
@@ -215,6 +220,14 @@ def _calibrate(args) -> int:
 LAYOUT_HELP = ("read the recordings as CSV logs in the column layout this YAML file describes "
                "(docs/recordings.md; config/kinova_gen3_layout.yaml is one) instead of by "
                "their suffix")
+
+
+RESAMPLE_ARG = dict(
+    choices=RESAMPLE_MODES, default="auto",
+    help="put each joint's stamps on the monitor's grid (settings.sample_rate_hz) by linear "
+         "interpolation, never across an interval over settings.max_bridged_gap_s: auto "
+         "(default) when they fit no grid at that rate, as an irregularly sampled log's, on "
+         "always, off never (docs/recordings.md, Irregular stamps)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -274,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--plots", help="folder for one figure per joint (with several "
                                      "recordings, a folder per recording in it)")
     ana.add_argument("--layout", help=LAYOUT_HELP)
+    ana.add_argument("--resample", **RESAMPLE_ARG)
     _parallel_arguments(ana, "recordings")
     ana.set_defaults(func=_analyze)
 
@@ -330,11 +344,15 @@ def build_parser() -> argparse.ArgumentParser:
                           "joint dynamics, N periods per motor revolution (cogging: the slot "
                           "count; commutation: 6 x the pole pairs), written as ripple.* "
                           "(default 0: as --params says)")
-    for part, what in (("fit", "healthy data for identification"),
-                       ("heldout", "held-out data for the thresholds")):
-        cal.add_argument(f"--min-{part}-s", type=float, default=10.0,
-                         help=f"least usable {what}, per joint [s] (default 10)")
+    cal.add_argument("--min-fit-s", type=float, default=0.0,
+                     help="least usable healthy data for identification, per joint [s] "
+                          "(default 0: no floor; the parameters' 95 %% intervals decide, "
+                          "--max-relative-ci)")
+    cal.add_argument("--min-heldout-s", type=float, default=10.0,
+                     help="least usable held-out data for the thresholds, per joint [s] "
+                          "(default 10)")
     cal.add_argument("--layout", help=LAYOUT_HELP)
+    cal.add_argument("--resample", **RESAMPLE_ARG)
     cal.add_argument("--scaled-thresholds", action="store_true",
                      help="thresholds that grow with each constraint's excitation (tau_sea, "
                           "i_m), written as threshold_gain, instead of fixed ones")

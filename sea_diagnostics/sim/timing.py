@@ -23,7 +23,8 @@ import numpy as np
 
 from ..core.spec import parameter
 
-__all__ = ["DRIFT_TOPICS", "StampTiming", "TimingParams", "timing_seed"]
+__all__ = ["DRIFT_TOPICS", "StampTiming", "TimingParams", "irregular_picks", "irregular_stamps",
+           "timing_seed"]
 
 _STREAM = 1 << 20
 """Spawn key of the timing's random stream: apart from the joints' (0, 1, ...)."""
@@ -132,3 +133,68 @@ class StampTiming:
             drift = p.drift_ppm * 1e-6 * grid_ns if topic == p.drift_topic else 0.0
             offsets[topic] = np.rint(stamp_ns + drift).astype(np.int64)
         return offsets, kept
+
+
+def irregular_stamps(duration_s: float, rng, mean_rate_hz: float = 550.0,
+                     min_interval_s: float = 0.7e-3, max_interval_s: float = 16e-3,
+                     long_share: float = 0.07, pause_s: float = 0.2,
+                     pauses_per_s: float = 0.05) -> np.ndarray:
+    """
+    Sample times of an irregular logger over ``[0, duration_s)``, increasing [s].
+
+    The defaults are a microcontroller logging over a serial or CAN bus: about 550 Hz on
+    average, intervals from 0.7 to 16 ms, and a 200 ms pause every 20 s on average. An
+    interval is uniform from ``min_interval_s`` to a knee (the loop's ordinary period,
+    jittered), or, with probability ``long_share``, from the knee to ``max_interval_s`` (the
+    loop held up); the knee is where the mean interval is ``1 / mean_rate_hz``. Pauses of
+    ``pause_s`` come as a Poisson process of ``pauses_per_s``.
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the log [s].
+    rng : numpy.random.Generator
+        Draws the intervals and the pauses.
+    mean_rate_hz : float
+        Samples per second, pauses aside [Hz].
+    min_interval_s, max_interval_s : float
+        Shortest and longest interval, pauses aside [s].
+    long_share : float
+        Share of the intervals above the knee, in [0, 1).
+    pause_s : float
+        Length of each pause [s].
+    pauses_per_s : float
+        Their rate [1/s].
+
+    Raises
+    ------
+    ValueError
+        When no knee between the bounds gives that mean.
+
+    """
+    p = long_share
+    knee = 2.0 / mean_rate_hz - (1.0 - p) * min_interval_s - p * max_interval_s
+    if not min_interval_s < knee < max_interval_s:
+        raise ValueError(f"intervals from {min_interval_s} to {max_interval_s} s, "
+                         f"{long_share:.0%} of them long, cannot average 1 / {mean_rate_hz} Hz")
+    n = int(duration_s * mean_rate_hz * 1.2) + 16
+    dt = np.where(rng.random(n) < p, rng.uniform(knee, max_interval_s, n),
+                  rng.uniform(min_interval_s, knee, n))
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    while t[-1] < duration_s:  # (rarely: the draw ran short)
+        t = np.concatenate([t, t[-1] + np.cumsum(rng.uniform(min_interval_s, knee, n))])
+    for start in rng.uniform(0.0, duration_s, rng.poisson(pauses_per_s * duration_s)):
+        t[t > start] += pause_s
+    return t[t < duration_s]
+
+
+def irregular_picks(n: int, rate_hz: float, rng, **logger) -> np.ndarray:
+    """
+    Return the indices into ``n`` samples on a fine grid of ``rate_hz`` a logger would take.
+
+    Each of :func:`irregular_stamps`'s times (``logger`` its keyword arguments) takes the
+    sample nearest to it, so that a recording simulated at a fast rate gives readings taken at
+    their own stamps, to within half a fine period. Shape (m,), increasing.
+    """
+    picks = np.unique(np.rint(irregular_stamps(n / rate_hz, rng, **logger) * rate_hz))
+    return picks[picks < n].astype(np.int64)

@@ -4,6 +4,7 @@ import re
 
 import numpy as np
 import pytest
+import yaml
 
 from conftest import CONFIG
 from sea_diagnostics.analysis import identify as ident
@@ -356,15 +357,41 @@ def test_strict_refuses_an_unidentifiable_parameter_and_writes_nothing(healthy, 
            out, "healthy.csv", "sea_joint.inductance", "not identifiable", "--fix inductance")
 
 
-def test_too_little_data(tmp_path, capsys):
+def test_how_much_data_is_enough_is_set_by_the_intervals(healthy, tmp_path, capsys):
+    """A short run that moves the joint identifies it; a long one at rest does not."""
+    six = tmp_path / "six.csv"
+    assert main(["record", str(six), "--duration-s", "6", "--seed", "77"]) == 0
+    out = tmp_path / "j.yaml"
+    # 6 s fitted (the thresholds held out on another 30 s recording): identified
+    assert main(["calibrate", str(six), str(healthy / "other.csv"), "--out", str(out),
+                 *FIX_L]) == 0
+    text = capsys.readouterr().out
+    assert re.search(r"\| k_eq \[N·m/rad\] \| [^|]+ \| 57\d\d\.\d+ \| ± [\d.]+ \(0\.\d+%\) \| "
+                     r"identified \|", text), text
+    k = MonitorConfig.from_mapping(load_node_parameters(out, "sea_monitor")).joints[0]
+    assert k.k_eq == pytest.approx(5729.5779513, rel=0.01)
+    # a floor asked for is kept
+    _fails(capsys, ["calibrate", str(six), str(healthy / "other.csv"), "--out",
+                    str(tmp_path / "floor.yaml"), *FIX_L, "--min-fit-s", "10"],
+           tmp_path / "floor.yaml", "six.csv", "torsional_spring", "at least 10 s needed")
+    # one 12 s recording split in time: the fit is enough, 6 s held out is not
     short = tmp_path / "short.csv"
     assert main(["record", str(short), "--duration-s", "12"]) == 0
-    out = tmp_path / "j.yaml"
-    _fails(capsys, ["calibrate", str(short), "--out", str(out), *FIX_L], out,
-           "short.csv", "torsional_spring", "at least 10 s needed")
-    # enough to fit when nearly all is used for it, but then too little is held out
-    _fails(capsys, ["calibrate", str(short), "--out", str(out), *FIX_L,
-                    "--holdout-fraction", "0.05"], out, "held-out", "at least 10 s needed")
+    _fails(capsys, ["calibrate", str(short), "--out", str(out.with_name("s.yaml")), *FIX_L],
+           out.with_name("s.yaml"), "held-out", "at least 10 s needed")
+    # 60 s at rest determines nothing of the spring, however long it is
+    doc = yaml.safe_load((CONFIG / "paper_simulator.yaml").read_text(encoding="utf-8"))
+    doc["sea_simulator"]["ros__parameters"]["sea_joint"]["trajectory"].update(
+        start=0.8, center=0.8, amplitudes=[0.0, 0.0])
+    (tmp_path / "rest.yaml").write_text(yaml.safe_dump(doc), encoding="utf-8")
+    rest = tmp_path / "rest.csv"
+    assert main(["record", str(rest), "--params", str(tmp_path / "rest.yaml"),
+                 "--duration-s", "60"]) == 0
+    capsys.readouterr()
+    _fails(capsys, ["calibrate", str(rest), "--out", str(out.with_name("r.yaml")), *FIX_L],
+           out.with_name("r.yaml"), "rest.csv",
+           "this data determines none of the torsional_spring model's parameters",
+           "sea_joint.k_eq = ", "--fix k_eq,gear_ratio")
 
 
 def test_a_signal_that_is_all_nan(healthy, tmp_path, capsys):

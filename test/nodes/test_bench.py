@@ -28,6 +28,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
             ("### Offline analysis", "| `sea-diagnostics analyze`, whole command"),
             ("### Calibration payoff", "| torsional stiffness K_eq"),
             ("### Spring characteristic", "| curved | characteristic | "),
+            ("### Irregular logs", "| k_eq | "),
             ("### Calibration speed", "| one recording | 1 | "),
             ("### Realistic profile", "| full model, scaled (recommended) | "),
             ("### Abusive input", "| 100,000 | ")):
