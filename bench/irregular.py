@@ -15,9 +15,14 @@ its own stamp; ``calibrate`` and ``analyze`` resample the irregular one onto 1 k
   and ``--trials`` runs per size of a ``tau_sea`` bias from 6-8 s in a 12 s run (detected
   within 2 s in every trial, and the detection delays of the two logs compared).
 
+Both with the paper's ``filter.mode`` ``abs_then_filter`` (``LPF{|r|}``) and with
+``filter_then_abs`` (``|LPF{r}|``): the interpolation's errors are zero-mean and fast, which
+the second filters out and the first rectifies.
+
 Run: .venv/bin/python bench/irregular.py [--runs 8] [--trials 4] [--seed 6301]
 """
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -39,6 +44,7 @@ from sea_diagnostics.sim.timing import irregular_picks
 FINE = 10
 SIZES = (0.5, 1.0, 2.0, 3.0)  # tau_sea bias [N·m]
 LOGS = ("regular", "irregular")
+MODES = ("abs_then_filter", "filter_then_abs")  # the paper's, and the signed filter's
 
 
 def logged(joints, seed: int, duration_s: float) -> list:
@@ -56,30 +62,21 @@ def logged(joints, seed: int, duration_s: float) -> list:
     return out
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    ap.add_argument("--runs", type=int, default=8, help="healthy evaluation runs of 120 s")
-    ap.add_argument("--trials", type=int, default=4, help="fault trials per bias size")
-    ap.add_argument("--seed", type=int, default=6301, help="the calibration run's seed")
-    ap.add_argument("--quick", action="store_true",
-                    help="30 s runs, one healthy, one trial of 2 N·m (checks the harness)")
-    args = ap.parse_args()
-    run_s = 30.0 if args.quick else 120.0
-    sizes = (2.0,) if args.quick else SIZES
-    if args.quick:
-        args.runs, args.trials = 1, 1
-    t0 = time.perf_counter()
+def compare(mode: str, cal, healthy, trials, starts, chosen, sizes) -> list:
+    """Return the three tables for the monitor's ``filter.mode`` ``mode``."""
     sim, base_monitor = paper_configs()
-    base = sim.joints[0]
-    flat = load_node_parameters(sd.config_dir() / "paper_monitor.yaml", "sea_monitor")
+    base_monitor = dataclasses.replace(base_monitor, settings=dataclasses.replace(
+        base_monitor.settings, filter_mode=mode))
+    flat = dict(load_node_parameters(sd.config_dir() / "paper_monitor.yaml", "sea_monitor"),
+                **{"filter.mode": mode})
     options = CalibrationOptions(fixed=("inductance",))
-    (cal,) = logged([base], args.seed, run_s)
     results, monitors = {}, {}
     for name, rec in zip(LOGS, cal):
         (results[name],) = calibrate([(name, rec)], base_monitor, options)
         monitors[name] = MonitorConfig.from_mapping(calibrated_parameters(flat,
                                                                           [results[name]]))
-    lines = ["| parameter | regular log | irregular log | within the intervals combined |",
+    lines = [f"`filter.mode` {mode}:", "",
+             "| parameter | regular log | irregular log | within the intervals combined |",
              "|---|---|---|---|"]
     est = {n: {p: e for f in r.fits.values() for p, e in f.estimates.items() if not e.fixed}
            for n, r in results.items()}
@@ -92,9 +89,6 @@ def main() -> int:
     lines += ["", "| constraint | threshold, regular | threshold, irregular | runs with a false "
                   "alarm, regular / irregular | largest peak / threshold, regular / irregular |",
               "|---|---|---|---|---|"]
-    rng = np.random.default_rng(args.seed + 100)
-    healthy = logged([random_joint(base, rng, FaultSpec()) for _ in range(args.runs)],
-                     args.seed + 100, run_s)
     alarms = {n: {c: [] for c in constraints} for n in LOGS}
     peak = {n: {c: 0.0 for c in constraints} for n in LOGS}
     for pair in healthy:
@@ -109,16 +103,8 @@ def main() -> int:
         at = [f"{len(alarms[n][c])}"
               + (f" (at {', '.join(f'{x:.2f}' for x in alarms[n][c])} s)" if alarms[n][c] else "")
               for n in LOGS]
-        lines.append(f"| {c} | {th[0]:.4g} | {th[1]:.4g} | {at[0]} / {at[1]} of {args.runs} | "
-                     f"{peak['regular'][c]:.2f} / {peak['irregular'][c]:.2f} |")
-    joints, starts, chosen = [], [], []
-    for size in sizes:
-        for _ in range(args.trials):
-            start = float(rng.uniform(6.0, 8.0))
-            joints.append(random_joint(base, rng, FaultSpec("tau_sea", "bias", start, size)))
-            starts.append(start)
-            chosen.append(size)
-    trials = logged(joints, args.seed + 200, 12.0)
+        lines.append(f"| {c} | {th[0]:.4g} | {th[1]:.4g} | {at[0]} / {at[1]} of {len(healthy)} "
+                     f"| {peak['regular'][c]:.2f} / {peak['irregular'][c]:.2f} |")
     delay = {n: {c: [] for c in ("torsional_spring", "joint_dynamics")} for n in LOGS}
     for pair, start in zip(trials, starts):
         for name, rec in zip(LOGS, pair):
@@ -142,9 +128,42 @@ def main() -> int:
             lines.append(f"| {c} | {s:g} | {np.isfinite(reg[m]).sum()} / "
                          f"{np.isfinite(irr[m]).sum()} of {m.sum()} | {med[0]} / {med[1]} | "
                          f"{diff} |")
-    lines += ["", f"Calibration set: one {run_s:g} s run (seed {args.seed}); evaluation set: "
-                  f"{args.runs} healthy runs of {run_s:g} s and {args.trials} trials per size "
-                  f"(seeds from {args.seed + 100}); {time.perf_counter() - t0:.0f} s."]
+    return lines + [""]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    ap.add_argument("--runs", type=int, default=8, help="healthy evaluation runs of 120 s")
+    ap.add_argument("--trials", type=int, default=4, help="fault trials per bias size")
+    ap.add_argument("--seed", type=int, default=6301, help="the calibration run's seed")
+    ap.add_argument("--quick", action="store_true",
+                    help="30 s runs, one healthy, one trial of 2 N·m (checks the harness)")
+    args = ap.parse_args()
+    run_s = 30.0 if args.quick else 120.0
+    sizes = (2.0,) if args.quick else SIZES
+    if args.quick:
+        args.runs, args.trials = 1, 1
+    t0 = time.perf_counter()
+    sim, _ = paper_configs()
+    base = sim.joints[0]
+    (cal,) = logged([base], args.seed, run_s)
+    rng = np.random.default_rng(args.seed + 100)
+    healthy = logged([random_joint(base, rng, FaultSpec()) for _ in range(args.runs)],
+                     args.seed + 100, run_s)
+    joints, starts, chosen = [], [], []
+    for size in sizes:
+        for _ in range(args.trials):
+            start = float(rng.uniform(6.0, 8.0))
+            joints.append(random_joint(base, rng, FaultSpec("tau_sea", "bias", start, size)))
+            starts.append(start)
+            chosen.append(size)
+    trials = logged(joints, args.seed + 200, 12.0)
+    lines = []
+    for mode in MODES:
+        lines += compare(mode, cal, healthy, trials, starts, chosen, sizes)
+    lines += [f"Calibration set: one {run_s:g} s run (seed {args.seed}); evaluation set: "
+              f"{args.runs} healthy runs of {run_s:g} s and {args.trials} trials per size "
+              f"(seeds from {args.seed + 100}); {time.perf_counter() - t0:.0f} s."]
     print("\n".join(lines))
     return 0
 

@@ -12,6 +12,12 @@ of the torsional constraint over ``--hours`` of healthy operation, the least thr
 none there (its peak filtered residual), and, over ``--trials`` fault trials per size (a
 ``tau_sea`` bias from 4-6 s), the least size the torsional constraint detects in every trial.
 
+A third case calibrates the curved plant on a run at 20 N·m of gravity load, lighter than any
+evaluation joint's (25-45 N·m), so that their deflections leave the range it was fitted over:
+the characteristic as written (``spring.range_rad``: outside it the residual is evaluated
+less the extrapolation's band) against the same with the range taken out (the polynomial
+extrapolated silently), and the linear ``K_eq``.
+
 Run: .venv/bin/python bench/spring.py [--hours 1] [--trials 8] [--seed 6101]
 """
 import argparse
@@ -35,13 +41,22 @@ from sea_diagnostics.sim.faults import FaultSpec
 CURVED = (-2.0e5, 1.0e7)
 SIZES = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)  # tau_sea bias [N·m]
 TRIAL_S, HEALTHY_S = 8.0, 120.0
+LIGHT = 20.0  # [N·m]: a calibration run lighter than every evaluation joint (25-45 N·m)
 
 
-def calibrated(terms, seed: int, tmp: Path) -> dict:
-    """Return {label: MonitorConfig} calibrated on 120 s of the plant with ``terms``."""
+def calibrated(terms, seed: int, tmp: Path, gravity_torque=None) -> dict:
+    """
+    Return {label: MonitorConfig} calibrated on 120 s of the plant with ``terms``.
+
+    With ``gravity_torque``, the calibration run holds that load instead of the plant's, and
+    the characteristic is given twice: as written (with ``spring.range_rad``) and with the
+    range taken out (extrapolated silently).
+    """
     doc = yaml.safe_load((CONFIG / "paper_simulator.yaml").read_text(encoding="utf-8"))
-    doc["sea_simulator"]["ros__parameters"]["sea_joint"]["plant"]["spring_terms"] = \
-        list(terms)
+    plant = doc["sea_simulator"]["ros__parameters"]["sea_joint"]["plant"]
+    plant["spring_terms"] = list(terms)
+    if gravity_torque is not None:
+        plant["gravity_torque"] = gravity_torque
     sim, rec = tmp / "sim.yaml", tmp / "healthy.mcap"
     sim.write_text(yaml.safe_dump(doc), encoding="utf-8")
     out = {}
@@ -55,6 +70,12 @@ def calibrated(terms, seed: int, tmp: Path) -> dict:
                     *extra]) != 0:
                 raise RuntimeError("calibrate failed")
             out[label] = MonitorConfig.from_mapping(load_node_parameters(path, "sea_monitor"))
+    if gravity_torque is not None:
+        m = out["characteristic"]
+        out = {"characteristic, range written": m,
+               "characteristic, range taken out": dataclasses.replace(m, joints=(
+                   dataclasses.replace(m.joints[0], spring_range_rad=()),)),
+               "linear K_eq": out["linear K_eq"]}
     return out
 
 
@@ -111,12 +132,13 @@ def main() -> int:
     lines = ["| plant | calibration | K_eq [N·m/rad]; spring.terms | torsional threshold [N·m] "
              "| false alarms (evaluation set) | least threshold with none [N·m] | `tau_sea` "
              "bias detected in every trial from [N·m] |", "|---|---|---|---|---|---|---|"]
-    for plant, terms in (("paper, eq. (15)", ()), ("curved", CURVED)):
+    for plant, terms, load in (("paper, eq. (15)", (), None), ("curved", CURVED, None),
+                               (f"curved, calibrated at {LIGHT:g} N·m", CURVED, LIGHT)):
         base = sim.joints[0]
         base = dataclasses.replace(base, plant=dataclasses.replace(base.plant,
                                                                    spring_terms=terms))
         with tempfile.TemporaryDirectory() as tmp:
-            monitors = calibrated(terms, args.seed, Path(tmp))
+            monitors = calibrated(terms, args.seed, Path(tmp), load)
         for row in evaluate(base, monitors, hours, trials, args.seed + 100, **short):
             lines.append(f"| {plant} {row}")
     lines += ["", f"Calibrated on 120 s of one run (seed {args.seed}, the calibration set); "

@@ -58,6 +58,11 @@ class ConstraintReport:
     beside : bool
         Whether the low-pass runs beside it (``both``): ``threshold`` is then 1 and ``peak``
         the larger ratio of the two to its limit.
+    range_rad : tuple of float
+        The spring's calibrated deflection range (``spring.range_rad``); empty: none.
+    outside_s, first_outside_s : float
+        Time the deflection spent outside that range [s], and the stamp it first was [s]
+        (NaN when never).
 
     """
 
@@ -74,6 +79,9 @@ class ConstraintReport:
     isolated_s: float = math.nan
     sequential: bool = False
     beside: bool = False
+    range_rad: tuple = ()
+    outside_s: float = 0.0
+    first_outside_s: float = math.nan
 
     @property
     def fault(self) -> bool:
@@ -106,6 +114,9 @@ def on_grid(record: JointRecord, settings, mode: str, label: str) -> tuple:
     note = (f"{label}: {why}: resampled onto {fs:g} Hz, {record.t.size} samples -> {t.size}, "
             f"linear within intervals up to {gap_s:g} s; {outages} longer "
             f"interval{'s' if outages != 1 else ''} left as gaps")
+    if settings.filter_mode == "abs_then_filter":
+        note += ("; filter.mode filter_then_abs would filter out the interpolation's fast, "
+                 "zero-mean errors, which abs_then_filter rectifies (docs/recordings.md)")
     return JointRecord(t, dict(zip(names, x))), note
 
 
@@ -212,6 +223,8 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
             counted = (o.level != Level.WARMUP) & ~o.invalid
             with np.errstate(invalid="ignore"):
                 over = o.invalid | (counted & (o.e > o.limit))
+            watched = jm.channels[c].watches_range
+            outside = np.isfinite(o.tracked) if watched else np.zeros(0, dtype=bool)
             reports.append(ConstraintReport(
                 joint=joint.name, constraint=c, threshold=jm.channels[c].limit,
                 detection_s=st.detection_s, first_violation_s=st.first_violation_s,
@@ -220,7 +233,10 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
                 gain=0.0 if jm.channels[c].sequential else jm.channels[c].gain,
                 peak_ratio=st.peak_ratio, suspects=suspects,
                 isolated_s=isolated_s, sequential=jm.channels[c].sequential is not None,
-                beside=jm.channels[c].sequential is not None and jm.channels[c].sequential.beside))
+                beside=jm.channels[c].sequential is not None and jm.channels[c].sequential.beside,
+                range_rad=jm.channels[c].generator.range_rad if watched else (),
+                outside_s=float(np.count_nonzero(outside)) * dt,
+                first_outside_s=float(rec.t[np.argmax(outside)]) if outside.any() else math.nan))
     return reports, outputs
 
 
@@ -238,6 +254,14 @@ def format_reports(reports) -> str:
         lines.append(f"| {r.joint} | {r.constraint} | {'FAULT' if r.fault else 'ok'} | "
                      f"{fmt(r.first_violation_s)} | {fmt(r.detection_s)} | {r.over_s:.3f} | "
                      f"{fmt(r.peak)} {unit} | {limit} | {fmt(r.peak_ratio)} |")
+    beyond = [r for r in reports if r.outside_s > 0.0]
+    if beyond:
+        lines.append("")
+        lines += [f"WARN: {r.joint} {r.constraint}: the deflection was outside the calibrated "
+                  f"range {r.range_rad[0]:g} to {r.range_rad[1]:g} rad for {r.outside_s:.3f} s "
+                  f"(first at {r.first_outside_s:.3f} s); there the characteristic is "
+                  f"extrapolated and the residual evaluated less the extrapolation's band"
+                  for r in beyond]
     faulty = {r.joint: r for r in reports if r.fault}
     if faulty:
         lines += ["", "| joint | suspects | since [s] |", "|---|---|---|"]

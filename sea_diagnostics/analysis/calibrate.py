@@ -431,6 +431,9 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
             # (a K_eq fixed or kept keeps the given spring, its characteristic included)
             fit = _with_characteristic(fit, joint, stretches, svf, options, values, sources)
             values["spring_terms"] = fit.spring.terms if fit.spring is not None else ()
+            # A characteristic holds where it was fitted: outside, the monitor warns
+            # (a linear K_eq extrapolates as itself, and gets no range).
+            values["spring_range_rad"] = fit.spring.range_rad if values["spring_terms"] else ()
             values.update({p: e.value for p, e in fit.estimates.items()})
         if c == "joint_dynamics" and joint.ripple_cycles_per_rev > 0.0:
             ripple = _fit_keeping(RIPPLE_FIT, joint, settings, stretches, svf, options, values,
@@ -750,6 +753,8 @@ def calibrated_parameters(flat: dict, results) -> dict:
             out[f"{j.name}.ripple.cycles_per_rev"] = float(j.ripple_cycles_per_rev)
         if j.spring_terms or res.prior.spring_terms or f"{j.name}.spring.terms" in flat:
             out[f"{j.name}.spring.terms"] = [float(f"{c:.9g}") for c in j.spring_terms]
+        if j.spring_range_rad or f"{j.name}.spring.range_rad" in flat:
+            out[f"{j.name}.spring.range_rad"] = [float(f"{a:.9g}") for a in j.spring_range_rad]
         for c, v in j.thresholds.items():
             out[f"{j.name}.threshold.{c}"] = float(f"{v:.6g}")
             key = f"{j.name}.threshold_gain.{c}"
@@ -812,7 +817,9 @@ def format_calibration(results, options: CalibrationOptions) -> str:
                          f"{ends} |")
         lines.append("Spring characteristic: the lowest degree whose held-out error (5 folds "
                      "of the fit part) is within a standard error of the best; degree 1 is "
-                     "the linear K_eq, as identified above.")
+                     "the linear K_eq, as identified above. Above degree 1 the deflection "
+                     "range is written as spring.range_rad: outside it the monitor warns and "
+                     "evaluates the residual less the extrapolation's band.")
     lines += ["", "| joint | constraint | fit RMS | R² | held-out / fit RMS | threshold given "
                   "| held-out peak | Rice level | new threshold | promised false alarms per hour "
                   "(held-out parts) |", "|---|---|---|---|---|---|---|---|---|---|"]

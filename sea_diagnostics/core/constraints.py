@@ -35,7 +35,7 @@ from .params import JointParams, MonitorSettings
 from .tracking import ParameterTracker
 
 __all__ = ["ElectricalMotor", "GENERATORS", "JointDynamics", "MotorDynamics", "MotorVelocity",
-           "TorsionalSpring", "dead_zone", "spring_torque"]
+           "TorsionalSpring", "dead_zone", "spring_slope", "spring_torque"]
 
 _STATIC = np.array([1.0])
 
@@ -67,6 +67,16 @@ class TorsionalSpring:
     tau_sea`` with ``D(d) = sign(d) max(|d| - b / 2, 0)``. Under a load of one sign (gravity)
     the dead zone is a constant offset of ``K_eq b / 2``, which the linear model would
     otherwise fold into a lower ``K_eq`` and a residual growing with ``tau_sea``.
+
+    Outside the calibrated range ``spring_range_rad`` ``(lo, hi)`` the characteristic is an
+    extrapolation, and it is not trusted silently: a deflection ``D`` past the end ``a``
+    (``lo`` or ``hi``) takes ``f_m = (f(D) + g(D)) / 2`` between the polynomial and its
+    tangent ``g(D) = f(a) + f'(a) (D - a)`` there, and the residual ``f_m - tau_sea`` is
+    brought towards zero by their half-difference ``w = |f(D) - g(D)| / 2``:
+    ``r1 = sign(r) max(|r| - w, 0)``, which for the filtered residual is a threshold widened
+    by ``w`` (a healthy torque between the two curves leaves no more than its noise). A linear
+    spring's tangent is itself: only the warning is left. :attr:`outside` is ``D`` at each
+    sample outside the range, NaN inside (the monitor reports it as ``tracked``).
     """
 
     name = "torsional_spring"
@@ -79,6 +89,13 @@ class TorsionalSpring:
         self._half_play = 0.5 * joint.backlash_rad
         self._terms = tuple(joint.spring_terms)
         self.settling_time_s = 0.0
+        self.range_rad = tuple(joint.spring_range_rad)
+        self.watches_range = bool(self.range_rad)
+        self.outside = math.nan
+        # The characteristic and its slope at the range's ends: (lo, f, f', hi, f, f').
+        self.edges = tuple(v for a in self.range_rad for v in (
+            a, spring_torque(a, self._k_eq, self._terms),
+            spring_slope(a, self._k_eq, self._terms)))
 
     def restart(self) -> None:
         """Nothing to forget: the constraint is algebraic."""
@@ -99,7 +116,40 @@ class TorsionalSpring:
         d = x["theta_m"] / self._g_r - x["theta_l"]
         if self._half_play > 0.0:
             d = dead_zone(d, self._half_play)
-        return spring_torque(d, self._k_eq, self._terms) - x["tau_sea"]
+        f = spring_torque(d, self._k_eq, self._terms)
+        if not self.watches_range:
+            return f - x["tau_sea"]
+        lo, f_lo, s_lo, hi, f_hi, s_hi = self.edges
+        d = np.asarray(d, dtype=float)
+        above, below = d > hi, d < lo
+        out = above | below
+        self.outside = np.where(out, d, math.nan)
+        r = f - x["tau_sea"]
+        if not out.any():
+            return r
+        # (the compiled step's order of operations, for equal results)
+        g = np.where(above, f_hi + s_hi * (d - hi), f_lo + s_lo * (d - lo))
+        rm = 0.5 * (f + g) - x["tau_sea"]
+        w = 0.5 * np.abs(f - g)
+        return np.where(out, np.copysign(np.maximum(np.abs(rm) - w, 0.0), rm), r)
+
+
+def spring_slope(d, k_eq: float, terms=()):
+    """
+    Return the characteristic's slope ``f'(d) = k_eq + 2 c_2 d + ... + n c_n d^(n-1)``.
+
+    [N·m/rad], in the form of ``d`` [rad]; ``terms`` as :func:`spring_torque`'s.
+
+    Examples
+    --------
+    >>> spring_slope(0.5, 100.0, (8.0, -4.0))  # 100 + 2 * 8 * 0.5 - 3 * 4 * 0.25
+    105.0
+
+    """
+    poly = 0.0
+    for k in range(len(terms) - 1, -1, -1):
+        poly = (poly + (k + 2) * terms[k]) * d
+    return k_eq + poly
 
 
 def spring_torque(d, k_eq: float, terms=()):

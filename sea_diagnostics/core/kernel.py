@@ -136,10 +136,22 @@ def _residual(S, P, G, rec, x, rate_scale, out, c):
         d = x[G[rec + R_TM]] / P[par + 1] - x[G[rec + R_TL]]
         if P[par + 2] > 0.0:
             d = math.copysign(max(abs(d) - P[par + 2], 0.0), d)
+        n_terms = int(P[par + 3])
         poly = 0.0  # the characteristic's terms beyond K_eq, as constraints.spring_torque
-        for k in range(int(P[par + 3]) - 1, -1, -1):
-            poly = (poly + P[par + 4 + k]) * d
-        return (P[par] + poly) * d - x[G[rec + R_TAU]]
+        for k in range(n_terms - 1, -1, -1):
+            poly = (poly + P[par + 5 + k]) * d
+        f = (P[par] + poly) * d
+        e = par + 5 + n_terms  # the calibrated range: lo, f(lo), f'(lo), hi, f(hi), f'(hi)
+        if P[par + 4] == 0.0 or P[e] <= d <= P[e + 3]:  # (no range, or inside it)
+            return f - x[G[rec + R_TAU]]
+        out[c, 5] = d
+        if d > P[e + 3]:
+            g = P[e + 4] + P[e + 5] * (d - P[e + 3])
+        else:
+            g = P[e + 1] + P[e + 2] * (d - P[e])
+        rm = 0.5 * (f + g) - x[G[rec + R_TAU]]
+        w = 0.5 * abs(f - g)
+        return math.copysign(max(abs(rm) - w, 0.0), rm)
     if kind == 1:
         tl, tau = x[G[rec + R_TL]], x[G[rec + R_TAU]]
         k_sea, k_i = P[par], P[par + 1]
@@ -829,7 +841,8 @@ def _program(pk: _Packer, monitor) -> np.ndarray:
         G[rec + R_EXC] = col[ch.inputs[ch._excitation]]
         torque = getattr(gen, "_torque", None)
         if name == "torsional_spring":
-            par = [gen._k_eq, gen._g_r, gen._half_play, float(len(gen._terms)), *gen._terms]
+            par = [gen._k_eq, gen._g_r, gen._half_play, float(len(gen._terms)),
+                   float(gen.watches_range), *gen._terms, *(gen.edges or (0.0,) * 6)]
         elif name == "joint_dynamics":
             par = [gen._k_sea, gen._k_i]
             filters = [gen._p, getattr(gen, "_acc", None), torque.velocity]

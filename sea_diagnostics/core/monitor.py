@@ -58,7 +58,8 @@ class ChannelOutput:
         excitation).
     tracked : ndarray
         The tracked model parameter (the winding resistance [Ω]) at each sample; NaN without
-        tracking or where ``r`` is.
+        tracking or where ``r`` is. For the torsional spring with a calibrated range, the
+        deflection [rad] at each sample outside that range, NaN inside it.
 
     """
 
@@ -105,6 +106,8 @@ class ConstraintChannel:
         self.inputs = tuple(self.generator.inputs)
         self.input_set = frozenset(self.inputs)  # for the per-sample check that all are given
         self._excitation = self.inputs.index(EXCITATION[name])
+        # The spring's deflection outside its calibrated range goes out as ``tracked``.
+        self.watches_range = getattr(self.generator, "watches_range", False)
         self.warmup_s = self.generator.settling_time_s + self.evaluator.settling_time_s
         # The CUSUM is its own persistence: a minimum violation time would only delay it.
         # Beside the low-pass (both), the low-pass half keeps it, and so the ratio does.
@@ -261,6 +264,8 @@ class ConstraintChannel:
                 if self.generator.tracker is not None:
                     tracked[a:stop] = self.generator.tracked
                     forced[a:stop] = self.generator.out_of_range
+                elif self.watches_range:
+                    tracked[a:stop] = self.generator.outside
                 e[a:stop], limit[a:stop] = self.evaluator.process(r[a:stop],
                                                                   x[self._excitation, a:stop])
                 self._last_x = x[:, stop - 1].copy()
@@ -311,6 +316,8 @@ class ConstraintChannel:
             if self.generator.tracker is not None:
                 tracked = float(self.generator.tracked)
                 forced = bool(self.generator.out_of_range)
+            elif self.watches_range:
+                tracked = float(self.generator.outside)
             e, limit = map(float, self.evaluator.process(r, xs[self._excitation]))
             self._last_x = xs
         else:

@@ -188,6 +188,9 @@ ripple_sin, ripple_cos : float
     spring_terms : tuple of float
         ``c_2 ... c_n`` [N·m/rad^k]: the spring characteristic's terms beyond ``k_eq``
         (:func:`~.constraints.spring_torque`); empty: linear.
+    spring_range_rad : tuple of float
+        ``(low, high)`` [rad]: the deflections the characteristic was calibrated over
+        (:class:`~.constraints.TorsionalSpring`); empty: no range.
     constraints : tuple of str
         Enabled constraints, a subset of :data:`CONSTRAINTS`, in that order; by default
         the paper's three (:data:`PAPER_CONSTRAINTS`).
@@ -257,6 +260,13 @@ resistance_tracking_current_a : float
         description="c_2 ... c_n, the spring characteristic beyond K_eq: tau_sea = K_eq d + "
                     "c_2 d^2 + ... + c_n d^n, d the deflection (past the dead zone); at most "
                     f"{MAX_SPRING_TERMS} terms; empty: linear, as the paper's model")
+    spring_range_rad: tuple = parameter(
+        (), key="spring.range_rad", kind="float_list", unit="rad",
+        description="[low, high]: the deflections (past the dead zone) the spring was "
+                    "calibrated over; outside them the monitor warns, takes the characteristic "
+                    "midway between itself and its tangent at the range's end, and lowers the "
+                    "residual by half their difference (a threshold widened by it); empty: no "
+                    "range")
     ripple_cycles_per_rev: float = parameter(
         0.0, key="ripple.cycles_per_rev", low=0.0, low_inclusive=True,
         description="n, periods of the motor's torque ripple (cogging, commutation) per motor "
@@ -446,6 +456,13 @@ resistance_tracking_current_a : float
             raise ParameterError(f"{name}.spring.terms must be empty for transmission rigid: "
                                  f"a rigid joint has no series spring; got "
                                  f"{list(values['spring_terms'])!r}")
+        span = list(values["spring_range_rad"])
+        if span and (rigid or len(span) != 2 or not all(map(math.isfinite, span))
+                     or not span[0] < span[1]):
+            raise ParameterError(
+                f"{name}.spring.range_rad must be empty or two finite deflections, the lower "
+                f"first" + (" (and empty for transmission rigid)" if rigid else "")
+                + f"; got {span!r}")
         for s in ("theta_m", "theta_l", "tau_sea"):
             motion = values[f"frozen_motion_{s}"]
             if motion > 0.0 and values[f"frozen_tolerance_{s}"] > 0.0:

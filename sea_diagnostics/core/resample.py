@@ -51,6 +51,10 @@ taken as irregular: a driver on a grid loses far fewer, or its recording is of n
 _ON_GRID = 1e-6
 """A stamp within this many periods of a grid point is on it."""
 
+_NEAR, _FEW = 0.05, 0.01
+"""Stamps whose intervals are all but a share ``_FEW`` within ``_NEAR`` of one period are on
+the grid, as the clock would find them (rate within 5 %, under a quarter missing)."""
+
 
 class Resampler:
     """
@@ -164,9 +168,11 @@ class Timing:
     irregular : bool
         Whether the stamps fit no grid at that rate (see :func:`judge_timing`).
     missing_share : float
-        Share of the grid's samples missing within gaps the monitor would bridge, in [0, 1].
+        Share of the grid's samples missing within gaps the monitor would bridge, in [0, 1];
+        NaN when the intervals alone showed the stamps on the grid.
     rate_hz : float
-        The clock's estimate of the stamps' rate [Hz] (kept within ``MAX_RATE_OFFSET``).
+        The clock's estimate of the stamps' rate [Hz] (kept within ``MAX_RATE_OFFSET``); NaN
+        as ``missing_share``.
     nominal_rate_hz : float
 
     """
@@ -180,6 +186,8 @@ class Timing:
 
     def describe(self) -> str:
         """Return why the stamps were (or were not) judged irregular, in words."""
+        if math.isnan(self.missing_share):
+            return f"intervals of one {self.nominal_rate_hz:g} Hz period, but for a few"
         return (f"{self.missing_share:.0%} of the {self.nominal_rate_hz:g} Hz grid's samples "
                 f"missing within bridgeable gaps, rate found {self.rate_hz:.4g} Hz")
 
@@ -205,9 +213,19 @@ def judge_timing(t, rate_hz: float, max_bridged_gap_s: float) -> Timing:
 
     """
     t = np.asarray(t, dtype=float)
+    u = np.diff(t)
+    u *= rate_hz  # (in place: a recording of an hour is millions of stamps)
+    u -= 1.0
+    np.abs(u, out=u)
+    max_gap = round(max_bridged_gap_s * rate_hz)
+    few = min(_FEW, IRREGULAR_MISSING_SHARE / max(max_gap, 1)) * u.size
+    if u.size and np.count_nonzero(u > _NEAR) <= few:
+        # Nearly every interval one period (within 5 %): on the grid, without the clock's
+        # pass; the few others, were each a bridgeable gap, would miss less than the share.
+        return Timing(False, math.nan, math.nan, rate_hz)
     steps, rate = place_on_grid(t, rate_hz)
     inner = steps[1:]
-    inner = inner[(inner >= 1) & (inner <= round(max_bridged_gap_s * rate_hz) + 1)]
+    inner = inner[(inner >= 1) & (inner <= max_gap + 1)]
     total = float(inner.sum())
     missing = (total - inner.size) / total if total else 0.0
     ratio = rate / rate_hz  # the clock keeps it within 1 / (1 + offset) and 1 + offset

@@ -417,6 +417,12 @@ class JointSupervisor:
                 health, msg = Health.WARN, "invalid readings"
             elif warming:
                 health, msg = Health.WARN, "warming up"
+            elif ch.watches_range and not math.isnan(tracked):
+                lo, hi = ch.generator.range_rad
+                health, msg = Health.WARN, (
+                    f"spring deflection {_fmt(tracked)} rad outside the calibrated range "
+                    f"{lo:g} to {hi:g} rad: the characteristic is extrapolated, and the "
+                    f"residual evaluated less the extrapolation's band")
             elif incomplete:
                 health, msg = Health.WARN, f"inputs out of sync: {incomplete} incomplete frames"
             elif rate_off:
@@ -450,6 +456,10 @@ class JointSupervisor:
                 values += [(f"threshold_base [{unit}]", f"{ch.threshold:g}"),
                            (f"threshold_gain [{GAIN_UNITS[c]}]", f"{ch.gain:g}"),
                            ("peak_over_threshold", _fmt(st.peak_ratio))]
+            if ch.watches_range:
+                values += [("deflection_outside_range [rad]", _fmt(tracked)),
+                           ("calibrated_range [rad]",
+                            " to ".join(f"{a:g}" for a in ch.generator.range_rad))]
             values += [("count.bridged_samples", str(ch.bridged_samples)),
                        ("count.gap_restarts", str(ch.gap_restarts))]
             values += [(f"count.{k}", str(v)) for k, v in sorted(self.counters.items())]

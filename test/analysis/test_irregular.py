@@ -10,8 +10,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+import yaml
 
 import sea_diagnostics as sd
+from conftest import CONFIG
 from sea_diagnostics.analysis.analyze import analyze, on_grid
 from sea_diagnostics.app.cli import main
 from sea_diagnostics.core.params import MonitorConfig
@@ -50,12 +52,17 @@ def logs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def calibrated(logs):
+    """Each log calibrated, with the paper's filter and, as ``signed_<log>``, the signed one."""
+    doc = yaml.safe_load((CONFIG / "paper_monitor.yaml").read_text(encoding="utf-8"))
+    doc["sea_monitor"]["ros__parameters"]["filter"]["mode"] = "filter_then_abs"
+    (logs / "signed.yaml").write_text(yaml.safe_dump(doc), encoding="utf-8")
     out = {}
     for name in ("regular", "irregular"):
-        path = logs / f"{name}.yaml"
-        assert main(["calibrate", str(logs / f"{name}.csv"), "--out", str(path), "--fix",
-                     "inductance"]) == 0
-        out[name] = path
+        for prefix, params in (("", []), ("signed_", ["--params", str(logs / "signed.yaml")])):
+            path = logs / f"{prefix}{name}.yaml"
+            assert main(["calibrate", str(logs / f"{name}.csv"), "--out", str(path), "--fix",
+                         "inductance", *params]) == 0
+            out[prefix + name] = path
     return out
 
 
@@ -72,7 +79,7 @@ def test_calibrate_resamples_an_irregular_log_and_says_so(logs, calibrated, caps
                  str(logs / "again.yaml"), "--fix", "inductance"]) == 0
     text = capsys.readouterr().out
     assert "stamps fit no 1000 Hz grid" in text and "resampled onto 1000 Hz" in text
-    assert "left as gaps" in text
+    assert "left as gaps" in text and "filter.mode filter_then_abs would filter out" in text
     # a regular log is left as it is
     assert main(["calibrate", str(logs / "regular.csv"), "--out", str(logs / "again.yaml"),
                  "--fix", "inductance"]) == 0
@@ -104,13 +111,14 @@ def test_analyze_gives_the_same_answers_on_both_logs(logs, calibrated, capsys):
         assert main(["analyze", str(logs / f"{name}.csv"), "--params",
                      str(calibrated[name])]) == 0, capsys.readouterr()
     detected = {}
-    for name in ("regular", "irregular"):
+    for name in ("regular", "irregular", "signed_regular", "signed_irregular"):
         config = MonitorConfig.from_mapping(load_node_parameters(calibrated[name],
                                                                  "sea_monitor"))
         notes = []
-        reports, _ = analyze(sd.read_recording(logs / f"{name}_fault.mcap"), config,
+        log = name.removeprefix("signed_")
+        reports, _ = analyze(sd.read_recording(logs / f"{log}_fault.mcap"), config,
                              notes=notes)
-        assert bool(notes) == (name == "irregular")
+        assert bool(notes) == (log == "irregular")
         detected[name] = {r.constraint: r.detection_s - 1010.0 for r in reports}
     # the 3 N·m torque bias from 10 s: both logs raise the constraints it is in, within 20 ms
     # (the electrical one, which it is not in, is left out: on this run's start from rest
@@ -120,6 +128,13 @@ def test_analyze_gives_the_same_answers_on_both_logs(logs, calibrated, capsys):
         assert 0.0 < detected["regular"][c] < 0.5
         assert abs(detected["irregular"][c] - detected["regular"][c]) < 0.02, detected
     assert np.isnan(detected["regular"]["electrical_motor"])
+    # With the signed filter, which filters out the interpolation's fast errors instead of
+    # rectifying them, all three answers are the same, the electrical one included.
+    for c in ("torsional_spring", "joint_dynamics"):
+        assert 0.0 < detected["signed_regular"][c] < 0.5
+        assert abs(detected["signed_irregular"][c] - detected["signed_regular"][c]) < 0.02
+    assert np.isnan(detected["signed_regular"]["electrical_motor"])
+    assert np.isnan(detected["signed_irregular"]["electrical_motor"]), detected
 
 
 def test_on_grid_modes(logs):

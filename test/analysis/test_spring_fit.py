@@ -106,6 +106,14 @@ def test_calibrate_writes_the_characteristic_and_its_threshold_is_lower(recordin
     assert j.thresholds["torsional_spring"] < lin.thresholds["torsional_spring"] / 2.0
     text = curved.read_text(encoding="utf-8")
     assert re.search(r"# \| sea_joint \| 3 \| [0-9.]+ ± [0-9.]+, ", text)
+    # The range it was fitted over is written with it: the deflections of the fit part (the
+    # first half), past no play; the linear K_eq gets none.
+    rec = read_recording(recordings / "curved.csv").joints["sea_joint"]
+    half = rec.t.size // 2
+    d = rec.signals["theta_m"][:half] / j.gear_ratio - rec.signals["theta_l"][:half]
+    assert j.spring_range_rad == pytest.approx((d.min(), d.max()), rel=1e-3)
+    assert lin.spring_range_rad == ()
+    assert "spring:\n" in text and "range_rad:" in text
     # and it is healthy on a fresh recording of the same joint (another seed)
     fresh = recordings / "fresh.csv"
     assert main(["record", str(fresh), "--params", str(recordings / "curved.yaml"),
@@ -113,6 +121,20 @@ def test_calibrate_writes_the_characteristic_and_its_threshold_is_lower(recordin
     capsys.readouterr()
     assert main(["analyze", str(fresh), "--params", str(curved)]) == 0
     assert "healthy: no constraint raised a fault" in capsys.readouterr().out
+    # A heavier load deflects the spring past the range: analyze says so, for how long
+    doc = yaml.safe_load((recordings / "curved.yaml").read_text(encoding="utf-8"))
+    doc["sea_simulator"]["ros__parameters"]["sea_joint"]["plant"]["gravity_torque"] = 55.0
+    (recordings / "heavy.yaml").write_text(yaml.safe_dump(doc), encoding="utf-8")
+    heavy = recordings / "heavy.csv"
+    assert main(["record", str(heavy), "--params", str(recordings / "heavy.yaml"),
+                 "--duration-s", "20", "--seed", "98"]) == 0
+    capsys.readouterr()
+    main(["analyze", str(heavy), "--params", str(curved)])
+    out = capsys.readouterr().out
+    found = re.search(r"WARN: sea_joint torsional_spring: the deflection was outside the "
+                      r"calibrated range [-0-9.e]+ to [-0-9.e]+ rad for ([0-9.]+) s \(first at "
+                      r"[0-9.]+ s\); there the characteristic is extrapolated", out)
+    assert found and 1.0 < float(found.group(1)) < 20.0, out
 
 
 def test_a_spring_degree_out_of_range_is_refused(recordings, capsys):

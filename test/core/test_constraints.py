@@ -7,7 +7,7 @@ import pytest
 
 from sea_diagnostics.core.constraints import (ElectricalMotor, JointDynamics, MotorDynamics,
                                               MotorVelocity, TorsionalSpring, dead_zone,
-                                              spring_torque)
+                                              spring_slope, spring_torque)
 from sea_diagnostics.core.params import MonitorSettings
 
 FS = 1000.0
@@ -67,6 +67,69 @@ def test_spring_torque_is_the_polynomial():
     assert spring_torque(1e-3, k, terms) == pytest.approx(float(want[3]), rel=1e-12)
     # no terms: exactly the linear spring, bit for bit
     assert np.array_equal(spring_torque(d, k), k * d) and spring_torque(1e-3, k, ()) == k * 1e-3
+
+
+def test_spring_slope_is_the_polynomials_derivative():
+    d = np.array([-2e-3, 0.0, 1e-3, 3e-3])
+    k, terms = 5000.0, (2.0e5, -1.0e7, 3.0e9)
+    want = k + 2 * terms[0] * d + 3 * terms[1] * d**2 + 4 * terms[2] * d**3
+    np.testing.assert_allclose(spring_slope(d, k, terms), want, rtol=1e-12)
+    h = 1e-7  # and a central difference of spring_torque agrees
+    np.testing.assert_allclose((spring_torque(d + h, k, terms) - spring_torque(d - h, k, terms))
+                               / (2 * h), want, rtol=1e-6)
+    assert spring_slope(0.3, k) == k
+
+
+def test_outside_the_calibrated_range_the_residual_is_the_distance_to_the_band(joint):
+    """
+    Take r1 as the distance of the torque from the band between f and its tangent g.
+
+    Past the range's end a, the truth may lie anywhere between the characteristic f and its
+    tangent g at a: r1 is 0 for a torque between them, else minus the distance beyond the
+    nearer one (a torque above both is a negative residual, as for r1 = f - tau_sea).
+    """
+    k, terms, lo, hi = 5730.0, (-2.0e5, 1.0e7), 0.002, 0.005
+    j = dataclasses.replace(joint, k_eq=k, spring_terms=terms, spring_range_rad=(lo, hi))
+    g = TorsionalSpring(j, MonitorSettings())
+    d = np.array([0.001, 0.003, 0.008, 0.008, 0.008, -0.004, 0.0035, 0.00499])
+    f = spring_torque(d, k, terms)
+    edge = np.where(d > hi, hi, lo)
+    tangent = spring_torque(edge, k, terms) + spring_slope(edge, k, terms) * (d - edge)
+    upper, lower = np.maximum(f, tangent), np.minimum(f, tangent)
+    tau = np.array([f[0] - 0.3, f[1] + 0.2, 0.5 * (f[2] + tangent[2]), upper[3] + 1.5,
+                    lower[4] - 0.7, f[5], f[6], f[7] + 0.1])
+    theta_l = np.full(d.size, 0.4)
+    x = {"theta_m": j.gear_ratio * (theta_l + d), "theta_l": theta_l, "tau_sea": tau}
+    r = g.residual(x)
+    # at 8 mrad, 3 mrad past hi: f - g = f''(hi) / 2 (3e-3)^2 + c_3 (3e-3)^3, with
+    # f''(hi) = 2 c_2 + 6 c_3 hi = -1e5: -0.45 + 0.27 = -0.18 N·m, the band's width
+    assert (f - tangent)[2] == pytest.approx(-0.18, rel=1e-9)
+    np.testing.assert_allclose(r, [0.3, -0.2, 0.0, -1.5, 0.7, 0.0, 0.0, -0.1], atol=1e-9)
+    # the torque at the polynomial and at the tangent are both healthy out there
+    for curve in (f, tangent):
+        np.testing.assert_allclose(g.residual(dict(x, tau_sea=curve))[2:5], 0.0, atol=1e-9)
+    # what is outside is reported, with its deflection; inside is NaN
+    np.testing.assert_allclose(g.outside, [0.001, np.nan, 0.008, 0.008, 0.008, -0.004, np.nan,
+                                           np.nan], atol=1e-12, equal_nan=True)
+    # one sample at a time gives the same
+    for n in range(d.size):
+        one = {key: float(v[n]) for key, v in x.items()}
+        assert float(g.residual(one)) == pytest.approx(r[n], abs=1e-9)
+    # within the range, and without one, the characteristic itself
+    plain = TorsionalSpring(dataclasses.replace(j, spring_range_rad=()), MonitorSettings())
+    assert not plain.watches_range
+    np.testing.assert_array_equal(r[[1, 6, 7]], plain.residual(x)[[1, 6, 7]])
+
+
+def test_a_linear_spring_out_of_its_range_is_only_reported(joint):
+    j = dataclasses.replace(joint, spring_range_rad=(0.002, 0.005))
+    theta_l = np.full(3, 0.2)
+    d = np.array([0.001, 0.003, 0.009])
+    x = {"theta_m": j.gear_ratio * (theta_l + d), "theta_l": theta_l,
+         "tau_sea": j.k_eq * d + np.array([0.4, -0.4, 2.0])}
+    g = TorsionalSpring(j, MonitorSettings())
+    np.testing.assert_allclose(g.residual(x), [-0.4, 0.4, -2.0], atol=1e-9)
+    assert np.isfinite(g.outside).tolist() == [True, False, True]
 
 
 def test_torsional_residual_with_eq_15s_quadratic_term(joint):

@@ -63,6 +63,8 @@ JOINTS = {
                                    ripple_sin=0.3, ripple_cos=-0.2, coulomb_friction=0.3),
     "a spring characteristic of degree 4, with play": dict(
         backlash_rad=1e-4, spring_terms=(2.0e4, -3.0e6, 1.0e8)),
+    "deflections beyond the calibrated range, either way": dict(
+        spring_terms=(-2.0e5, 1.0e7), spring_range_rad=(0.002, 0.005)),
     "scaled thresholds, tracked resistance": dict(
         threshold_gain_torsional_spring=0.05, threshold_gain_joint_dynamics=0.05,
         threshold_gain_electrical_motor=0.1, resistance_tracking_s=2.0),
@@ -136,12 +138,15 @@ def test_compiled_and_object_steps_agree(monitor_config, frames, settings, joint
     compiled, objects = JointMonitor(j, cfg), JointMonitor(j, cfg)
     objects._packed = None  # the Python objects take every sample
     taken = 0
+    outside = []
     for k, (t, values) in enumerate(frames):
         if k == 5200:  # a reset while the bias is still on, and one after
             assert compiled.clear_faults() == objects.clear_faults()
         a, b = compiled.step(t, values), objects.step(t, values)
         taken = compiled.compiled_steps
         assert_same(a, b, f"sample {k}")
+        if "torsional_spring" in a:
+            outside.append(a["torsional_spring"][5])
         for c in a:
             assert a[c][2] == b[c][2] and a[c][3] == b[c][3]
         assert compiled.suspects == objects.suspects, k
@@ -150,6 +155,11 @@ def test_compiled_and_object_steps_agree(monitor_config, frames, settings, joint
             np.testing.assert_allclose(states(compiled), states(objects), rtol=0, atol=1e-9,
                                        equal_nan=True, err_msg=f"sample {k}")
     assert compiled.clear_faults() == objects.clear_faults()
+    if j.spring_range_rad:  # the deflection left the range both ways, and came back
+        outside = np.array(outside)
+        lo, hi = j.spring_range_rad
+        assert (outside < lo).sum() > 100 and (outside > hi).sum() > 100
+        assert np.isnan(outside).sum() > 100
     # The compiled step took all but the first stamp after each (re)start and the samples on
     # which the rate estimate re-discretised the filters (while the clock acquires a driver
     # 2 % slow): gaps bridged or restarted over and isolation's runs included.

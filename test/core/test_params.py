@@ -67,6 +67,13 @@ def test_dotted_and_nested_keys_are_the_same(monitor_params):
     ("spring.terms", [1.0, 2.0, 3.0, 4.0, 5.0],
      r"sea_joint\.spring\.terms must hold at most 4 numbers \(c_2 \.\.\. c_5\), got 5: "
      r"\[1\.0, 2\.0, 3\.0, 4\.0, 5\.0\]"),
+    ("spring.range_rad", [0.005, 0.002], r"sea_joint\.spring\.range_rad must be empty or two "
+                                         r"finite deflections, the lower first; got "
+                                         r"\[0\.005, 0\.002\]"),
+    ("spring.range_rad", [0.001], r"sea_joint\.spring\.range_rad must be empty or two "
+                                  r"finite deflections, the lower first; got \[0\.001\]"),
+    ("spring.range_rad", [0.001, math.inf],
+     r"sea_joint\.spring\.range_rad must be a finite number in rad, got inf"),
 ])
 def test_bad_joint_value_is_refused(monitor_params, key, value, match):
     section = joint_section(monitor_params)
@@ -232,3 +239,12 @@ def test_a_spring_characteristic_is_read_and_refused_on_a_rigid_joint(monitor_pa
                                              r"transmission rigid: a rigid joint has no series "
                                              r"spring; got \[65\.6, -10000\.0\]"):
         JointParams.from_mapping("sea_joint", rigid)
+    del rigid["spring.terms"]
+    rigid["spring.range_rad"] = [0.001, 0.002]
+    with pytest.raises(ParameterError, match=r"sea_joint\.spring\.range_rad must be empty or "
+                                             r"two finite deflections, the lower first \(and "
+                                             r"empty for transmission rigid\); got "
+                                             r"\[0\.001, 0\.002\]"):
+        JointParams.from_mapping("sea_joint", rigid)
+    section["spring.range_rad"] = [-0.001, 0.008]
+    assert JointParams.from_mapping("sea_joint", section).spring_range_rad == (-0.001, 0.008)

@@ -117,7 +117,18 @@ def test_a_driver_on_a_grid_is_not_taken_for_irregular(fs, jitter, loss):
     t = t[rng.random(k.size) >= loss]
     timing = judge_timing(t, 1000.0, 0.02)
     assert not timing.irregular, timing.describe()
-    assert timing.missing_share == pytest.approx(loss, abs=0.03)
+    if jitter == 0.0 and loss == 0.0:  # told from the intervals alone, without the clock
+        assert np.isnan(timing.missing_share)
+        assert timing.describe() == "intervals of one 1000 Hz period, but for a few"
+    else:
+        assert timing.missing_share == pytest.approx(loss, abs=0.03)
+
+
+def test_a_clean_grid_at_another_rate_is_not_taken_for_the_monitors():
+    # 1,300 Hz stamps for a 1 kHz monitor: outside the clock's band, so resampled
+    t = 1000.0 + np.arange(13000) / 1300.0
+    assert judge_timing(t, 1000.0, 0.02).irregular
+    assert not judge_timing(t, 1300.0, 0.02).irregular
 
 
 @pytest.mark.parametrize("nominal_hz", [1000.0, 550.0, 500.0, 250.0])

@@ -114,3 +114,39 @@ def test_the_status_of_each_evaluation_names_what_it_shows(monitor_config):
     assert "filtered_residual [V]" in dict(st["electrical_motor"].values)
     ok, why = sup.clear_faults()
     assert not ok and "torsional_spring: CUSUM statistic 40 still above threshold 20" in why
+
+
+def test_a_deflection_outside_the_calibrated_range_is_a_warning(monitor_config):
+    # At rest holding 10 N·m the spring deflects 10 / K_eq = 2.18 mrad, past a range fitted up
+    # to 1.5 mrad: the spring's status says so (and its residual is still zero, a linear
+    # spring's tangent being itself). Holding 5 N·m, 1.09 mrad, is inside: ok again.
+    import dataclasses
+    joint = dataclasses.replace(monitor_config.joints[0], spring_range_rad=(0.0005, 0.0015))
+    sup = JointSupervisor(joint, monitor_config.settings)
+    values = frame(joint)
+    t0 = 1700000000.0
+    for k in range(3000):
+        sup.add(t0 + k / 1000.0, values, received_s=k / 1000.0)
+    st = {s.constraint: s for s in sup.statuses(3.0)}
+    spring = st["torsional_spring"]
+    assert spring.level == Health.WARN
+    assert spring.message == ("spring deflection 0.00218166 rad outside the calibrated range "
+                              "0.0005 to 0.0015 rad: the characteristic is extrapolated, and "
+                              "the residual evaluated less the extrapolation's band")
+    assert dict(spring.values)["deflection_outside_range [rad]"] == "0.00218166"
+    assert dict(spring.values)["calibrated_range [rad]"] == "0.0005 to 0.0015"
+    assert float(dict(spring.values)["residual [N·m]"]) == pytest.approx(0.0, abs=1e-9)
+    lighter = dict(values, tau_sea=5.0,
+                   theta_m=joint.gear_ratio * (values["theta_l"] + 5.0 / joint.k_eq))
+    for k in range(3000, 3010):
+        sup.add(t0 + k / 1000.0, lighter, received_s=k / 1000.0)
+    st = {s.constraint: s for s in sup.statuses(3.01)}
+    assert st["torsional_spring"].level == Health.OK
+    assert dict(st["torsional_spring"].values)["deflection_outside_range [rad]"] == "nan"
+    # without a range, neither the warning nor its values
+    plain = JointSupervisor(monitor_config.joints[0], monitor_config.settings)
+    for k in range(3000):
+        plain.add(t0 + k / 1000.0, values, received_s=k / 1000.0)
+    st = {s.constraint: s for s in plain.statuses(3.0)}
+    assert st["torsional_spring"].level == Health.OK
+    assert "calibrated_range [rad]" not in dict(st["torsional_spring"].values)
