@@ -382,8 +382,10 @@ def _fit_keeping(c: str, joint: JointParams, settings, stretches, svf, options, 
             fixed[e.name] = getattr(joint, e.name)
             kept[e.name] = e
         keep_spring_whole()
-        if c in RELATION_PARAMETERS and kept and all(p in fixed for p in names):
+        if c in RELATION_PARAMETERS and kept and \
+                all(p in kept or p in options.fixed for p in names):
             # The data determine nothing of this model: not calibrated, whatever its length.
+            # (A G_r held only to keep a given spring whole was determined: no refusal.)
             raise _determines_none(joint.name, c, [kept[p] for p in names if p in kept],
                                    options, sources)
     estimates = {p: dataclasses.replace(e, kept=_described(kept[p])) if p in kept else e
@@ -433,7 +435,8 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
             values["spring_terms"] = fit.spring.terms if fit.spring is not None else ()
             # A characteristic holds where it was fitted: outside, the monitor warns
             # (a linear K_eq extrapolates as itself, and gets no range).
-            values["spring_range_rad"] = fit.spring.range_rad if values["spring_terms"] else ()
+            values["spring_range_rad"] = fit.spring.written_range_rad \
+                if values["spring_terms"] else ()
             values.update({p: e.value for p, e in fit.estimates.items()})
         if c == "joint_dynamics" and joint.ripple_cycles_per_rev > 0.0:
             ripple = _fit_keeping(RIPPLE_FIT, joint, settings, stretches, svf, options, values,
@@ -818,8 +821,9 @@ def format_calibration(results, options: CalibrationOptions) -> str:
         lines.append("Spring characteristic: the lowest degree whose held-out error (5 folds "
                      "of the fit part) is within a standard error of the best; degree 1 is "
                      "the linear K_eq, as identified above. Above degree 1 the deflection "
-                     "range is written as spring.range_rad: outside it the monitor warns and "
-                     "evaluates the residual less the extrapolation's band.")
+                     "range, widened by 4 SDs of the deflection's noise, is written as "
+                     "spring.range_rad: outside it the monitor warns and evaluates the "
+                     "residual less the extrapolation's band.")
     lines += ["", "| joint | constraint | fit RMS | R² | held-out / fit RMS | threshold given "
                   "| held-out peak | Rice level | new threshold | promised false alarms per hour "
                   "(held-out parts) |", "|---|---|---|---|---|---|---|---|---|---|"]

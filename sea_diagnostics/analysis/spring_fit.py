@@ -31,10 +31,12 @@ from ..core.constraints import dead_zone, spring_torque
 from ..core.params import MAX_SPRING_TERMS
 from .identify import Z95, filtered_terms, linear_fit
 
-__all__ = ["FOLDS", "MAX_DEGREE", "SpringFit", "fit_spring"]
+__all__ = ["FOLDS", "MAX_DEGREE", "RANGE_MARGIN_SD", "SpringFit", "fit_spring"]
 
 MAX_DEGREE = MAX_SPRING_TERMS + 1
 FOLDS = 5
+RANGE_MARGIN_SD = 4.0
+"""The written range's margin beyond the data's, in SDs of the deflection's noise."""
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,9 @@ class SpringFit:
     gear_ratio, gear_ratio_ci95 : float
         ``G_r`` the deflection was taken with, and its 95 % interval when it was refined
         with the characteristic (else 0: as given).
+    noise_rad : float
+        Standard deviation of the deflection's sample-to-sample noise [rad]: from the median
+        absolute deviation of its differences, over sqrt(2).
 
     """
 
@@ -80,6 +85,18 @@ class SpringFit:
     r2: float
     gear_ratio: float = math.nan
     gear_ratio_ci95: float = 0.0
+    noise_rad: float = 0.0
+
+    @property
+    def written_range_rad(self) -> tuple:
+        """
+        Return the range to warn outside of: :attr:`range_rad` widened by 4 noise SDs.
+
+        The ends of the data are its noise's extremes: a run that reaches them again would
+        pass them by its noise alone, which is not a deflection the fit has not seen.
+        """
+        lo, hi = self.range_rad
+        return (lo - RANGE_MARGIN_SD * self.noise_rad, hi + RANGE_MARGIN_SD * self.noise_rad)
 
     def secant_n_m_per_rad(self, d: float) -> float:
         """Return ``f(d) / d``, the characteristic's secant stiffness at ``d`` [N·m/rad]."""
@@ -217,6 +234,11 @@ def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
     d_all = np.concatenate([dead_zone(s["theta_m"] / gear_ratio - s["theta_l"], half)
                             for s in stretches])
     lo, hi = float(np.min(d_all)), float(np.max(d_all))
+    steps = np.concatenate([np.diff(dead_zone(s["theta_m"] / gear_ratio - s["theta_l"], half))
+                            for s in stretches])
+    noise = 1.4826 * float(np.median(np.abs(steps - np.median(steps)))) / math.sqrt(2.0)
+    if noise == 0.0:  # a quantised deflection at rest half the time: its steps' spread
+        noise = float(np.std(steps)) / math.sqrt(2.0)
     grid = np.linspace(lo, hi, 101)
     g = np.column_stack([grid ** k for k in range(1, chosen + 1)])
     var = np.einsum("ij,jk,ik->i", g, cov, g)
@@ -227,5 +249,5 @@ def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
                      k_eq_ci95=float(Z95 * math.sqrt(cov[0, 0])), range_rad=(lo, hi),
                      band=band, heldout_rms=tuple(float(v) for v in rms_cv),
                      heldout_se=tuple(float(v) for v in se), rms=rms,
-                     r2=1.0 - rms ** 2 / var_y if var_y > 0 else math.nan,
+                     r2=1.0 - rms ** 2 / var_y if var_y > 0 else math.nan, noise_rad=noise,
                      gear_ratio=float(gear_ratio), gear_ratio_ci95=g_ci)

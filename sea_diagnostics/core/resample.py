@@ -25,9 +25,8 @@ one documented step in front of them keeps them exactly as tested. The method:
   reading), but not a grid point on its neighbour.
 
 Linear interpolation is a low-pass: over an interval ``h`` it attenuates a sine of frequency
-``f`` by at most about ``(pi f h)^2 / 2`` (1 % at 2 Hz over 16 ms), far beyond the monitor's
-filter bands; a constraint that is linear in the readings (the linear spring, eq. (3)) holds
-exactly at every interpolated point.
+``f`` by at most about ``(pi f h)^2 / 2`` (0.5 % at 2 Hz over 16 ms); a constraint that is
+linear in the readings (the linear spring, eq. (3)) holds exactly at every interpolated point.
 """
 from __future__ import annotations
 
@@ -126,28 +125,43 @@ class Resampler:
             u = np.concatenate([[self._last[0]], u])
             x = np.concatenate([self._last[1][:, None], x], axis=1)
         if not np.isfinite(u).all():
-            raise ValueError("stamps must be finite")
+            bad = int(np.flatnonzero(~np.isfinite(u))[0])
+            raise ValueError(f"stamps must be finite, got {float(u[bad]) / self.rate_hz!r} s "
+                             f"(at sample {bad - (self._last is not None)} of this chunk)")
         if not (np.diff(u) > 0.0).all():
             bad = int(np.flatnonzero(np.diff(u) <= 0.0)[0]) + 1
             raise ValueError(f"stamps must increase: {float(u[bad]) / self.rate_hz!r} s follows "
                              f"{float(u[bad - 1]) / self.rate_hz!r} s")
-        first = math.ceil(u[0] - _ON_GRID) if self._next_k is None else self._next_k
-        stop = math.floor(u[-1] + _ON_GRID)  # last grid index this chunk can give
+        # On the grid within 1e-6 period, or within the stamps' own rounding where it is
+        # coarser (at 1.7e9 s and 1 kHz a float64 stamp resolves 2.4e-4 periods).
+        tol = max(_ON_GRID, 4.0 * float(np.spacing(max(abs(u[0]), abs(u[-1])))))
+        first = math.ceil(u[0] - tol) if self._next_k is None else self._next_k
+        stop = math.floor(u[-1] + tol)  # last grid index this chunk can give
         self._last = (float(u[-1]), x[:, -1].copy())
         if stop < first:
             return np.empty(0), np.empty((x.shape[0], 0))
         self._next_k = stop + 1
-        k = np.arange(first, stop + 1, dtype=np.int64)
-        # a: the last sample at or before grid point k (a sample within _ON_GRID counts).
-        a = np.searchsorted(u, k + _ON_GRID, side="right") - 1
+        # Grid points only within runs of samples no outage breaks, so that a long pause
+        # costs nothing (its grid points are never made).
+        outage = np.flatnonzero(np.diff(u) > self._max_periods)
+        lo = np.maximum(np.ceil(u[np.concatenate([[0], outage + 1])] - tol), first)
+        hi = np.minimum(np.floor(u[np.concatenate([outage, [u.size - 1]])] + tol), stop)
+        counts = np.maximum(hi - lo + 1, 0).astype(np.int64)
+        total = int(counts.sum())
+        k = np.arange(total, dtype=np.int64) + np.repeat(
+            lo.astype(np.int64) - (np.cumsum(counts) - counts), counts)
+        if k.size > 1:  # (two runs may share a grid point only when both are on it)
+            k = k[np.concatenate([[True], np.diff(k) > 0])]
+        # a: the last sample at or before grid point k (a sample within tol counts).
+        a = np.searchsorted(u, k + tol, side="right") - 1
         a = np.clip(a, 0, u.size - 1)
         b = np.minimum(a + 1, u.size - 1)
         span = u[b] - u[a]
         w = np.zeros(k.size)
         inner = span > 0.0
         w[inner] = np.clip((k[inner] - u[a[inner]]) / span[inner], 0.0, 1.0)
-        on_sample = np.abs(k - u[a]) <= _ON_GRID
-        keep = on_sample | (span <= self._max_periods)
+        on_sample = np.abs(k - u[a]) <= tol
+        keep = on_sample | (span <= self._max_periods)  # (all of them, by the runs)
         xa, xb = x[:, a], x[:, b]
         with np.errstate(invalid="ignore"):
             xg = np.where(on_sample, xa, xa + w * (xb - xa))

@@ -5,6 +5,7 @@ The curved plant is the paper's with ``plant.spring_terms`` c_2 = -2e5 N·m/rad�
 N·m/rad³ added to eq. (15): at the 7 mrad the sweep reaches, -9.8 and +3.4 N·m, a spring
 that softens by a quarter over its range.
 """
+import dataclasses
 import re
 
 import numpy as np
@@ -111,7 +112,10 @@ def test_calibrate_writes_the_characteristic_and_its_threshold_is_lower(recordin
     rec = read_recording(recordings / "curved.csv").joints["sea_joint"]
     half = rec.t.size // 2
     d = rec.signals["theta_m"][:half] / j.gear_ratio - rec.signals["theta_l"][:half]
-    assert j.spring_range_rad == pytest.approx((d.min(), d.max()), rel=1e-3)
+    noise = 1.4826 * np.median(np.abs(np.diff(d) - np.median(np.diff(d)))) / np.sqrt(2.0)
+    assert 1e-6 < noise < 1e-4  # the encoders' noise, tens of µrad, widens it 4 SDs a side
+    assert j.spring_range_rad == pytest.approx((d.min() - 4 * noise, d.max() + 4 * noise),
+                                               rel=1e-3)
     assert lin.spring_range_rad == ()
     assert "spring:\n" in text and "range_rad:" in text
     # and it is healthy on a fresh recording of the same joint (another seed)
@@ -171,3 +175,40 @@ def test_a_k_eq_kept_or_fixed_gets_no_characteristic():
     # (no data is read: it returns before fitting anything)
     assert cal._with_characteristic(kept, None, [], None, CalibrationOptions(), {}, "x") \
         is kept
+
+
+def test_a_gear_ratio_held_for_a_kept_spring_is_not_taken_for_nothing_determined(monkeypatch):
+    """K_eq undetermined, G_r sharp, a characteristic given: K_eq kept, not refused."""
+    from sea_diagnostics.analysis import calibrate as cal
+    from sea_diagnostics.analysis.identify import Estimate, IdentificationError, RelationFit
+    from sea_diagnostics.core.params import MonitorSettings
+
+    def fit(sharp_gear):
+        def fake(c, joint, settings, stretches, svf, fixed, values, friction, optional):
+            est = {p: Estimate(p, v, fixed=True) for p, v in fixed.items()}
+            est.setdefault("k_eq", Estimate("k_eq", 5000.0, 2000.0))
+            est.setdefault("gear_ratio", Estimate("gear_ratio", 160.0,
+                                                  0.01 if sharp_gear else 100.0))
+            return RelationFit(est, 0.3, 0.99, 1000, 5)
+        return fake
+
+    joint = MonitorConfig.from_mapping(load_node_parameters(
+        CONFIG / "paper_monitor.yaml", "sea_monitor")).joints[0]
+    curved = dataclasses.replace(joint, spring_terms=TERMS)
+    monkeypatch.setattr(cal, "_fit", fit(True))
+    got = cal._fit_keeping("torsional_spring", curved, MonitorSettings(), [], None,
+                           CalibrationOptions(), {}, "x")
+    assert got.estimates["k_eq"].kept and got.estimates["gear_ratio"].fixed
+    # nothing determined: refused, naming both
+    monkeypatch.setattr(cal, "_fit", fit(False))
+    with pytest.raises(IdentificationError, match=r"x: this data determines none of the "
+                                                  r"torsional_spring model's parameters "
+                                                  r"\(sea_joint\.k_eq = 5000 ± 2e\+03 N·m/rad "
+                                                  r"\(95 %\); sea_joint\.gear_ratio = 160 ± "
+                                                  r"100 \(95 %\);"):
+        cal._fit_keeping("torsional_spring", joint, MonitorSettings(), [], None,
+                         CalibrationOptions(), {}, "x")
+    # all of it fixed on purpose: nothing to determine, nothing refused
+    fixed = CalibrationOptions(fixed=("k_eq", "gear_ratio"))
+    assert all(e.fixed for e in cal._fit_keeping("torsional_spring", joint, MonitorSettings(),
+                                                 [], None, fixed, {}, "x").estimates.values())

@@ -150,3 +150,18 @@ def test_the_simulated_logger_has_the_intervals_asked_for():
     assert t[0] == 0.0 and t[-1] < 600.0
     with pytest.raises(ValueError, match="cannot average 1 / 5000.0 Hz"):
         irregular_stamps(1.0, np.random.default_rng(0), mean_rate_hz=5000.0)
+
+
+def test_a_long_outage_costs_nothing_and_epoch_stamps_stay_on_their_grid():
+    # A pause of 54 years at 1 kHz would be 1.7e12 grid points were they made and dropped.
+    t = np.array([0.0, 0.001, 1.7e9, 1.7e9 + 0.001])
+    tg, xg = resample(t, np.array([[1.0, 2.0, 3.0, 4.0]]), 1000.0, 0.02)
+    assert xg[0].tolist() == [1.0, 2.0, 3.0, 4.0] and tg.size == 4
+    # Stamps from integer nanoseconds at 1.7e9 s, exactly on the 1 kHz grid: float64 holds
+    # them to 2.4e-4 periods, and each is still taken for the sample on its grid point.
+    ns = 1_700_000_000_003_000_000 + np.arange(7) * 1_000_000
+    t = ns / 1e9
+    x = np.array([[0.0, 1.0, 2.0, np.nan, 4.0, 5.0, 6.0]])
+    tg, xg = resample(t, x, 1000.0, 0.02)
+    assert tg.size == 7
+    np.testing.assert_array_equal(xg, x)  # the invalid reading spoils no neighbour
