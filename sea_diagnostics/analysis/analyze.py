@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.detector import Level
-from ..core.isolation import describe_suspects, summarise
-from ..core.monitor import JointMonitor
+from ..core.isolation import IsolationSummary, describe_suspects
+from ..core.monitor import ChannelOutput, JointMonitor
 from ..core.params import EXCITATION, RESIDUAL_UNITS, MonitorConfig
 from ..core.resample import RESAMPLE_MODES, judge_timing
 from ..core.resample import resample as to_grid
@@ -172,7 +172,7 @@ def joint_records(recording: Recording, config: MonitorConfig, source: str,
 
 
 def analyze(recording: Recording, config: MonitorConfig, source: str = "recording",
-            resample: str = "auto", notes=None) -> tuple:
+            resample: str = "auto", notes=None, keep_outputs: bool = True) -> tuple:
     """
     Run every configured joint of ``recording`` through the monitor's pipeline.
 
@@ -203,7 +203,8 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
     -------
     reports : list of ConstraintReport
     outputs : dict
-        joint -> (t, {constraint: ChannelOutput}) for plotting.
+        joint -> (t, {constraint: ChannelOutput}) for plotting; empty unless
+        ``keep_outputs`` (each joint's whole outputs are many times its record).
 
     Raises
     ------
@@ -213,31 +214,62 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
 
     """
     reports, outputs = [], {}
+    dt = 1.0 / config.settings.sample_rate_hz
     for joint, rec, jm in joint_records(recording, config, source, resample, notes):
-        out = jm.process(rec.t, rec.signals)
-        outputs[joint.name] = (rec.t, out)
-        dt = 1.0 / config.settings.sample_rate_hz
-        suspects, isolated_s = summarise(rec.t, jm.isolation, jm.isolator.signals)
-        for c, o in out.items():
-            st = jm.channels[c].state
-            counted = (o.level != Level.WARMUP) & ~o.invalid
-            with np.errstate(invalid="ignore"):
-                over = o.invalid | (counted & (o.e > o.limit))
-            watched = jm.channels[c].watches_range
-            outside = np.isfinite(o.tracked) if watched else np.zeros(0, dtype=bool)
+        tally = {c: _Tally() for c in jm.channels}
+        isolation = IsolationSummary(jm.isolator.signals)
+        parts = []
+        # In blocks, so that what is held beyond the record is one block's outputs (the
+        # monitor gives the same answers over any chunking).
+        for a in range(0, max(rec.t.size, 1), BLOCK_SAMPLES):
+            t = rec.t[a:a + BLOCK_SAMPLES]
+            out = jm.process(t, {k: v[a:a + BLOCK_SAMPLES] for k, v in rec.signals.items()})
+            isolation.add(t, jm.isolation)
+            for c, o in out.items():
+                tally[c].add(t, o, jm.channels[c].watches_range)
+            if keep_outputs:
+                parts.append(out)
+        if keep_outputs:
+            outputs[joint.name] = (rec.t, {c: ChannelOutput.concatenate([p[c] for p in parts])
+                                           for c in jm.channels})
+        suspects, isolated_s = isolation.result()
+        for c, ch in jm.channels.items():
+            st, n = ch.state, tally[c]
             reports.append(ConstraintReport(
-                joint=joint.name, constraint=c, threshold=jm.channels[c].limit,
+                joint=joint.name, constraint=c, threshold=ch.limit,
                 detection_s=st.detection_s, first_violation_s=st.first_violation_s,
-                over_s=float(np.count_nonzero(over)) * dt,
-                peak=float(np.nanmax(o.e[counted])) if counted.any() else math.nan,
-                gain=0.0 if jm.channels[c].sequential else jm.channels[c].gain,
+                over_s=n.over * dt, peak=n.peak, gain=0.0 if ch.sequential else ch.gain,
                 peak_ratio=st.peak_ratio, suspects=suspects,
-                isolated_s=isolated_s, sequential=jm.channels[c].sequential is not None,
-                beside=jm.channels[c].sequential is not None and jm.channels[c].sequential.beside,
-                range_rad=jm.channels[c].generator.range_rad if watched else (),
-                outside_s=float(np.count_nonzero(outside)) * dt,
-                first_outside_s=float(rec.t[np.argmax(outside)]) if outside.any() else math.nan))
+                isolated_s=isolated_s, sequential=ch.sequential is not None,
+                beside=ch.sequential is not None and ch.sequential.beside,
+                range_rad=ch.generator.range_rad if ch.watches_range else (),
+                outside_s=n.outside * dt, first_outside_s=n.first_outside_s))
     return reports, outputs
+
+
+BLOCK_SAMPLES = 1 << 16
+"""Samples of a joint :func:`analyze` runs through the monitor at a time."""
+
+
+class _Tally:
+    """What a constraint's report needs of its outputs, block by block."""
+
+    def __init__(self):
+        self.over = self.outside = 0  # samples
+        self.peak = math.nan  # the largest e after warm-up
+        self.first_outside_s = math.nan
+
+    def add(self, t, o, watched: bool) -> None:
+        counted = (o.level != Level.WARMUP) & ~o.invalid
+        with np.errstate(invalid="ignore"):
+            self.over += int(np.count_nonzero(o.invalid | (counted & (o.e > o.limit))))
+        if counted.any():
+            self.peak = float(np.nanmax([self.peak, np.nanmax(o.e[counted])]))
+        if watched:
+            outside = np.isfinite(o.tracked)
+            if outside.any() and math.isnan(self.first_outside_s):
+                self.first_outside_s = float(t[np.argmax(outside)])
+            self.outside += int(np.count_nonzero(outside))
 
 
 def format_reports(reports) -> str:

@@ -140,7 +140,7 @@ def _analyze_one(path, read, config, plots, resample="auto") -> tuple:
     notes = []
     try:
         reports, outputs = analyze(read(path), config, source=str(path), resample=resample,
-                                   notes=notes)
+                                   notes=notes, keep_outputs=bool(plots))
     except (ParameterError, RecordingError) as exc:
         return f"error: {exc}", 2
     lines = [*(f"resampled: {x}" for x in notes), *([""] if notes else []),

@@ -50,8 +50,8 @@ from .detector import Level
 from .filters import SosFilter, butter_lowpass_sos, tustin_sos
 from .signals import SIGNALS
 
-__all__ = ["Evidence", "Hypothesis", "IsolationOutput", "Isolator", "describe_suspects",
-           "hypotheses", "signature", "summarise"]
+__all__ = ["Evidence", "Hypothesis", "IsolationOutput", "IsolationSummary", "Isolator",
+           "describe_suspects", "hypotheses", "signature", "summarise"]
 
 BASELINE_FACTOR = 2.0
 """How far over its healthy peak a mismatch must go to contradict a hypothesis."""
@@ -239,6 +239,61 @@ class IsolationOutput:
                    np.concatenate([p.explained for p in parts]))
 
 
+class IsolationSummary:
+    """
+    The suspects at the last sample with a fault raised, and since when: chunk by chunk.
+
+    :meth:`add` takes the isolation of consecutive chunks; :meth:`result` gives what
+    :func:`summarise` gives for them joined, holding only the run the mask is in.
+
+    Parameters
+    ----------
+    signals : sequence of str
+        :attr:`Isolator.signals`, whose order the bits follow.
+
+    """
+
+    def __init__(self, signals):
+        self.signals = tuple(signals)
+        self._first_s = math.nan  # stamp of the first sample with a fault raised
+        self._final = None  # mask at the last sample with a fault raised, and
+        self._since_s = math.nan  # the stamp from which the mask had that value without a break
+        self._run = None  # (mask, stamp it began) of the run the last sample is in
+
+    def add(self, t, output: IsolationOutput) -> "IsolationSummary":
+        """Take the isolation ``output`` of the samples stamped ``t`` (shape (n,), [s])."""
+        mask = output.suspects
+        if not mask.size:
+            return self
+        changes = np.flatnonzero(mask[1:] != mask[:-1]) + 1  # where a new run begins
+        faulted = np.flatnonzero((mask != 0) | ~output.explained)
+        if faulted.size:
+            last = int(faulted[-1])
+            final = int(mask[last])
+            if math.isnan(self._first_s):
+                self._first_s = float(t[faulted[0]])
+            before = changes[changes <= last]
+            if before.size:  # the run of the last faulted sample begins in this chunk
+                self._since_s = float(t[before[-1]])
+            elif self._run is not None and self._run[0] == final:  # it runs on from before
+                self._since_s = self._run[1]
+            else:  # it begins with this chunk
+                self._since_s = float(t[0])
+            self._final = final
+        begins = float(t[changes[-1]]) if changes.size else (
+            self._run[1] if self._run is not None and self._run[0] == int(mask[0])
+            else float(t[0]))
+        self._run = (int(mask[-1]), begins)
+        return self
+
+    def result(self) -> tuple:
+        """Return ``(suspects, since_s)`` as :func:`summarise` does."""
+        if self._final is None:
+            return (), math.nan
+        since = max(self._since_s, self._first_s)
+        return tuple(s for k, s in enumerate(self.signals) if self._final >> k & 1), since
+
+
 def summarise(t, output: IsolationOutput, signals) -> tuple:
     """
     Return the suspects at the last sample with a fault raised, and the stamp since when.
@@ -260,14 +315,7 @@ def summarise(t, output: IsolationOutput, signals) -> tuple:
         From this stamp on the suspects were those [s]; NaN when no fault was raised.
 
     """
-    mask = output.suspects
-    faulted = np.flatnonzero((mask != 0) | ~output.explained)
-    if not faulted.size:
-        return (), math.nan
-    final = int(mask[faulted[-1]])
-    changed = np.flatnonzero(mask[:faulted[-1] + 1] != final)
-    since = max(int(changed[-1]) + 1 if changed.size else 0, int(faulted[0]))
-    return tuple(s for k, s in enumerate(signals) if final >> k & 1), float(t[since])
+    return IsolationSummary(signals).add(t, output).result()
 
 
 def describe_suspects(suspects) -> str:

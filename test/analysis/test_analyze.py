@@ -1,5 +1,6 @@
 """analyze: the monitor's pipeline over recordings; same answers as streaming; bad input."""
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -55,6 +56,31 @@ def test_analyze_gives_the_streaming_answers(files, monitor_config):
         assert_close(e, outs[r.constraint].e)
         streamed = jm.channels[r.constraint].state.detection_s
         assert (math.isnan(streamed) and not r.fault) or streamed == r.detection_s
+
+
+def test_the_reports_are_the_same_in_blocks_of_any_size_and_without_the_outputs(
+        files, monitor_config, monkeypatch):
+    from sea_diagnostics.analysis import analyze as module
+    rec = read_recording(files / "bias.csv")
+    whole, outputs = analyze(rec, monitor_config)
+    assert set(outputs) == {"sea_joint"}
+    for block in (1, 777, 4096):  # (4,000 samples: one block, and blocks across the fault)
+        monkeypatch.setattr(module, "BLOCK_SAMPLES", block if block > 1 else 1 << 20)
+        reports, kept = analyze(rec, monitor_config, keep_outputs=block != 777)
+        # the same, to the filters' rounding across blocks (NaN as NaN)
+        for got, want in zip(reports, whole, strict=True):
+            for f in dataclasses.fields(want):
+                g, w = getattr(got, f.name), getattr(want, f.name)
+                if isinstance(w, float):
+                    assert g == pytest.approx(w, rel=1e-9, nan_ok=True), f.name
+                else:
+                    assert g == w, f.name
+        assert bool(kept) == (block != 777)
+        if kept:
+            for c, o in kept["sea_joint"][1].items():
+                assert_close(o.e, outputs["sea_joint"][1][c].e)
+    faulted = [r for r in whole if r.fault]
+    assert faulted and all(r.suspects == ("tau_sea",) for r in whole)
 
 
 def test_unknown_and_missing_joints_are_clear_errors(files, tmp_path, capsys):

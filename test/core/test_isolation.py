@@ -369,3 +369,45 @@ def test_isolation_off_names_nothing_and_costs_nothing(joint, monitor_config):
     monitor.process(np.arange(3000) / FS, x)
     assert monitor.fault and monitor.suspects == () and monitor.isolator.signals == ()
     assert not monitor.isolation.suspects.any() and not monitor.isolator.active
+
+
+def _summary_by_index(t, mask, explained, signals):
+    """
+    Return the suspects at the last faulted sample, and since when, by indices.
+
+    Since: the start of the run of that mask there, and not before the first faulted sample,
+    over the whole record at once.
+    """
+    faulted = np.flatnonzero((mask != 0) | ~explained)
+    if not faulted.size:
+        return (), math.nan
+    last = int(faulted[-1])
+    final = int(mask[last])
+    other = np.flatnonzero(mask[:last + 1] != final)
+    since = max(int(other[-1]) + 1 if other.size else 0, int(faulted[0]))
+    return tuple(s for k, s in enumerate(signals) if final >> k & 1), float(t[since])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_summary_in_chunks_is_the_summary_of_the_whole(seed):
+    rng = np.random.default_rng(seed)
+    n = 3000
+    # runs of random length and mask (many zeros, some unexplained faults), as isolation has
+    values = rng.choice([0, 0, 1, 2, 4, 6, 16], size=60)
+    mask = np.repeat(values, rng.integers(1, 100, size=60))[:n].astype(np.uint8)
+    mask = np.concatenate([mask, np.zeros(n - mask.size, np.uint8)]) if mask.size < n else mask
+    explained = rng.random(n) > 0.002
+    t = 100.0 + np.arange(n) / 1000.0
+    signals = ("theta_m", "theta_l", "tau_sea", "i_m", "v_m")
+    want = _summary_by_index(t, mask, explained, signals)
+    cuts = np.sort(rng.choice(np.arange(1, n), size=25, replace=False))
+    summary = isolation.IsolationSummary(signals)
+    for a, b in zip([0, *cuts], [*cuts, n]):
+        summary.add(t[a:b], isolation.IsolationOutput(mask[a:b], explained[a:b]))
+    summary.add(t[:0], isolation.IsolationOutput(mask[:0], explained[:0]))
+    assert summary.result() == want
+    assert isolation.summarise(t, isolation.IsolationOutput(mask, explained), signals) == want
+    # nothing raised: nothing suspected
+    none = isolation.IsolationSummary(signals).add(t, isolation.IsolationOutput(
+        np.zeros(n, np.uint8), np.ones(n, bool)))
+    assert none.result()[0] == () and math.isnan(none.result()[1])
