@@ -64,6 +64,24 @@ def build(folder: Path, minutes: float) -> tuple:
     return n, write_s
 
 
+def timed(args, ok=(0,)) -> tuple:
+    """
+    Run ``sea-diagnostics args`` in a fresh process: (wall-clock s, peak resident MB).
+
+    The peak is ``/usr/bin/time``'s: of the command's largest process. (This process's own
+    children would not do: a child forked from it starts with its resident pages, so
+    ``RUSAGE_CHILDREN`` reported this bench's 5 GB, not the command's.)
+    """
+    cmd = ["/usr/bin/time", "-f", "%M", sys.executable, "-m", "sea_diagnostics.app.cli",
+           *args]
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    if done.returncode not in ok:
+        raise RuntimeError(done.stderr[-2000:])
+    return wall, int(done.stderr.strip().splitlines()[-1]) / 1024.0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0, help="recorded time [min]")
@@ -78,18 +96,12 @@ def main() -> int:
         size_mb = mcap.stat().st_size / 1e6
         print(f"built {mcap}: 7 joints x {n} samples, {5 * n} messages, {size_mb:.0f} MB, "
               f"written in {write_s:.0f} s", file=sys.stderr, flush=True)
-        cmd = [sys.executable, "-m", "sea_diagnostics.app.cli", "analyze", str(mcap),
-               "--params", str(params)]
-        import resource
-        walls = []
+        walls, peaks = [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            done = subprocess.run(cmd, capture_output=True, text=True)
-            walls.append(time.perf_counter() - t0)
-            if done.returncode not in (0, 1):
-                print(done.stderr, file=sys.stderr)
-                return 1
-        peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+            wall, peak = timed(["analyze", str(mcap), "--params", str(params)], ok=(0, 1))
+            walls.append(wall)
+            peaks.append(peak)
+        peak_mb = max(peaks)
         t0 = time.perf_counter()
         rec = read_mcap(mcap)
         read_s = time.perf_counter() - t0

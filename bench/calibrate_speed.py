@@ -13,13 +13,11 @@ Run: .venv/bin/python bench/calibrate_speed.py [--minutes 60]
 """
 import argparse
 import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from analyze_speed import ROOT, build
+from analyze_speed import build, timed
 from sea_diagnostics.io.mcap_files import read_mcap, write_mcap
 from sea_diagnostics.io.recording import JointRecord, Recording
 
@@ -36,19 +34,6 @@ def quarters(path: Path, folder: Path) -> list:
         out.append(folder / f"quarter{k}.mcap")
         write_mcap(out[-1], part)
     return out
-
-
-def timed(args) -> tuple:
-    """Run ``args`` in a fresh process: (wall-clock s, peak resident MB of its processes)."""
-    cmd = ["/usr/bin/time", "-f", "%M", sys.executable, "-m", "sea_diagnostics.app.cli",
-           *args]
-    t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    wall = time.perf_counter() - t0
-    if done.returncode != 0:
-        raise RuntimeError(done.stderr[-2000:])
-    # /usr/bin/time reports the largest single process (the parent, or a worker)
-    return wall, int(done.stderr.strip().splitlines()[-1]) / 1024.0
 
 
 def main() -> int:
