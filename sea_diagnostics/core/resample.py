@@ -31,6 +31,7 @@ linear in the readings (the linear spring, eq. (3)) holds exactly at every inter
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -173,6 +174,7 @@ def resample(t, x, rate_hz: float, max_interval_s: float) -> tuple[np.ndarray, n
     return Resampler(rate_hz, max_interval_s).process(t, x)
 
 
+@dataclass(frozen=True)
 class Timing:
     """
     How a joint's stamps sit on the grid of ``rate_hz``: whether they need resampling.
@@ -191,12 +193,10 @@ class Timing:
 
     """
 
-    def __init__(self, irregular: bool, missing_share: float, rate_hz: float,
-                 nominal_rate_hz: float):
-        self.irregular = irregular
-        self.missing_share = missing_share
-        self.rate_hz = rate_hz
-        self.nominal_rate_hz = nominal_rate_hz
+    irregular: bool
+    missing_share: float
+    rate_hz: float
+    nominal_rate_hz: float
 
     def describe(self) -> str:
         """Return why the stamps were (or were not) judged irregular, in words."""
