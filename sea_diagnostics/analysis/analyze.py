@@ -1,9 +1,11 @@
 """
-``analyze``: the monitor's pipeline over a recording, in batch.
+``analyze``: the monitor's pipeline over a recording, in batch, in bounded memory.
 
 The same :class:`~sea_diagnostics.core.monitor.JointMonitor` the node runs sample by sample
-processes each joint's whole recording at once (streaming and batch are one algorithm, tested
-equal).
+processes each joint's recording a block at a time (streaming and batch are one algorithm,
+tested equal over any chunking). What is kept is what the report needs, tallied block by
+block, and for figures a min/max envelope (:mod:`.envelope`): memory does not grow with the
+recording's length.
 """
 from __future__ import annotations
 
@@ -16,12 +18,13 @@ from ..core.detector import Level
 from ..core.isolation import IsolationSummary, describe_suspects
 from ..core.monitor import ChannelOutput, JointMonitor
 from ..core.params import EXCITATION, RESIDUAL_UNITS, MonitorConfig
-from ..core.resample import RESAMPLE_MODES, judge_timing
+from ..core.resample import RESAMPLE_MODES, Resampler, judge_timing
 from ..core.resample import resample as to_grid
-from ..io.recording import JointRecord, Recording, RecordingError
+from ..io.recording import BLOCK_SAMPLES, JointRecord, Recording, RecordingError
+from .envelope import Envelope
 
-__all__ = ["ConstraintReport", "RESAMPLE_MODES", "analyze", "format_reports", "joint_records",
-           "on_grid"]
+__all__ = ["Analysis", "ConstraintReport", "RESAMPLE_MODES", "analyze", "analyze_blocks",
+           "format_reports", "joint_records", "on_grid"]
 
 
 @dataclass
@@ -98,26 +101,41 @@ def on_grid(record: JointRecord, settings, mode: str, label: str) -> tuple:
     within intervals of up to ``settings.max_bridged_gap_s``; longer ones stay gaps. A record
     whose stamps do not increase is left as it is, for the monitor to report.
     """
-    if mode not in RESAMPLE_MODES:
-        raise ValueError(f"resample must be one of {', '.join(RESAMPLE_MODES)}, got {mode!r}")
+    why = _why_resample(record.t, settings, mode)
+    if not why:
+        return record, ""
     fs, gap_s = settings.sample_rate_hz, settings.max_bridged_gap_s
-    if mode == "off" or record.t.size < 2 or not (np.diff(record.t) > 0.0).all():
-        return record, ""
-    timing = judge_timing(record.t, fs, gap_s)
-    if mode == "auto" and not timing.irregular:
-        return record, ""
     names = list(record.signals)
     t, x = to_grid(record.t, np.stack([record.signals[k] for k in names]), fs, gap_s)
     outages = int(np.count_nonzero(np.diff(record.t) > gap_s))
-    why = f"stamps fit no {fs:g} Hz grid ({timing.describe()})" if timing.irregular else \
+    return JointRecord(t, dict(zip(names, x))), _resample_note(
+        label, why, settings, record.t.size, t.size, outages)
+
+
+def _why_resample(t, settings, mode: str) -> str:
+    """Why stamps ``t`` are resampled, as :func:`on_grid` decides; "" when they are not."""
+    if mode not in RESAMPLE_MODES:
+        raise ValueError(f"resample must be one of {', '.join(RESAMPLE_MODES)}, got {mode!r}")
+    fs = settings.sample_rate_hz
+    if mode == "off" or t.size < 2 or not (np.diff(t) > 0.0).all():
+        return ""
+    timing = judge_timing(t, fs, settings.max_bridged_gap_s)
+    if mode == "auto" and not timing.irregular:
+        return ""
+    return f"stamps fit no {fs:g} Hz grid ({timing.describe()})" if timing.irregular else \
         "resampling asked for"
-    note = (f"{label}: {why}: resampled onto {fs:g} Hz, {record.t.size} samples -> {t.size}, "
+
+
+def _resample_note(label: str, why: str, settings, before: int, after: int,
+                   outages: int) -> str:
+    fs, gap_s = settings.sample_rate_hz, settings.max_bridged_gap_s
+    note = (f"{label}: {why}: resampled onto {fs:g} Hz, {before} samples -> {after}, "
             f"linear within intervals up to {gap_s:g} s; {outages} longer "
             f"interval{'s' if outages != 1 else ''} left as gaps")
     if settings.filter_mode == "abs_then_filter":
         note += ("; filter.mode filter_then_abs would filter out the interpolation's fast, "
                  "zero-mean errors, which abs_then_filter rectifies (docs/recordings.md)")
-    return JointRecord(t, dict(zip(names, x))), note
+    return note
 
 
 def joint_records(recording: Recording, config: MonitorConfig, source: str,
@@ -176,8 +194,9 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
     """
     Run every configured joint of ``recording`` through the monitor's pipeline.
 
-    A joint whose stamps fit no grid at the monitor's rate is resampled onto it first
-    (``resample``, :func:`on_grid`); ``notes`` (a list) receives a line for each.
+    :func:`analyze_blocks` over the recording as one block. A joint whose stamps fit no grid
+    at the monitor's rate is resampled onto it first (``resample``, :func:`on_grid`);
+    ``notes`` (a list) receives a line for each.
 
     Examples
     --------
@@ -213,30 +232,236 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
         parameters do not describe.
 
     """
-    reports, outputs = [], {}
-    dt = 1.0 / config.settings.sample_rate_hz
-    for joint, rec, jm in joint_records(recording, config, source, resample, notes):
-        tally = {c: _Tally() for c in jm.channels}
-        isolation = IsolationSummary(jm.isolator.signals)
-        parts = []
+    done = analyze_blocks([recording], config, source, resample, keep_outputs=keep_outputs)
+    if notes is not None:
+        notes += done.notes
+    return done.reports, done.outputs
+
+
+@dataclass
+class Analysis:
+    """
+    What :func:`analyze_blocks` found.
+
+    Attributes
+    ----------
+    reports : list of ConstraintReport
+        One per joint and constraint, in the parameters' order.
+    notes : list of str
+        A line for each joint resampled, and for anything the reader left out.
+    envelopes : dict
+        joint -> :class:`~.envelope.Envelope` of each constraint's ``e:<constraint>`` and
+        ``limit:<constraint>``; empty unless asked for.
+    outputs : dict
+        joint -> (t, {constraint: ChannelOutput}); empty unless asked for.
+    incomplete : str
+        Why the recording was not read to its end (the reader's error, naming how far it
+        read); "" when it was. The reports are then of the samples before.
+    analysed : dict
+        joint -> (samples, first stamp [s], last stamp [s]) run through its monitor.
+
+    """
+
+    reports: list
+    notes: list
+    envelopes: dict
+    outputs: dict
+    incomplete: str = ""
+    analysed: dict = None
+
+
+def analyze_blocks(blocks, config: MonitorConfig, source: str = "recording",
+                   resample: str = "auto", columns: int = 0, keep_outputs: bool = False,
+                   notes=None) -> Analysis:
+    """
+    Run every configured joint of a recording, block by block, through the monitor.
+
+    Each joint's samples go through its :class:`JointMonitor` in blocks of at most
+    :data:`~sea_diagnostics.io.recording.BLOCK_SAMPLES`, carrying its state over; what is
+    kept is the report's tallies, and when asked for an envelope or the outputs, so that
+    memory does not grow with the recording's length unless ``keep_outputs``.
+
+    ``resample`` ``auto`` judges a joint's timing (:func:`on_grid`) on its first blocks,
+    held until they hold :data:`TIMING_SAMPLES`: a recording of at most that many is judged
+    whole, as :func:`on_grid` judges it.
+
+    Parameters
+    ----------
+    blocks : iterable of Recording
+        The recording's blocks, in order (``io.formats.iter_recording``).
+    config : MonitorConfig
+        The joints to take and the monitors' settings.
+    source : str
+        The recording's name, for messages.
+    resample : str
+        One of :data:`RESAMPLE_MODES`.
+    columns : int
+        Time columns of the envelopes to keep per joint (:mod:`.envelope`); 0: none.
+    keep_outputs : bool
+        Whether to keep every sample's outputs (memory grows with the recording).
+    notes : list, optional
+        The reader's notes (lines of what it left out), for :attr:`Analysis.notes`; the same
+        list object may be the one the reader appends to, read at the end.
+
+    Raises
+    ------
+    RecordingError
+        When a configured joint is not in the recording, the recording holds joints the
+        parameters do not describe, or a joint lacks a signal its constraints read in its
+        first block; or when the reader fails before any sample was analysed. A reader's
+        failure after that ends the analysis: :attr:`Analysis.incomplete`.
+
+    """
+    if resample not in RESAMPLE_MODES:
+        raise ValueError(f"resample must be one of {', '.join(RESAMPLE_MODES)}, got "
+                         f"{resample!r}")
+    names = [j.name for j in config.joints]
+    runs = {j.name: _JointRun(j, config.settings, resample, f"{source}: joint {j.name}",
+                              columns, keep_outputs) for j in config.joints}
+    seen = {}  # every joint of the recording, in order
+    incomplete = ""
+    it = iter(blocks)
+    while True:
+        try:
+            block = next(it, None)
+        except RecordingError as exc:
+            if not any(r.fed for r in runs.values()):
+                raise
+            incomplete = str(exc)
+            break
+        if block is None:
+            break
+        unknown = [n for n in block.joints if n not in runs]
+        if unknown:
+            raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the "
+                                 f"parameters (joints: {', '.join(names)})")
+        for name, rec in block.joints.items():
+            seen.setdefault(name, None)
+            runs[name].feed(rec)
+    if not incomplete:
+        for name in names:
+            if name not in seen:
+                raise RecordingError(f"{source}: joint {name} of the parameters is not in the "
+                                     f"recording (has: {', '.join(seen)})")
+    result = Analysis([], [], {}, {}, incomplete, {})
+    for name, run in runs.items():
+        run.finish()
+        if run.note:
+            result.notes.append(run.note)
+        result.reports += run.reports()
+        if run.envelope is not None:
+            result.envelopes[name] = run.envelope
+        if run.parts is not None:
+            result.outputs[name] = run.outputs()
+        result.analysed[name] = (run.count, run.first_s, run.last_s)
+    result.notes += notes or []
+    return result
+
+
+TIMING_SAMPLES = 1 << 16
+"""The least samples of a joint on which :func:`analyze_blocks` judges its timing (65 s at
+1 kHz)."""
+
+
+class _JointRun:
+    """One joint's monitor over its blocks, and what its report and figure keep."""
+
+    def __init__(self, joint, settings, resample: str, label: str, columns: int, keep: bool):
+        self.joint, self.settings, self.label = joint, settings, label
+        self.jm = JointMonitor(joint, settings)
+        self.tally = {c: _Tally() for c in self.jm.channels}
+        self.isolation = IsolationSummary(self.jm.isolator.signals)
+        self.mode = resample
+        self.held = []  # blocks held until the timing is judged
+        self.decided = resample == "off"
+        self.resampler = None
+        self.why = self.note = ""
+        self.before = self.outages = 0  # samples in, intervals left as gaps
+        self.last_in = math.nan  # the last stamp in [s]
+        self.signals = None  # the names of the signals, from the first block
+        self.fed = self.count = 0  # samples given, and run through the monitor
+        self.first_s = self.last_s = math.nan
+        self.envelope = Envelope(columns, [f"{k}:{c}" for c in self.jm.channels
+                                           for k in ("e", "limit")]) if columns else None
+        self.parts = [] if keep else None
+
+    def feed(self, rec: JointRecord) -> None:
+        self.fed += rec.t.size
+        if self.signals is None:
+            missing = [s for s in self.jm.inputs if s not in rec.signals]
+            if missing:
+                raise RecordingError(f"{self.label} has no {', '.join(missing)}")
+            self.signals = tuple(rec.signals)
+        if self.decided:
+            self._run(rec)
+            return
+        self.held.append(rec)
+        if sum(r.t.size for r in self.held) >= TIMING_SAMPLES:
+            self._decide()
+
+    def finish(self) -> None:
+        if not self.decided:
+            self._decide()
+        if self.resampler is not None:
+            self.note = _resample_note(self.label, self.why, self.settings, self.before,
+                                       self.count, self.outages)
+
+    def _decide(self) -> None:
+        if not self.held:
+            self.decided = True
+            return
+        rec = JointRecord.join(self.held, self.signals)
+        self.held, self.decided = [], True
+        self.why = _why_resample(rec.t, self.settings, self.mode)
+        if self.why:
+            self.resampler = Resampler(self.settings.sample_rate_hz,
+                                       self.settings.max_bridged_gap_s)
+        self._run(rec)
+
+    def _run(self, rec: JointRecord) -> None:
+        rec = JointRecord.join([rec], self.signals)
+        t, signals = rec.t, rec.signals
+        if self.resampler is not None:
+            gap_s = self.settings.max_bridged_gap_s
+            self.before += t.size
+            self.outages += int(np.count_nonzero(np.diff(t, prepend=self.last_in) > gap_s))
+            self.last_in = float(t[-1]) if t.size else self.last_in
+            try:
+                t, x = self.resampler.process(t, np.stack([signals[k] for k in self.signals]))
+            except ValueError as exc:
+                raise RecordingError(f"{self.label}: cannot resample: {exc}") from None
+            signals = dict(zip(self.signals, x))
         # In blocks, so that what is held beyond the record is one block's outputs (the
         # monitor gives the same answers over any chunking).
-        for a in range(0, max(rec.t.size, 1), BLOCK_SAMPLES):
-            t = rec.t[a:a + BLOCK_SAMPLES]
-            out = jm.process(t, {k: v[a:a + BLOCK_SAMPLES] for k, v in rec.signals.items()})
-            isolation.add(t, jm.isolation)
+        for a in range(0, t.size, BLOCK_SAMPLES):
+            tb = t[a:a + BLOCK_SAMPLES]
+            out = self.jm.process(tb, {k: v[a:a + BLOCK_SAMPLES] for k, v in signals.items()})
+            self.isolation.add(tb, self.jm.isolation)
             for c, o in out.items():
-                tally[c].add(t, o, jm.channels[c].watches_range)
-            if keep_outputs:
-                parts.append(out)
-        if keep_outputs:
-            outputs[joint.name] = (rec.t, {c: ChannelOutput.concatenate([p[c] for p in parts])
-                                           for c in jm.channels})
-        suspects, isolated_s = isolation.result()
-        for c, ch in jm.channels.items():
-            st, n = ch.state, tally[c]
-            reports.append(ConstraintReport(
-                joint=joint.name, constraint=c, threshold=ch.limit,
+                self.tally[c].add(tb, o, self.jm.channels[c].watches_range)
+            if self.envelope is not None:
+                self.envelope.add(tb, {f"{k}:{c}": getattr(o, k) for c, o in out.items()
+                                       for k in ("e", "limit")})
+            if self.parts is not None:
+                self.parts.append((tb, out))
+        if t.size:
+            self.count += t.size
+            self.first_s = float(t[0]) if math.isnan(self.first_s) else self.first_s
+            self.last_s = float(t[-1])
+
+    def outputs(self) -> tuple:
+        t = np.concatenate([p[0] for p in self.parts]) if self.parts else np.empty(0)
+        return t, {c: ChannelOutput.concatenate([p[1][c] for p in self.parts])
+                   for c in self.jm.channels} if self.parts else {}
+
+    def reports(self) -> list:
+        dt = 1.0 / self.settings.sample_rate_hz
+        suspects, isolated_s = self.isolation.result()
+        out = []
+        for c, ch in self.jm.channels.items():
+            st, n = ch.state, self.tally[c]
+            out.append(ConstraintReport(
+                joint=self.joint.name, constraint=c, threshold=ch.limit,
                 detection_s=st.detection_s, first_violation_s=st.first_violation_s,
                 over_s=n.over * dt, peak=n.peak, gain=0.0 if ch.sequential else ch.gain,
                 peak_ratio=st.peak_ratio, suspects=suspects,
@@ -244,11 +469,7 @@ def analyze(recording: Recording, config: MonitorConfig, source: str = "recordin
                 beside=ch.sequential is not None and ch.sequential.beside,
                 range_rad=ch.generator.range_rad if ch.watches_range else (),
                 outside_s=n.outside * dt, first_outside_s=n.first_outside_s))
-    return reports, outputs
-
-
-BLOCK_SAMPLES = 1 << 16
-"""Samples of a joint :func:`analyze` runs through the monitor at a time."""
+        return out
 
 
 class _Tally:

@@ -129,28 +129,58 @@ def _runner(args):
     return Runner(jobs=args.jobs, scheduler=args.scheduler)
 
 
-def _analyze_one(path, read, config, plots, resample="auto") -> tuple:
+def _blocks(args):
+    """Return a picklable function ``f(path, notes)`` giving a recording's blocks."""
+    if not args.layout:
+        from ..io.formats import iter_recording
+        return iter_recording
+    import functools
+
+    from ..io.layouts import load_layout
+    return functools.partial(_layout_blocks, layout=load_layout(args.layout))
+
+
+def _layout_blocks(path, notes, layout):
+    from ..io.layouts import iter_with_layout
+    return iter_with_layout(path, layout)
+
+
+PLOT_COLUMNS = 1000
+"""Time columns of an analysis figure's envelope (its axes are about 800 pixels wide)."""
+
+
+def _analyze_one(path, blocks, config, plots, resample="auto") -> tuple:
     """
     Analyse one recording: ``(text, exit code)``; a bad input is reported, not raised.
 
-    A task of :class:`~.parallel.Runner`, so that recordings run in parallel.
+    A task of :class:`~.parallel.Runner`, so that recordings run in parallel. The recording
+    is read block by block (bounded memory); one whose reading fails part way is reported
+    for what was read, marked incomplete, exit code 2.
     """
-    from ..analysis.analyze import analyze, format_reports
+    from ..analysis.analyze import analyze_blocks, format_reports
 
     notes = []
     try:
-        reports, outputs = analyze(read(path), config, source=str(path), resample=resample,
-                                   notes=notes, keep_outputs=bool(plots))
+        done = analyze_blocks(blocks(path, notes), config, source=str(path),
+                              resample=resample, columns=PLOT_COLUMNS if plots else 0,
+                              notes=notes)
     except (ParameterError, RecordingError) as exc:
         return f"error: {exc}", 2
-    lines = [*(f"resampled: {x}" for x in notes), *([""] if notes else []),
-             format_reports(reports)]
+    lines = [*(f"resampled: {x}" if "resampled onto" in x else f"note: {x}"
+               for x in done.notes), *([""] if done.notes else []),
+             format_reports(done.reports)]
     if plots:
         from .report import plot_analysis
-        lines += [f"wrote {p}" for p in plot_analysis(outputs, reports, Path(plots))]
-    faults = [r for r in reports if r.fault]
-    lines.append(f"{len(faults)} of {len(reports)} constraints raised a fault" if faults
+        lines += [f"wrote {p}" for p in plot_analysis(done.envelopes, done.reports,
+                                                      Path(plots))]
+    faults = [r for r in done.reports if r.fault]
+    lines.append(f"{len(faults)} of {len(done.reports)} constraints raised a fault" if faults
                  else "healthy: no constraint raised a fault")
+    if done.incomplete:
+        lines += ["", f"INCOMPLETE: {done.incomplete}", "analysed: " + "; ".join(
+            f"{j} {n} samples" + (f", {a:.3f} to {b:.3f} s" if n else "")
+            for j, (n, a, b) in done.analysed.items())]
+        return "\n".join(lines), 2
     return "\n".join(lines), 1 if faults else 0
 
 
@@ -161,12 +191,14 @@ def _analyze(args) -> int:
         [args.plots] if len(paths) == 1 else [str(Path(args.plots) / Path(p).stem)
                                               for p in paths])
     with _runner(args) as runner:
-        done = runner.map(_analyze_one, paths, [_reader(args)] * len(paths),
+        done = runner.map(_analyze_one, paths, [_blocks(args)] * len(paths),
                           [config] * len(paths), plots, [args.resample] * len(paths),
                           label="recordings")
     if len(paths) == 1:
         text, code = done[0]
-        print(text, file=sys.stderr if code == 2 else sys.stdout)
+        print(text, file=sys.stderr if text.startswith("error: ") else sys.stdout)
+        if "\nINCOMPLETE: " in text:
+            print("error: " + text.split("\nINCOMPLETE: ")[1].split("\n")[0], file=sys.stderr)
         return code
     for path, (text, _) in zip(paths, done):
         print(f"### {path}\n\n{text}\n")

@@ -98,11 +98,25 @@ def write_figures(results, out_dir) -> list:
     return paths
 
 
-def plot_analysis(outputs, reports, out_dir) -> list:
+def plot_analysis(envelopes, reports, out_dir) -> list:
     """
     Write one PNG per joint of an analysis and return the paths written.
 
-    Each shows every constraint's filtered residual and threshold, with the detection marked.
+    Each shows every constraint's filtered residual and threshold, with the detection marked,
+    drawn from their min/max envelope per time column (:mod:`~..analysis.envelope`): a band
+    from the least to the largest value in each column, so every peak shows however long the
+    recording.
+
+    Parameters
+    ----------
+    envelopes : dict
+        joint -> :class:`~..analysis.envelope.Envelope` of ``e:<constraint>`` and
+        ``limit:<constraint>`` (:attr:`~..analysis.analyze.Analysis.envelopes`).
+    reports : list of ConstraintReport
+        The analysis' reports.
+    out_dir : path-like
+        Created if missing.
+
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -111,21 +125,26 @@ def plot_analysis(outputs, reports, out_dir) -> list:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for joint, (t, outs) in outputs.items():
-        fig, axes = plt.subplots(len(outs), 1, figsize=(8, 2.2 * len(outs)), sharex=True,
+    for joint, env in envelopes.items():
+        t, lo, hi = env.columns()
+        if not t.size:
+            continue
+        mine = {r.constraint: r for r in reports if r.joint == joint}
+        fig, axes = plt.subplots(len(mine), 1, figsize=(8, 2.2 * len(mine)), sharex=True,
                                  squeeze=False)
-        for ax, (c, o) in zip(axes[:, 0], outs.items()):
-            rep = next(r for r in reports if r.joint == joint and r.constraint == c)
-            ax.plot(t - t[0], o.e, lw=1.0, label=f"filtered residual e ({c})")
-            ax.plot(t - t[0], o.limit, color="r", ls="--", lw=1.0, label="threshold")
+        t0 = env.t0
+        for ax, (c, rep) in zip(axes[:, 0], mine.items()):
+            ax.fill_between(t - t0, lo[f"e:{c}"], hi[f"e:{c}"], step="mid", lw=0.8,
+                            color="C0", label=f"filtered residual e ({c})")
+            ax.step(t - t0, hi[f"limit:{c}"], where="mid", color="r", ls="--", lw=1.0,
+                    label="threshold")
             if rep.fault:
-                ax.axvline(rep.detection_s - t[0], color="m", lw=1.0, label="detection")
+                ax.axvline(rep.detection_s - t0, color="m", lw=1.0, label="detection")
             ax.set_ylabel(f"e [{RESIDUAL_UNITS[c]}]")
             ax.legend(loc="upper left", fontsize=7)
-        axes[-1, 0].set_xlabel(f"t - {t[0]:.3f} [s]")
-        rep = next(r for r in reports if r.joint == joint)
-        title = joint + (f": isolated {describe_suspects(rep.suspects)}"
-                         if any(r.fault for r in reports if r.joint == joint) else "")
+        axes[-1, 0].set_xlabel(f"t - {t0:.3f} [s]")
+        title = joint + (f": isolated {describe_suspects(next(iter(mine.values())).suspects)}"
+                         if any(r.fault for r in mine.values()) else "")
         paths.append(_save(fig, title, out_dir / f"{joint}.png"))
     return paths
 

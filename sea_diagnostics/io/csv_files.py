@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from ..core.signals import SIGNALS
-from .recording import JointRecord, Recording, RecordingError, reading_text
+from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingError, concatenate,
+                        reading_text)
 
-__all__ = ["CSV_COLUMNS", "read_csv", "write_csv"]
+__all__ = ["CSV_COLUMNS", "iter_csv", "read_csv", "write_csv"]
 
 CSV_COLUMNS = ("t", "joint") + SIGNALS
 
@@ -35,7 +36,7 @@ def write_csv(path, recording: Recording) -> None:
 
 def read_csv(path) -> Recording:
     """
-    Read a CSV recording.
+    Read a CSV recording whole (its blocks, :func:`iter_csv`, end to end).
 
     Raises
     ------
@@ -44,14 +45,33 @@ def read_csv(path) -> Recording:
         numbers.
 
     """
+    return concatenate(iter_csv(path))
+
+
+def iter_csv(path, block_rows: int = BLOCK_SAMPLES):
+    """
+    Read a CSV recording block by block: ``block_rows`` rows at a time, each joint's in file order.
+
+    Yields
+    ------
+    Recording
+        The joints of the block's rows (a joint without rows in it is left out).
+
+    Raises
+    ------
+    RecordingError
+        For a missing file, one that is not UTF-8 text, a wrong header, a row that is not
+        numbers (naming its line: the blocks before it have been handed out), or no rows.
+
+    """
     path = Path(path)
-    rows = {}
     with reading_text(path), open(path, newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         if header is None or tuple(header) != CSV_COLUMNS:
             raise RecordingError(f"{path}: the header must be {','.join(CSV_COLUMNS)}; "
                                  f"got {','.join(header or [])!r}")
+        rows, count, any_rows = {}, 0, False
         for line, row in enumerate(reader, start=2):
             if len(row) != len(CSV_COLUMNS):
                 raise RecordingError(f"{path}:{line}: {len(row)} columns, expected "
@@ -62,8 +82,17 @@ def read_csv(path) -> Recording:
             except ValueError:
                 raise RecordingError(f"{path}:{line}: not a number in {row!r}") from None
             rows.setdefault(row[1], []).append([t] + values)
-    if not rows:
-        raise RecordingError(f"{path}: no samples")
+            count += 1
+            if count == block_rows:
+                yield _block(rows)
+                rows, count, any_rows = {}, 0, True
+        if rows:
+            yield _block(rows)
+        elif not any_rows:
+            raise RecordingError(f"{path}: no samples")
+
+
+def _block(rows: dict) -> Recording:
     rec = Recording()
     for name, data in rows.items():
         a = np.array(data)

@@ -3,14 +3,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .csv_files import read_csv, write_csv
-from .mcap_files import read_mcap, write_mcap
+from .csv_files import iter_csv, read_csv, write_csv
+from .mcap_files import iter_mcap, read_mcap, write_mcap
 from .recording import Recording, RecordingError
 
-__all__ = ["FORMATS", "read_recording", "write_recording"]
+__all__ = ["FORMATS", "iter_recording", "read_recording", "write_recording"]
 
-FORMATS = {".mcap": (read_mcap, write_mcap), ".csv": (read_csv, write_csv)}
-"""Suffix -> (reader, writer)."""
+FORMATS = {".mcap": (read_mcap, write_mcap, iter_mcap), ".csv": (read_csv, write_csv, iter_csv)}
+"""Suffix -> (reader, writer, block reader)."""
 
 
 def _format(path, suffix=None) -> tuple:
@@ -48,6 +48,34 @@ def read_recording(path) -> Recording:
 
     """
     return _format(path)[0](path)
+
+
+def iter_recording(path, notes=None):
+    """
+    Read an MCAP or CSV recording block by block (:mod:`.recording`), in bounded memory.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.mcap`` or ``.csv`` file.
+    notes : list, optional
+        Receives a line for anything the reader left out (MCAP messages that came too late
+        to be joined with their stamps, :func:`~.mcap_files.iter_mcap`).
+
+    Yields
+    ------
+    Recording
+        The samples of each block.
+
+    Raises
+    ------
+    RecordingError
+        As :func:`read_recording`; damage met after the first blocks is raised once the
+        blocks before it have been handed out.
+
+    """
+    read = _format(path)[2]
+    return read(path, notes=notes) if read is iter_mcap else read(path)
 
 
 def write_recording(path, recording: Recording, suffix: str | None = None) -> None:

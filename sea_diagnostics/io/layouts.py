@@ -30,9 +30,10 @@ import yaml
 
 from ..core.signals import SIGNALS
 from ..core.validation import ParameterError, require_joint_names
-from .recording import JointRecord, Recording, RecordingError, reading_text
+from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingError, concatenate,
+                        reading_text)
 
-__all__ = ["Column", "Layout", "load_layout", "read_with_layout"]
+__all__ = ["Column", "Layout", "iter_with_layout", "load_layout", "read_with_layout"]
 
 
 @dataclass(frozen=True)
@@ -146,13 +147,33 @@ def load_layout(path) -> Layout:
 
 def read_with_layout(path, layout: Layout) -> Recording:
     """
-    Read a CSV log with a header row, as ``layout`` says.
+    Read a CSV log with a header row whole, as ``layout`` says (:func:`iter_with_layout`).
 
     Raises
     ------
     RecordingError
         For a missing file, a column the layout names and the header lacks, a cell that is not
         a number, or stamps that are not increasing.
+
+    """
+    return concatenate(iter_with_layout(path, layout))
+
+
+def iter_with_layout(path, layout: Layout, block_rows: int = BLOCK_SAMPLES):
+    """
+    Read a CSV log with a header row as ``layout`` says, ``block_rows`` rows at a time.
+
+    Yields
+    ------
+    Recording
+        Every joint of the layout over the block's rows.
+
+    Raises
+    ------
+    RecordingError
+        For a missing file, a column the layout names and the header lacks, a cell that is not
+        a number, or stamps that are not increasing (naming the line; the blocks before it
+        have been handed out), or no rows.
 
     """
     path = Path(path)
@@ -166,7 +187,7 @@ def read_with_layout(path, layout: Layout) -> Recording:
                                  f"{', '.join(layout.columns)}); the header has "
                                  f"{', '.join(header[:12])}{more}")
         index = [header.index(c) for c in layout.columns]
-        rows = []
+        rows, lines, last, any_rows = [], [], -math.inf, False
         for line, row in enumerate(reader, start=2):
             if not row:
                 continue
@@ -175,15 +196,27 @@ def read_with_layout(path, layout: Layout) -> Recording:
             except (ValueError, IndexError):
                 raise RecordingError(f"{path}:{line}: a cell of "
                                      f"{', '.join(layout.columns)} is not a number") from None
-    data = np.array(rows, dtype=float).reshape(-1, len(index))
+            lines.append(line)
+            if len(rows) == block_rows:
+                block, last = _layout_block(path, layout, rows, lines, last)
+                yield block
+                rows, lines, any_rows = [], [], True
+        if rows or not any_rows:
+            yield _layout_block(path, layout, rows, lines, last)[0]
+
+
+def _layout_block(path, layout: Layout, rows: list, lines: list, last: float) -> tuple:
+    """Return ``(block, its last stamp)``, checked against ``last``, the stamp before it."""
+    data = np.array(rows, dtype=float).reshape(-1, len(layout.columns))
     table = dict(zip(layout.columns, data.T))
     t = layout.time.read(table)
     if t.size == 0 or not np.all(np.isfinite(t)):
         raise RecordingError(f"{path}: column {layout.time.name!r} must hold a stamp in every "
                              f"row")
-    if np.any(np.diff(t) <= 0.0):
-        line = int(np.argmax(np.diff(t) <= 0.0)) + 3  # the header is line 1
-        raise RecordingError(f"{path}:{line}: stamps must increase; this row's is not later "
-                             f"than the row before")
-    return Recording({name: JointRecord(t.copy(), {s: c.read(table) for s, c in sig.items()})
-                      for name, sig in layout.joints.items()})
+    back = np.diff(t, prepend=last) <= 0.0
+    if back.any():
+        raise RecordingError(f"{path}:{lines[int(np.argmax(back))]}: stamps must increase; "
+                             f"this row's is not later than the row before")
+    block = Recording({name: JointRecord(t.copy(), {s: c.read(table) for s, c in sig.items()})
+                       for name, sig in layout.joints.items()})
+    return block, float(t[-1])

@@ -22,6 +22,7 @@ is decoded on its own.
 """
 from __future__ import annotations
 
+import math
 import struct
 import zlib
 from dataclasses import dataclass
@@ -55,12 +56,14 @@ def check_type(path, topic: str, type_name) -> None:
                              f"{JOINT_STATE}")
 
 
-def indexed_blocks(f, path, topics):
+def indexed_blocks(f, path, topics, hold_ns: float = math.inf):
     """
-    Return the message blocks of ``topics`` from the open MCAP file ``f``.
+    Return an iterator over the chunks of the open MCAP file ``f`` that hold ``topics``.
 
     Return ``None`` when it has no chunk index (then read it with the ``mcap`` reader
-    instead).
+    instead). The chunks are taken in the file's order, as a recorder writes them; but if a
+    chunk's messages begin more than ``hold_ns`` before the log time the chunks before it
+    reached (a file written topic by topic), in the order of their first message's log time.
 
     Parameters
     ----------
@@ -70,13 +73,24 @@ def indexed_blocks(f, path, topics):
         For messages.
     topics : sequence of str
         Recorded topic names; each must hold ``sensor_msgs/msg/JointState``.
+    hold_ns : float
+        How far back in log time [ns] a chunk may begin for the file's order to stand.
+
+    Yields
+    ------
+    blocks : list of MessageBlock
+        The chunk's messages on ``topics``.
+    later : frozenset of str
+        The topics with messages in the chunks after it.
 
     Raises
     ------
     RecordingError
-        For a topic of another type.
+        For a topic of another type, or one of ``topics`` without messages (before the
+        iterator is returned).
     ValueError
-        For a chunk that is corrupt (bad opcode, CRC, compression or message).
+        For a chunk that is corrupt (bad opcode, CRC, compression or message), when it is
+        reached.
 
     """
     from mcap.exceptions import McapError
@@ -95,22 +109,46 @@ def indexed_blocks(f, path, topics):
             schema = summary.schemas.get(ch.schema_id)
             check_type(path, ch.topic, schema.name if schema else None)
             wanted[cid] = ch.topic
-    blocks = []
-    chunks = _ChunkReader()
-    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+    chunks = []  # (chunk index, {channel: message index offset})
+    for ci in _recorded_order(summary.chunk_indexes, hold_ns):
         offsets = {cid: off for cid, off in ci.message_index_offsets.items() if cid in wanted}
-        if not offsets:
-            continue
+        if offsets:
+            chunks.append((ci, offsets))
+    later, after = [], frozenset()
+    for _, offsets in reversed(chunks):
+        later.append(after)
+        after = after | {wanted[cid] for cid in offsets}
+    missing = [t for t in topics if t not in after]
+    if missing:
+        raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
+    return _chunk_blocks(f, chunks, later[::-1], wanted)
+
+
+def _recorded_order(indexes, hold_ns: float) -> list:
+    """Order the chunk indexes as the file has them, or by first log time if that is far off."""
+    ordered = sorted(indexes, key=lambda c: c.chunk_start_offset)
+    reached = -math.inf
+    for ci in ordered:
+        if ci.message_start_time < reached - hold_ns:
+            return sorted(ordered, key=lambda c: c.message_start_time)
+        reached = max(reached, ci.message_end_time)
+    return ordered
+
+
+def _chunk_blocks(f, chunks, later, wanted):
+    reader = _ChunkReader()
+    for (ci, offsets), after in zip(chunks, later):
         f.seek(ci.chunk_start_offset)
-        records = chunks.records(f.read(ci.chunk_length))
+        records = reader.records(f.read(ci.chunk_length))
         f.seek(ci.chunk_start_offset + ci.chunk_length)
         index = f.read(ci.message_index_length)
         base = ci.chunk_start_offset + ci.chunk_length
+        blocks = []
         for cid, off in offsets.items():
             starts = _message_offsets(index, off - base)
             if starts.size:
                 blocks += _decode(records, starts, wanted[cid])
-    return blocks
+        yield blocks, after
 
 
 class _ChunkReader:

@@ -18,10 +18,11 @@ import numpy as np
 from ..core.signals import SIGNALS
 from .cdr import JOINT_STATE, JOINT_STATE_DEFINITION, decode_joint_state, encode_joint_states
 from .mcap_chunks import MessageBlock, check_type, indexed_blocks
-from .recording import JointRecord, Recording, RecordingError
+from .recording import BLOCK_SAMPLES, JointRecord, Recording, RecordingError, concatenate
 from .topics import JOINT_STATE_FIELDS, SIGNAL_TOPICS, TOPICS, recorded_name
 
-__all__ = ["MCAP_FIELDS", "MCAP_TOPICS", "read_mcap", "write_mcap"]
+__all__ = ["HOLD_S", "MCAP_FIELDS", "MCAP_TOPICS", "REORDER_S", "iter_mcap", "read_mcap",
+           "write_mcap", "write_mcap_blocks"]
 
 MCAP_FIELDS = tuple((recorded_name(topic), fld, sig)
                     for sig, (topic, fld) in SIGNAL_TOPICS.items())
@@ -37,42 +38,93 @@ def write_mcap(path, recording: Recording) -> None:
     what ``ros2 bag record -s mcap`` writes: profile ``ros2``, schema ``ros2msg``, CDR messages,
     zstd chunks with message indexes and a summary.
     """
+    write_mcap_blocks(path, [recording])
+
+
+def write_mcap_blocks(path, blocks) -> None:
+    """
+    Write a recording given block by block as MCAP (:func:`write_mcap`), in bounded memory.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    blocks : iterable of Recording
+        Consecutive blocks, each with the joints of the first and, within a block, the same
+        stamps for all of them; the first block's signals decide the topics written.
+
+    Raises
+    ------
+    ValueError
+        For a block whose joints differ from the first's, or have other stamps than each
+        other.
+
+    """
     from mcap.writer import CompressionType, Writer
 
-    names = list(recording.joints)
-    first = recording.joints[names[0]]
-    for n in names[1:]:
-        if not np.array_equal(recording.joints[n].t, first.t):
-            raise ValueError(f"joint {n} has other stamps than {names[0]}")
-    stamps = np.rint(np.asarray(first.t, dtype=float) * 1e9).astype(np.int64)
-    payloads = {}
-    for topic in MCAP_TOPICS:
-        fields = {fld: np.column_stack([recording.joints[n].signals[sig] for n in names])
-                  for tp, fld, sig in MCAP_FIELDS if tp == topic and sig in first.signals}
-        if fields:  # no signal of this topic recorded: no messages on it
-            payloads[topic] = encode_joint_states(stamps, names, fields)
     with open(path, "wb") as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile="ros2", library="sea_diagnostics")
         schema = writer.register_schema(JOINT_STATE, "ros2msg",
                                         JOINT_STATE_DEFINITION.encode("utf-8"))
-        channels = {t: writer.register_channel(t, "cdr", schema) for t in payloads}
-        times = stamps.tolist()
-        for k, ns in enumerate(times):
-            for topic, data in payloads.items():
-                writer.add_message(channels[topic], ns, data[k].tobytes(), ns, k)
+        names = channels = None
+        sequence = 0
+        for recording in blocks:
+            if names is None:
+                names = list(recording.joints)
+                first = recording.joints[names[0]]
+                # a topic none of whose signals is recorded gets no messages
+                channels = {t: writer.register_channel(t, "cdr", schema) for t in MCAP_TOPICS
+                            if any(tp == t and sig in first.signals
+                                   for tp, fld, sig in MCAP_FIELDS)}
+            elif list(recording.joints) != names:
+                raise ValueError(f"a block has joints {', '.join(recording.joints)}, the first "
+                                 f"{', '.join(names)}")
+            first = recording.joints[names[0]]
+            for n in names[1:]:
+                if not np.array_equal(recording.joints[n].t, first.t):
+                    raise ValueError(f"joint {n} has other stamps than {names[0]}")
+            stamps = np.rint(np.asarray(first.t, dtype=float) * 1e9).astype(np.int64)
+            payloads = {}
+            for topic in channels:
+                payloads[topic] = encode_joint_states(stamps, names, {
+                    fld: np.column_stack([recording.joints[n].signals[sig] for n in names])
+                    for tp, fld, sig in MCAP_FIELDS if tp == topic and sig in first.signals})
+            for k, ns in enumerate(stamps.tolist()):
+                for topic, data in payloads.items():
+                    writer.add_message(channels[topic], ns, data[k].tobytes(), ns, sequence + k)
+            sequence += stamps.size
         writer.finish()
 
 
-def _streamed_blocks(f, path):
-    """Every message through the ``mcap`` reader, one block each (any MCAP, slower)."""
-    from mcap.reader import make_reader
+def _streamed_blocks(f, path, batch: int = 1 << 14):
+    """
+    Every message through the ``mcap`` reader (any MCAP, slower), ``batch`` at a time.
 
-    for schema, channel, message in make_reader(f).iter_messages(topics=list(MCAP_TOPICS)):
-        check_type(path, channel.topic, schema.name if schema else None)
-        ns, names, *arrays = decode_joint_state(message.data)
-        yield MessageBlock(channel.topic, np.array([ns], dtype=np.int64), tuple(names),
-                           {k: a[None, :] for k, a in zip(JOINT_STATE_FIELDS, arrays)})
+    Yields ``(blocks, None)``: a block per message, and no knowledge of the topics to come.
+    """
+    from mcap.reader import NonSeekingReader
+
+    blocks = []
+    # in the file's order, from its start: a truncated file has no summary to seek by, and
+    # log-time order would read the whole file before the first message
+    messages = NonSeekingReader(f).iter_messages(topics=list(MCAP_TOPICS), log_time_order=False)
+    try:
+        for schema, channel, message in messages:
+            check_type(path, channel.topic, schema.name if schema else None)
+            ns, names, *arrays = decode_joint_state(message.data)
+            blocks.append(MessageBlock(
+                channel.topic, np.array([ns], dtype=np.int64), tuple(names),
+                {k: a[None, :] for k, a in zip(JOINT_STATE_FIELDS, arrays)}))
+            if len(blocks) == batch:
+                yield blocks, None
+                blocks = []
+    except RecordingError:
+        raise
+    except Exception:
+        yield blocks, None  # the messages before the damage, then the damage
+        raise
+    yield blocks, None
 
 
 def _sorted_unique(stamps: np.ndarray, columns: list) -> tuple:
@@ -90,7 +142,7 @@ def _sorted_unique(stamps: np.ndarray, columns: list) -> tuple:
     return ordered[last], [c[order[last]] for c in columns]
 
 
-def _join_blocks(blocks, path) -> Recording:
+def _join_blocks(blocks) -> Recording:
     """Join message blocks per joint by header stamp; a stamp a topic lacks gives NaN."""
     groups = {}  # (topic, names, array sizes) -> blocks, in file order
     for blk in blocks:
@@ -98,9 +150,7 @@ def _join_blocks(blocks, path) -> Recording:
         groups.setdefault((blk.topic, blk.names, sizes), []).append(blk)
     parts = {}  # (joint, signal) -> list of (stamps, values)
     joints = {}
-    seen = set()
     for (topic, names, _), group in groups.items():
-        seen.add(topic)
         fields = [(fld, sig) for tp, fld, sig in MCAP_FIELDS if tp == topic]
         stamps, columns = _sorted_unique(
             np.concatenate([b.stamps_ns for b in group]),
@@ -110,9 +160,6 @@ def _join_blocks(blocks, path) -> Recording:
                 joints.setdefault(name, None)
                 parts.setdefault((name, sig), []).append(
                     (stamps, np.ascontiguousarray(values[:, k])))
-    missing = [t for t in MCAP_TOPICS if t not in seen]
-    if missing:
-        raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
     rec = Recording()
     for name in joints:
         per_signal = {}
@@ -144,18 +191,113 @@ def _join_blocks(blocks, path) -> Recording:
     return rec
 
 
-def read_mcap(path) -> Recording:
+REORDER_S = 1.0
+"""How far back a topic's header stamps may go in the file's order [s], read block by block."""
+HOLD_S = 60.0
+"""The longest a topic that lags, or is missing, holds the others' blocks back [s]."""
+
+
+class _Joiner:
     """
-    Read the five input topics of an MCAP recording, joined per joint by header stamp.
+    Message blocks in, joined blocks of samples out, once no message can come before them.
+
+    A stamp is handed out when every topic with messages still to come has passed it by
+    ``reorder_ns`` (or the most advanced topic has passed it by ``hold_ns``). A message
+    stamped before what has been handed out comes too late to be joined, and is counted.
+    """
+
+    def __init__(self, reorder_ns: float, hold_ns: float):
+        self.reorder_ns, self.hold_ns = reorder_ns, hold_ns
+        self.pending = []
+        self.latest = {}  # topic -> its largest stamp [ns]
+        self.cut = -math.inf  # stamps up to it have been handed out [ns]
+        self.late = self.messages = 0
+        self.topics = set()
+
+    def add(self, blocks) -> None:
+        for b in blocks:
+            self.topics.add(b.topic)
+            self.messages += b.stamps_ns.size
+            if b.stamps_ns.min() <= self.cut:
+                keep = b.stamps_ns > self.cut
+                self.late += int(b.stamps_ns.size - np.count_nonzero(keep))
+                if not keep.any():
+                    continue
+                b = _part(b, keep)
+            self.latest[b.topic] = max(self.latest.get(b.topic, -math.inf),
+                                       int(b.stamps_ns.max()))
+            self.pending.append(b)
+
+    def ready(self, later, least: int) -> float:
+        """Return the stamp up to which to hand out, if that is at least ``least`` stamps."""
+        if not self.pending:
+            return math.nan
+        top = max(self.latest.values())
+        cut = min((self.latest.get(t, -math.inf) for t in (MCAP_TOPICS if later is None
+                                                           else later)), default=math.inf)
+        cut = max(cut - self.reorder_ns, top - self.hold_ns, self.cut)
+        if cut == self.cut:
+            return math.nan
+        counts = {}
+        for b in self.pending:
+            counts[b.topic] = counts.get(b.topic, 0) + int(np.count_nonzero(b.stamps_ns <= cut))
+        return cut if max(counts.values()) >= least else math.nan
+
+    def take(self, cut: float) -> Recording:
+        """Hand out the stamps up to ``cut`` [ns], joined."""
+        out, keep = [], []
+        for b in self.pending:
+            now = b.stamps_ns <= cut
+            if now.all():
+                out.append(b)
+            elif now.any():
+                out.append(_part(b, now))
+                keep.append(_part(b, ~now))
+            else:
+                keep.append(b)
+        self.pending, self.cut = keep, max(self.cut, cut)
+        return _join_blocks(out)
+
+
+def _part(b: MessageBlock, mask: np.ndarray) -> MessageBlock:
+    return MessageBlock(b.topic, b.stamps_ns[mask], b.names,
+                        {k: v[mask] for k, v in b.fields.items()})
+
+
+def iter_mcap(path, block_samples: int = BLOCK_SAMPLES, reorder_s: float | None = REORDER_S,
+              notes=None):
+    """
+    Read the five input topics of an MCAP recording block by block, joined by header stamp.
 
     An indexed file (a summary with chunk and message indexes, as ``ros2 bag record`` and
     ``mcap`` write them) is read chunk by chunk with :mod:`.mcap_chunks`, which decodes the
     messages of a chunk in bulk; any other is read message by message with ``mcap``.
 
+    Parameters
+    ----------
+    path : path-like
+        The ``.mcap`` file.
+    block_samples : int
+        Stamps per block, about: a block is handed out once it holds that many of a topic.
+    reorder_s : float or None
+        How far back a topic's stamps may go in the file's order [s]: a stamp is joined once
+        every topic still to come has passed it by this much (:data:`REORDER_S`). A message
+        stamped earlier than what was handed out is left out (``notes`` tells how many).
+        None: the whole file in one block, every message joined.
+    notes : list, optional
+        Receives a line if messages were left out.
+
+    Yields
+    ------
+    Recording
+        Each joint's samples of the block, stamps increasing and unique (of a repeated stamp
+        the last message wins).
+
     Raises
     ------
     RecordingError
-        For a missing, truncated or corrupt file, a topic missing from it, or a topic whose
+        For a missing, truncated or corrupt file (when the blocks before the damage have been
+        handed out: saying how far it was read), a topic missing from it, or a topic whose
         messages are not JointState.
 
     """
@@ -164,16 +306,63 @@ def read_mcap(path) -> Recording:
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: no such file")
-    try:
-        with open(path, "rb") as f:
-            blocks = indexed_blocks(f, path, MCAP_TOPICS)
-            if blocks is None:
+    whole = reorder_s is None
+    joiner = _Joiner(0.0 if whole else reorder_s * 1e9, 0.0 if whole else HOLD_S * 1e9)
+    damage = None
+    with open(path, "rb") as f:
+        try:
+            batches = indexed_blocks(f, path, MCAP_TOPICS, joiner.hold_ns or math.inf)
+            if batches is None:
                 f.seek(0)
-                blocks = list(_streamed_blocks(f, path))
-        return _join_blocks(blocks, path)
-    except RecordingError:
-        raise
-    except (McapError, EOFError, ValueError, KeyError, IndexError, struct.error,
-            UnicodeDecodeError) as exc:
-        raise RecordingError(f"{path}: not a readable MCAP file ({type(exc).__name__}: "
-                             f"{exc})") from None
+                batches = _streamed_blocks(f, path)
+            for blocks, later in batches:
+                joiner.add(blocks)
+                cut = math.nan if whole else joiner.ready(later, block_samples)
+                if not math.isnan(cut):
+                    yield joiner.take(cut)
+        except RecordingError:
+            raise
+        except (McapError, EOFError, ValueError, KeyError, IndexError, struct.error,
+                UnicodeDecodeError) as exc:
+            damage = f"{type(exc).__name__}: {exc}", f.tell()
+    if damage is not None:
+        what, at = damage
+        if not joiner.messages:
+            raise RecordingError(f"{path}: not a readable MCAP file ({what})")
+        # what was read before the damage, but for stamps a topic had not reached yet (their
+        # messages on it were in what could not be read)
+        top = min(joiner.latest.values())
+        if joiner.pending:
+            block = joiner.take(top)
+            if block.joints:
+                yield block
+        size = path.stat().st_size
+        where = f"truncated: the file ends at byte {size} inside a record" if at >= size \
+            else f"not a readable MCAP file past byte {at} of {size}"
+        raise RecordingError(f"{path}: {where} ({what}); read {joiner.messages} messages "
+                             f"before it, stamps up to {top * 1e-9:.3f} s on every topic")
+    missing = [t for t in MCAP_TOPICS if t not in joiner.topics]
+    if missing:
+        raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
+    if joiner.pending:
+        yield joiner.take(math.inf)
+    if joiner.late and notes is not None:
+        notes.append(f"{path}: {joiner.late} messages stamped more than {reorder_s:g} s before "
+                     f"their topic's latest came after the stamps they belong with had been "
+                     f"joined, and were left out")
+
+
+def read_mcap(path) -> Recording:
+    """
+    Read the five input topics of an MCAP recording whole, joined per joint by header stamp.
+
+    :func:`iter_mcap` with every message joined, in one block.
+
+    Raises
+    ------
+    RecordingError
+        For a missing, truncated or corrupt file, a topic missing from it, or a topic whose
+        messages are not JointState.
+
+    """
+    return concatenate(iter_mcap(path, reorder_s=None))

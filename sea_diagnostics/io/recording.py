@@ -3,6 +3,11 @@ Recordings of SEA joints in memory.
 
 Stamps and readings per joint, and the error a file that cannot be read raises. The formats
 are :mod:`.csv_files` and :mod:`.mcap_files`; :mod:`.formats` picks one by the file's suffix.
+
+Every reader hands a recording out as an iterator of blocks, each a :class:`Recording` of the
+samples that follow the block before, so that a recording of any length is processed in
+bounded memory; a joint's blocks, put end to end (:func:`concatenate`), are its whole record.
+Reading it whole is that, done at once.
 """
 from __future__ import annotations
 
@@ -12,7 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["JointRecord", "Recording", "RecordingError", "reading_text"]
+__all__ = ["BLOCK_SAMPLES", "JointRecord", "Recording", "RecordingError", "concatenate",
+           "reading_text"]
+
+BLOCK_SAMPLES = 1 << 16
+"""Samples per joint the readers put in a block, about (a block's samples are kept at once)."""
 
 
 class RecordingError(ValueError):
@@ -44,9 +53,52 @@ class JointRecord:
     t: np.ndarray
     signals: dict = field(default_factory=dict)
 
+    @classmethod
+    def join(cls, records, signals=None) -> "JointRecord":
+        """
+        Put consecutive records of a joint end to end.
+
+        Parameters
+        ----------
+        records : sequence of JointRecord
+            In order.
+        signals : sequence of str, optional
+            The signals of the result (default: every one of ``records``). A record that
+            lacks one gives NaN for it (a missing reading, as everywhere in the package).
+
+        """
+        names = dict.fromkeys(signals if signals is not None
+                              else (s for r in records for s in r.signals))
+        if len(records) == 1 and list(records[0].signals) == list(names):
+            return records[0]
+        return cls(np.concatenate([r.t for r in records]) if records else np.empty(0),
+                   {s: np.concatenate([r.signals[s] if s in r.signals
+                                       else np.full(r.t.size, np.nan) for r in records])
+                    for s in names})
+
 
 @dataclass
 class Recording:
     """Joint name -> :class:`JointRecord`, in the order the joints first appear."""
 
     joints: dict = field(default_factory=dict)
+
+
+def concatenate(blocks) -> Recording:
+    """
+    Put the blocks of a recording end to end, joint by joint.
+
+    A signal that some of a joint's blocks lack is NaN there (a missing reading, as
+    everywhere in the package).
+
+    Parameters
+    ----------
+    blocks : iterable of Recording
+        In order.
+
+    """
+    parts = {}  # joint -> list of JointRecord
+    for block in blocks:
+        for name, rec in block.joints.items():
+            parts.setdefault(name, []).append(rec)
+    return Recording({name: JointRecord.join(recs) for name, recs in parts.items()})

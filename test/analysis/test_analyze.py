@@ -83,6 +83,56 @@ def test_the_reports_are_the_same_in_blocks_of_any_size_and_without_the_outputs(
     assert faulted and all(r.suspects == ("tau_sea",) for r in whole)
 
 
+def _same_reports(got, want):
+    """Assert the reports are the same, to the filters' rounding across blocks (NaN as NaN)."""
+    for g_r, w_r in zip(got, want, strict=True):
+        for f in dataclasses.fields(w_r):
+            g, w = getattr(g_r, f.name), getattr(w_r, f.name)
+            assert g == (pytest.approx(w, rel=1e-9, nan_ok=True) if isinstance(w, float)
+                         else w), f.name
+
+
+@pytest.mark.parametrize("name", ["bias.csv", "healthy.mcap"])
+def test_the_recording_read_block_by_block_gives_the_reports_of_it_read_whole(
+        files, monitor_config, name):
+    from sea_diagnostics.analysis.analyze import analyze_blocks
+    from sea_diagnostics.io.csv_files import iter_csv
+    from sea_diagnostics.io.mcap_files import iter_mcap
+    path = files / name
+    whole, _ = analyze(read_recording(path), monitor_config)
+    blocks = (iter_csv(path, block_rows=501) if name.endswith(".csv")
+              else iter_mcap(path, block_samples=300))
+    done = analyze_blocks(blocks, monitor_config, str(path), columns=50)
+    _same_reports(done.reports, whole)
+    assert not done.incomplete and done.notes == [] and done.outputs == {}
+    n, first, last = done.analysed["sea_joint"]
+    assert n == 4000 and (first, last) == pytest.approx((1000.0, 1003.999))
+    t, lo, hi = done.envelopes["sea_joint"].columns()
+    assert 50 <= t.size <= 100 and set(lo) == {f"{k}:{c}" for k in ("e", "limit")
+                                               for c in ("torsional_spring", "joint_dynamics",
+                                                         "electrical_motor")}
+    peak = next(r.peak for r in whole if r.constraint == "joint_dynamics")
+    assert np.nanmax(hi["e:joint_dynamics"]) >= peak
+
+
+def test_a_joint_seen_late_and_an_unknown_one(files, monitor_config):
+    from sea_diagnostics.analysis.analyze import analyze_blocks
+    from sea_diagnostics.io.recording import JointRecord, Recording
+    rec = read_recording(files / "bias.csv").joints["sea_joint"]
+    half = [JointRecord(rec.t[s], {k: v[s] for k, v in rec.signals.items()})
+            for s in (slice(0, 2000), slice(2000, None))]
+    # a block without the joint, then its two halves: the same reports
+    done = analyze_blocks([Recording({}), Recording({"sea_joint": half[0]}),
+                           Recording({"sea_joint": half[1]})], monitor_config)
+    _same_reports(done.reports, analyze(Recording({"sea_joint": rec}), monitor_config)[0])
+    with pytest.raises(RecordingError, match=r"r: joints elbow are not in the parameters "
+                                             r"\(joints: sea_joint\)"):
+        analyze_blocks([Recording({"sea_joint": half[0]}), Recording({"elbow": half[1]})],
+                       monitor_config, "r")
+    with pytest.raises(ValueError, match=r"resample must be one of auto, on, off, got 'yes'"):
+        analyze_blocks([], monitor_config, resample="yes")
+
+
 def test_unknown_and_missing_joints_are_clear_errors(files, tmp_path, capsys):
     doc = yaml.safe_load(open(PARAMS))
     p = doc["sea_monitor"]["ros__parameters"]

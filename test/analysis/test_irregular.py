@@ -150,3 +150,20 @@ def test_on_grid_modes(logs):
         on_grid(reg, config.settings, "yes", "x")
     with pytest.raises(sd.ParameterError, match="resample must be one of auto, on, off"):
         dataclasses.replace(sd.CalibrationOptions(), resample="never").validate(1000.0)
+
+
+def test_an_irregular_log_analysed_block_by_block_is_resampled_as_when_read_whole(logs):
+    """The resampler carries across blocks: the reports are those of the whole log."""
+    from sea_diagnostics.analysis.analyze import analyze_blocks
+    from sea_diagnostics.io.csv_files import iter_csv
+    config = sd.load_monitor_config(sd.config_dir() / "paper_monitor.yaml")
+    path = logs / "irregular.csv"
+    notes = []
+    whole, _ = analyze(sd.read_recording(path), config, str(path), notes=notes)
+    done = analyze_blocks(iter_csv(path, block_rows=4099), config, str(path))
+    assert done.notes == notes and len(notes) == 1 and "resampled onto 1000 Hz" in notes[0]
+    for got, want in zip(done.reports, whole, strict=True):
+        for f in dataclasses.fields(want):
+            g, w = getattr(got, f.name), getattr(want, f.name)
+            assert g == (pytest.approx(w, rel=1e-9, nan_ok=True) if isinstance(w, float)
+                         else w), f.name

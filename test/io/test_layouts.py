@@ -107,3 +107,25 @@ def test_calibrate_and_analyze_a_real_rigid_joint_from_its_own_log(tmp_path, cap
     assert main(["analyze", str(KINOVA), "--layout", str(tmp_path / "missing.yaml"),
                  "--params", str(out)]) == 2
     assert "missing.yaml: cannot read the layout" in capsys.readouterr().err
+
+
+def test_the_log_in_blocks_is_the_log_and_stamps_are_checked_across_blocks(tmp_path):
+    from sea_diagnostics.io.layouts import iter_with_layout
+    from sea_diagnostics.io.recording import concatenate
+    layout = load_layout(LAYOUT)
+    blocks = list(iter_with_layout(KINOVA, layout, block_rows=97))
+    whole = read_with_layout(KINOVA, layout).joints["joint_4"]
+    assert len(blocks) > 2 and all(b.joints["joint_4"].t.size == 97 for b in blocks[:-1])
+    joined = concatenate(blocks).joints["joint_4"]
+    np.testing.assert_array_equal(joined.t, whole.t)
+    for s, v in whole.signals.items():
+        np.testing.assert_array_equal(joined.signals[s], v)
+    # a stamp going back on the first row of the second block, and a blank line before it:
+    # the line named is that row's
+    mapping = {"time": {"column": "t"}, "joints": {"j": {"tau_sea": {"column": "x"}}}}
+    rows = [["t", "x"]] + [[k, 0.5] for k in range(4)] + [[], [2, 0.5], [9, 0.5]]
+    log = write(tmp_path, rows)
+    got = iter_with_layout(log, Layout.from_mapping(mapping), block_rows=4)
+    assert next(got).joints["j"].t.tolist() == [0.0, 1.0, 2.0, 3.0]
+    with pytest.raises(RecordingError, match=r"log\.csv:7: stamps must increase"):
+        next(got)

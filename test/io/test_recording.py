@@ -12,6 +12,7 @@ from sea_diagnostics.io.formats import read_recording
 from sea_diagnostics.io.mcap_files import read_mcap, write_mcap
 from sea_diagnostics.io.recording import JointRecord, Recording, RecordingError
 from sea_diagnostics.sim.simulation import Simulation
+from conftest import CONFIG
 from rounding import assert_close
 
 
@@ -151,7 +152,7 @@ def test_fast_decoder_agrees_with_the_generic_one(tmp_path, frame_id, names, vel
 def _streamed(path):
     from sea_diagnostics.io.mcap_files import _join_blocks, _streamed_blocks
     with open(path, "rb") as f:
-        return _join_blocks(list(_streamed_blocks(f, path)), path)
+        return _join_blocks([b for batch, _ in _streamed_blocks(f, path) for b in batch])
 
 
 def _assert_same(a, b):
@@ -347,3 +348,108 @@ def test_a_message_index_pointing_outside_its_chunk(tmp_path, recording):
     with pytest.raises(RecordingError, match=r"badindex\.mcap: not a readable MCAP file .*"
                                              r"outside its chunk"):
         read_mcap(bad)
+
+
+# ------------------------------------------------------------------------------ blocks
+
+
+def _in_order(blocks):
+    """Check that each joint's blocks follow one another; return them put end to end."""
+    from sea_diagnostics.io.recording import concatenate
+    last = {}
+    for b in blocks:
+        for n, r in b.joints.items():
+            assert r.t.size and (np.diff(r.t) > 0).all()
+            assert r.t[0] > last.get(n, -np.inf)
+            last[n] = r.t[-1]
+    return concatenate(blocks)
+
+
+@pytest.mark.parametrize("compression", ["ZSTD", None])
+def test_the_blocks_of_an_mcap_put_end_to_end_are_the_recording(tmp_path, compression):
+    from sea_diagnostics.io.mcap_files import iter_mcap
+    # /sea_torque written 0.3 s (300 stamps) behind the others in the file: the blocks wait
+    # for it
+    frames = _frames(2000)
+    tau = [f for f in frames if f[0] == "/sea_torque"]
+    rest = [f for f in frames if f[0] != "/sea_torque"]
+    ordered = []
+    for k in range(0, len(rest), 4):
+        ordered += rest[k:k + 4]
+        ordered += [f for f in tau if f[1] == rest[k][1] - 300 * 10**6]
+    ordered += [f for f in tau if f[1] > rest[-1][1] - 300 * 10**6]
+    path = tmp_path / "lag.mcap"
+    _write_ros2(path, ordered, compression)
+    notes = []
+    blocks = list(iter_mcap(path, block_samples=150, notes=notes))
+    assert notes == []
+    assert len(blocks) > (5 if compression else 0)
+    _assert_same(_in_order(blocks), read_mcap(path))
+
+
+def test_a_message_later_than_the_reorder_window_is_left_out_and_counted(tmp_path):
+    from sea_diagnostics.io.mcap_files import REORDER_S, iter_mcap
+    from sea_diagnostics.io.recording import concatenate
+    frames = _frames(3000)
+    late = next(f for f in frames if f[0] == "/joint_states" and f[1] == 5 * 10**9 + 10**6)
+    frames.remove(late)
+    frames.append(late)  # 3 s later in the file than its stamp's others: > REORDER_S
+    assert REORDER_S < 2.9
+    path = tmp_path / "late.mcap"
+    _write_ros2(path, frames, "ZSTD")
+    notes = []
+    a = concatenate(iter_mcap(path, block_samples=100, notes=notes)).joints["a"]
+    assert notes == [f"{path}: 1 messages stamped more than 1 s before their topic's latest "
+                     f"came after the stamps they belong with had been joined, and were left "
+                     f"out"]
+    assert np.isnan(a.signals["theta_l"][1]) and a.signals["tau_sea"][1] == 4.0
+    assert read_mcap(path).joints["a"].signals["theta_l"][1] == 1.0  # whole: joined
+
+
+def test_a_truncated_mcap_hands_out_what_it_holds_then_says_how_far_it_read(
+        tmp_path, monitor_config, capsys):
+    from sea_diagnostics.io.mcap_files import iter_mcap
+    good = tmp_path / "r.mcap"
+    assert main(["record", str(good), "--duration-s", "20"]) == 0
+    data = good.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 6 // 10])
+    got = []
+    with pytest.raises(RecordingError, match=r"cut\.mcap: truncated: the file ends at byte "
+                                             r"\d+ inside a record \(.*\); read \d+ messages "
+                                             r"before it, stamps up to 10\d\d\.\d+ s on every "
+                                             r"topic"):
+        for b in iter_mcap(cut):
+            got.append(b)
+    part = _in_order(got).joints["sea_joint"]
+    whole = read_mcap(good).joints["sea_joint"]
+    assert 8000 < part.t.size < 14000
+    np.testing.assert_array_equal(part.t, whole.t[:part.t.size])
+    np.testing.assert_array_equal(part.signals["tau_sea"],
+                                  whole.signals["tau_sea"][:part.t.size])
+    # analyze reports what it read, marked incomplete, exit 2
+    params = str(CONFIG / "paper_monitor.yaml")
+    capsys.readouterr()
+    assert main(["analyze", str(cut), "--params", params]) == 2
+    out, err = capsys.readouterr()
+    assert "healthy: no constraint raised a fault" in out
+    assert "INCOMPLETE: " in out and "cut.mcap: truncated: the file ends at" in err
+    assert re.search(rf"analysed: sea_joint {part.t.size} samples, 1000\.000 to "
+                     rf"10\d\d\.\d+ s", out)
+
+
+def test_the_blocks_of_a_csv_are_the_recording_and_a_bad_row_comes_after_them(tmp_path,
+                                                                              recording):
+    from sea_diagnostics.io.csv_files import iter_csv
+    two = Recording({"a": recording.joints["sea_joint"], "b": recording.joints["sea_joint"]})
+    path = tmp_path / "r.csv"
+    write_csv(path, two)
+    blocks = list(iter_csv(path, block_rows=333))
+    assert len(blocks) == -(-4000 // 333)
+    _assert_same(_in_order(blocks), read_csv(path))
+    with open(path, "a") as f:
+        f.write("1.0,a,1,2\n")
+    got = iter_csv(path, block_rows=1000)
+    assert [next(got).joints["a"].t.size for _ in range(2)] == [1000, 1000]
+    with pytest.raises(RecordingError, match=r"r\.csv:4002: 4 columns, expected 8"):
+        list(got)
