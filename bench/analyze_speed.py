@@ -93,6 +93,17 @@ def timed(args, ok=(0,), code=ROOT) -> tuple:
     return wall, int(done.stderr.strip().splitlines()[-1]) / 1024.0
 
 
+def _timed(blocks, spent: list):
+    """Hand ``blocks`` on, adding the time spent getting each to ``spent[0]`` [s]."""
+    while True:
+        t0 = time.perf_counter()
+        block = next(blocks, None)
+        spent[0] += time.perf_counter() - t0
+        if block is None:
+            return
+        yield block
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0, help="recorded time [min]")
@@ -122,13 +133,11 @@ def main() -> int:
                 walls[k].append(wall)
                 peaks[k].append(peak)
         plots_s, plots_mb = timed(command + ["--plots", str(folder / "plots")], ok=(0, 1))
-        t0 = time.perf_counter()
-        for _ in iter_mcap(mcap):
-            pass
-        read_s = time.perf_counter() - t0
         config = MonitorConfig.from_mapping(load_node_parameters(params, "sea_monitor"))
+        reading = [0.0]
         t0 = time.perf_counter()
-        analyze_blocks(iter_mcap(mcap), config)
+        analyze_blocks(_timed(iter_mcap(mcap), reading), config)
+        read_s = reading[0]
         core_s = time.perf_counter() - t0 - read_s
     hours = n / 3.6e6
     print("| quantity | value |")

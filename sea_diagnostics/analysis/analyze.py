@@ -20,11 +20,12 @@ from ..core.monitor import ChannelOutput, JointMonitor
 from ..core.params import EXCITATION, RESIDUAL_UNITS, MonitorConfig
 from ..core.resample import RESAMPLE_MODES, Resampler, judge_timing
 from ..core.resample import resample as to_grid
-from ..io.recording import BLOCK_SAMPLES, JointRecord, Recording, RecordingError
+from ..io.recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDamage,
+                            RecordingError)
 from .envelope import Envelope
 
-__all__ = ["Analysis", "ConstraintReport", "RESAMPLE_MODES", "analyze", "analyze_blocks",
-           "format_reports", "joint_records", "on_grid"]
+__all__ = ["Analysis", "ConstraintReport", "OnGrid", "RESAMPLE_MODES", "TIMING_SAMPLES", "analyze",
+           "analyze_blocks", "format_reports", "joint_records", "on_grid"]
 
 
 @dataclass
@@ -308,8 +309,10 @@ def analyze_blocks(blocks, config: MonitorConfig, source: str = "recording",
     RecordingError
         When a configured joint is not in the recording, the recording holds joints the
         parameters do not describe, or a joint lacks a signal its constraints read in its
-        first block; or when the reader fails before any sample was analysed. A reader's
-        failure after that ends the analysis: :attr:`Analysis.incomplete`.
+        first blocks (those its timing is judged on); or when the reader fails before any
+        sample was analysed. Damage met after that (the reader's
+        :class:`~sea_diagnostics.io.recording.RecordingDamage`) ends the analysis:
+        :attr:`Analysis.incomplete`.
 
     """
     if resample not in RESAMPLE_MODES:
@@ -324,7 +327,7 @@ def analyze_blocks(blocks, config: MonitorConfig, source: str = "recording",
     while True:
         try:
             block = next(it, None)
-        except RecordingError as exc:
+        except RecordingDamage as exc:
             if not any(r.fed for r in runs.values()):
                 raise
             incomplete = str(exc)
@@ -359,8 +362,110 @@ def analyze_blocks(blocks, config: MonitorConfig, source: str = "recording",
 
 
 TIMING_SAMPLES = 1 << 16
-"""The least samples of a joint on which :func:`analyze_blocks` judges its timing (65 s at
+"""The least samples of a joint on which its timing is judged block by block (65 s at
 1 kHz)."""
+
+
+class OnGrid:
+    """
+    A joint's records, block by block, onto the monitor's grid as :func:`on_grid` puts one.
+
+    The first blocks are held until they hold :data:`TIMING_SAMPLES` (or the recording ends),
+    and the timing judged on them decides for the whole recording; from then on each block
+    goes through one :class:`~sea_diagnostics.core.resample.Resampler` (chunks give the
+    one-pass grid) or as it is.
+
+    Parameters
+    ----------
+    settings : MonitorSettings
+        The rate and the longest bridged gap.
+    mode : str
+        One of :data:`RESAMPLE_MODES`.
+    label : str
+        Names the joint in the note and in errors.
+    signals : sequence of str
+        The signals to hand on, in this order; a block that lacks one gives NaN for it.
+
+    """
+
+    def __init__(self, settings, mode: str, label: str, signals):
+        if mode not in RESAMPLE_MODES:
+            raise ValueError(f"resample must be one of {', '.join(RESAMPLE_MODES)}, got "
+                             f"{mode!r}")
+        self.settings, self.mode, self.label = settings, mode, label
+        self.signals = tuple(signals)
+        self.held = []  # blocks held until the timing is judged
+        self.decided = mode == "off"
+        self.resampler = None
+        self.why = ""
+        self.before = self.after = self.outages = 0  # samples in and out, gaps left
+        self.dropped = 0  # samples left out of the resampling: stamps that did not increase
+        self.last_in = -math.inf  # the last stamp resampled [s]
+        self.seen = set()  # the signals the blocks held
+
+    def feed(self, rec: JointRecord) -> list:
+        """Take the next block; return the records ready for the monitor (maybe none)."""
+        self.seen.update(rec.signals)
+        rec = JointRecord.join([rec], self.signals)
+        if self.decided:
+            return [self._onto(rec)]
+        self.held.append(rec)
+        return self._decide() if sum(r.t.size for r in self.held) >= TIMING_SAMPLES else []
+
+    @property
+    def missing(self) -> list:
+        """Return the signals of :attr:`signals` no block held so far."""
+        return [s for s in self.signals if s not in self.seen]
+
+    def finish(self) -> list:
+        """Return what is still held: the recording has ended."""
+        return self._decide() if not self.decided else []
+
+    @property
+    def note(self) -> str:
+        """Return what was done, as :func:`on_grid` says it; "" when nothing was."""
+        if self.resampler is None:
+            return ""
+        note = _resample_note(self.label, self.why, self.settings, self.before, self.after,
+                              self.outages)
+        if self.dropped:
+            note += (f"; {self.dropped} sample{'s' if self.dropped != 1 else ''} whose stamps "
+                     f"did not increase left out")
+        return note
+
+    def _decide(self) -> list:
+        self.decided = True
+        if not self.held:
+            return []
+        rec = JointRecord.join(self.held, self.signals)
+        self.held = []
+        self.why = _why_resample(rec.t, self.settings, self.mode)
+        if self.why:
+            self.resampler = Resampler(self.settings.sample_rate_hz,
+                                       self.settings.max_bridged_gap_s)
+        return [self._onto(rec)]
+
+    def _onto(self, rec: JointRecord) -> JointRecord:
+        if self.resampler is None:
+            return rec
+        t = rec.t
+        self.before += t.size
+        # A stamp not later than the last one taken cannot be interpolated: left out (the
+        # whole record judged so would not have been resampled; the first blocks were fine).
+        later = t > np.fmax.accumulate(np.concatenate([[self.last_in], t]))[:-1]
+        x = np.stack([rec.signals[k] for k in self.signals])
+        if not later.all():
+            self.dropped += int(t.size - np.count_nonzero(later))
+            t, x = t[later], x[:, later]
+        gaps = np.diff(t, prepend=self.last_in) > self.settings.max_bridged_gap_s
+        self.outages += int(np.count_nonzero(gaps[1:] if self.last_in == -math.inf else gaps))
+        self.last_in = float(t[-1]) if t.size else self.last_in
+        try:
+            t, x = self.resampler.process(t, x)
+        except ValueError as exc:  # a stamp that is not finite
+            raise RecordingError(f"{self.label}: cannot resample: {exc}") from None
+        self.after += t.size
+        return JointRecord(t, dict(zip(self.signals, x)))
 
 
 class _JointRun:
@@ -368,17 +473,12 @@ class _JointRun:
 
     def __init__(self, joint, settings, resample: str, label: str, columns: int, keep: bool):
         self.joint, self.settings, self.label = joint, settings, label
+        self.resample = resample
         self.jm = JointMonitor(joint, settings)
         self.tally = {c: _Tally() for c in self.jm.channels}
         self.isolation = IsolationSummary(self.jm.isolator.signals)
-        self.mode = resample
-        self.held = []  # blocks held until the timing is judged
-        self.decided = resample == "off"
-        self.resampler = None
-        self.why = self.note = ""
-        self.before = self.outages = 0  # samples in, intervals left as gaps
-        self.last_in = math.nan  # the last stamp in [s]
-        self.signals = None  # the names of the signals, from the first block
+        self.grid = OnGrid(settings, resample, label, self.jm.inputs)
+        self.note = ""
         self.fed = self.count = 0  # samples given, and run through the monitor
         self.first_s = self.last_s = math.nan
         self.envelope = Envelope(columns, [f"{k}:{c}" for c in self.jm.channels
@@ -387,50 +487,21 @@ class _JointRun:
 
     def feed(self, rec: JointRecord) -> None:
         self.fed += rec.t.size
-        if self.signals is None:
-            missing = [s for s in self.jm.inputs if s not in rec.signals]
-            if missing:
-                raise RecordingError(f"{self.label} has no {', '.join(missing)}")
-            self.signals = tuple(rec.signals)
-        if self.decided:
-            self._run(rec)
-            return
-        self.held.append(rec)
-        if sum(r.t.size for r in self.held) >= TIMING_SAMPLES:
-            self._decide()
+        self._run(self.grid.feed(rec))
 
     def finish(self) -> None:
-        if not self.decided:
-            self._decide()
-        if self.resampler is not None:
-            self.note = _resample_note(self.label, self.why, self.settings, self.before,
-                                       self.count, self.outages)
+        if self.fed:
+            self._run(self.grid.finish())
+        self.note = self.grid.note
 
-    def _decide(self) -> None:
-        if not self.held:
-            self.decided = True
-            return
-        rec = JointRecord.join(self.held, self.signals)
-        self.held, self.decided = [], True
-        self.why = _why_resample(rec.t, self.settings, self.mode)
-        if self.why:
-            self.resampler = Resampler(self.settings.sample_rate_hz,
-                                       self.settings.max_bridged_gap_s)
-        self._run(rec)
+    def _run(self, ready: list) -> None:
+        if ready and self.grid.missing:  # judged on the first blocks, as the timing is
+            raise RecordingError(f"{self.label} has no {', '.join(self.grid.missing)}")
+        for rec in ready:
+            self._monitor(rec)
 
-    def _run(self, rec: JointRecord) -> None:
-        rec = JointRecord.join([rec], self.signals)
+    def _monitor(self, rec: JointRecord) -> None:
         t, signals = rec.t, rec.signals
-        if self.resampler is not None:
-            gap_s = self.settings.max_bridged_gap_s
-            self.before += t.size
-            self.outages += int(np.count_nonzero(np.diff(t, prepend=self.last_in) > gap_s))
-            self.last_in = float(t[-1]) if t.size else self.last_in
-            try:
-                t, x = self.resampler.process(t, np.stack([signals[k] for k in self.signals]))
-            except ValueError as exc:
-                raise RecordingError(f"{self.label}: cannot resample: {exc}") from None
-            signals = dict(zip(self.signals, x))
         # In blocks, so that what is held beyond the record is one block's outputs (the
         # monitor gives the same answers over any chunking).
         for a in range(0, t.size, BLOCK_SAMPLES):
@@ -450,9 +521,12 @@ class _JointRun:
             self.last_s = float(t[-1])
 
     def outputs(self) -> tuple:
-        t = np.concatenate([p[0] for p in self.parts]) if self.parts else np.empty(0)
+        if not self.parts:  # no samples: every constraint's outputs, empty
+            empty = np.empty(0)
+            self.parts.append((empty, self.jm.process(empty, {k: empty for k in self.jm.inputs})))
+        t = np.concatenate([p[0] for p in self.parts])
         return t, {c: ChannelOutput.concatenate([p[1][c] for p in self.parts])
-                   for c in self.jm.channels} if self.parts else {}
+                   for c in self.jm.channels}
 
     def reports(self) -> list:
         dt = 1.0 / self.settings.sample_rate_hz

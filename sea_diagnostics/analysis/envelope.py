@@ -48,12 +48,17 @@ class Envelope:
         Parameters
         ----------
         t : array_like, shape (n,)
-            Stamps [s], increasing (a stamp before the first goes in the first column).
+            Stamps [s], increasing (a stamp before the first goes in the first column; one
+            that is not finite is left out).
         values : Mapping[str, array_like]
             Each trace of :attr:`names`, shape (n,); NaN is no value.
 
         """
         t = np.asarray(t, dtype=float)
+        finite = np.isfinite(t)
+        if not finite.all():  # a stamp that is not finite has no column
+            t = t[finite]
+            values = {n: np.asarray(values[n], dtype=float)[finite] for n in self.names}
         if t.size == 0:
             return
         if math.isnan(self.t0):

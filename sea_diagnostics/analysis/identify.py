@@ -35,6 +35,8 @@ from ..core.constraints import JointDynamics, dead_zone, spring_torque
 from ..core.filters import SosFilter, settling_time_s, tustin_sos
 from ..core.params import JointParams
 from ..core.spec import params_of
+from ..io.recording import BLOCK_SAMPLES
+from .block_fit import fit_blocks
 
 __all__ = ["BACKLASH", "Estimate", "FRICTION", "IdentificationError", "RELATION_PARAMETERS",
            "RIPPLE", "RelationFit", "SIGNED",
@@ -189,41 +191,12 @@ def finite_stretches(steps: np.ndarray, x: np.ndarray, min_samples: int) -> list
             if b - a >= min_samples]
 
 
-def _long_run_covariance(u: np.ndarray, lag: int) -> np.ndarray:
-    """
-    Newey-West ``S = G(0) + sum_l (1 - l/(lag+1)) (G(l) + G(l)^T)``, ``G(l) = sum u_{t+l} u_t^T``.
-
-    ``u`` has shape (n, p); the cross-correlations come from one FFT per column.
-    """
-    n, p = u.shape
-    nfft = 1 << int(math.ceil(math.log2(n + lag + 1)))
-    spectra = np.fft.rfft(u, nfft, axis=0)
-    weights = 1.0 - np.arange(lag + 1) / (lag + 1.0)
-    s = np.empty((p, p))
-    for i in range(p):
-        for j in range(i, p):
-            g = np.fft.irfft(spectra[:, i] * np.conj(spectra[:, j]), nfft)
-            # g[l] = sum_t u_i(t+l) u_j(t); g[-l] = sum_t u_j(t+l) u_i(t)
-            s[i, j] = g[0] + np.dot(weights[1:], g[1:lag + 1] + g[nfft - lag:][::-1])
-            s[j, i] = s[i, j]
-    return s
-
-
-def _correlation_lag(e: np.ndarray, limit: int) -> int:
-    """Twice the lag where the autocorrelation of ``e`` first falls below 0.05 [samples]."""
-    n = e.size
-    nfft = 1 << int(math.ceil(math.log2(2 * n)))
-    f = np.fft.rfft(e - e.mean(), nfft)
-    acf = np.fft.irfft(f * np.conj(f), nfft)[:limit + 1]
-    if acf[0] <= 0.0:
-        return 1
-    below = np.flatnonzero(acf / acf[0] < 0.05)
-    return int(min(limit, max(1, 2 * below[0]) if below.size else limit))
-
-
 def linear_fit(y: np.ndarray, columns: dict) -> tuple:
     """
     Least squares ``y ~ sum_k c_k columns[k]`` with Newey-West covariance.
+
+    :func:`~.block_fit.fit_blocks` over the rows in blocks of
+    :data:`~sea_diagnostics.io.recording.BLOCK_SAMPLES`.
 
     Parameters
     ----------
@@ -243,22 +216,13 @@ def linear_fit(y: np.ndarray, columns: dict) -> tuple:
 
     """
     names = list(columns)
-    a = np.column_stack([columns[k] for k in names])
-    scale = np.sqrt(np.mean(a * a, axis=0))
-    scale[scale == 0.0] = 1.0  # an all-zero column: rank deficient, caught below
-    a_s = a / scale
-    coef_s, *_ = np.linalg.lstsq(a_s, y, rcond=None)
-    residual = y - a_s @ coef_s
-    gram = a_s.T @ a_s
-    if np.linalg.matrix_rank(gram) < len(names):
-        cov_s = np.full((len(names), len(names)), np.inf)
-        lag = 0
-    else:
-        lag = _correlation_lag(residual, limit=max(1, y.size // 4))
-        inv = np.linalg.inv(gram)
-        cov_s = inv @ _long_run_covariance(a_s * residual[:, None], lag) @ inv
-    coef = dict(zip(names, coef_s / scale))
-    return coef, cov_s / np.outer(scale, scale), residual, lag
+    a = np.column_stack([columns[k] for k in names]) if names else np.empty((y.size, 0))
+
+    def blocks():
+        return ((a[k:k + BLOCK_SAMPLES], y[k:k + BLOCK_SAMPLES])
+                for k in range(0, y.size, BLOCK_SAMPLES))
+    coef, cov, _, _, lag = fit_blocks(blocks, len(names))
+    return dict(zip(names, coef)), cov, y - a @ coef, lag
 
 
 def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:

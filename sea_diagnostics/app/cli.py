@@ -184,6 +184,11 @@ def _analyze_one(path, blocks, config, plots, resample="auto") -> tuple:
     return "\n".join(lines), 1 if faults else 0
 
 
+def _damage(text: str) -> str:
+    """Return the error of an analysis' ``INCOMPLETE:`` line (:func:`_analyze_one`), or ""."""
+    return text.split("\nINCOMPLETE: ")[1].split("\n")[0] if "\nINCOMPLETE: " in text else ""
+
+
 def _analyze(args) -> int:
     config = load_monitor_config(args.params)
     paths = args.recordings
@@ -197,14 +202,18 @@ def _analyze(args) -> int:
     if len(paths) == 1:
         text, code = done[0]
         print(text, file=sys.stderr if text.startswith("error: ") else sys.stdout)
-        if "\nINCOMPLETE: " in text:
-            print("error: " + text.split("\nINCOMPLETE: ")[1].split("\n")[0], file=sys.stderr)
+        if _damage(text):
+            print(f"error: {_damage(text)}", file=sys.stderr)
         return code
     for path, (text, _) in zip(paths, done):
         print(f"### {path}\n\n{text}\n")
+        if _damage(text):
+            print(f"error: {_damage(text)}", file=sys.stderr)
     codes = [code for _, code in done]
+    partial = sum(bool(_damage(text)) for text, _ in done)
     print(f"{len(paths)} recordings: {codes.count(0)} healthy, {codes.count(1)} with a fault, "
-          f"{codes.count(2)} not analysed (bad input)")
+          f"{codes.count(2) - partial} not analysed (bad input)"
+          + (f", {partial} analysed only up to damage in the file" if partial else ""))
     return max(codes)
 
 

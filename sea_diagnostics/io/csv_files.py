@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ..core.signals import SIGNALS
-from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingError, concatenate,
-                        reading_text)
+from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDamage,
+                        RecordingError, concatenate, reading_text)
 
 __all__ = ["CSV_COLUMNS", "iter_csv", "read_csv", "write_csv"]
 
@@ -50,7 +50,9 @@ def read_csv(path) -> Recording:
 
 def iter_csv(path, block_rows: int = BLOCK_SAMPLES):
     """
-    Read a CSV recording block by block: ``block_rows`` rows at a time, each joint's in file order.
+    Read a CSV recording block by block, ``block_rows`` rows at a time.
+
+    A block holds the rows of all joints; each joint's rows are in the file's order.
 
     Yields
     ------
@@ -59,9 +61,11 @@ def iter_csv(path, block_rows: int = BLOCK_SAMPLES):
 
     Raises
     ------
+    RecordingDamage
+        For a row that is not numbers or has no finite stamp, naming its line (the blocks
+        before it have been handed out).
     RecordingError
-        For a missing file, one that is not UTF-8 text, a wrong header, a row that is not
-        numbers (naming its line: the blocks before it have been handed out), or no rows.
+        For a missing file, one that is not UTF-8 text, a wrong header, or no rows.
 
     """
     path = Path(path)
@@ -72,15 +76,19 @@ def iter_csv(path, block_rows: int = BLOCK_SAMPLES):
             raise RecordingError(f"{path}: the header must be {','.join(CSV_COLUMNS)}; "
                                  f"got {','.join(header or [])!r}")
         rows, count, any_rows = {}, 0, False
+        # a bad row ends the blocks: those before it have been handed out (RecordingDamage)
         for line, row in enumerate(reader, start=2):
             if len(row) != len(CSV_COLUMNS):
-                raise RecordingError(f"{path}:{line}: {len(row)} columns, expected "
-                                     f"{len(CSV_COLUMNS)}")
+                raise RecordingDamage(f"{path}:{line}: {len(row)} columns, expected "
+                                      f"{len(CSV_COLUMNS)}")
             try:
                 values = [float(v) if v != "" else math.nan for v in row[2:]]
                 t = float(row[0])
             except ValueError:
-                raise RecordingError(f"{path}:{line}: not a number in {row!r}") from None
+                raise RecordingDamage(f"{path}:{line}: not a number in {row!r}") from None
+            if not math.isfinite(t):
+                raise RecordingDamage(f"{path}:{line}: the stamp t must be a finite number of "
+                                      f"seconds, got {row[0]!r}")
             rows.setdefault(row[1], []).append([t] + values)
             count += 1
             if count == block_rows:

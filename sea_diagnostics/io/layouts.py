@@ -30,8 +30,8 @@ import yaml
 
 from ..core.signals import SIGNALS
 from ..core.validation import ParameterError, require_joint_names
-from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingError, concatenate,
-                        reading_text)
+from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDamage,
+                        RecordingError, concatenate, reading_text)
 
 __all__ = ["Column", "Layout", "iter_with_layout", "load_layout", "read_with_layout"]
 
@@ -170,10 +170,11 @@ def iter_with_layout(path, layout: Layout, block_rows: int = BLOCK_SAMPLES):
 
     Raises
     ------
+    RecordingDamage
+        For a cell that is not a number, a row without a stamp, or stamps that do not
+        increase, naming the line (the blocks before it have been handed out).
     RecordingError
-        For a missing file, a column the layout names and the header lacks, a cell that is not
-        a number, or stamps that are not increasing (naming the line; the blocks before it
-        have been handed out), or no rows.
+        For a missing file, a column the layout names and the header lacks, or no rows.
 
     """
     path = Path(path)
@@ -194,8 +195,8 @@ def iter_with_layout(path, layout: Layout, block_rows: int = BLOCK_SAMPLES):
             try:
                 rows.append([float(row[k]) if row[k].strip() else math.nan for k in index])
             except (ValueError, IndexError):
-                raise RecordingError(f"{path}:{line}: a cell of "
-                                     f"{', '.join(layout.columns)} is not a number") from None
+                raise RecordingDamage(f"{path}:{line}: a cell of "
+                                      f"{', '.join(layout.columns)} is not a number") from None
             lines.append(line)
             if len(rows) == block_rows:
                 block, last = _layout_block(path, layout, rows, lines, last)
@@ -210,13 +211,17 @@ def _layout_block(path, layout: Layout, rows: list, lines: list, last: float) ->
     data = np.array(rows, dtype=float).reshape(-1, len(layout.columns))
     table = dict(zip(layout.columns, data.T))
     t = layout.time.read(table)
-    if t.size == 0 or not np.all(np.isfinite(t)):
+    if t.size == 0:
         raise RecordingError(f"{path}: column {layout.time.name!r} must hold a stamp in every "
-                             f"row")
+                             f"row; there are no rows")
+    bad = ~np.isfinite(t)
+    if bad.any():
+        raise RecordingDamage(f"{path}:{lines[int(np.argmax(bad))]}: column "
+                              f"{layout.time.name!r} must hold a stamp in every row")
     back = np.diff(t, prepend=last) <= 0.0
     if back.any():
-        raise RecordingError(f"{path}:{lines[int(np.argmax(back))]}: stamps must increase; "
-                             f"this row's is not later than the row before")
+        raise RecordingDamage(f"{path}:{lines[int(np.argmax(back))]}: stamps must increase; "
+                              f"this row's is not later than the row before")
     block = Recording({name: JointRecord(t.copy(), {s: c.read(table) for s, c in sig.items()})
                        for name, sig in layout.joints.items()})
     return block, float(t[-1])

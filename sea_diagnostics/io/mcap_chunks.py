@@ -109,19 +109,26 @@ def indexed_blocks(f, path, topics, hold_ns: float = math.inf):
             schema = summary.schemas.get(ch.schema_id)
             check_type(path, ch.topic, schema.name if schema else None)
             wanted[cid] = ch.topic
-    chunks = []  # (chunk index, {channel: message index offset})
-    for ci in _recorded_order(summary.chunk_indexes, hold_ns):
-        offsets = {cid: off for cid, off in ci.message_index_offsets.items() if cid in wanted}
-        if offsets:
-            chunks.append((ci, offsets))
-    later, after = [], frozenset()
-    for _, offsets in reversed(chunks):
-        later.append(after)
-        after = after | {wanted[cid] for cid in offsets}
-    missing = [t for t in topics if t not in after]
+    # The index in an array (a chunk's offset, length, its message indexes' length and, per
+    # wanted channel, its message index's offset, -1 where it has none), not the summary's
+    # objects, which grow with the file (8 kB per chunk; an hour holds 4,000 chunks).
+    ids = list(wanted)
+    table = np.array([[ci.chunk_start_offset, ci.chunk_length, ci.message_index_length]
+                      + [ci.message_index_offsets.get(cid, -1) for cid in ids]
+                      for ci in _recorded_order(summary.chunk_indexes, hold_ns)],
+                     dtype=np.int64).reshape(-1, 3 + len(ids))
+    del summary
+    table = table[(table[:, 3:] >= 0).any(axis=1)]  # the chunks with a wanted channel
+    names = [wanted[cid] for cid in ids]
+    last = {}  # topic -> the last row with messages on it
+    for k, name in enumerate(names):
+        rows = np.flatnonzero(table[:, 3 + k] >= 0)
+        if rows.size:
+            last[name] = max(last.get(name, -1), int(rows[-1]))
+    missing = [t for t in topics if t not in last]
     if missing:
         raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
-    return _chunk_blocks(f, chunks, later[::-1], wanted)
+    return _chunk_blocks(f, table, names, last)
 
 
 def _recorded_order(indexes, hold_ns: float) -> list:
@@ -135,20 +142,21 @@ def _recorded_order(indexes, hold_ns: float) -> list:
     return ordered
 
 
-def _chunk_blocks(f, chunks, later, wanted):
+def _chunk_blocks(f, table, names, last):
     reader = _ChunkReader()
-    for (ci, offsets), after in zip(chunks, later):
-        f.seek(ci.chunk_start_offset)
-        records = reader.records(f.read(ci.chunk_length))
-        f.seek(ci.chunk_start_offset + ci.chunk_length)
-        index = f.read(ci.message_index_length)
-        base = ci.chunk_start_offset + ci.chunk_length
+    for row in range(table.shape[0]):
+        start, length, index_length, *offsets = table[row].tolist()
+        f.seek(start)
+        records = reader.records(f.read(length))
+        index = f.read(index_length)  # the message indexes follow their chunk
+        base = start + length
         blocks = []
-        for cid, off in offsets.items():
-            starts = _message_offsets(index, off - base)
-            if starts.size:
-                blocks += _decode(records, starts, wanted[cid])
-        yield blocks, after
+        for name, off in zip(names, offsets):
+            if off >= 0:
+                starts = _message_offsets(index, off - base)
+                if starts.size:
+                    blocks += _decode(records, starts, name)
+        yield blocks, frozenset(t for t, k in last.items() if k > row)
 
 
 class _ChunkReader:

@@ -10,7 +10,6 @@ An indexed file is read chunk by chunk in bulk (:mod:`.mcap_chunks`); any other 
 from __future__ import annotations
 
 import math
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +17,12 @@ import numpy as np
 from ..core.signals import SIGNALS
 from .cdr import JOINT_STATE, JOINT_STATE_DEFINITION, decode_joint_state, encode_joint_states
 from .mcap_chunks import MessageBlock, check_type, indexed_blocks
-from .recording import BLOCK_SAMPLES, JointRecord, Recording, RecordingError, concatenate
+from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDamage,
+                        RecordingError, concatenate)
 from .topics import JOINT_STATE_FIELDS, SIGNAL_TOPICS, TOPICS, recorded_name
 
-__all__ = ["HOLD_S", "MCAP_FIELDS", "MCAP_TOPICS", "REORDER_S", "iter_mcap", "read_mcap",
-           "write_mcap", "write_mcap_blocks"]
+__all__ = ["FILE_ORDER_S", "HOLD_STAMPS", "MCAP_FIELDS", "MCAP_TOPICS", "REORDER_S", "iter_mcap",
+           "read_mcap", "write_mcap", "write_mcap_blocks"]
 
 MCAP_FIELDS = tuple((recorded_name(topic), fld, sig)
                     for sig, (topic, fld) in SIGNAL_TOPICS.items())
@@ -72,6 +72,8 @@ def write_mcap_blocks(path, blocks) -> None:
         for recording in blocks:
             if names is None:
                 names = list(recording.joints)
+                if not names:
+                    raise ValueError("a recording to write as MCAP needs at least one joint")
                 first = recording.joints[names[0]]
                 # a topic none of whose signals is recorded gets no messages
                 channels = {t: writer.register_channel(t, "cdr", schema) for t in MCAP_TOPICS
@@ -117,14 +119,26 @@ def _streamed_blocks(f, path, batch: int = 1 << 14):
                 channel.topic, np.array([ns], dtype=np.int64), tuple(names),
                 {k: a[None, :] for k, a in zip(JOINT_STATE_FIELDS, arrays)}))
             if len(blocks) == batch:
-                yield blocks, None
+                yield _stacked(blocks), None
                 blocks = []
     except RecordingError:
         raise
     except Exception:
-        yield blocks, None  # the messages before the damage, then the damage
+        yield _stacked(blocks), None  # the messages before the damage, then the damage
         raise
-    yield blocks, None
+    yield _stacked(blocks), None
+
+
+def _stacked(blocks) -> list:
+    """Join single-message blocks into one per topic, names and array sizes, in order."""
+    groups = {}
+    for b in blocks:
+        sizes = tuple(b.fields[k].shape[1] for k in JOINT_STATE_FIELDS)
+        groups.setdefault((b.topic, b.names, sizes), []).append(b)
+    return [MessageBlock(topic, np.concatenate([b.stamps_ns for b in group]), names,
+                         {k: np.concatenate([b.fields[k] for b in group])
+                          for k in JOINT_STATE_FIELDS})
+            for (topic, names, _), group in groups.items()]
 
 
 def _sorted_unique(stamps: np.ndarray, columns: list) -> tuple:
@@ -193,8 +207,10 @@ def _join_blocks(blocks) -> Recording:
 
 REORDER_S = 1.0
 """How far back a topic's header stamps may go in the file's order [s], read block by block."""
-HOLD_S = 60.0
-"""The longest a topic that lags, or is missing, holds the others' blocks back [s]."""
+FILE_ORDER_S = 60.0
+"""How far back in log time [s] a chunk may begin for the file's order to stand."""
+HOLD_STAMPS = 1 << 16
+"""The most stamps of one topic held back for a topic that lags, or is missing."""
 
 
 class _Joiner:
@@ -202,13 +218,15 @@ class _Joiner:
     Message blocks in, joined blocks of samples out, once no message can come before them.
 
     A stamp is handed out when every topic with messages still to come has passed it by
-    ``reorder_ns`` (or the most advanced topic has passed it by ``hold_ns``). A message
-    stamped before what has been handed out comes too late to be joined, and is counted.
+    ``reorder_ns``, or when holding it back would hold more than ``hold`` stamps of a topic.
+    A message stamped before what has been handed out comes too late to be joined, and is
+    counted.
     """
 
-    def __init__(self, reorder_ns: float, hold_ns: float):
-        self.reorder_ns, self.hold_ns = reorder_ns, hold_ns
+    def __init__(self, reorder_ns: float, hold: float):
+        self.reorder_ns, self.hold = reorder_ns, hold
         self.pending = []
+        self.held = {}  # topic -> stamps pending
         self.latest = {}  # topic -> its largest stamp [ns]
         self.cut = -math.inf  # stamps up to it have been handed out [ns]
         self.late = self.messages = 0
@@ -226,16 +244,23 @@ class _Joiner:
                 b = _part(b, keep)
             self.latest[b.topic] = max(self.latest.get(b.topic, -math.inf),
                                        int(b.stamps_ns.max()))
+            self.held[b.topic] = self.held.get(b.topic, 0) + b.stamps_ns.size
             self.pending.append(b)
 
     def ready(self, later, least: int) -> float:
         """Return the stamp up to which to hand out, if that is at least ``least`` stamps."""
         if not self.pending:
             return math.nan
-        top = max(self.latest.values())
         cut = min((self.latest.get(t, -math.inf) for t in (MCAP_TOPICS if later is None
                                                            else later)), default=math.inf)
-        cut = max(cut - self.reorder_ns, top - self.hold_ns, self.cut)
+        cut = max(cut - self.reorder_ns, self.cut)
+        most = max(self.held, key=self.held.get)
+        if self.held[most] > self.hold:
+            # a topic lags or is missing: hand out the oldest of the topic held most, so that
+            # `hold` stamps stay (by count, so that a stamp far ahead moves nothing)
+            stamps = np.concatenate([b.stamps_ns for b in self.pending if b.topic == most])
+            k = int(stamps.size - self.hold) - 1
+            cut = max(cut, float(np.partition(stamps, k)[k]))
         if cut == self.cut:
             return math.nan
         counts = {}
@@ -256,6 +281,9 @@ class _Joiner:
             else:
                 keep.append(b)
         self.pending, self.cut = keep, max(self.cut, cut)
+        self.held = {}
+        for b in keep:
+            self.held[b.topic] = self.held.get(b.topic, 0) + b.stamps_ns.size
         return _join_blocks(out)
 
 
@@ -281,7 +309,8 @@ def iter_mcap(path, block_samples: int = BLOCK_SAMPLES, reorder_s: float | None 
         Stamps per block, about: a block is handed out once it holds that many of a topic.
     reorder_s : float or None
         How far back a topic's stamps may go in the file's order [s]: a stamp is joined once
-        every topic still to come has passed it by this much (:data:`REORDER_S`). A message
+        every topic still to come has passed it by this much (:data:`REORDER_S`), or once a
+        topic that lags or is missing holds back :data:`HOLD_STAMPS` of another. A message
         stamped earlier than what was handed out is left out (``notes`` tells how many).
         None: the whole file in one block, every message joined.
     notes : list, optional
@@ -290,48 +319,59 @@ def iter_mcap(path, block_samples: int = BLOCK_SAMPLES, reorder_s: float | None 
     Yields
     ------
     Recording
-        Each joint's samples of the block, stamps increasing and unique (of a repeated stamp
-        the last message wins).
+        Each joint's samples of the block, stamps increasing and unique (of a stamp repeated
+        within the reorder window the last message wins; a repeat that comes later is left
+        out).
 
     Raises
     ------
+    RecordingDamage
+        For a file that breaks off or is corrupt after the first messages: the blocks before
+        the damage have been handed out, and it says how far the file was read.
     RecordingError
-        For a missing, truncated or corrupt file (when the blocks before the damage have been
-        handed out: saying how far it was read), a topic missing from it, or a topic whose
-        messages are not JointState.
+        For a missing file, one corrupt from its start, a topic missing from it, or a topic
+        whose messages are not JointState.
 
     """
-    from mcap.exceptions import McapError
-
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: no such file")
     whole = reorder_s is None
-    joiner = _Joiner(0.0 if whole else reorder_s * 1e9, 0.0 if whole else HOLD_S * 1e9)
+    joiner = _Joiner(0.0 if whole else reorder_s * 1e9, math.inf if whole else HOLD_STAMPS)
     damage = None
     with open(path, "rb") as f:
-        try:
-            batches = indexed_blocks(f, path, MCAP_TOPICS, joiner.hold_ns or math.inf)
-            if batches is None:
-                f.seek(0)
-                batches = _streamed_blocks(f, path)
-            for blocks, later in batches:
-                joiner.add(blocks)
-                cut = math.nan if whole else joiner.ready(later, block_samples)
-                if not math.isnan(cut):
-                    yield joiner.take(cut)
-        except RecordingError:
-            raise
-        except (McapError, EOFError, ValueError, KeyError, IndexError, struct.error,
-                UnicodeDecodeError) as exc:
-            damage = f"{type(exc).__name__}: {exc}", f.tell()
+        batches = None
+        while True:
+            try:  # only the file's reading: what goes wrong in it is the file's damage
+                if batches is None:
+                    batches = indexed_blocks(f, path, MCAP_TOPICS,
+                                             math.inf if whole else FILE_ORDER_S * 1e9)
+                    if batches is None:
+                        f.seek(0)
+                        batches = _streamed_blocks(f, path)
+                blocks, later = next(batches, (None, None))
+            except RecordingError:
+                raise
+            except Exception as exc:  # mcap's, zstandard's, lz4's, numpy's, struct's errors
+                damage = f"{type(exc).__name__}: {exc}", f.tell()
+                break
+            if blocks is None:
+                break
+            joiner.add(blocks)
+            cut = math.nan if whole else joiner.ready(later, block_samples)
+            if not math.isnan(cut):
+                yield joiner.take(cut)
+    if joiner.late and notes is not None:
+        notes.append(f"{path}: {joiner.late} messages came after stamps later than theirs had "
+                     f"been joined (more than {reorder_s:g} s out of order, or behind a topic "
+                     f"that held the others back), and were left out")
     if damage is not None:
         what, at = damage
         if not joiner.messages:
             raise RecordingError(f"{path}: not a readable MCAP file ({what})")
         # what was read before the damage, but for stamps a topic had not reached yet (their
         # messages on it were in what could not be read)
-        top = min(joiner.latest.values())
+        top = max(min(joiner.latest.values()), joiner.cut)
         if joiner.pending:
             block = joiner.take(top)
             if block.joints:
@@ -339,17 +379,16 @@ def iter_mcap(path, block_samples: int = BLOCK_SAMPLES, reorder_s: float | None 
         size = path.stat().st_size
         where = f"truncated: the file ends at byte {size} inside a record" if at >= size \
             else f"not a readable MCAP file past byte {at} of {size}"
-        raise RecordingError(f"{path}: {where} ({what}); read {joiner.messages} messages "
-                             f"before it, stamps up to {top * 1e-9:.3f} s on every topic")
+        unseen = [t for t in MCAP_TOPICS if t not in joiner.topics]
+        raise RecordingDamage(
+            f"{path}: {where} ({what}); read {joiner.messages} messages before it, stamps up "
+            f"to {top * 1e-9:.3f} s on every topic"
+            + (f" (none yet on {', '.join(unseen)})" if unseen else ""))
     missing = [t for t in MCAP_TOPICS if t not in joiner.topics]
     if missing:
         raise RecordingError(f"{path}: no messages on {', '.join(missing)}")
     if joiner.pending:
         yield joiner.take(math.inf)
-    if joiner.late and notes is not None:
-        notes.append(f"{path}: {joiner.late} messages stamped more than {reorder_s:g} s before "
-                     f"their topic's latest came after the stamps they belong with had been "
-                     f"joined, and were left out")
 
 
 def read_mcap(path) -> Recording:

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["BLOCK_SAMPLES", "JointRecord", "Recording", "RecordingError", "concatenate",
-           "reading_text"]
+__all__ = ["BLOCK_SAMPLES", "JointRecord", "Recording", "RecordingDamage", "RecordingError",
+           "concatenate", "reading_text"]
 
 BLOCK_SAMPLES = 1 << 16
 """Samples per joint the readers put in a block, about (a block's samples are kept at once)."""
@@ -26,6 +26,15 @@ BLOCK_SAMPLES = 1 << 16
 
 class RecordingError(ValueError):
     """A recording that cannot be read: the message names the file and the problem."""
+
+
+class RecordingDamage(RecordingError):
+    """
+    A recording that cannot be read past a point: a file truncated or corrupt part way.
+
+    Raised by a reader after it has handed out the blocks before the damage; the message
+    names the file and says how far it was read.
+    """
 
 
 @contextmanager
@@ -69,9 +78,11 @@ class JointRecord:
         """
         names = dict.fromkeys(signals if signals is not None
                               else (s for r in records for s in r.signals))
+        if not records:
+            return cls(np.empty(0), {s: np.empty(0) for s in names})
         if len(records) == 1 and list(records[0].signals) == list(names):
             return records[0]
-        return cls(np.concatenate([r.t for r in records]) if records else np.empty(0),
+        return cls(np.concatenate([r.t for r in records]),
                    {s: np.concatenate([r.signals[s] if s in r.signals
                                        else np.full(r.t.size, np.nan) for r in records])
                     for s in names})

@@ -133,6 +133,48 @@ def test_a_joint_seen_late_and_an_unknown_one(files, monitor_config):
         analyze_blocks([], monitor_config, resample="yes")
 
 
+def test_a_signal_missing_from_the_first_block_is_looked_for_in_the_first_blocks(
+        files, monitor_config):
+    from sea_diagnostics.analysis.analyze import analyze_blocks
+    from sea_diagnostics.io.recording import JointRecord, Recording
+    rec = read_recording(files / "bias.csv").joints["sea_joint"]
+    first = JointRecord(rec.t[:500], {k: v[:500] for k, v in rec.signals.items() if k != "v_m"})
+    rest = JointRecord(rec.t[500:], {k: v[500:] for k, v in rec.signals.items()})
+    done = analyze_blocks([Recording({"sea_joint": first}), Recording({"sea_joint": rest})],
+                          monitor_config)
+    filled = dict(rec.signals,
+                  v_m=np.concatenate([np.full(500, np.nan), rec.signals["v_m"][500:]]))
+    _same_reports(done.reports,
+                  analyze(Recording({"sea_joint": JointRecord(rec.t, filled)}), monitor_config)[0])
+    # a signal none of them holds is the error it was
+    no_v = JointRecord(rec.t, {k: v for k, v in rec.signals.items() if k != "v_m"})
+    with pytest.raises(RecordingError, match=r"r: joint sea_joint has no v_m"):
+        analyze_blocks([Recording({"sea_joint": no_v})], monitor_config, "r")
+
+
+def test_a_stamp_that_goes_back_after_the_timing_was_judged_is_left_out_of_the_resampling(
+        monitor_config, monkeypatch):
+    from sea_diagnostics.analysis import analyze as module
+    from sea_diagnostics.analysis.analyze import analyze_blocks
+    from sea_diagnostics.io.recording import JointRecord, Recording
+    monkeypatch.setattr(module, "TIMING_SAMPLES", 1000)
+    rng = np.random.default_rng(8)
+    t = 1000.0 + np.cumsum(rng.uniform(0.0007, 0.0035, 3000))  # fits no 1 kHz grid
+    t[2500] = t[2499]  # a repeated stamp, after the first 1,000
+    x = np.sin(t)
+    rec = JointRecord(t, {s: x for s in ("theta_m", "theta_l", "tau_sea", "i_m", "v_m")})
+    blocks = [Recording({"sea_joint": JointRecord(
+        t[a:a + 700], {k: v[a:a + 700] for k, v in rec.signals.items()})})
+        for a in range(0, 3000, 700)]
+    done = analyze_blocks(blocks, monitor_config, "r")
+    (note,) = done.notes
+    assert "stamps fit no 1000 Hz grid" in note and note.endswith(
+        "; 1 sample whose stamps did not increase left out")
+    # the grid's points from the first stamp to the last, none lost
+    grid = int(np.floor(t[-1] * 1000.0)) - int(np.ceil(t[0] * 1000.0)) + 1
+    assert done.analysed["sea_joint"][0] == grid
+
+
 def test_unknown_and_missing_joints_are_clear_errors(files, tmp_path, capsys):
     doc = yaml.safe_load(open(PARAMS))
     p = doc["sea_monitor"]["ros__parameters"]

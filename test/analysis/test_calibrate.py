@@ -57,18 +57,6 @@ def test_least_squares_recovers_coefficients_with_an_interval_of_the_right_size(
     assert residual.std() == pytest.approx(0.5, rel=0.05)
 
 
-def test_newey_west_sum_equals_the_direct_sum():
-    # S = G(0) + sum_{l=1..L} (1 - l/(L+1)) (G(l) + G(l)^T), G(l) = sum_t u_{t+l} u_t^T
-    rng = np.random.default_rng(5)
-    u = rng.standard_normal((300, 3))
-    lag = 7
-    direct = u.T @ u
-    for k in range(1, lag + 1):
-        g = u[k:].T @ u[:-k]
-        direct += (1.0 - k / (lag + 1.0)) * (g + g.T)
-    assert ident._long_run_covariance(u, lag) == pytest.approx(direct, rel=1e-9, abs=1e-9)
-
-
 def test_correlated_residuals_widen_the_interval():
     # The same fit with noise low-passed to 5 Hz at 1 kHz: the samples are far from independent,
     # so the interval must be several times the white-noise one.

@@ -399,9 +399,9 @@ def test_a_message_later_than_the_reorder_window_is_left_out_and_counted(tmp_pat
     _write_ros2(path, frames, "ZSTD")
     notes = []
     a = concatenate(iter_mcap(path, block_samples=100, notes=notes)).joints["a"]
-    assert notes == [f"{path}: 1 messages stamped more than 1 s before their topic's latest "
-                     f"came after the stamps they belong with had been joined, and were left "
-                     f"out"]
+    assert notes == [f"{path}: 1 messages came after stamps later than theirs had been "
+                     f"joined (more than 1 s out of order, or behind a topic that held the "
+                     f"others back), and were left out"]
     assert np.isnan(a.signals["theta_l"][1]) and a.signals["tau_sea"][1] == 4.0
     assert read_mcap(path).joints["a"].signals["theta_l"][1] == 1.0  # whole: joined
 
@@ -453,3 +453,92 @@ def test_the_blocks_of_a_csv_are_the_recording_and_a_bad_row_comes_after_them(tm
     assert [next(got).joints["a"].t.size for _ in range(2)] == [1000, 1000]
     with pytest.raises(RecordingError, match=r"r\.csv:4002: 4 columns, expected 8"):
         list(got)
+
+
+def test_a_stamp_far_ahead_holds_nothing_back_and_a_lagging_topic_is_held_by_count(
+        tmp_path, monkeypatch):
+    from sea_diagnostics.io import mcap_files
+    from sea_diagnostics.io.mcap_files import iter_mcap
+    # one torque message stamped 10^6 s ahead, in the middle of the file: the blocks are the
+    # recording read whole (that stamp too, at its end)
+    frames = _frames(3000)
+    at = len(frames) // 2
+    frames.insert(at, ("/sea_torque", 10**15, ["a", "b"], [], [], [7.0, 7.0]))
+    path = tmp_path / "ahead.mcap"
+    _write_ros2(path, frames, "ZSTD")
+    notes = []
+    _assert_same(_in_order(list(iter_mcap(path, block_samples=100, notes=notes))),
+                 read_mcap(path))
+    assert notes == []
+    # a topic 500 stamps behind the others, holding at most 200: held by count, its
+    # messages behind the hold left out and counted
+    monkeypatch.setattr(mcap_files, "HOLD_STAMPS", 200)
+    frames = _frames(2000)
+    volt = [f for f in frames if f[0] == "/motor_voltage"]
+    rest = [f for f in frames if f[0] != "/motor_voltage"]
+    lagging = []
+    for f in rest:
+        lagging.append(f)
+        lagging += [v for v in volt if f[0] == "/joint_states" and v[1] == f[1] - 500 * 10**6]
+    lagging += volt[-500:]
+    path = tmp_path / "lag.mcap"
+    _write_ros2(path, lagging, "ZSTD")
+    notes = []
+    a = _in_order(list(iter_mcap(path, block_samples=100, notes=notes))).joints["a"]
+    assert len(notes) == 1 and "messages came after stamps later than theirs" in notes[0]
+    late = int(notes[0].split(": ")[1].split(" ")[0])
+    v = a.signals["v_m"]
+    assert np.isfinite(a.signals["theta_l"]).all() and a.t.size == 2000
+    assert late == np.count_nonzero(np.isnan(v)) and 1000 < late < 1900
+    assert np.isfinite(v[-100:]).all()  # behind the last stamps nothing held back
+
+
+def test_damage_keeps_the_notes_and_a_missing_topic_is_no_damage(tmp_path):
+    from sea_diagnostics.io.mcap_files import iter_mcap
+    from sea_diagnostics.io.recording import RecordingDamage
+    # (8,000 stamps: the file without its summary is read in batches of 16,384 messages)
+    frames = _frames(8000)
+    late = next(f for f in frames if f[0] == "/joint_states" and f[1] == 5 * 10**9 + 10**6)
+    frames.remove(late)
+    frames.insert(len(frames) // 2, late)
+    path = tmp_path / "late.mcap"
+    _write_ros2(path, frames, "ZSTD")
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:len(data) * 3 // 4])
+    notes = []
+    with pytest.raises(RecordingDamage, match=r"cut\.mcap: truncated"):
+        list(iter_mcap(cut, block_samples=100, notes=notes))
+    assert len(notes) == 1 and notes[0].startswith(f"{cut}: 1 messages came after")
+    # a file without chunk indexes and without /motor_voltage: the blocks, then a plain error
+    unchunked = tmp_path / "nov.mcap"
+    _write_ros2(unchunked, [f for f in _frames(300) if f[0] != "/motor_voltage"], None)
+    with pytest.raises(RecordingError, match=r"nov\.mcap: no messages on /motor_voltage") as e:
+        list(iter_mcap(unchunked, block_samples=50))
+    assert not isinstance(e.value, RecordingDamage)
+
+
+def test_a_corrupt_chunk_in_a_file_without_its_summary_is_a_clear_error(tmp_path, recording):
+    from mcap.reader import make_reader
+    good = tmp_path / "r.mcap"
+    write_mcap(good, recording)
+    with open(good, "rb") as f:
+        ci = make_reader(f).get_summary().chunk_indexes[0]
+    data = bytearray(good.read_bytes()[:-2000])  # no summary: read from the start
+    mid = ci.chunk_start_offset + ci.chunk_length // 2
+    data[mid:mid + 64] = bytes(64)  # the first chunk's compressed records
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match=r"bad\.mcap: not a readable MCAP file "
+                                             r"\(ZstdError: "):
+        read_mcap(bad)
+
+
+def test_a_csv_stamp_that_is_not_finite_names_its_line(tmp_path):
+    from sea_diagnostics.io.recording import RecordingDamage
+    path = tmp_path / "inf.csv"
+    path.write_text("t,joint,theta_m,dtheta_m,theta_l,tau_sea,i_m,v_m\n"
+                    "0.0,a,1,,1,1,1,1\ninf,a,1,,1,1,1,1\n")
+    with pytest.raises(RecordingDamage, match=r"inf\.csv:3: the stamp t must be a finite "
+                                              r"number of seconds, got 'inf'"):
+        read_csv(path)
