@@ -436,6 +436,12 @@ def test_a_truncated_mcap_hands_out_what_it_holds_then_says_how_far_it_read(
     assert "INCOMPLETE: " in out and "cut.mcap: truncated: the file ends at" in err
     assert re.search(rf"analysed: sea_joint {part.t.size} samples, 1000\.000 to "
                      rf"10\d\d\.\d+ s", out)
+    # with others: counted apart from the bad inputs
+    assert main(["analyze", str(good), str(cut), "--params", params, "--jobs", "1"]) == 2
+    out, err = capsys.readouterr()
+    assert out.rstrip().endswith("2 recordings: 1 healthy, 0 with a fault, 0 not analysed (bad "
+                                 "input), 1 analysed only up to damage in the file")
+    assert "error: " in err and "cut.mcap: truncated" in err
 
 
 def test_the_blocks_of_a_csv_are_the_recording_and_a_bad_row_comes_after_them(tmp_path,
