@@ -394,8 +394,8 @@ class OnGrid:
                              f"{mode!r}")
         self.settings, self.mode, self.label = settings, mode, label
         self.signals = tuple(signals)
-        self.held = []  # blocks held until the timing is judged
-        self.decided = mode == "off"
+        self.held = []  # blocks held until the timing (and the signals) are judged
+        self.decided = False
         self.resampler = None
         self.why = ""
         self.before = self.after = self.outages = 0  # samples in and out, gaps left

@@ -70,7 +70,9 @@ class RowQR:
         scale = np.linalg.norm(r[:, :p], axis=0) / math.sqrt(max(self.n, 1))
         scale[scale == 0.0] = 1.0  # an all-zero column: rank deficient, caught by the caller
         r_s = r[:p, :p] / scale
-        coef_s = np.linalg.lstsq(r_s, r[:p, p], rcond=None)[0] if p else np.empty(0)
+        # singular values cut off as lstsq of the whole matrix would (n rows, not p)
+        rcond = np.finfo(float).eps * max(self.n, p)
+        coef_s = np.linalg.lstsq(r_s, r[:p, p], rcond=rcond)[0] if p else np.empty(0)
         # the residual of the solution: what R leaves of y, less what the coefficients miss
         rss = float(r[p, p] ** 2 + np.sum((r[:p, p] - r_s @ coef_s) ** 2))
         return coef_s, scale, r_s, rss

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.signals import SIGNALS
 from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDamage,
-                        RecordingError, concatenate, reading_text)
+                        RecordingError, concatenate, numbered_rows, reading_text)
 
 __all__ = ["CSV_COLUMNS", "iter_csv", "read_csv", "write_csv"]
 
@@ -76,28 +76,38 @@ def iter_csv(path, block_rows: int = BLOCK_SAMPLES):
             raise RecordingError(f"{path}: the header must be {','.join(CSV_COLUMNS)}; "
                                  f"got {','.join(header or [])!r}")
         rows, count, any_rows = {}, 0, False
-        # a bad row ends the blocks: those before it have been handed out (RecordingDamage)
-        for line, row in enumerate(reader, start=2):
-            if len(row) != len(CSV_COLUMNS):
-                raise RecordingDamage(f"{path}:{line}: {len(row)} columns, expected "
-                                      f"{len(CSV_COLUMNS)}")
-            try:
-                values = [float(v) if v != "" else math.nan for v in row[2:]]
-                t = float(row[0])
-            except ValueError:
-                raise RecordingDamage(f"{path}:{line}: not a number in {row!r}") from None
-            if not math.isfinite(t):
-                raise RecordingDamage(f"{path}:{line}: the stamp t must be a finite number of "
-                                      f"seconds, got {row[0]!r}")
-            rows.setdefault(row[1], []).append([t] + values)
-            count += 1
-            if count == block_rows:
-                yield _block(rows)
-                rows, count, any_rows = {}, 0, True
+        damage = None
+        try:
+            for line, row in numbered_rows(path, reader):
+                values = _parsed(path, line, row)
+                rows.setdefault(row[1], []).append(values)
+                count += 1
+                if count == block_rows:
+                    yield _block(rows)
+                    rows, count, any_rows = {}, 0, True
+        except RecordingDamage as exc:  # a bad row ends the blocks, after the rows before it
+            damage = exc
         if rows:
             yield _block(rows)
-        elif not any_rows:
+        if damage is not None:
+            raise damage
+        if not rows and not any_rows:
             raise RecordingError(f"{path}: no samples")
+
+
+def _parsed(path, line: int, row: list) -> list:
+    """Return ``[t, readings...]`` of a row; raise :class:`RecordingDamage` for a bad one."""
+    if len(row) != len(CSV_COLUMNS):
+        raise RecordingDamage(f"{path}:{line}: {len(row)} columns, expected {len(CSV_COLUMNS)}")
+    try:
+        values = [float(v) if v != "" else math.nan for v in row[2:]]
+        t = float(row[0])
+    except ValueError:
+        raise RecordingDamage(f"{path}:{line}: not a number in {row!r}") from None
+    if not math.isfinite(t):
+        raise RecordingDamage(f"{path}:{line}: the stamp t must be a finite number of "
+                              f"seconds, got {row[0]!r}")
+    return [t] + values
 
 
 def _block(rows: dict) -> Recording:

@@ -31,7 +31,7 @@ import yaml
 from ..core.signals import SIGNALS
 from ..core.validation import ParameterError, require_joint_names
 from .recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDamage,
-                        RecordingError, concatenate, reading_text)
+                        RecordingError, concatenate, numbered_rows, reading_text)
 
 __all__ = ["Column", "Layout", "iter_with_layout", "load_layout", "read_with_layout"]
 
@@ -189,25 +189,44 @@ def iter_with_layout(path, layout: Layout, block_rows: int = BLOCK_SAMPLES):
                                  f"{', '.join(header[:12])}{more}")
         index = [header.index(c) for c in layout.columns]
         rows, lines, last, any_rows = [], [], -math.inf, False
-        for line, row in enumerate(reader, start=2):
-            if not row:
-                continue
-            try:
-                rows.append([float(row[k]) if row[k].strip() else math.nan for k in index])
-            except (ValueError, IndexError):
-                raise RecordingDamage(f"{path}:{line}: a cell of "
-                                      f"{', '.join(layout.columns)} is not a number") from None
-            lines.append(line)
-            if len(rows) == block_rows:
-                block, last = _layout_block(path, layout, rows, lines, last)
+        damage = None
+        try:
+            for line, row in numbered_rows(path, reader):
+                if not row:
+                    continue
+                try:
+                    rows.append([float(row[k]) if row[k].strip() else math.nan
+                                 for k in index])
+                except (ValueError, IndexError):
+                    raise RecordingDamage(f"{path}:{line}: a cell of "
+                                          f"{', '.join(layout.columns)} is not a number") from None
+                lines.append(line)
+                if len(rows) == block_rows:
+                    block, last, damage = _layout_block(path, layout, rows, lines, last)
+                    if block is not None:
+                        yield block
+                    if damage is not None:
+                        raise damage
+                    rows, lines, any_rows = [], [], True
+        except RecordingDamage as exc:  # a bad row ends the blocks, after the rows before it
+            damage = exc
+        if rows or (not any_rows and damage is None):  # (no rows at all: the error says so)
+            block, _, bad = _layout_block(path, layout, rows, lines, last)
+            if block is not None:
                 yield block
-                rows, lines, any_rows = [], [], True
-        if rows or not any_rows:
-            yield _layout_block(path, layout, rows, lines, last)[0]
+            damage = damage or bad
+        if damage is not None:
+            raise damage
 
 
 def _layout_block(path, layout: Layout, rows: list, lines: list, last: float) -> tuple:
-    """Return ``(block, its last stamp)``, checked against ``last``, the stamp before it."""
+    """
+    Return ``(block, its last stamp, damage)`` of ``rows``, their stamps checked.
+
+    ``last`` is the stamp before them. The block holds the rows before the first bad stamp
+    (None when there are none), ``damage`` the :class:`RecordingDamage` it is (None when all
+    are good).
+    """
     data = np.array(rows, dtype=float).reshape(-1, len(layout.columns))
     table = dict(zip(layout.columns, data.T))
     t = layout.time.read(table)
@@ -215,13 +234,17 @@ def _layout_block(path, layout: Layout, rows: list, lines: list, last: float) ->
         raise RecordingError(f"{path}: column {layout.time.name!r} must hold a stamp in every "
                              f"row; there are no rows")
     bad = ~np.isfinite(t)
-    if bad.any():
-        raise RecordingDamage(f"{path}:{lines[int(np.argmax(bad))]}: column "
-                              f"{layout.time.name!r} must hold a stamp in every row")
     back = np.diff(t, prepend=last) <= 0.0
-    if back.any():
-        raise RecordingDamage(f"{path}:{lines[int(np.argmax(back))]}: stamps must increase; "
-                              f"this row's is not later than the row before")
+    damage = None
+    if (bad | back).any():
+        k = int(np.argmax(bad | back))
+        damage = RecordingDamage(
+            f"{path}:{lines[k]}: column {layout.time.name!r} must hold a stamp in every row"
+            if bad[k] else f"{path}:{lines[k]}: stamps must increase; this row's is not later "
+                           f"than the row before")
+        t, table = t[:k], {c: v[:k] for c, v in table.items()}
+    if not t.size:
+        return None, last, damage
     block = Recording({name: JointRecord(t.copy(), {s: c.read(table) for s, c in sig.items()})
                        for name, sig in layout.joints.items()})
-    return block, float(t[-1])
+    return block, float(t[-1]), damage

@@ -350,7 +350,7 @@ def iter_mcap(path, block_samples: int = BLOCK_SAMPLES, reorder_s: float | None 
                         f.seek(0)
                         batches = _streamed_blocks(f, path)
                 blocks, later = next(batches, (None, None))
-            except RecordingError:
+            except (RecordingError, MemoryError):
                 raise
             except Exception as exc:  # mcap's, zstandard's, lz4's, numpy's, struct's errors
                 damage = f"{type(exc).__name__}: {exc}", f.tell()

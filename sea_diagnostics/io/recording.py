@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["BLOCK_SAMPLES", "JointRecord", "Recording", "RecordingDamage", "RecordingError",
-           "concatenate", "reading_text"]
+           "concatenate", "numbered_rows", "reading_text"]
 
 BLOCK_SAMPLES = 1 << 16
 """Samples per joint the readers put in a block, about (a block's samples are kept at once)."""
@@ -53,6 +53,30 @@ def reading_text(path):
         raise RecordingError(f"{path}: not UTF-8 text, so not a CSV log") from None
     except csv.Error as exc:
         raise RecordingError(f"{path}: not a CSV file: {exc}") from None
+
+
+def numbered_rows(path, reader):
+    """
+    Yield ``(line, row)`` of a ``csv`` reader, its error past the header a damage.
+
+    A file that stops being UTF-8 text or CSV part way, or cannot be read on, raises
+    :class:`RecordingDamage` naming the last line read (the rows before it have been yielded).
+    """
+    line = reader.line_num
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except UnicodeDecodeError:
+            raise RecordingDamage(f"{path}: not UTF-8 text after line {line}") from None
+        except csv.Error as exc:
+            raise RecordingDamage(f"{path}:{line + 1}: not a CSV row: {exc}") from None
+        except OSError as exc:
+            raise RecordingDamage(f"{path}: cannot read past line {line}: "
+                                  f"{exc.strerror}") from None
+        line = reader.line_num
+        yield line, row
 
 
 @dataclass

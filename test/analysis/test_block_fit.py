@@ -111,3 +111,17 @@ def test_the_lag_rules_and_short_sequences():
     np.testing.assert_allclose(lrc.result(), _newey_west(u, 5) * 1.0, rtol=1e-12)
     assert not LongRunCovariance(2, 2).result().any()
     assert math.isfinite(fit_blocks(lambda: iter([(u, np.ones(3))]), 2)[2])
+
+
+def test_nearly_collinear_columns_are_cut_off_as_the_whole_matrix_would_be():
+    rng = np.random.default_rng(4)
+    n = 100_000
+    a = rng.normal(size=n)
+    cols = np.column_stack([a, a + 1e-12 * rng.normal(size=n)])
+    y = a + 0.1 * rng.normal(size=n)
+    coef, cov, _, _, _ = fit_blocks(lambda: iter([(cols[:n // 2], y[:n // 2]),
+                                                  (cols[n // 2:], y[n // 2:])]), 2)
+    scale = np.sqrt(np.mean(cols * cols, axis=0))
+    want = np.linalg.lstsq(cols / scale, y, rcond=None)[0] / scale
+    np.testing.assert_allclose(coef, want, rtol=1e-6)
+    assert np.abs(coef).max() < 1.0 and np.isinf(cov).all()

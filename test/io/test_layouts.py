@@ -129,3 +129,15 @@ def test_the_log_in_blocks_is_the_log_and_stamps_are_checked_across_blocks(tmp_p
     assert next(got).joints["j"].t.tolist() == [0.0, 1.0, 2.0, 3.0]
     with pytest.raises(RecordingError, match=r"log\.csv:7: stamps must increase"):
         next(got)
+
+
+def test_a_bad_stamp_inside_a_block_hands_out_the_rows_before_it(tmp_path):
+    from sea_diagnostics.io.layouts import iter_with_layout
+    from sea_diagnostics.io.recording import RecordingDamage
+    mapping = {"time": {"column": "t"}, "joints": {"j": {"tau_sea": {"column": "x"}}}}
+    rows = [["t", "x"]] + [[k, 0.5] for k in range(7)] + [[3, 0.5], [9, 0.5]]
+    got = iter_with_layout(write(tmp_path, rows), Layout.from_mapping(mapping), block_rows=5)
+    assert next(got).joints["j"].t.tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert next(got).joints["j"].t.tolist() == [5.0, 6.0]
+    with pytest.raises(RecordingDamage, match=r"log\.csv:9: stamps must increase"):
+        next(got)

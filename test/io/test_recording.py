@@ -548,3 +548,23 @@ def test_a_csv_stamp_that_is_not_finite_names_its_line(tmp_path):
     with pytest.raises(RecordingDamage, match=r"inf\.csv:3: the stamp t must be a finite "
                                               r"number of seconds, got 'inf'"):
         read_csv(path)
+
+
+def test_a_csv_damaged_part_way_hands_out_every_row_before_the_damage(tmp_path, recording):
+    from sea_diagnostics.io.csv_files import iter_csv
+    from sea_diagnostics.io.recording import RecordingDamage, concatenate
+    path = tmp_path / "r.csv"
+    write_csv(path, recording)
+    lines = path.read_bytes().split(b"\n")
+    for name, bad, match in (("row.csv", b"1.0,sea_joint,x", r"row\.csv:1202: 3 columns"),
+                             ("bytes.csv", b"\xff\xfe", r"bytes\.csv: not UTF-8 text after "
+                                                        r"line \d+")):
+        damaged = tmp_path / name
+        damaged.write_bytes(b"\n".join(lines[:1201] + [bad] + lines[1201:]))
+        got = []
+        with pytest.raises(RecordingDamage, match=match):
+            for b in iter_csv(damaged, block_rows=500):
+                got.append(b)
+        n = concatenate(got).joints["sea_joint"].t.size
+        # every row before the bad one (a decoding error loses at most the text buffer's)
+        assert n == 1200 if name == "row.csv" else 1000 <= n <= 1200
