@@ -19,7 +19,6 @@ from ..core.isolation import IsolationSummary, describe_suspects
 from ..core.monitor import ChannelOutput, JointMonitor
 from ..core.params import EXCITATION, RESIDUAL_UNITS, MonitorConfig
 from ..core.resample import RESAMPLE_MODES, Resampler, judge_timing
-from ..core.resample import resample as to_grid
 from ..io.recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDamage,
                             RecordingError)
 from .envelope import Envelope
@@ -102,15 +101,9 @@ def on_grid(record: JointRecord, settings, mode: str, label: str) -> tuple:
     within intervals of up to ``settings.max_bridged_gap_s``; longer ones stay gaps. A record
     whose stamps do not increase is left as it is, for the monitor to report.
     """
-    why = _why_resample(record.t, settings, mode)
-    if not why:
-        return record, ""
-    fs, gap_s = settings.sample_rate_hz, settings.max_bridged_gap_s
-    names = list(record.signals)
-    t, x = to_grid(record.t, np.stack([record.signals[k] for k in names]), fs, gap_s)
-    outages = int(np.count_nonzero(np.diff(record.t) > gap_s))
-    return JointRecord(t, dict(zip(names, x))), _resample_note(
-        label, why, settings, record.t.size, t.size, outages)
+    grid = OnGrid(settings, mode, label, record.signals)  # the record as one block
+    (out,) = grid.feed(record) + grid.finish()
+    return out, grid.note
 
 
 def _why_resample(t, settings, mode: str) -> str:
