@@ -31,19 +31,21 @@ from types import MappingProxyType
 import numpy as np
 from scipy import signal
 
+from ..core.clock import SampleClock
 from ..core.constraints import JointDynamics, dead_zone, spring_torque
 from ..core.filters import SosFilter, settling_time_s, tustin_sos
 from ..core.params import JointParams
 from ..core.spec import params_of
-from ..io.recording import BLOCK_SAMPLES
+from ..io.recording import BLOCK_SAMPLES, JointRecord
 from .block_fit import fit_blocks
+from .moments import Moments
 
-__all__ = ["BACKLASH", "Estimate", "FRICTION", "IdentificationError", "RELATION_PARAMETERS",
-           "RIPPLE", "RelationFit", "SIGNED",
-           "StateVariableFilter", "UNITS", "Z95", "filtered_terms", "finite_stretches",
-           "fit_relation", "identify_dynamics", "identify_electrical", "identify_ripple",
-           "identify_torsional",
-           "linear_fit", "starts_at_rest"]
+__all__ = ["BACKLASH", "Carried", "Estimate", "FRICTION", "IdentificationError",
+           "RELATION_PARAMETERS", "RIPPLE", "RelationFit", "SIGNED", "StateVariableFilter",
+           "Stretch", "StretchFinder", "UNITS", "Z95", "as_stretch", "filtered_blocks",
+           "filtered_terms", "finite_stretches", "fit_relation", "fit_terms",
+           "identify_dynamics", "identify_electrical", "identify_ripple", "identify_torsional",
+           "linear_fit", "scan_part", "starts_at_rest"]
 
 Z95 = 1.959963984540054
 """Two-sided 95 % quantile of the standard normal distribution."""
@@ -163,7 +165,61 @@ class StateVariableFilter:
 
     def __call__(self, x: np.ndarray, derivative: int = 0) -> np.ndarray:
         """``s^derivative F`` applied to ``x`` (shape (n,)), started in steady state."""
-        return SosFilter(self._sos[derivative]).process(x)
+        return self.filter(derivative).process(x)
+
+    def filter(self, derivative: int = 0) -> SosFilter:
+        """Return a fresh ``s^derivative F``, to run over a stretch block by block."""
+        return SosFilter(self._sos[derivative])
+
+
+@dataclass(frozen=True)
+class Stretch:
+    """
+    Samples ``start`` to ``stop`` of a part: finite and gap-free in the signals it is for.
+
+    Attributes
+    ----------
+    part : JointRecord or StoredPart
+        Where the samples are (anything with ``load(start, stop)`` giving a
+        :class:`~sea_diagnostics.io.recording.JointRecord`).
+    start, stop : int
+        The range, ``stop`` excluded.
+
+    """
+
+    part: object
+    start: int
+    stop: int
+
+    @property
+    def size(self) -> int:
+        """Return the samples of the stretch."""
+        return self.stop - self.start
+
+    def blocks(self, samples: int = BLOCK_SAMPLES):
+        """Yield the stretch's signals, a dict of arrays per block of at most ``samples``."""
+        for k in range(self.start, self.stop, samples):
+            yield self.part.load(k, min(k + samples, self.stop)).signals
+
+
+def as_stretch(stretch) -> Stretch:
+    """Return ``stretch`` as a :class:`Stretch`; a dict of arrays is one whole (in memory)."""
+    if isinstance(stretch, Stretch):
+        return stretch
+    n = next(iter(stretch.values())).size if stretch else 0
+    return Stretch(JointRecord(np.zeros(n), dict(stretch)), 0, n)
+
+
+class Carried:
+    """
+    A term whose value at a sample depends on the stretch's samples before it.
+
+    ``start()`` returns a fresh function of a block's signals, called on each block of one
+    stretch in order (a filter's state, say, carried from block to block).
+    """
+
+    def __init__(self, start):
+        self.start = start
 
 
 def finite_stretches(steps: np.ndarray, x: np.ndarray, min_samples: int) -> list:
@@ -189,6 +245,82 @@ def finite_stretches(steps: np.ndarray, x: np.ndarray, min_samples: int) -> list
     return [slice(int(a), int(b)) for a, b in zip(np.flatnonzero(first),
                                                   np.flatnonzero(last) + 1)
             if b - a >= min_samples]
+
+
+class StretchFinder:
+    """
+    The stretches :func:`finite_stretches` finds, found block by block.
+
+    :meth:`add` takes each block's steps and whether its samples are finite; :meth:`finish`
+    returns every stretch of at least 2 samples, as ``(start, stop)`` from the first block's
+    first sample.
+    """
+
+    def __init__(self):
+        self._found = []
+        self._open = None  # the start of the stretch the last block ended in
+        self._n = 0
+        self._prev_ok = False
+
+    def add(self, steps: np.ndarray, ok: np.ndarray) -> None:
+        """Take the next block's ``steps`` (as :func:`finite_stretches`) and ``ok``, shape (k,)."""
+        if not ok.size:
+            return
+        prev = np.concatenate([[self._prev_ok], ok[:-1]])
+        gap = steps != 1
+        if not self._n:
+            gap = gap.copy()
+            gap[0] = False  # (the first sample's step is from no sample)
+        starts = list(np.flatnonzero(ok & (~prev | gap)) + self._n)
+        ends = list(np.flatnonzero(prev & (~ok | gap)) + self._n)
+        if self._open is not None:
+            starts.insert(0, self._open)
+        self._found += [(int(a), int(b)) for a, b in zip(starts, ends) if b - a >= 2]
+        self._open = starts[-1] if len(starts) > len(ends) else None
+        self._n += ok.size
+        self._prev_ok = bool(ok[-1])
+
+    def finish(self) -> list:
+        """Return the stretches, ``(start, stop)`` pairs in order."""
+        if self._open is not None and self._n - self._open >= 2:
+            self._found.append((int(self._open), self._n))
+        self._open = None
+        return self._found
+
+
+def scan_part(part, nominal_rate_hz: float, input_sets) -> tuple:
+    """
+    One pass over a part: its rate, and its finite, gap-free stretches per set of signals.
+
+    Parameters
+    ----------
+    part : JointRecord or StoredPart
+        The samples, read block by block.
+    nominal_rate_hz : float
+        The rate the stamps are placed on a grid at
+        (:func:`~sea_diagnostics.core.clock.place_on_grid`, as the monitor places them).
+    input_sets : iterable of tuple of str
+        The signals each set of stretches needs finite.
+
+    Returns
+    -------
+    rate_hz : float
+        The clock's rate after the part (the nominal one for stamps too few to lock on).
+    stretches : dict
+        Set -> ``(start, stop)`` pairs of at least 2 samples.
+
+    """
+    clock = SampleClock(nominal_rate_hz)
+    finders = {tuple(key): StretchFinder() for key in input_sets}
+    for b in part.blocks():
+        steps, _ = clock.process(b.t)
+        for key, finder in finders.items():
+            ok = np.ones(b.size, dtype=bool)
+            for k in key:
+                ok &= np.isfinite(b.signals[k])
+            finder.add(steps, ok)
+    rate = clock.rate_hz if clock.locked else float(nominal_rate_hz)
+    return rate, {key: f.finish() for key, f in finders.items()}
 
 
 def linear_fit(y: np.ndarray, columns: dict) -> tuple:
@@ -225,35 +357,57 @@ def linear_fit(y: np.ndarray, columns: dict) -> tuple:
     return dict(zip(names, coef)), cov, y - a @ coef, lag
 
 
-def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
+def filtered_blocks(stretches, svf: StateVariableFilter, terms: dict):
     """
-    Apply the state-variable filter to each stretch and concatenate.
+    Apply the state-variable filter to each stretch, block by block.
 
     Parameters
     ----------
-    stretches : list of dict
-        Each maps signal names to arrays of one finite, gap-free stretch.
+    stretches : list of Stretch or dict
+        Finite, gap-free stretches (:func:`as_stretch`).
     svf : StateVariableFilter
-        The filter applied; its first ``settle_samples`` outputs of each stretch are dropped,
-        unless the stretch starts at rest (:func:`starts_at_rest`).
+        The filter applied, carried from block to block within a stretch; its first
+        ``settle_samples`` outputs of each stretch are dropped, unless the stretch starts at
+        rest (:func:`starts_at_rest`).
     terms : dict
-        Term name -> (function of a stretch giving the signal, derivative order).
+        Term name -> (function of a block's signals giving the term, derivative order); the
+        function may be a :class:`Carried`.
 
-    Returns
-    -------
+    Yields
+    ------
     dict
-        Term name -> filtered samples, shape (n,).
+        Term name -> filtered samples of one block (none empty), in order.
 
     """
+    for s in map(as_stretch, stretches):
+        skip = 0 if starts_at_rest(s, svf, terms) else svf.settle_samples
+        filters = {k: svf.filter(order) for k, (_, order) in terms.items()}
+        makers = {k: _fresh(make) for k, (make, _) in terms.items()}
+        for b in s.blocks():
+            out = {k: filters[k].process(makers[k](b)) for k in terms}
+            n = next(iter(b.values())).size
+            cut = min(skip, n)
+            skip -= cut
+            if cut < n:
+                yield {k: v[cut:] for k, v in out.items()}
+
+
+def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
+    """Return :func:`filtered_blocks` end to end: term name -> filtered samples, shape (n,)."""
     out = {k: [] for k in terms}
-    for s in stretches:
-        drop = 0 if starts_at_rest(s, svf, terms) else svf.settle_samples
-        for k, (make, order) in terms.items():
-            out[k].append(svf(make(s), order)[drop:])
+    for block in filtered_blocks(stretches, svf, terms):
+        for k, v in block.items():
+            out[k].append(v)
     return {k: np.concatenate(v) if v else np.empty(0) for k, v in out.items()}
 
 
-def starts_at_rest(stretch: dict, svf: StateVariableFilter, terms: dict) -> bool:
+def filtered_size(stretches, svf: StateVariableFilter, terms: dict) -> int:
+    """Return the samples :func:`filtered_blocks` gives, without filtering."""
+    return sum(max(0, s.size - (0 if starts_at_rest(s, svf, terms) else svf.settle_samples))
+               for s in map(as_stretch, stretches))
+
+
+def starts_at_rest(stretch, svf: StateVariableFilter, terms: dict) -> bool:
     """
     Whether every differentiated signal of ``stretch`` is still over its first samples.
 
@@ -264,21 +418,30 @@ def starts_at_rest(stretch: dict, svf: StateVariableFilter, terms: dict) -> bool
     log that starts with the joint at rest thus keeps its first acceleration, which may be
     shorter than the settling time.
     """
+    stretch = as_stretch(stretch)
     probe = max(2, svf.settle_samples // 10)
-    for make, order in terms.values():
-        if order == 0:
-            continue
-        x = make(stretch)
-        span = float(np.ptp(x)) if x.size else 0.0
-        if x.size <= probe or (span > 0.0 and np.ptp(x[:probe]) > 1e-3 * span):
+    differentiated = [make for make, order in terms.values() if order]
+    if not differentiated:
+        return True
+    if stretch.size <= probe:
+        return False
+    low = np.full(len(differentiated), np.inf)
+    high = -low
+    makers = [_fresh(make) for make in differentiated]
+    for b in stretch.blocks():
+        for j, make in enumerate(makers):
+            x = make(b)
+            low[j], high[j] = min(low[j], float(np.min(x))), max(high[j], float(np.max(x)))
+    head = stretch.part.load(stretch.start, stretch.start + probe).signals
+    for j, make in enumerate(differentiated):
+        span = high[j] - low[j]
+        if span > 0.0 and np.ptp(_fresh(make)(head)) > 1e-3 * span:
             return False
     return True
 
 
-def _summarise(y, residual) -> tuple:
-    rms = float(np.sqrt(np.mean(residual ** 2)))
-    var = float(np.var(y))
-    return rms, (1.0 - rms ** 2 / var) if var > 0 else math.nan
+def _fresh(make):
+    return make.start() if isinstance(make, Carried) else make
 
 
 def _derived(name, coef_names, coef, cov, func):
@@ -295,9 +458,57 @@ def _derived(name, coef_names, coef, cov, func):
     return Estimate(name, float(value), Z95 * math.sqrt(var) if math.isfinite(var) else math.inf)
 
 
+def fit_terms(blocks, names, params: dict) -> RelationFit:
+    """
+    Fit a relation given block by block, and map its coefficients to parameters.
+
+    Parameters
+    ----------
+    blocks : callable
+        ``blocks()`` returns a fresh iterator over ``(columns, y, lhs)`` per block:
+        ``columns`` a dict name -> regressor, ``y`` the left-hand side to fit (fixed terms
+        moved into it), ``lhs`` the relation's filtered left-hand side before that (R² is
+        relative to it); each shape (k,). Called three times (:func:`~.block_fit.fit_blocks`),
+        once with no ``names``.
+    names : sequence of str
+        The columns fitted, in order; empty fits nothing.
+    params : dict
+        Parameter name -> function of the coefficient dict giving its value.
+
+    """
+    names = list(names)
+    lhs = Moments()
+    first = [True]
+
+    def rows():
+        # The first pass also takes the left-hand side's variance, for R².
+        seen, first[0] = first[0], False
+        for columns, y, left in blocks():
+            if seen:
+                lhs.add(left)
+            a = np.column_stack([columns[k] for k in names]) if names \
+                else np.empty((y.size, 0))
+            yield a, y
+
+    if not names:
+        rss, n = 0.0, 0
+        for _, y in rows():
+            rss, n = rss + float(np.dot(y, y)), n + y.size
+        coef, cov, lag = {}, None, 0
+    else:
+        c, cov, rss, n, lag = fit_blocks(rows, len(names))
+        coef = dict(zip(names, c))
+    rms = math.sqrt(rss / n) if n else math.nan
+    var = lhs.var
+    r2 = (1.0 - rms ** 2 / var) if var > 0 else math.nan
+    estimates = {p: _derived(p, names, coef, cov, f) for p, f in params.items()} if names \
+        else {}
+    return RelationFit(estimates, rms, r2, n, lag)
+
+
 def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> RelationFit:
     """
-    Fit ``y`` on ``columns`` and map coefficients to parameters.
+    Fit ``y`` on ``columns`` and map coefficients to parameters (:func:`fit_terms`, arrays).
 
     Parameters
     ----------
@@ -311,14 +522,23 @@ def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> Relati
 
     """
     lhs = y if lhs is None else lhs
-    if not columns:
-        rms, r2 = _summarise(lhs, y)
-        return RelationFit({}, rms, r2, y.size, 0)
-    coef, cov, residual, lag = linear_fit(y, columns)
-    names = list(columns)
-    estimates = {p: _derived(p, names, coef, cov, f) for p, f in params.items()}
-    rms, r2 = _summarise(lhs, residual)
-    return RelationFit(estimates, rms, r2, y.size, lag)
+
+    def blocks():
+        for k in range(0, y.size, BLOCK_SAMPLES):
+            sl = slice(k, k + BLOCK_SAMPLES)
+            yield {c: v[sl] for c, v in columns.items()}, y[sl], lhs[sl]
+    return fit_terms(blocks, list(columns), params)
+
+
+def _relation(stretches, svf, terms: dict, design, names, params: dict) -> RelationFit:
+    """
+    Fit the relation ``design`` makes of each block of filtered ``terms`` (:func:`fit_terms`).
+
+    ``design(f)`` takes a dict term -> filtered block and returns ``(columns, y, lhs)``.
+    """
+    def blocks():
+        return (design(f) for f in filtered_blocks(stretches, svf, terms))
+    return fit_terms(blocks, names, params)
 
 
 def identify_torsional(stretches, svf, fixed: dict, gear_ratio: float,
@@ -348,43 +568,71 @@ def identify_torsional(stretches, svf, fixed: dict, gear_ratio: float,
             d = dead_zone(s["theta_m"] / fixed["gear_ratio"] - s["theta_l"], 0.5 * play)
             return spring_torque(d, fixed["k_eq"], terms)
         signals["given"] = (given, 0)
-    f = filtered_terms(stretches, svf, signals)
-    y, th_m, th_l = f["tau_sea"], f["theta_m"], f["theta_l"]
-    if curve:
-        y_fit, columns, params = y - f["given"], {}, {}
-    elif "k_eq" in fixed and "gear_ratio" in fixed:
-        y_fit, columns = y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}
-        params = {}
+    if curve or ("k_eq" in fixed and "gear_ratio" in fixed):
+        names, params = [], {}
     elif "gear_ratio" in fixed:
-        y_fit, columns = y, {"k_eq": th_m / fixed["gear_ratio"] - th_l}
-        params = {"k_eq": lambda c: c["k_eq"]}
+        names, params = ["k_eq"], {"k_eq": lambda c: c["k_eq"]}
     elif "k_eq" in fixed:
-        y_fit, columns = y + fixed["k_eq"] * th_l, {"c1": th_m}
-        params = {"gear_ratio": lambda c: fixed["k_eq"] / c["c1"]}
+        names, params = ["c1"], {"gear_ratio": lambda c: fixed["k_eq"] / c["c1"]}
     else:
-        y_fit, columns = y, {"c1": th_m, "k_eq": -th_l}
+        names = ["c1", "k_eq"]
         params = {"k_eq": lambda c: c["k_eq"], "gear_ratio": lambda c: c["k_eq"] / c["c1"]}
-    names = RELATION_PARAMETERS["torsional_spring"]
     if backlash:
-        columns["d"] = -f["sign"]
-        params[BACKLASH] = (lambda c: 2.0 * c["d"] / c["k_eq"]) if "k_eq" in columns \
+        params[BACKLASH] = (lambda c: 2.0 * c["d"] / c["k_eq"]) if "k_eq" in names \
             else (lambda c: 2.0 * c["d"] / fixed["k_eq"])
-        names = names + (BACKLASH,)
-    fit = fit_relation(y_fit, columns, params, lhs=y)
-    if not backlash and BACKLASH in fixed:
-        names = names + (BACKLASH,)
-    return _with_fixed(fit, fixed, names)
+        names = names + ["d"]
+
+    def design(f):
+        y, th_m, th_l = f["tau_sea"], f["theta_m"], f["theta_l"]
+        if curve:
+            y_fit, columns = y - f["given"], {}
+        elif "k_eq" in fixed and "gear_ratio" in fixed:
+            y_fit, columns = y - fixed["k_eq"] * (th_m / fixed["gear_ratio"] - th_l), {}
+        elif "gear_ratio" in fixed:
+            y_fit, columns = y, {"k_eq": th_m / fixed["gear_ratio"] - th_l}
+        elif "k_eq" in fixed:
+            y_fit, columns = y + fixed["k_eq"] * th_l, {"c1": th_m}
+        else:
+            y_fit, columns = y, {"c1": th_m, "k_eq": -th_l}
+        if backlash:
+            columns["d"] = -f["sign"]
+        return columns, y_fit, y
+    fit = _relation(stretches, svf, signals, design, names, params)
+    kept = RELATION_PARAMETERS["torsional_spring"]
+    if backlash or BACKLASH in fixed:
+        kept = kept + (BACKLASH,)
+    return _with_fixed(fit, fixed, kept)
 
 
-def _linear_relation(y, columns: dict, fixed: dict, scale: dict, names) -> RelationFit:
-    """Fit a relation linear in its parameters: ``y = sum_p (p * scale_p) columns[p]``."""
-    lhs = y
+def _moved(columns: dict, y, fixed: dict, scale: dict) -> tuple:
+    """Move the fixed parameters' terms of a relation linear in them into ``y``."""
     for p in list(columns):
         if p in fixed:
             y = y - fixed[p] * scale.get(p, 1.0) * columns.pop(p)
-    fit = fit_relation(y, columns, {p: (lambda c, p=p: c[p] / scale.get(p, 1.0))
-                                    for p in columns}, lhs=lhs)
-    return _with_fixed(fit, fixed, names)
+    return columns, y
+
+
+def _linear_relation(blocks, names, fixed: dict, scale: dict, kept) -> RelationFit:
+    """
+    Fit a relation linear in its parameters: ``y = sum_p (p * scale_p) columns[p]``.
+
+    ``blocks()`` yields ``(columns, y)`` per block, every parameter of ``names`` a column
+    (in that order); the estimates are those of ``kept``, the fixed ones as given.
+    """
+    free = [p for p in names if p not in fixed]
+
+    def fitted():
+        for columns, y in blocks():
+            yield (*_moved(dict(columns), y, fixed, scale), y)
+    fit = fit_terms(fitted, free, {p: (lambda c, p=p: c[p] / scale.get(p, 1.0))
+                                   for p in free})
+    return _with_fixed(fit, fixed, kept)
+
+
+def _filtered_relation(stretches, svf, terms, design, names, fixed, scale, kept):
+    def blocks():
+        return (design(f) for f in filtered_blocks(stretches, svf, terms))
+    return _linear_relation(blocks, names, fixed, scale, kept)
 
 
 def identify_dynamics(stretches, svf, fixed: dict, gear_ratio: float, k_sea: float,
@@ -414,13 +662,21 @@ def identify_dynamics(stretches, svf, fixed: dict, gear_ratio: float, k_sea: flo
     names = RELATION_PARAMETERS["joint_dynamics"]
     if friction is not None:
         velocity_sos, w_c = friction
-        terms["sign"] = (lambda s: np.tanh(SosFilter(velocity_sos).process(theta_g(s)) / w_c), 0)
+
+        def start():
+            velocity = SosFilter(velocity_sos)  # over the stretch, block by block
+            return lambda s: np.tanh(velocity.process(theta_g(s)) / w_c)
+        terms["sign"] = (Carried(start), 0)
         names = names + (FRICTION,)
-    f = filtered_terms(stretches, svf, terms)
-    columns = {"k_t": f["i_m"], "inertia": -f["d2"], "damping": -f["d1"]}
-    if friction is not None:
-        columns[FRICTION] = -f["sign"]
-    return _linear_relation(f["tau_sea"], columns, fixed, {"k_t": gear_ratio}, names)
+
+    def design(f):
+        columns = {"k_t": f["i_m"], "inertia": -f["d2"], "damping": -f["d1"]}
+        if friction is not None:
+            columns[FRICTION] = -f["sign"]
+        return columns, f["tau_sea"]
+    order = ("k_t", "inertia", "damping") + names[3:]  # the columns' order
+    return _filtered_relation(stretches, svf, terms, design, order, fixed,
+                              {"k_t": gear_ratio}, names)
 
 
 def identify_ripple(stretches, joint: JointParams, settings, fixed: dict) -> RelationFit:
@@ -433,11 +689,12 @@ def identify_ripple(stretches, joint: JointParams, settings, fixed: dict) -> Rel
     ``r2`` is linear in ``(a, c)``, ``r2(a, c) = r2(0, 0) - a P{sin} - c P{cos}``, so the
     columns are the residual's change for ``a = 1`` and for ``c = 1``, computed by the
     monitor's generator itself (:class:`~sea_diagnostics.core.constraints.JointDynamics`, with
-    ``joint``'s other parameters). Each stretch drops the generator's settling time.
+    ``joint``'s other parameters), over each stretch block by block. Each stretch drops the
+    generator's settling time.
 
     Parameters
     ----------
-    stretches : list of dict
+    stretches : list of Stretch or dict
         Finite, gap-free stretches of ``theta_m``, ``theta_l``, ``tau_sea``, ``i_m``.
     joint : JointParams
         The identified joint, with ``ripple_cycles_per_rev`` n > 0.
@@ -453,31 +710,34 @@ def identify_ripple(stretches, joint: JointParams, settings, fixed: dict) -> Rel
         that remains, relative to the residual without ripple.
 
     """
-    def residual(a, c, stretch):
-        model = JointDynamics(dataclasses.replace(joint, ripple_sin=a, ripple_cos=c), settings)
-        drop = int(math.ceil(model.settling_time_s * settings.sample_rate_hz))
-        return model.residual(stretch)[drop:]
+    def model(a, c):
+        return JointDynamics(dataclasses.replace(joint, ripple_sin=a, ripple_cos=c), settings)
 
-    y, cols = [], ([], [])
-    for s in stretches:
-        base = residual(0.0, 0.0, s)
-        y.append(base)
-        cols[0].append(base - residual(1.0, 0.0, s))
-        cols[1].append(base - residual(0.0, 1.0, s))
-    y = np.concatenate(y) if y else np.empty(0)
-    columns = {p: np.concatenate(c) if c else np.empty(0) for p, c in zip(RIPPLE, cols)}
-    return _linear_relation(y, columns, fixed, {}, RIPPLE)
+    def blocks():
+        for s in map(as_stretch, stretches):
+            models = [model(0.0, 0.0), model(1.0, 0.0), model(0.0, 1.0)]
+            skip = int(math.ceil(models[0].settling_time_s * settings.sample_rate_hz))
+            for b in s.blocks():
+                base, with_a, with_c = (m.residual(b) for m in models)
+                n = base.size
+                cut = min(skip, n)
+                skip -= cut
+                if cut < n:
+                    yield {"ripple_sin": (base - with_a)[cut:],
+                           "ripple_cos": (base - with_c)[cut:]}, base[cut:]
+    return _linear_relation(blocks, RIPPLE, fixed, {}, RIPPLE)
 
 
 def identify_electrical(stretches, svf, fixed: dict, measured_velocity: bool) -> RelationFit:
     """Eq. (10) as ``v_m = R i_m + L i_m' + K_e theta_m'``."""
     velocity = (lambda s: s["dtheta_m"], 0) if measured_velocity else (lambda s: s["theta_m"], 1)
-    f = filtered_terms(stretches, svf, {"v_m": (lambda s: s["v_m"], 0),
-                                        "i": (lambda s: s["i_m"], 0),
-                                        "di": (lambda s: s["i_m"], 1), "w": velocity})
-    columns = {"resistance": f["i"], "inductance": f["di"], "k_e": f["w"]}
-    return _linear_relation(f["v_m"], columns, fixed, {},
-                            RELATION_PARAMETERS["electrical_motor"])
+    terms = {"v_m": (lambda s: s["v_m"], 0), "i": (lambda s: s["i_m"], 0),
+             "di": (lambda s: s["i_m"], 1), "w": velocity}
+
+    def design(f):
+        return {"resistance": f["i"], "inductance": f["di"], "k_e": f["w"]}, f["v_m"]
+    names = RELATION_PARAMETERS["electrical_motor"]
+    return _filtered_relation(stretches, svf, terms, design, names, fixed, {}, names)
 
 
 def _with_fixed(fit: RelationFit, fixed: dict, names) -> RelationFit:

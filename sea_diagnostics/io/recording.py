@@ -86,6 +86,21 @@ class JointRecord:
     t: np.ndarray
     signals: dict = field(default_factory=dict)
 
+    @property
+    def size(self) -> int:
+        """Return the samples."""
+        return int(self.t.size)
+
+    def load(self, start: int = 0, stop: int | None = None) -> "JointRecord":
+        """Return samples ``start`` to ``stop`` (views), as a stored part gives them."""
+        sl = slice(start, stop)
+        return JointRecord(self.t[sl], {k: v[sl] for k, v in self.signals.items()})
+
+    def blocks(self, samples: int = BLOCK_SAMPLES):
+        """Yield the record as records of at most ``samples`` samples (views), in order."""
+        for k in range(0, self.size, samples):
+            yield self.load(k, k + samples)
+
     @classmethod
     def join(cls, records, signals=None) -> "JointRecord":
         """
