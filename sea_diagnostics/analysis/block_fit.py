@@ -55,6 +55,25 @@ class RowQR:
         self.r = np.linalg.qr(stacked, mode="r")
         self.n += y.size
 
+    def merge(self, other: "RowQR") -> None:
+        """Take the rows ``other`` took (same columns)."""
+        if other.n:
+            self.r = np.linalg.qr(np.vstack([self.r, other.r]), mode="r")
+            self.n += other.n
+
+    def subset(self, columns) -> "RowQR":
+        """Return the factor of ``[A[:, columns] y]``: the same rows, fewer columns."""
+        out = RowQR(len(columns))
+        if self.r.shape[0]:
+            out.r = np.linalg.qr(self.r[:, [*columns, self.p]], mode="r")
+        out.n = self.n
+        return out
+
+    def rss_of(self, coef: np.ndarray) -> float:
+        """Return the residual sum of squares of ``y - A coef`` over the rows taken."""
+        u = self.r @ np.concatenate([-np.asarray(coef, dtype=float), [1.0]])
+        return float(np.dot(u, u))
+
     def solve(self) -> tuple:
         """
         Return ``(coef_s, scale, r_s, rss)`` of the scaled problem.

@@ -29,7 +29,9 @@ from scipy.optimize import minimize_scalar
 
 from ..core.constraints import dead_zone, spring_torque
 from ..core.params import MAX_SPRING_TERMS
-from .identify import Z95, filtered_terms, linear_fit
+from .block_fit import RowQR, fit_blocks
+from .identify import Z95, as_stretch, filtered_blocks, filtered_size
+from .moments import Moments, select
 
 __all__ = ["FOLDS", "MAX_DEGREE", "RANGE_MARGIN_SD", "SpringFit", "fit_spring"]
 
@@ -107,38 +109,58 @@ def _design(f: dict, degree: int) -> np.ndarray:
     return np.column_stack([f[f"d{k}"] for k in range(1, degree + 1)])
 
 
-def _lstsq(a: np.ndarray, y: np.ndarray) -> np.ndarray:
-    scale = np.sqrt(np.mean(a * a, axis=0))
-    scale[scale == 0.0] = 1.0
-    coef, *_ = np.linalg.lstsq(a / scale, y, rcond=None)
-    return coef / scale
-
-
-def _filtered(stretches, svf, gear_ratio: float, half: float, degree: int, extra=None,
-              torque: bool = True):
-    """Return the filtered torque and powers of the deflection (and ``extra``'s terms)."""
+def _terms(gear_ratio: float, half: float, degree: int, extra=None) -> dict:
+    """Return the torque's and the deflection's powers' terms (and ``extra``'s)."""
     def deflection(s):
         return dead_zone(s["theta_m"] / gear_ratio - s["theta_l"], half)
-    terms = {"tau_sea": (lambda s: s["tau_sea"], 0)} if torque else {}
+    terms = {"tau_sea": (lambda s: s["tau_sea"], 0)}
     for k in range(1, degree + 1):
         terms[f"d{k}"] = (lambda s, k=k: deflection(s) ** k, 0)
     terms.update(extra(deflection) if extra else {})
-    return filtered_terms(stretches, svf, terms)
+    return terms
 
 
-def _choose(f: dict, top: int, max_degree: int, degree) -> tuple:
+def _lstsq(qr: RowQR) -> np.ndarray:
+    """The least-squares coefficients of the rows ``qr`` took, its columns scaled to unit RMS."""
+    coef_s, scale, _, _ = qr.solve()
+    return coef_s / scale
+
+
+def _folds(stretches, svf, terms: dict, n: int, top: int) -> tuple:
+    """
+    Each fold's factor of ``[d1 ... d_top tau]``, and the torque's moments.
+
+    The ``n`` filtered samples are cut into ``2 FOLDS`` contiguous blocks; fold ``k`` holds
+    blocks ``k`` and ``k + FOLDS``, apart in time.
+    """
+    qrs = [RowQR(top) for _ in range(FOLDS)]
+    torque = Moments()
+    offset = 0
+    for f in filtered_blocks(stretches, svf, terms):
+        y = f["tau_sea"]
+        a = _design(f, top)
+        torque.add(y)
+        block = np.minimum((offset + np.arange(y.size)) * (2 * FOLDS) // n, 2 * FOLDS - 1)
+        edges = np.flatnonzero(np.diff(block)) + 1
+        for lo, hi in zip(np.concatenate([[0], edges]), np.concatenate([edges, [y.size]])):
+            qrs[int(block[lo]) % FOLDS].add(a[lo:hi], y[lo:hi])
+        offset += y.size
+    return qrs, torque
+
+
+def _choose(qrs, top: int, max_degree: int, degree) -> tuple:
     """Held-out RMS and its standard error per degree, and the degree chosen (or given)."""
-    y = f["tau_sea"]
-    n = y.size
-    block = np.minimum(np.arange(n) * (2 * FOLDS) // n, 2 * FOLDS - 1)
-    fold = block % FOLDS  # two blocks each, apart in time
     errors = np.empty((top, FOLDS))
     for deg in range(1, top + 1):
-        a = _design(f, deg)
+        columns = list(range(deg))
         for k in range(FOLDS):
-            out = fold == k
-            coef = _lstsq(a[~out], y[~out])
-            errors[deg - 1, k] = np.sqrt(np.mean((y[out] - a[out] @ coef) ** 2))
+            train = RowQR(top)
+            for j in range(FOLDS):
+                if j != k:
+                    train.merge(qrs[j])
+            coef = _lstsq(train.subset(columns))
+            out = qrs[k].subset(columns)
+            errors[deg - 1, k] = np.sqrt(out.rss_of(coef) / out.n)
     rms_cv = np.sqrt(np.mean(errors ** 2, axis=1))
     se = errors.std(axis=1, ddof=1) / math.sqrt(FOLDS)
     if degree is None:
@@ -147,26 +169,69 @@ def _choose(f: dict, top: int, max_degree: int, degree) -> tuple:
     return rms_cv, se, degree
 
 
-def _refined_ratio(stretches, svf, y: np.ndarray, gear_ratio: float, half: float,
-                   degree: int) -> float:
-    """``G_r`` that minimises the fit's RMS with a characteristic of ``degree``; ``y``: F{tau}."""
+def _refined_ratio(stretches, svf, gear_ratio: float, half: float, degree: int) -> float:
+    """``G_r`` that minimises the fit's RMS with a characteristic of ``degree``."""
     def rss(g):
-        a = _design(_filtered(stretches, svf, g, half, degree, torque=False), degree)
-        return float(np.sum((y - a @ _lstsq(a, y)) ** 2))
+        qr = RowQR(degree)
+        for f in filtered_blocks(stretches, svf, _terms(g, half, degree)):
+            qr.add(_design(f, degree), f["tau_sea"])
+        return qr.solve()[3]
     res = minimize_scalar(rss, bounds=(0.99 * gear_ratio, 1.01 * gear_ratio),
                           method="bounded", options={"xatol": 1e-7 * gear_ratio})
     return float(res.x)
+
+
+def _deflections(stretches, gear_ratio: float, half: float):
+    """Return a function giving the deflection past the play per block, and its steps."""
+    def blocks(steps: bool):
+        for s in map(as_stretch, stretches):
+            last = math.nan
+            for b in s.blocks():
+                d = dead_zone(b["theta_m"] / gear_ratio - b["theta_l"], half)
+                if steps:
+                    yield np.diff(d) if math.isnan(last) else np.diff(d, prepend=last)
+                else:
+                    yield d
+                last = float(d[-1]) if d.size else last
+    return blocks
+
+
+def _median(blocks) -> float:
+    """Return the median of the values ``blocks()`` gives (:func:`~.moments.select`)."""
+    n = sum(x.size for x in blocks())
+    if not n:
+        return math.nan
+    if n % 2:
+        return select(blocks, n // 2)
+    return 0.5 * (select(blocks, n // 2 - 1) + select(blocks, n // 2))
+
+
+def _noise(stretches, gear_ratio: float, half: float) -> float:
+    """The deflection's noise SD: the MAD of its steps over sqrt 2 (or their SD, if 0)."""
+    steps = _deflections(stretches, gear_ratio, half)
+
+    def step_blocks():
+        return steps(True)
+    centre = _median(step_blocks)
+    mad = _median(lambda: (np.abs(x - centre) for x in step_blocks()))
+    noise = 1.4826 * mad / math.sqrt(2.0)
+    if noise == 0.0:  # a quantised deflection at rest half the time: its steps' spread
+        spread = Moments()
+        for x in step_blocks():
+            spread.add(x)
+        noise = spread.std / math.sqrt(2.0)
+    return float(noise)
 
 
 def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
                max_degree: int = MAX_DEGREE, degree: int | None = None,
                refine_gear_ratio: bool = False) -> SpringFit:
     """
-    Identify the characteristic from healthy stretches.
+    Identify the characteristic from healthy stretches, block by block.
 
     Parameters
     ----------
-    stretches : list of dict
+    stretches : list of Stretch or dict
         Finite, gap-free stretches of ``theta_m``, ``theta_l``, ``tau_sea`` (as
         :func:`~.identify.identify_torsional` takes them).
     svf : StateVariableFilter
@@ -192,30 +257,39 @@ def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
     ValueError
         For a degree out of range, or too few samples to hold out.
 
+    Notes
+    -----
+    The folds' errors come from each fold's triangular factor of the powers and the torque
+    (:class:`~.block_fit.RowQR`), every degree from the factor's leading columns; the
+    deflection noise's median absolute deviation is exact (:func:`~.moments.select`).
+
     """
     if not 1 <= max_degree <= MAX_DEGREE:
         raise ValueError(f"the spring's degree must be from 1 to {MAX_DEGREE}, got "
                          f"{max_degree}")
     if degree is not None and not 1 <= degree <= MAX_DEGREE:
         raise ValueError(f"the spring's degree must be from 1 to {MAX_DEGREE}, got {degree}")
+    stretches = [as_stretch(s) for s in stretches]
     top = max(max_degree, degree or 1)
     half = 0.5 * backlash_rad
-    f = _filtered(stretches, svf, gear_ratio, half, top)
-    n = f["tau_sea"].size
+    terms = _terms(gear_ratio, half, top)
+    n = filtered_size(stretches, svf, terms)
     if n < 4 * FOLDS * top:
         raise ValueError(f"{n} filtered samples are too few to choose the spring's degree "
                          f"(at least {4 * FOLDS * top})")
-    rms_cv, se, chosen = _choose(f, top, max_degree, degree)
+    qrs, torque = _folds(stretches, svf, terms, n, top)
+    rms_cv, se, chosen = _choose(qrs, top, max_degree, degree)
     g_ci = 0.0
     if refine_gear_ratio and chosen > 1:
-        gear_ratio = _refined_ratio(stretches, svf, f["tau_sea"], gear_ratio, half, chosen)
-        f = _filtered(stretches, svf, gear_ratio, half, top)
+        gear_ratio = _refined_ratio(stretches, svf, gear_ratio, half, chosen)
         # the held-out errors again at that ratio; the degree stays the one it was found for
-        rms_cv, se, chosen = _choose(f, top, max_degree, chosen)
-    y = f["tau_sea"]
-    columns = {f"d{k}": f[f"d{k}"] for k in range(1, chosen + 1)}
-    coef, cov, residual, _ = linear_fit(y, columns)
-    c = np.array([coef[f"d{k}"] for k in range(1, chosen + 1)])
+        qrs, torque = _folds(stretches, svf, _terms(gear_ratio, half, top), n, top)
+        rms_cv, se, chosen = _choose(qrs, top, max_degree, chosen)
+
+    def rows():
+        for f in filtered_blocks(stretches, svf, _terms(gear_ratio, half, chosen)):
+            yield _design(f, chosen), f["tau_sea"]
+    c, cov, rss, n_fit, _ = fit_blocks(rows, chosen)
     if refine_gear_ratio and chosen > 1:
         # The relation linearised at the optimum: d f / d G_r = -f'(D) D'(d) theta_m / G_r^2.
         slope = np.polynomial.polynomial.polyder(np.concatenate([[0.0], c]))
@@ -227,24 +301,26 @@ def fit_spring(stretches, svf, gear_ratio: float, backlash_rad: float = 0.0,
                 return -np.polynomial.polynomial.polyval(deflection(s), slope) * moving \
                     * s["theta_m"] / gear_ratio ** 2
             return {"dg": (column, 0)}
-        dg = _filtered(stretches, svf, gear_ratio, half, 0, extra, torque=False)["dg"]
-        _, cov_g, _, _ = linear_fit(residual, {**columns, "dg": dg})
+
+        def with_dg():
+            for f in filtered_blocks(stretches, svf, _terms(gear_ratio, half, chosen, extra)):
+                a = _design(f, chosen)
+                yield np.column_stack([a, f["dg"]]), f["tau_sea"] - a @ c
+        _, cov_g, _, _, _ = fit_blocks(with_dg, chosen + 1)
         cov = cov_g[:chosen, :chosen]
         g_ci = float(Z95 * math.sqrt(cov_g[chosen, chosen]))
-    d_all = np.concatenate([dead_zone(s["theta_m"] / gear_ratio - s["theta_l"], half)
-                            for s in stretches])
-    lo, hi = float(np.min(d_all)), float(np.max(d_all))
-    steps = np.concatenate([np.diff(dead_zone(s["theta_m"] / gear_ratio - s["theta_l"], half))
-                            for s in stretches])
-    noise = 1.4826 * float(np.median(np.abs(steps - np.median(steps)))) / math.sqrt(2.0)
-    if noise == 0.0:  # a quantised deflection at rest half the time: its steps' spread
-        noise = float(np.std(steps)) / math.sqrt(2.0)
+    deflections = _deflections(stretches, gear_ratio, half)
+    lo, hi = math.inf, -math.inf
+    for d in deflections(False):
+        if d.size:
+            lo, hi = min(lo, float(np.min(d))), max(hi, float(np.max(d)))
+    noise = _noise(stretches, gear_ratio, half)
     grid = np.linspace(lo, hi, 101)
     g = np.column_stack([grid ** k for k in range(1, chosen + 1)])
     var = np.einsum("ij,jk,ik->i", g, cov, g)
     band = float(Z95 * np.sqrt(np.max(var))) if np.all(np.isfinite(var)) else math.inf
-    rms = float(np.sqrt(np.mean(residual ** 2)))
-    var_y = float(np.var(y))
+    rms = math.sqrt(rss / n_fit)
+    var_y = torque.var
     return SpringFit(degree=chosen, k_eq=float(c[0]), terms=tuple(float(v) for v in c[1:]),
                      k_eq_ci95=float(Z95 * math.sqrt(cov[0, 0])), range_rad=(lo, hi),
                      band=band, heldout_rms=tuple(float(v) for v in rms_cv),
