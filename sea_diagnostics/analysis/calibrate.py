@@ -31,14 +31,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
 from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
 
-from ..core.clock import place_on_grid
+from ..core.clock import SampleClock
 from ..core.detector import Level
-from ..core.filters import SosFilter, butter_lowpass_sos, differentiator_sos
+from ..core.filters import butter_lowpass_sos, differentiator_sos
 from ..core.monitor import JointMonitor
 from ..core.params import (CONSTRAINTS, EVALUATIONS, EXCITATION, GAIN_UNITS, PAPER_CONSTRAINTS,
                            RESIDUAL_UNITS, JointParams, MonitorConfig)
@@ -47,15 +48,19 @@ from ..core.validation import ParameterError
 from ..core.frozen import IMPLIED
 from ..core.signals import SENSORS
 from ..core.signals import UNITS as SIGNAL_UNITS
+from ..io.recording import JointRecord
+from ..io.sample_store import SampleStore
 from .analyze import RESAMPLE_MODES, joint_records
 from .frozen_limits import choose_frozen
 from .spring_fit import MAX_DEGREE, fit_spring
 from .sequential_limits import choose_cusum
 from .identify import (ALLOWED_ZERO, BACKLASH, FRICTION, RELATION_PARAMETERS, RIPPLE, SIGNED,
                        UNITS, Estimate, IdentificationError, RelationFit, StateVariableFilter,
-                       finite_stretches, identify_dynamics, identify_electrical, identify_ripple,
-                       identify_torsional)
-from .thresholds import choose_scaled_threshold, choose_threshold, promise
+                       Stretch, StretchFinder, identify_dynamics, identify_electrical,
+                       identify_ripple, identify_torsional, scan_part)
+from .moments import Lazy, blocks_of, size_of, window
+from .thresholds import (choose_scaled_threshold, choose_threshold, filtered, promise,
+                         scaled_process)
 
 __all__ = ["CalibrationOptions", "FIT_HINTS", "JointCalibration", "SPLITS", "calibrate",
            "calibrate_joint", "calibrated_parameters", "format_calibration", "split_parts"]
@@ -260,21 +265,15 @@ class JointCalibration:
     resampled: tuple = ()
 
 
-def _split(record, fraction: float) -> tuple:
-    n = record.t.size
-    cut = int(round(n * (1.0 - fraction)))
-    head = {k: v[:cut] for k, v in record.signals.items()}
-    tail = {k: v[cut:] for k, v in record.signals.items()}
-    return (record.t[:cut], head), (record.t[cut:], tail)
+def _split(part, fraction: float) -> tuple:
+    """Return the first ``1 - fraction`` of a part and the rest, as parts."""
+    cut = int(round(part.size * (1.0 - fraction)))
+    return part.sub(0, cut), part.sub(cut, part.size)
 
 
-def _stretches(parts, grids, inputs, min_samples: int) -> list:
-    out = []
-    for (_, signals), (steps, _) in zip(parts, grids):
-        x = np.stack([signals[k] for k in inputs])
-        out += [{k: signals[k][s] for k in inputs}
-                for s in finite_stretches(steps, x, min_samples)]
-    return out
+def _as_part(part):
+    """Return ``part`` as a part: ``(t, signals)`` becomes a record, the others stay."""
+    return JointRecord(*part) if isinstance(part, tuple) else part
 
 
 def _unidentifiable(fit: RelationFit, options) -> list:
@@ -401,9 +400,11 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
     driver off its nominal rate gives the derivatives per real second, as the monitor takes
     them (``docs/method.md``, Timing).
     """
-    grids = [place_on_grid(t, settings.sample_rate_hz) for t, _ in fit_parts]  # once per part
-    fs = float(np.median([rate for _, rate in grids]))
     channels = JointMonitor(joint, settings).channels  # for the signals each constraint reads
+    inputs = {c: tuple(channels[c].inputs) for c in PAPER_CONSTRAINTS if c in joint.constraints}
+    # one pass over each part: its rate, and its stretches for every constraint
+    scans = [scan_part(p, settings.sample_rate_hz, set(inputs.values())) for p in fit_parts]
+    fs = float(np.median([rate for rate, _ in scans]))
     svf = StateVariableFilter(options.identification_cutoff_hz, fs)
     min_samples = svf.settle_samples + int(fs)  # at least 1 s left after settling
     values, fits = {}, {}
@@ -411,8 +412,9 @@ def _identify(joint: JointParams, settings, fit_parts, options, sources) -> tupl
     for c in PAPER_CONSTRAINTS:
         if c not in joint.constraints:
             continue
-        stretches = _stretches(fit_parts, grids, channels[c].inputs, min_samples)
-        usable_s = sum(next(iter(s.values())).size - svf.settle_samples for s in stretches) / fs
+        stretches = [Stretch(p, a, b) for p, (_, found) in zip(fit_parts, scans)
+                     for a, b in found[inputs[c]] if b - a >= min_samples]
+        usable_s = sum(s.size - svf.settle_samples for s in stretches) / fs
         if usable_s <= 0.0 or usable_s < options.min_fit_s:
             need = (f"at least {options.min_fit_s:g} s needed" if options.min_fit_s > 0.0
                     else "one is needed")
@@ -485,46 +487,54 @@ def _with_characteristic(fit: RelationFit, joint: JointParams, stretches, svf, o
                                spring=spring)
 
 
-def _monitor_residuals(joint: JointParams, settings, parts) -> dict:
+def _monitor_residuals(joint: JointParams, settings, parts, store: SampleStore,
+                       label: str) -> dict:
     """
-    Constraint -> per part, (r, e, a) stretches after warm-up.
+    Constraint -> per part, the stretches after warm-up, as parts of ``r``, ``e`` and ``a``.
 
-    ``a`` is the filtered magnitude of the constraint's excitation: the limit of a monitor
-    whose thresholds are 0 and gains 1 (:mod:`~..core.evaluation`), which the residuals do not
-    depend on; every constraint evaluated by the low-pass, whatever the given file says. A
-    stretch ends where samples were lost (its lags and differences would span them).
+    The monitor runs over each part block by block, and its outputs go to ``store`` (keys
+    ``label``, the part's index and the constraint). ``a`` is the filtered magnitude of the
+    constraint's excitation: the limit of a monitor whose thresholds are 0 and gains 1
+    (:mod:`~..core.evaluation`), which the residuals do not depend on; every constraint
+    evaluated by the low-pass, whatever the given file says. A stretch ends where samples
+    were lost (its lags and differences would span them).
     """
     probe = dataclasses.replace(
         joint, thresholds=MappingProxyType(dict.fromkeys(joint.constraints, 0.0)),
         cusum=MappingProxyType({}), **{f"threshold_gain_{c}": 1.0 for c in CONSTRAINTS})
     out = {c: [] for c in joint.constraints}
-    for t, signals in parts:
-        outputs = JointMonitor(probe, settings).process(t, signals)
-        lost = place_on_grid(t, settings.sample_rate_hz)[0] > 1
-        for c, o in outputs.items():
-            ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
-            ends = ok.astype(np.int8)
-            # a sample after lost ones begins a stretch of its own
-            starts = np.flatnonzero(ok & lost & np.concatenate([[False], ok[:-1]]))
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], ends, [0]])))
-            edges = np.sort(np.concatenate([edges, starts, starts]))
-            part = ([], [], [])
-            for a, b in zip(edges[::2], edges[1::2]):
-                if b - a > 1:
-                    for k, x in enumerate((o.r, o.e, o.limit)):
-                        part[k].append(x[a:b])
-            out[c].append(part)
+    for i, part in enumerate(parts):
+        monitor = JointMonitor(probe, settings)
+        clock = SampleClock(settings.sample_rate_hz)
+        finders = {c: StretchFinder() for c in joint.constraints}
+        for b in part.blocks():
+            lost = clock.process(b.t)[0] > 1
+            for c, o in monitor.process(b.t, b.signals).items():
+                ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
+                # a sample after lost ones begins a stretch of its own
+                finders[c].add(np.where(lost, 2, 1), ok)
+                outputs = {"r": o.r, "e": o.e, "a": o.limit}
+                store.append(f"{label}{i}-{c}", JointRecord(b.t, outputs))
+        for c, finder in finders.items():
+            whole = store.part(f"{label}{i}-{c}")
+            out[c].append([whole.sub(a, b) for a, b in finder.finish()])
     return out
 
 
-def _pooled(per_part) -> tuple:
-    """Join the (r, e, a) stretches of every part."""
-    return tuple([seg for part in per_part for seg in part[k]] for k in range(3))
+def _column(part, name: str) -> Lazy:
+    """Return one signal of a stored part as a segment read block by block."""
+    return Lazy(part.size, lambda: part.column(name))
+
+
+def _pooled(per_part, name: str) -> list:
+    """Return signal ``name`` of the stretches of every part, as segments."""
+    return [_column(seg, name) for part in per_part for seg in part]
 
 
 def _rms(segments) -> float:
-    n = sum(seg.size for seg in segments)
-    return math.sqrt(sum(float(np.dot(seg, seg)) for seg in segments) / n) if n else math.nan
+    n = sum(map(size_of, segments))
+    total = sum(float(np.dot(x, x)) for seg in segments for x in blocks_of(seg))
+    return math.sqrt(total / n) if n else math.nan
 
 
 def _gain_from_intervals(c: str, fit: RelationFit) -> float:
@@ -574,11 +584,18 @@ def _check_generalises(joint: str, c: str, fit_rms: float, held_rms: float, opti
             f"fit part too, or {FIT_HINTS[c]}")
 
 
+def _quarters(seg) -> list:
+    """Return ``seg`` cut into four in time, as :func:`numpy.array_split` cuts an array."""
+    q, r = divmod(size_of(seg), 4)
+    edges = np.cumsum([0] + [q + (k < r) for k in range(4)])
+    return [window(seg, int(edges[k]), int(edges[k + 1])) for k in range(4)]
+
+
 def _promise_parts(parts) -> list:
     """Return the stretches of each held-out part; one part is cut into quarters in time."""
     if len(parts) == 1:
-        quarters = [np.array_split(seg, 4) for seg in parts[0]]
-        parts = [[q[k] for q in quarters if q[k].size] for k in range(4)]
+        quarters = [_quarters(seg) for seg in parts[0]]
+        parts = [[q[k] for q in quarters if size_of(q[k])] for k in range(4)]
     return parts
 
 
@@ -590,6 +607,14 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
     Each part is ``(t, signals)``; see :func:`calibrate`, which calls this once per joint
     (in another process, or on a Dask worker, when it is given a ``map``).
     """
+    with tempfile.TemporaryDirectory(prefix="sea-calibrate-") as scratch:
+        return _calibrate_joint(prior, settings, [_as_part(p) for p in fit_parts],
+                                [_as_part(p) for p in heldout_parts], options, sources,
+                                SampleStore(scratch))
+
+
+def _calibrate_joint(prior, settings, fit_parts, heldout_parts, options, sources,
+                     store) -> "JointCalibration":
     fs = settings.sample_rate_hz
     if options.ripple_cycles_per_rev > 0.0:
         prior = dataclasses.replace(prior, ripple_cycles_per_rev=options.ripple_cycles_per_rev)
@@ -597,18 +622,18 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
     for c, fit in fits.items():
         _check_fit(prior.name, c, fit, options, sources)
     joint = dataclasses.replace(prior, **values)
-    held = _monitor_residuals(joint, settings, heldout_parts)
-    fitted = _monitor_residuals(joint, settings, fit_parts)
+    held = _monitor_residuals(joint, settings, heldout_parts, store, "held")
+    fitted = _monitor_residuals(joint, settings, fit_parts, store, "fit")
     choices, promises, ratios = {}, {}, {}
     for c, per_part in held.items():
-        r_seg, e_seg, a_seg = _pooled(per_part)
-        usable_s = sum(e.size for e in e_seg) / fs
+        r_seg, e_seg, a_seg = (_pooled(per_part, k) for k in ("r", "e", "a"))
+        usable_s = sum(map(size_of, e_seg)) / fs
         if usable_s < options.min_heldout_s:
             raise IdentificationError(
                 f"{sources}: joint {prior.name} has {usable_s:.1f} s of held-out data after "
                 f"warm-up for the {c} threshold, at least {options.min_heldout_s:g} s needed; "
                 f"record more healthy operation or hold out a larger share")
-        fit_rms, held_rms = _rms(_pooled(fitted[c])[0]), _rms(r_seg)
+        fit_rms, held_rms = _rms(_pooled(fitted[c], "r")), _rms(r_seg)
         ratios[c] = held_rms / fit_rms
         _check_generalises(prior.name, c, fit_rms, held_rms, options, sources)
         if options.scaled:
@@ -629,14 +654,15 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
         # The written threshold's rate; the Rice process of a scaled one is e - gain a,
         # and filter_then_abs's fixed one is the signed filtered residual.
         if options.scaled:
-            z = [[e - gains[c] * a for e, a in zip(part[1], part[2])] for part in per_part]
+            z = [[scaled_process(_column(seg, "e"), _column(seg, "a"), gains[c])
+                  for seg in part] for part in per_part]
             two_sided = False
         elif settings.filter_mode == "filter_then_abs":
             sos = butter_lowpass_sos(settings.filter_cutoff_hz, fs)
-            z = [[SosFilter(sos).process(r) for r in part[0]] for part in per_part]
+            z = [[filtered(_column(seg, "r"), sos) for seg in part] for part in per_part]
             two_sided = True
         else:
-            z, two_sided = [part[1] for part in per_part], False
+            z, two_sided = [[_column(seg, "e") for seg in part] for part in per_part], False
         promises[c] = promise(_promise_parts(z), fs, thresholds[c], two_sided)
     joint = dataclasses.replace(joint, thresholds=MappingProxyType(thresholds),
                                 **{f"threshold_gain_{c}": g for c, g in gains.items()})
@@ -654,14 +680,14 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
     cusum = {}
     joint = dataclasses.replace(joint, cusum=MappingProxyType({}))  # (the given file's)
     if options.evaluation != "lowpass":
-        cusum = choose_cusum(joint, settings, {c: _pooled(p)[0] for c, p in fitted.items()},
+        cusum = choose_cusum(joint, settings, {c: _pooled(p, "r") for c, p in fitted.items()},
                              heldout_parts, options.false_alarms_per_hour, options.margin,
                              options.cusum_order, options.cusum_drift)
         joint = dataclasses.replace(joint, cusum=MappingProxyType(
             {c: dataclasses.replace(ch.params, threshold=_round_up(ch.params.threshold),
                                     beside=options.evaluation == "both")
              for c, ch in cusum.items()}))
-    heldout_h = sum(t.size for t, _ in heldout_parts) / fs / 3600.0
+    heldout_h = sum(p.size for p in heldout_parts) / fs / 3600.0
     return JointCalibration(prior=prior, joint=joint, fits=fits, thresholds=choices,
                             promises=promises, heldout_h=heldout_h, heldout_ratio=ratios,
                             frozen=frozen, cusum=cusum)
@@ -680,9 +706,9 @@ def split_parts(records, options: CalibrationOptions) -> tuple:
         if n < 2:
             raise ParameterError("--split recording needs at least 2 recordings, got 1")
         held = min(n - 1, max(1, round(n * options.holdout_fraction)))
-        parts = [(r.t, r.signals) for r in records]
+        parts = [_as_part(r) for r in records]
         return parts[:n - held], parts[n - held:], "recording"
-    pairs = [_split(r, options.holdout_fraction) for r in records]
+    pairs = [_split(_as_part(r), options.holdout_fraction) for r in records]
     return [f for f, _ in pairs], [h for _, h in pairs], "time"
 
 

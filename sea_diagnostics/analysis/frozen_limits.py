@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.frozen import IMPLIED, implied, repeats_of, smooth, smoothing_gain
+from ..io.recording import JointRecord
 
 __all__ = ["FrozenChoice", "GATE_S", "TOLERANCE_SD", "choose_frozen", "resolution",
            "share_at_rest"]
@@ -102,28 +103,52 @@ def _rate_repeats(share: float, fs: float, rate_per_hour: float) -> float:
     return max(1.0, math.ceil(math.log(rate_per_hour / starts_per_hour) / math.log(share)))
 
 
-def _share(runs) -> tuple:
-    """Return the share of samples that repeat the one before, and the longest run."""
-    n = sum(r.size for r, _ in runs)
-    same = sum(int(np.count_nonzero(r > 0)) for r, _ in runs)
-    longest = int(max((r.max() for r, _ in runs if r.size), default=0))
-    return same / max(n - len(runs), 1), longest
+def _share(parts, s: str, tolerance: float = 0.0) -> tuple:
+    """Return the share of samples of ``s`` that repeat the one before, and the longest run."""
+    n = same = longest = 0
+    for part in parts:
+        last, carried = math.nan, 0.0
+        for y in part.column(s):
+            r, _ = repeats_of(y, last, carried, tolerance=tolerance)
+            n += y.size
+            same += int(np.count_nonzero(r > 0))
+            longest = max(longest, int(r.max()) if r.size else 0)
+            if y.size:
+                last, carried = float(y[-1]), float(r[-1])
+    return same / max(n - len(parts), 1), longest
 
 
-def resolution(y: np.ndarray) -> float:
+def resolution(y) -> float:
     """
-    Return the step of a quantised reading ``y``, shape (n,).
+    Return the step of a quantised reading ``y``: an array, shape (n,), or a function.
 
     Its smallest change, when (almost) every change is a whole number of it; 0 for a
-    reading that is not quantised (or never changes).
+    reading that is not quantised (or never changes). A function ``y()`` returns a fresh
+    iterator over the reading's blocks, in order (three passes).
     """
-    d = np.abs(np.diff(y[np.isfinite(y)]))
-    d = d[d > 1e-12 * max(float(np.max(np.abs(y[np.isfinite(y)]), initial=0.0)), 1e-300)]
-    if not d.size:
+    blocks = (lambda: iter((y,))) if isinstance(y, np.ndarray) else y
+    top = 0.0
+    for x in blocks():
+        x = x[np.isfinite(x)]
+        top = max(top, float(np.max(np.abs(x), initial=0.0)))
+    floor = 1e-12 * max(top, 1e-300)
+
+    def changes():
+        last = np.empty(0)  # the last finite reading so far
+        for x in blocks():
+            x = np.concatenate([last, x[np.isfinite(x)]])
+            d = np.abs(np.diff(x))
+            yield d[d > floor]
+            last = x[-1:]
+    q = min((float(d.min()) for d in changes() if d.size), default=0.0)
+    if not q:
         return 0.0
-    q = float(d.min())
-    steps = d / q
-    return q if np.mean(np.abs(steps - np.round(steps)) < 1e-3) > 0.99 else 0.0
+    whole = total = 0
+    for d in changes():
+        steps = d / q
+        whole += int(np.count_nonzero(np.abs(steps - np.round(steps)) < 1e-3))
+        total += d.size
+    return q if whole / total > 0.99 else 0.0
 
 
 def share_at_rest(sigma: float, q: float) -> float:
@@ -143,7 +168,7 @@ def share_at_rest(sigma: float, q: float) -> float:
     return float(np.sum(np.diff(cdf) ** 2))
 
 
-def _noise_sd(u: np.ndarray, percentile: float) -> float:
+def _noise_sd(u, percentile: float) -> float:
     """
     Return the per-sample noise SD of ``u`` from its second differences (motion hardly has).
 
@@ -151,16 +176,54 @@ def _noise_sd(u: np.ndarray, percentile: float) -> float:
     missing one), divided by ``sqrt 6``, at ``percentile`` of the windows: a low one for the
     quietest stretches (jittered stamps and fast motion add to the differences, so that a
     reading would look noisier than it is at rest), a high one for the noise's reach.
+    ``u`` is an array, shape (n,), or an iterable of its blocks in order.
     """
-    d2 = u[2:] - 2.0 * u[1:-1] + u[:-2]  # NaN where a sample is missing
-    k = d2.size // _WINDOW
-    if k == 0:
+    sds, carry, left = [], np.empty(0), np.empty(0)
+    for x in ((u,) if isinstance(u, np.ndarray) else u):
+        x = np.concatenate([carry, x])
+        carry = x[-2:]
+        d2 = np.concatenate([left, x[2:] - 2.0 * x[1:-1] + x[:-2]])  # NaN: a missing sample
+        k = d2.size // _WINDOW
+        w = d2[:k * _WINDOW].reshape(k, _WINDOW)
+        left = d2[k * _WINDOW:]
+        full = np.isfinite(w).sum(axis=1) >= _WINDOW // 2
+        if full.any():
+            sds.append(np.nanstd(w[full], axis=1))
+    if not sds:
         return 0.0
-    w = d2[:k * _WINDOW].reshape(k, _WINDOW)
-    full = np.isfinite(w).sum(axis=1) >= _WINDOW // 2
-    if not full.any():
-        return 0.0
-    return float(np.percentile(np.nanstd(w[full], axis=1), percentile)) / math.sqrt(6.0)
+    return float(np.percentile(np.concatenate(sds), percentile)) / math.sqrt(6.0)
+
+
+def _concatenated(parts, s: str):
+    """Return a function giving sensor ``s`` of every part, one stream of blocks."""
+    return lambda: (y for part in parts for y in part.column(s))
+
+
+def _moved(part, s: str, joint, inv_k: float, a: float, gate: int) -> tuple:
+    """
+    Return how far the relation's smoothed value of ``s`` moved within healthy runs of more
+    than ``gate`` repeats in ``part``, and the high noise SD of that value.
+    """
+    moved, state = 0.0, math.nan
+    # the reading and its repeats before the block, and the smoothed value where its run began
+    last, carried, start = math.nan, 0.0, math.nan
+
+    def implied_blocks():
+        for b in part.blocks():
+            yield b, implied(s, b.signals, joint.gear_ratio, inv_k)
+    for b, u in implied_blocks():
+        y = np.asarray(b.signals[s], dtype=float)
+        r, since = repeats_of(y, last, carried)
+        sm, state = smooth(u, a, state)
+        at_start = np.where(since >= 0, sm[np.maximum(since, 0)], start)
+        far = np.abs(sm - at_start)
+        held = (r > gate) & np.isfinite(far)
+        if held.any():
+            moved = max(moved, float(far[held].max()))
+        if y.size:
+            last, carried, start = float(y[-1]), float(r[-1]), float(at_start[-1])
+    values = (u for _, u in implied_blocks())
+    return moved, _noise_sd(values, 90.0)
 
 
 def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin: float,
@@ -174,8 +237,9 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
         Its gear ratio, ``K_eq``, ``backlash_rad`` and transmission.
     fs : float
         Sample rate [Hz].
-    parts : list of (t, signals)
-        Held-out healthy parts, each on the sample grid (NaN where a sample is missing).
+    parts : list of JointRecord or StoredPart
+        Held-out healthy parts, each on the sample grid (NaN where a sample is missing),
+        read block by block; ``(t, signals)`` pairs are taken as records.
     signals : sequence of str
         The sensors to choose for: those the joint's constraints read (a motion gate is
         chosen only from them).
@@ -190,6 +254,7 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
         Sensor -> :class:`FrozenChoice`.
 
     """
+    parts = [JointRecord(*p) if isinstance(p, tuple) else p for p in parts]
     rigid = joint.transmission == "rigid"
     inv_k = 0.0 if rigid else 1.0 / joint.k_eq
     a = smoothing_gain(fs)
@@ -198,13 +263,12 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
             "tau_sea": joint.k_eq * joint.backlash_rad if not rigid else 0.0}
     out = {}
     for s in signals:
-        y = np.concatenate([np.asarray(x[s], dtype=float) for _, x in parts])
+        y = _concatenated(parts, s)
         q = resolution(y)
-        sigma = math.sqrt(max(_noise_sd(y, 10.0) ** 2 - q * q / 12.0, 0.0))
+        sigma = math.sqrt(max(_noise_sd(y(), 10.0) ** 2 - q * q / 12.0, 0.0))
         tol = 1.5 * q if q > 0.0 else TOLERANCE_SD * math.sqrt(2.0) * sigma
         if tol > 0.0 and sigma > 0.0:
-            runs = [repeats_of(np.asarray(x[s], dtype=float), tolerance=tol) for _, x in parts]
-            share, longest = _share(runs)
+            share, longest = _share(parts, s, tolerance=tol)
             rest = math.erf(tol / (2.0 * sigma))
             need = max(_rate_repeats(max(share, rest), fs, rate_per_hour),
                        math.ceil((1.0 + margin) * longest), 2)
@@ -214,8 +278,7 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
                                       f"{share:.1%} of samples ({rest:.1%} at rest), at most "
                                       f"{longest} in a row", tolerance=tol)
                 continue
-        runs = [repeats_of(np.asarray(x[s], dtype=float)) for _, x in parts]
-        share, longest = _share(runs)
+        share, longest = _share(parts, s)
         rest = share_at_rest(sigma, q)
         need = max(_rate_repeats(max(share, rest), fs, rate_per_hour),
                    math.ceil((1.0 + margin) * longest), 2)
@@ -228,7 +291,8 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
         others = [o for o in IMPLIED if o != s and not (rigid and o == "tau_sea")]
         related = (s in IMPLIED and not (rigid and s == "tau_sea")
                    and (rigid or "torsional_spring" in joint.constraints)
-                   and all(o in signals and all(o in x for _, x in parts) for o in others))
+                   and all(o in signals and all(o in p.signals for p in parts)
+                           for o in others))
         if not related:
             out[s] = FrozenChoice(0, 0.0, share, longest,
                                   f"not checked: a healthy reading repeats "
@@ -236,15 +300,9 @@ def choose_frozen(joint, fs: float, parts, signals, rate_per_hour: float, margin
                                   f"relation says when it must move")
             continue
         moved, noise = 0.0, 0.0
-        for (_, x), (r, since) in zip(parts, runs):
-            u = implied(s, {k: np.asarray(v, dtype=float) for k, v in x.items()}, joint.gear_ratio,
-                        inv_k)
-            sm, _ = smooth(u, a)
-            far = np.abs(sm - sm[np.maximum(since, 0)])
-            held = (r > gate) & np.isfinite(far)
-            if held.any():
-                moved = max(moved, float(far[held].max()))
-            noise = max(noise, _noise_sd(u, 90.0))
+        for part in parts:
+            m, n = _moved(part, s, joint, inv_k, a, gate)
+            moved, noise = max(moved, m), max(noise, n)
         reach = _REACH_SD * noise * math.sqrt(a / (2.0 - a))
         # How far the true value may move while the reading holds: a step and its noise.
         hold = q + _HOLD_SD * sigma

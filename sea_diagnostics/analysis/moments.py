@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Lazy", "Moments", "ProcessMoments", "blocks_of", "select", "size_of"]
+__all__ = ["Lazy", "Moments", "ProcessMoments", "blocks_of", "select", "size_of", "window"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,28 @@ def blocks_of(seg):
 def size_of(seg) -> int:
     """Return the samples of segment ``seg``."""
     return int(seg.size)
+
+
+def window(seg, start: int, stop: int):
+    """
+    Return samples ``start`` to ``stop`` of segment ``seg``: a slice, or a :class:`Lazy`.
+
+    A lazy window reads ``seg``'s blocks from its start, so that a segment whose blocks
+    carry a state (a filter run over it) gives the same samples as whole.
+    """
+    if isinstance(seg, np.ndarray):
+        return seg[start:stop]
+
+    def blocks():
+        at = 0
+        for x in seg.blocks():
+            lo, hi = max(start - at, 0), min(stop - at, x.size)
+            if lo < hi:
+                yield x[lo:hi]
+            at += x.size
+            if at >= stop:
+                return
+    return Lazy(max(0, min(stop, seg.size) - start), blocks)
 
 
 class Moments:

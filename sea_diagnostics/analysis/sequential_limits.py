@@ -28,6 +28,7 @@ import numpy as np
 from ..core.detector import Level
 from ..core.monitor import JointMonitor
 from ..core.params import CusumParams, JointParams
+from .moments import Moments, blocks_of, size_of
 
 __all__ = ["CusumChoice", "MIN_DC_GAIN", "choose_cusum", "fit_whitening", "siegmund_level",
            "siegmund_rate"]
@@ -80,8 +81,8 @@ def fit_whitening(segments, order: int) -> tuple:
 
     Parameters
     ----------
-    segments : list of ndarray
-        Finite stretches of the residual, each shape (n_k,).
+    segments : list of ndarray or Lazy
+        Finite stretches of the residual, each shape (n_k,), read block by block.
     order : int
         Largest ``p``, >= 0; lowered while ``1 - sum(a) < MIN_DC_GAIN``.
 
@@ -94,27 +95,41 @@ def fit_whitening(segments, order: int) -> tuple:
 
     """
     for p in range(order, -1, -1):
-        segs = [s for s in segments if s.size > p + 1]
+        segs = [s for s in segments if size_of(s) > p + 1]
         if not segs:
             continue
-        scale = float(np.std(np.concatenate(segs))) or 1.0  # for the conditioning
+        spread = Moments()
+        for seg in segs:
+            for x in blocks_of(seg):
+                spread.add(x)
+        scale = spread.std or 1.0  # for the conditioning
         xtx = np.zeros((p + 1, p + 1))
         xty = np.zeros(p + 1)
-        for seg in segs:
-            x = _lagged(seg / scale, p)
-            y = seg[p:] / scale
+        for x, y in _lagged_blocks(segs, p, scale):
             xtx += x.T @ x
             xty += x.T @ y
         beta = np.linalg.lstsq(xtx, xty, rcond=None)[0]
         a = beta[1:]
         if p and not 1.0 - float(np.sum(a)) >= MIN_DC_GAIN:
             continue
-        innovations = np.concatenate([seg[p:] / scale - _lagged(seg / scale, p) @ beta
-                                      for seg in segs])
-        sigma = float(np.std(innovations)) * scale
+        innovations = Moments()
+        for x, y in _lagged_blocks(segs, p, scale):
+            innovations.add(y - x @ beta)
+        sigma = innovations.std * scale
         return tuple(float(v) for v in a), float(beta[0]) * scale, sigma
     raise ValueError(f"no stretch of the residual is longer than 1 sample, got "
-                     f"{[s.size for s in segments]}")
+                     f"{[size_of(s) for s in segments]}")
+
+
+def _lagged_blocks(segments, p: int, scale: float):
+    """Yield ``(regressors, r_k)`` of :func:`_lagged` over each segment, block by block."""
+    for seg in segments:
+        carry = np.empty(0)  # the segment's last p samples so far
+        for x in blocks_of(seg):
+            ext = np.concatenate([carry, x / scale])
+            if ext.size > p:
+                yield _lagged(ext, p), ext[p:]
+            carry = ext[ext.size - p:] if p else np.empty(0)
 
 
 def _lagged(seg: np.ndarray, p: int) -> np.ndarray:
@@ -167,8 +182,8 @@ def choose_cusum(joint: JointParams, settings, fit_residuals: dict, heldout_part
         The monitor's settings (sample rate, filters).
     fit_residuals : dict
         Constraint -> finite stretches of its residual on the fit part.
-    heldout_parts : list of (t, signals)
-        Held-out healthy data.
+    heldout_parts : list of JointRecord or StoredPart
+        Held-out healthy data, read block by block.
     rate_per_hour : float
         Target false alarms per hour per constraint, > 0.
     margin : float
@@ -193,12 +208,14 @@ def choose_cusum(joint: JointParams, settings, fit_residuals: dict, heldout_part
     probe = dataclasses.replace(joint, cusum=MappingProxyType(fitted))
     peak = dict.fromkeys(joint.constraints, 0.0)
     used = dict.fromkeys(joint.constraints, 0)
-    for t, signals in heldout_parts:
-        for c, o in JointMonitor(probe, settings).process(t, signals).items():
-            ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
-            if ok.any():
-                peak[c] = max(peak[c], float(np.max(o.e[ok])))
-                used[c] += int(ok.sum())
+    for part in heldout_parts:
+        monitor = JointMonitor(probe, settings)
+        for b in part.blocks():
+            for c, o in monitor.process(b.t, b.signals).items():
+                ok = (o.level != Level.WARMUP) & ~o.invalid & np.isfinite(o.e)
+                if ok.any():
+                    peak[c] = max(peak[c], float(np.max(o.e[ok])))
+                    used[c] += int(ok.sum())
     out = {}
     for c, p in fitted.items():
         h = max(siegmund, (1.0 + margin) * peak[c])

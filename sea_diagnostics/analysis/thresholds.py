@@ -27,6 +27,9 @@ the held-out data, the most sensitive threshold on average that still keeps the 
 plus ``g_ci``: what the parameters' 95 % intervals say the error may be beyond what the
 held-out data showed (the data were fitted with the estimate, not with the truth). ``g = 0``
 is the fixed threshold when that is the best one.
+
+Every statistic is taken block by block (:mod:`.moments`): a segment is an array or a
+:class:`~.moments.Lazy` read from disk, so that hours of held-out data take bounded memory.
 """
 from __future__ import annotations
 
@@ -36,9 +39,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.filters import SosFilter, butter_lowpass_sos
+from .moments import Lazy, Moments, ProcessMoments, blocks_of, size_of
 
-__all__ = ["ThresholdChoice", "choose_scaled_threshold", "choose_threshold", "process_statistics",
-           "promise", "rice_level", "rice_rate"]
+__all__ = ["ThresholdChoice", "choose_scaled_threshold", "choose_threshold", "filtered",
+           "process_moments", "process_statistics", "promise", "rice_level", "rice_rate",
+           "scaled_process"]
 
 
 @dataclass(frozen=True)
@@ -78,15 +83,17 @@ class ThresholdChoice:
     gain_ci: float = 0.0
 
 
+def process_moments(segments) -> ProcessMoments:
+    """Return the :class:`~.moments.ProcessMoments` of the process given as ``segments``."""
+    pm = ProcessMoments()
+    for seg in segments:
+        pm.add_segment(seg)
+    return pm
+
+
 def process_statistics(segments, fs: float) -> tuple:
     """``(m, s, nu0 [1/h])`` of the process given as finite ``segments`` sampled at ``fs``."""
-    z = np.concatenate(segments)
-    m = float(np.mean(z))
-    s = float(np.std(z))
-    dz = np.concatenate([np.diff(seg) for seg in segments]) * fs
-    s_dot = float(np.sqrt(np.mean(dz * dz))) if dz.size else 0.0
-    nu0 = s_dot / (2.0 * math.pi * s) * 3600.0 if s > 0 else 0.0
-    return m, s, nu0
+    return process_moments(segments).statistics(fs)
 
 
 def rice_rate(stats: tuple, level: float, two_sided: bool) -> float:
@@ -118,7 +125,11 @@ def rice_level(segments, fs: float, rate_per_hour: float, two_sided: bool) -> tu
         Whether ``|z|`` is compared (see the module notes).
 
     """
-    m, s, nu0 = process_statistics(segments, fs)
+    return _rice_level(process_statistics(segments, fs), rate_per_hour, two_sided)
+
+
+def _rice_level(stats: tuple, rate_per_hour: float, two_sided: bool) -> tuple:
+    m, s, nu0 = stats
     base = 2.0 * nu0 if two_sided else nu0
     centre = abs(m) if two_sided else m
     if base <= rate_per_hour:
@@ -148,16 +159,35 @@ def choose_threshold(r_segments, e_segments, fs: float, cutoff_hz: float, filter
 
     """
     if filter_mode == "filter_then_abs":
-        sos = butter_lowpass_sos(cutoff_hz, fs)
-        z = [SosFilter(sos).process(r) for r in r_segments]
+        z = [filtered(r, butter_lowpass_sos(cutoff_hz, fs)) for r in r_segments]
         two_sided = True
     else:
         z, two_sided = e_segments, False
     rice, m, s, nu0 = rice_level(z, fs, rate_per_hour, two_sided)
-    peak = float(max(np.max(e) for e in e_segments))
+    peak = max(float(np.max(x)) for e in e_segments for x in blocks_of(e) if x.size)
     return ThresholdChoice(threshold=max(rice, (1.0 + margin) * peak), rice=rice, peak=peak,
                            mean=m, std=s, crossings_per_hour_at_mean=nu0,
-                           heldout_s=sum(e.size for e in e_segments) / fs)
+                           heldout_s=sum(map(size_of, e_segments)) / fs)
+
+
+def filtered(seg, sos):
+    """Return segment ``seg`` through a fresh :class:`SosFilter` of ``sos`` (a lazy one, lazy)."""
+    if isinstance(seg, np.ndarray):
+        return SosFilter(sos).process(seg)
+
+    def blocks():
+        f = SosFilter(sos)  # over the segment, block by block
+        return (f.process(x) for x in seg.blocks())
+    return Lazy(seg.size, blocks)
+
+
+def _pairs(e_segments, a_segments):
+    """Yield ``(e, a, continues)`` block by block over the segments of both."""
+    for e_seg, a_seg in zip(e_segments, a_segments):
+        first = True
+        for e, a in zip(blocks_of(e_seg), blocks_of(a_seg)):
+            yield e, a, not first
+            first = False
 
 
 def choose_scaled_threshold(e_segments, a_segments, fs: float, rate_per_hour: float,
@@ -182,28 +212,41 @@ def choose_scaled_threshold(e_segments, a_segments, fs: float, rate_per_hour: fl
         Gains tried between 0 and the largest ``e / a``.
 
     """
-    e = np.concatenate(e_segments)
-    a = np.concatenate(a_segments)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratios = e / a
-    finite = ratios[np.isfinite(ratios)]
-    top = float(np.max(finite)) if finite.size else 0.0
+    top, excitation = 0.0, Moments()
+    for e, a, _ in _pairs(e_segments, a_segments):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratios = e / a
+        finite = ratios[np.isfinite(ratios)]
+        top = max(top, float(np.max(finite))) if finite.size else top
+        excitation.add(a)
+    gains = np.linspace(0.0, top, grid)
+    moments = [ProcessMoments() for _ in gains]
+    for e, a, continues in _pairs(e_segments, a_segments):
+        for g, pm in zip(gains, moments):
+            pm.add(e - g * a, continues)
+    heldout_s = excitation.n / fs
     best = None
-    for g in np.linspace(0.0, top, grid):
-        z = [es - g * as_ for es, as_ in zip(e_segments, a_segments)]
-        rice, m, s, nu0 = rice_level(z, fs, rate_per_hour, two_sided=False)
-        peak = float(max(np.max(zs) for zs in z))
+    for g, pm in zip(gains, moments):
+        rice, m, s, nu0 = _rice_level(pm.statistics(fs), rate_per_hour, two_sided=False)
+        peak = pm.peak
         base = max(rice, peak + margin * abs(peak))
-        cost = base + g * float(np.mean(a))
+        cost = base + g * excitation.mean
         if base > 0.0 and (best is None or cost < best[0]):
             best = (cost, g, base, rice, peak, m, s, nu0)
     if best is None:  # nothing positive: the residual is zero throughout
         return ThresholdChoice(threshold=0.0, rice=0.0, peak=0.0, mean=0.0, std=0.0,
-                               crossings_per_hour_at_mean=0.0, heldout_s=e.size / fs)
+                               crossings_per_hour_at_mean=0.0, heldout_s=heldout_s)
     _, g, base, rice, peak, m, s, nu0 = best
     return ThresholdChoice(threshold=base, rice=rice, peak=peak, mean=m, std=s,
-                           crossings_per_hour_at_mean=nu0, heldout_s=e.size / fs,
+                           crossings_per_hour_at_mean=nu0, heldout_s=heldout_s,
                            gain=float(g) + gain_ci, gain_ci=gain_ci)
+
+
+def scaled_process(e_seg, a_seg, gain: float):
+    """Return the segment ``e - gain a`` of a scaled threshold's Rice process."""
+    if isinstance(e_seg, np.ndarray):
+        return e_seg - gain * a_seg
+    return Lazy(e_seg.size, lambda: (e - gain * a for e, a, _ in _pairs([e_seg], [a_seg])))
 
 
 def promise(parts, fs: float, level: float, two_sided: bool) -> tuple:
@@ -215,8 +258,10 @@ def promise(parts, fs: float, level: float, two_sided: bool) -> tuple:
     the range of the rates each part's own statistics give, so that a part unlike the others
     shows. A part of fewer than two samples is left out.
     """
-    parts = [p for p in parts if sum(seg.size for seg in p) > 1]
-    pooled = rice_rate(process_statistics([seg for p in parts for seg in p], fs), level,
-                       two_sided)
-    each = [rice_rate(process_statistics(p, fs), level, two_sided) for p in parts]
-    return pooled, min(each), max(each)
+    parts = [p for p in parts if sum(map(size_of, p)) > 1]
+    each = [process_moments(p) for p in parts]
+    pooled = ProcessMoments()
+    for pm in each:
+        pooled.merge(pm)
+    rates = [rice_rate(pm.statistics(fs), level, two_sided) for pm in each]
+    return rice_rate(pooled.statistics(fs), level, two_sided), min(rates), max(rates)

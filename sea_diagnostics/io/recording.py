@@ -96,6 +96,16 @@ class JointRecord:
         sl = slice(start, stop)
         return JointRecord(self.t[sl], {k: v[sl] for k, v in self.signals.items()})
 
+    def sub(self, start: int, stop: int) -> "JointRecord":
+        """Return samples ``start`` to ``stop`` as a record of views (a part of this one)."""
+        return self.load(start, stop)
+
+    def column(self, name: str, samples: int = BLOCK_SAMPLES):
+        """Yield one signal (``t``: the stamps) in blocks of at most ``samples`` (views)."""
+        x = self.t if name == "t" else self.signals[name]
+        for k in range(0, self.size, samples):
+            yield x[k:k + samples]
+
     def blocks(self, samples: int = BLOCK_SAMPLES):
         """Yield the record as records of at most ``samples`` samples (views), in order."""
         for k in range(0, self.size, samples):

@@ -57,6 +57,17 @@ class StoredPart:
         return JointRecord(self._column(_STAMPS, start, stop),
                            {k: self._column(k, start, stop) for k in self.signals})
 
+    def sub(self, start: int, stop: int) -> "StoredPart":
+        """Return samples ``start`` to ``stop`` of the part, as a part."""
+        stop = min(max(stop, 0), self.size)
+        start = min(max(start, 0), stop)
+        return StoredPart(self.folder, self.signals, self.start + start, self.start + stop)
+
+    def column(self, name: str, samples: int = BLOCK_SAMPLES):
+        """Yield one signal of the part (``t``: the stamps) in blocks of at most ``samples``."""
+        for k in range(0, self.size, samples):
+            yield self._column(name, k, min(k + samples, self.size))
+
     def blocks(self, samples: int = BLOCK_SAMPLES):
         """Yield the part as records of at most ``samples`` samples, in order."""
         for k in range(0, self.size, samples):
