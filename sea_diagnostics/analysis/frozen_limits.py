@@ -201,8 +201,10 @@ def _concatenated(parts, s: str):
 
 def _moved(part, s: str, joint, inv_k: float, a: float, gate: int) -> tuple:
     """
-    Return how far the relation's smoothed value of ``s`` moved within healthy runs of more
-    than ``gate`` repeats in ``part``, and the high noise SD of that value.
+    Return how far the relation's value of ``s`` moved in long runs, and its noise.
+
+    How far the smoothed value moved within healthy runs of more than ``gate`` repeats in
+    ``part``, and the high noise SD of that value (:func:`_noise_sd`, 90th percentile).
     """
     moved, state = 0.0, math.nan
     # the reading and its repeats before the block, and the smoothed value where its run began

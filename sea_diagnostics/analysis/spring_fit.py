@@ -121,7 +121,7 @@ def _terms(gear_ratio: float, half: float, degree: int, extra=None) -> dict:
 
 
 def _lstsq(qr: RowQR) -> np.ndarray:
-    """The least-squares coefficients of the rows ``qr`` took, its columns scaled to unit RMS."""
+    """Return the least-squares coefficients of the rows ``qr`` took (columns scaled)."""
     coef_s, scale, _, _ = qr.solve()
     return coef_s / scale
 
@@ -207,7 +207,7 @@ def _median(blocks) -> float:
 
 
 def _noise(stretches, gear_ratio: float, half: float) -> float:
-    """The deflection's noise SD: the MAD of its steps over sqrt 2 (or their SD, if 0)."""
+    """Return the deflection's noise SD: the MAD of its steps over sqrt 2 (or their SD)."""
     steps = _deflections(stretches, gear_ratio, half)
 
     def step_blocks():
