@@ -74,6 +74,24 @@ def build(folder: Path, minutes: float) -> tuple:
     return n, write_s
 
 
+def prepared(folder: Path, minutes: float, reuse: bool) -> tuple:
+    """
+    Build the recording in ``folder``, or with ``reuse`` take the one there: (samples, MB).
+
+    A recording taken again is counted, not checked against ``minutes``.
+    """
+    mcap, params = folder / "recording.mcap", folder / "joints.yaml"
+    if reuse and mcap.exists() and params.exists():
+        n = sum(b.joints[JOINTS[0]].t.size for b in iter_mcap(mcap))
+        write_s = float("nan")
+    else:
+        n, write_s = build(folder, minutes)
+    size_mb = mcap.stat().st_size / 1e6
+    print(f"built {mcap}: 7 joints x {n} samples, {5 * n} messages, {size_mb:.0f} MB, "
+          f"written in {write_s:.0f} s", file=sys.stderr, flush=True)
+    return n, size_mb
+
+
 def timed(args, ok=(0,), code=ROOT) -> tuple:
     """
     Run ``sea-diagnostics args`` in a fresh process: (wall-clock s, peak resident MB).
@@ -115,14 +133,7 @@ def main() -> int:
         folder = Path(args.keep or tmp)
         folder.mkdir(parents=True, exist_ok=True)
         mcap, params = folder / "recording.mcap", folder / "joints.yaml"
-        if args.keep and mcap.exists() and params.exists():
-            n = sum(b.joints[JOINTS[0]].t.size for b in iter_mcap(mcap))
-            write_s = float("nan")
-        else:
-            n, write_s = build(folder, args.minutes)
-        size_mb = mcap.stat().st_size / 1e6
-        print(f"built {mcap}: 7 joints x {n} samples, {5 * n} messages, {size_mb:.0f} MB, "
-              f"written in {write_s:.0f} s", file=sys.stderr, flush=True)
+        n, size_mb = prepared(folder, args.minutes, reuse=bool(args.keep))
         command = ["analyze", str(mcap), "--params", str(params)]
         codes = {"this": ROOT} | ({"before": Path(args.before)} if args.before else {})
         walls = {k: [] for k in codes}

@@ -24,7 +24,7 @@ from ..io.recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDama
 from .envelope import Envelope
 
 __all__ = ["Analysis", "ConstraintReport", "OnGrid", "RESAMPLE_MODES", "TIMING_SAMPLES", "analyze",
-           "analyze_blocks", "format_reports", "joint_records", "on_grid"]
+           "analyze_blocks", "format_reports", "on_grid"]
 
 
 @dataclass
@@ -130,57 +130,6 @@ def _resample_note(label: str, why: str, settings, before: int, after: int,
         note += ("; filter.mode filter_then_abs would filter out the interpolation's fast, "
                  "zero-mean errors, which abs_then_filter rectifies (docs/recordings.md)")
     return note
-
-
-def joint_records(recording: Recording, config: MonitorConfig, source: str,
-                  resample: str = "auto", notes=None):
-    """
-    Each configured joint with its record and a fresh :class:`JointMonitor`, checked.
-
-    Parameters
-    ----------
-    recording : Recording
-        The joints' records.
-    config : MonitorConfig
-        The joints to take, and the settings their monitors and resampling use.
-    source : str
-        The recording's name, for messages.
-    resample : str
-        One of :data:`RESAMPLE_MODES` (:func:`on_grid`).
-    notes : list, optional
-        Receives a line for each record resampled.
-
-    Yields
-    ------
-    joint : JointParams
-    record : JointRecord
-    monitor : JointMonitor
-
-    Raises
-    ------
-    RecordingError
-        When a configured joint is not in the recording, the recording holds joints the
-        parameters do not describe, or a joint lacks a signal its constraints read.
-
-    """
-    names = [j.name for j in config.joints]
-    unknown = [n for n in recording.joints if n not in names]
-    if unknown:
-        raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the parameters "
-                             f"(joints: {', '.join(names)})")
-    for joint in config.joints:
-        rec = recording.joints.get(joint.name)
-        if rec is None:
-            raise RecordingError(f"{source}: joint {joint.name} of the parameters is not in the "
-                                 f"recording (has: {', '.join(recording.joints)})")
-        jm = JointMonitor(joint, config.settings)
-        missing = [s for s in jm.inputs if s not in rec.signals]
-        if missing:
-            raise RecordingError(f"{source}: joint {joint.name} has no {', '.join(missing)}")
-        rec, note = on_grid(rec, config.settings, resample, f"{source}: joint {joint.name}")
-        if note and notes is not None:
-            notes.append(note)
-        yield joint, rec, jm
 
 
 def analyze(recording: Recording, config: MonitorConfig, source: str = "recording",

@@ -48,10 +48,11 @@ from ..core.validation import ParameterError
 from ..core.frozen import IMPLIED
 from ..core.signals import SENSORS
 from ..core.signals import UNITS as SIGNAL_UNITS
-from ..io.recording import JointRecord
+from ..io.recording import JointRecord, Recording
 from ..io.sample_store import SampleStore
-from .analyze import RESAMPLE_MODES, joint_records
+from .analyze import RESAMPLE_MODES
 from .frozen_limits import choose_frozen
+from .spill import spill
 from .spring_fit import MAX_DEGREE, fit_spring
 from .sequential_limits import choose_cusum
 from .identify import (ALLOWED_ZERO, BACKLASH, FRICTION, RELATION_PARAMETERS, RIPPLE, SIGNED,
@@ -63,7 +64,8 @@ from .thresholds import (choose_scaled_threshold, choose_threshold, filtered, pr
                          scaled_process)
 
 __all__ = ["CalibrationOptions", "FIT_HINTS", "JointCalibration", "SPLITS", "calibrate",
-           "calibrate_joint", "calibrated_parameters", "format_calibration", "split_parts"]
+           "calibrate_joint", "calibrate_spilled", "calibrated_parameters", "format_calibration",
+           "split_parts"]
 
 
 RIPPLE_FIT = "ripple"
@@ -604,8 +606,11 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
     """
     Calibrate one joint: identify on ``fit_parts``, set thresholds on ``heldout_parts``.
 
-    Each part is ``(t, signals)``; see :func:`calibrate`, which calls this once per joint
-    (in another process, or on a Dask worker, when it is given a ``map``).
+    Each part is a :class:`~sea_diagnostics.io.recording.JointRecord`, a stored part
+    (:class:`~sea_diagnostics.io.sample_store.StoredPart`) or ``(t, signals)``, read block by
+    block; the monitor's residuals go to a temporary folder while the joint is calibrated.
+    See :func:`calibrate`, which calls this once per joint (in another process, or on a Dask
+    worker, when it is given a ``map``).
     """
     with tempfile.TemporaryDirectory(prefix="sea-calibrate-") as scratch:
         return _calibrate_joint(prior, settings, [_as_part(p) for p in fit_parts],
@@ -695,7 +700,7 @@ def _calibrate_joint(prior, settings, fit_parts, heldout_parts, options, sources
 
 def split_parts(records, options: CalibrationOptions) -> tuple:
     """
-    ``(fit parts, held-out parts, how)`` of one joint's records, each part ``(t, signals)``.
+    ``(fit parts, held-out parts, how)`` of one joint's records (records or stored parts).
 
     By recording (``split`` ``recording``, or ``auto`` with two or more): the last
     ``round(n x holdout_fraction)`` recordings, at least one and at most ``n - 1``, are held
@@ -713,14 +718,19 @@ def split_parts(records, options: CalibrationOptions) -> tuple:
 
 
 def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions,
-              map_fn=map) -> list:
+              map_fn=map, folder=None, ship: bool = False) -> list:
     """
     Calibrate every joint of ``config`` from healthy ``recordings``.
 
+    Each recording is read once, block by block, into a store on disk (:func:`~.spill.spill`),
+    and each joint is then calibrated from its own samples, read back block by block: memory
+    does not grow with the recordings' length.
+
     Parameters
     ----------
-    recordings : list of (str, Recording)
-        Source name (for messages) and recording; every one must hold every joint.
+    recordings : list of (str, Recording or iterable of Recording)
+        Source name (for messages) and recording, or its blocks in order
+        (``io.formats.iter_recording``); every one must hold every joint.
     config : MonitorConfig
         The parameters to start from: structure, settings, fixed values.
     options : CalibrationOptions
@@ -729,6 +739,12 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions,
         ``map_fn(function, *iterables)``, as the built-in ``map`` (the default, in this
         process); the joints are calibrated through it, so a process pool's or a Dask client's
         map runs them in parallel with the same results.
+    folder : path, optional
+        Where the samples go (about 48 bytes per sample and joint); default a temporary
+        folder, removed at the end.
+    ship : bool
+        Read each joint's samples here and hand them to ``map_fn`` whole, for workers that
+        cannot read this machine's disk (a Dask cluster); else they get where they are.
 
     Returns
     -------
@@ -743,23 +759,38 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions,
         range.
 
     """
-    fs = config.settings.sample_rate_hz
-    options.validate(fs)
-    sources = ", ".join(s for s, _ in recordings)
-    per_joint = {j.name: [] for j in config.joints}
-    notes = {j.name: [] for j in config.joints}
-    for source, rec in recordings:
-        lines = []  # joint_records adds a joint's line before it yields the joint
-        for joint, record, _ in joint_records(rec, config, source, options.resample, lines):
-            per_joint[joint.name].append(record)
-            notes[joint.name] += lines
-            lines.clear()
-    splits = [split_parts(per_joint[j.name], options) for j in config.joints]
+    options.validate(config.settings.sample_rate_hz)
+    with tempfile.TemporaryDirectory(prefix="sea-calibrate-") as scratch:
+        where = scratch if folder is None else folder
+        spilled = [spill(source, [rec] if isinstance(rec, Recording) else rec, config, where,
+                         f"r{k}", options.resample)
+                   for k, (source, rec) in enumerate(recordings)]
+        return calibrate_spilled(spilled, config, options, map_fn, ship)
+
+
+def calibrate_spilled(spilled, config: MonitorConfig, options: CalibrationOptions,
+                      map_fn=map, ship: bool = False) -> list:
+    """
+    Calibrate every joint of ``config`` from recordings already in a store.
+
+    :func:`calibrate` after its reading: ``spilled`` is each recording's
+    :class:`~.spill.Spilled`, in order (:func:`~.spill.spill`, which may run in other
+    processes of the same machine); the other parameters are :func:`calibrate`'s.
+    """
+    options.validate(config.settings.sample_rate_hz)
+    sources = ", ".join(s.source for s in spilled)
+    splits = []
+    for j in config.joints:
+        fit, held, _ = split_parts([s.parts[j.name] for s in spilled], options)
+        if ship:
+            fit, held = [p.load() for p in fit], [p.load() for p in held]
+        splits.append((fit, held))
     n = len(config.joints)
     results = map_fn(calibrate_joint, config.joints, [config.settings] * n,
-                     [f for f, _, _ in splits], [h for _, h, _ in splits], [options] * n,
+                     [f for f, _ in splits], [h for _, h in splits], [options] * n,
                      [sources] * n)
-    return [dataclasses.replace(res, resampled=tuple(notes[res.joint.name]))
+    return [dataclasses.replace(res, resampled=tuple(s.notes[res.joint.name] for s in spilled
+                                                     if s.notes[res.joint.name]))
             for res in results]
 
 

@@ -36,7 +36,7 @@ from ..core.constraints import JointDynamics, dead_zone, spring_torque
 from ..core.filters import SosFilter, settling_time_s, tustin_sos
 from ..core.params import JointParams
 from ..core.spec import params_of
-from ..io.recording import BLOCK_SAMPLES, JointRecord
+from ..io.recording import BLOCK_SAMPLES, JointRecord, block_samples
 from .block_fit import fit_blocks
 from .moments import Moments
 
@@ -196,8 +196,9 @@ class Stretch:
         """Return the samples of the stretch."""
         return self.stop - self.start
 
-    def blocks(self, samples: int = BLOCK_SAMPLES):
+    def blocks(self, samples: int | None = None):
         """Yield the stretch's signals, a dict of arrays per block of at most ``samples``."""
+        samples = block_samples(samples)
         for k in range(self.start, self.stop, samples):
             yield self.part.load(k, min(k + samples, self.stop)).signals
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 from pathlib import Path
 
 from ..analysis.identify import IdentificationError
@@ -113,15 +114,16 @@ def _record(args) -> int:
     return 0
 
 
-def _reader(args):
-    """Return a picklable function that reads a recording: by its suffix, or by ``--layout``."""
-    if not args.layout:
-        from ..io.formats import read_recording
-        return read_recording
-    import functools
+def _spill_one(path, blocks, config, folder, key, resample) -> tuple:
+    """
+    Read one recording into the store in ``folder``: ``(Spilled, the reader's notes)``.
 
-    from ..io.layouts import load_layout, read_with_layout
-    return functools.partial(read_with_layout, layout=load_layout(args.layout))
+    A task of :class:`~.parallel.Runner`, so that recordings are read in parallel.
+    """
+    from ..analysis.spill import spill
+
+    notes = []
+    return spill(path, blocks(path, notes), config, folder, key, resample), notes
 
 
 def _runner(args):
@@ -218,8 +220,8 @@ def _analyze(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from ..analysis.calibrate import (CalibrationOptions, calibrate, calibrated_parameters,
-                                      format_calibration)
+    from ..analysis.calibrate import (CalibrationOptions, calibrate_spilled,
+                                      calibrated_parameters, format_calibration)
     from ..io.param_files import dump_node_parameters
 
     out = Path(args.out)
@@ -240,11 +242,21 @@ def _calibrate(args) -> int:
         evaluation=args.evaluation,
         cusum_order=args.cusum_order, cusum_drift=args.cusum_drift, resample=args.resample)
     paths = [str(p) for p in args.recordings]
-    with _runner(args) as runner:
-        read = runner.map(_reader(args), paths, label="reading")
-        recordings = list(zip(paths, read))
-        results = calibrate(recordings, config, options,
-                            map_fn=lambda fn, *it: runner.map(fn, *it, label="joints"))
+    options.validate(config.settings.sample_rate_hz)
+    n = len(paths)
+    with _runner(args) as runner, tempfile.TemporaryDirectory(prefix="sea-calibrate-") as tmp:
+        # Each recording is read once into the store (in parallel on this machine: a
+        # cluster's workers may not see its disk), each joint calibrated from it.
+        reading = (lambda fn, *it: list(map(fn, *it))) if runner.remote else \
+            (lambda fn, *it: runner.map(fn, *it, label="reading"))
+        done = reading(_spill_one, paths, [_blocks(args)] * n, [config] * n, [tmp] * n,
+                       [f"r{k}" for k in range(n)], [args.resample] * n)
+        for _, notes in done:
+            for line in notes:
+                print(f"note: {line}")
+        results = calibrate_spilled([s for s, _ in done], config, options,
+                                    map_fn=lambda fn, *it: runner.map(fn, *it, label="joints"),
+                                    ship=runner.remote)
     table = format_calibration(results, options)
     print(table)
     new = calibrated_parameters(flat, results)
@@ -344,7 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "the monitor loads unchanged. A parameter the data cannot identify keeps "
                     "its value from --params and is marked 'kept: not identifiable' (with "
                     "--strict nothing is written instead); too little data, or a model "
-                    "that cannot explain the data, writes nothing. "
+                    "that cannot explain the data, writes nothing. Each recording is read "
+                    "once, block by block, into a temporary folder (TMPDIR; about 48 bytes "
+                    "per sample and joint), so that memory does not grow with its length. "
                     "Exits 0 on success, 2 on a bad input.")
     cal.add_argument("recordings", nargs="+", help="healthy .mcap or .csv recordings")
     cal.add_argument("--out", required=True, help="parameter file to write (joints.yaml)")
@@ -428,19 +442,21 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--cusum-drift", type=float, default=0.25,
                      help="the CUSUM's drift k: half the shift detected fastest, in SDs of "
                           "the whitened residual (default 0.25)")
-    _parallel_arguments(cal, "recordings read, then joints")
+    _parallel_arguments(cal, "recordings read, then joints", workers_read=False)
     cal.set_defaults(func=_calibrate)
     return parser
 
 
-def _parallel_arguments(parser, what: str) -> None:
+def _parallel_arguments(parser, what: str, workers_read: bool = True) -> None:
     parser.add_argument("--jobs", type=int, default=None,
                         help=f"local processes for the {what} (default: one per core; 1: "
                              f"all in this process)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help=f"run the {what} on a Dask cluster (dask.distributed) whose "
-                             f"scheduler is at ADDRESS (tcp://host:8786); its workers must "
-                             f"see the recordings' paths")
+                             f"scheduler is at ADDRESS (tcp://host:8786); " + (
+                                 "its workers must see the recordings' paths" if workers_read
+                                 else "the recordings are read here and each joint's samples "
+                                      "sent to a worker"))
 
 
 def main(argv=None) -> int:

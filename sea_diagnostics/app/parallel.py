@@ -58,6 +58,11 @@ class Runner:
                 raise ParameterError(f"--scheduler {scheduler}: cannot reach the Dask "
                                      f"scheduler: {exc}") from None
 
+    @property
+    def remote(self) -> bool:
+        """Return whether the tasks run on a Dask cluster (whose workers may not see this disk)."""
+        return self._client is not None
+
     def close(self) -> None:
         """Let go of the Dask client, if any (the cluster keeps running)."""
         if self._client is not None:

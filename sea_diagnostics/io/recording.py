@@ -18,10 +18,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["BLOCK_SAMPLES", "JointRecord", "Recording", "RecordingDamage", "RecordingError",
-           "concatenate", "numbered_rows", "reading_text"]
+           "block_samples", "concatenate", "numbered_rows", "reading_text"]
 
 BLOCK_SAMPLES = 1 << 16
 """Samples per joint the readers put in a block, about (a block's samples are kept at once)."""
+
+
+def block_samples(samples: int | None = None) -> int:
+    """Return ``samples``, or by default :data:`BLOCK_SAMPLES` (read when called)."""
+    return samples or BLOCK_SAMPLES
 
 
 class RecordingError(ValueError):
@@ -100,14 +105,16 @@ class JointRecord:
         """Return samples ``start`` to ``stop`` as a record of views (a part of this one)."""
         return self.load(start, stop)
 
-    def column(self, name: str, samples: int = BLOCK_SAMPLES):
+    def column(self, name: str, samples: int | None = None):
         """Yield one signal (``t``: the stamps) in blocks of at most ``samples`` (views)."""
         x = self.t if name == "t" else self.signals[name]
+        samples = block_samples(samples)
         for k in range(0, self.size, samples):
             yield x[k:k + samples]
 
-    def blocks(self, samples: int = BLOCK_SAMPLES):
+    def blocks(self, samples: int | None = None):
         """Yield the record as records of at most ``samples`` samples (views), in order."""
+        samples = block_samples(samples)
         for k in range(0, self.size, samples):
             yield self.load(k, k + samples)
 

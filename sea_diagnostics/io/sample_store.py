@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .recording import BLOCK_SAMPLES, JointRecord
+from .recording import JointRecord, block_samples
 
 __all__ = ["SampleStore", "StoredPart"]
 
@@ -63,17 +63,21 @@ class StoredPart:
         start = min(max(start, 0), stop)
         return StoredPart(self.folder, self.signals, self.start + start, self.start + stop)
 
-    def column(self, name: str, samples: int = BLOCK_SAMPLES):
+    def column(self, name: str, samples: int | None = None):
         """Yield one signal of the part (``t``: the stamps) in blocks of at most ``samples``."""
+        samples = block_samples(samples)
         for k in range(0, self.size, samples):
             yield self._column(name, k, min(k + samples, self.size))
 
-    def blocks(self, samples: int = BLOCK_SAMPLES):
+    def blocks(self, samples: int | None = None):
         """Yield the part as records of at most ``samples`` samples, in order."""
+        samples = block_samples(samples)
         for k in range(0, self.size, samples):
             yield self.load(k, k + samples)
 
     def _column(self, name: str, start: int, stop: int) -> np.ndarray:
+        if stop <= start:
+            return np.empty(0)
         with open(Path(self.folder) / f"{name}.f64", "rb") as f:
             f.seek((self.start + start) * _ITEM)
             return np.fromfile(f, dtype=np.float64, count=stop - start)
