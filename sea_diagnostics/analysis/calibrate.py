@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tempfile
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -49,7 +48,7 @@ from ..core.frozen import IMPLIED
 from ..core.signals import SENSORS
 from ..core.signals import UNITS as SIGNAL_UNITS
 from ..io.recording import JointRecord, Recording
-from ..io.sample_store import SampleStore
+from ..io.sample_store import SampleStore, scratch_folder
 from .analyze import RESAMPLE_MODES
 from .frozen_limits import choose_frozen
 from .spill import spill
@@ -612,7 +611,7 @@ def calibrate_joint(prior: JointParams, settings, fit_parts, heldout_parts,
     See :func:`calibrate`, which calls this once per joint (in another process, or on a Dask
     worker, when it is given a ``map``).
     """
-    with tempfile.TemporaryDirectory(prefix="sea-calibrate-") as scratch:
+    with scratch_folder() as scratch:
         return _calibrate_joint(prior, settings, [_as_part(p) for p in fit_parts],
                                 [_as_part(p) for p in heldout_parts], options, sources,
                                 SampleStore(scratch))
@@ -760,7 +759,7 @@ def calibrate(recordings, config: MonitorConfig, options: CalibrationOptions,
 
     """
     options.validate(config.settings.sample_rate_hz)
-    with tempfile.TemporaryDirectory(prefix="sea-calibrate-") as scratch:
+    with scratch_folder() as scratch:
         where = scratch if folder is None else folder
         spilled = [spill(source, [rec] if isinstance(rec, Recording) else rec, config, where,
                          f"r{k}", options.resample)

@@ -129,7 +129,7 @@ def _lagged_blocks(segments, p: int, scale: float):
             ext = np.concatenate([carry, x / scale])
             if ext.size > p:
                 yield _lagged(ext, p), ext[p:]
-            carry = ext[ext.size - p:] if p else np.empty(0)
+            carry = ext[-p:] if p else np.empty(0)  # (all of it when shorter)
 
 
 def _lagged(seg: np.ndarray, p: int) -> np.ndarray:

@@ -57,7 +57,8 @@ def spill(source: str, blocks, config: MonitorConfig, folder, key: str,
     config : MonitorConfig
         The joints to take, and the settings their grid and resampling use.
     folder : path
-        The store's folder; the joints' columns go into ``<key>-<joint>`` there.
+        The store's folder; joint ``k`` of ``config`` goes into ``<key>-j<k>`` there (a
+        joint's name may hold any character).
     key : str
         Names this recording's columns, distinct from the other recordings' in ``folder``.
     resample : str
@@ -76,13 +77,14 @@ def spill(source: str, blocks, config: MonitorConfig, folder, key: str,
                          f"{resample!r}")
     store = SampleStore(folder)
     names = [j.name for j in config.joints]
+    keys = {name: f"{key}-j{k}" for k, name in enumerate(names)}
     grids = {j.name: OnGrid(config.settings, resample, f"{source}: joint {j.name}",
                             JointMonitor(j, config.settings).inputs) for j in config.joints}
     seen = {}
 
     def put(name, ready):
         for rec in ready:
-            store.append(f"{key}-{name}", rec)
+            store.append(keys[name], rec)
     for block in blocks:
         unknown = [n for n in block.joints if n not in grids]
         if unknown:
@@ -98,7 +100,7 @@ def spill(source: str, blocks, config: MonitorConfig, folder, key: str,
         put(name, grid.finish())
         if grid.missing:
             raise RecordingError(f"{source}: joint {name} has no {', '.join(grid.missing)}")
-    parts = {name: store.part(f"{key}-{name}") if store.size(f"{key}-{name}")
-             else StoredPart(str(store.folder / f"{key}-{name}"), grids[name].signals, 0, 0)
+    parts = {name: store.part(keys[name]) if store.size(keys[name])
+             else StoredPart(str(store.folder / keys[name]), grids[name].signals, 0, 0)
              for name in names}
     return Spilled(source, parts, {name: g.note for name, g in grids.items()})

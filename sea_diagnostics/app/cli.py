@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from pathlib import Path
 
 from ..analysis.identify import IdentificationError
@@ -26,6 +25,7 @@ from ..io.package_files import PackageFileError, config_dir
 from ..io.param_files import (MONITOR_NODE, SIMULATOR_NODE, load_monitor_config,
                               load_node_parameters, load_simulation_config)
 from ..io.recording import RecordingError
+from ..io.sample_store import StoreError, scratch_folder
 from ..sim.simulation import SimulationConfig
 
 __all__ = ["build_parser", "main"]
@@ -244,7 +244,7 @@ def _calibrate(args) -> int:
     paths = [str(p) for p in args.recordings]
     options.validate(config.settings.sample_rate_hz)
     n = len(paths)
-    with _runner(args) as runner, tempfile.TemporaryDirectory(prefix="sea-calibrate-") as tmp:
+    with _runner(args) as runner, scratch_folder() as tmp:
         # Each recording is read once into the store (in parallel on this machine: a
         # cluster's workers may not see its disk), each joint calibrated from it.
         reading = (lambda fn, *it: list(map(fn, *it))) if runner.remote else \
@@ -464,7 +464,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ParameterError, RecordingError, IdentificationError,
+    except (ParameterError, RecordingError, IdentificationError, StoreError,
             PackageFileError) as exc:  # a user's mistake, or the configuration not installed
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -11,6 +11,8 @@ pass to another process, which reads it from the same folder.
 from __future__ import annotations
 
 import os
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,9 +20,28 @@ import numpy as np
 
 from .recording import JointRecord, block_samples
 
-__all__ = ["SampleStore", "StoredPart"]
+__all__ = ["SampleStore", "StoreError", "StoredPart", "scratch_folder"]
 
 _ITEM = np.dtype(np.float64).itemsize
+
+
+class StoreError(OSError):
+    """Samples that cannot be written to the store's folder: the message says where and why."""
+
+
+@contextmanager
+def scratch_folder():
+    """Yield a new temporary folder (under ``TMPDIR``), removed at the end."""
+    try:
+        folder = tempfile.TemporaryDirectory(prefix="sea-calibrate-")
+    except OSError as exc:
+        raise StoreError(f"cannot make a temporary folder for the samples in "
+                         f"{tempfile.gettempdir()}: {exc.strerror or exc} (TMPDIR chooses "
+                         f"where)") from None
+    with folder as path:
+        yield path
+
+
 _STAMPS = "t"
 
 
@@ -115,10 +136,17 @@ class SampleStore:
             raise ValueError(f"{key}: a block with signals {', '.join(rec.signals)} after "
                              f"blocks with {', '.join(signals)}")
         where = self.folder / key
-        where.mkdir(exist_ok=True)
-        for name, x in ((_STAMPS, rec.t), *rec.signals.items()):
-            with open(where / f"{name}.f64", "ab") as f:
-                np.ascontiguousarray(x, dtype=np.float64).tofile(f)
+        # the first block of a key starts its files afresh: a folder used before holds none
+        mode = "ab" if key in self._sizes else "wb"
+        try:
+            where.mkdir(exist_ok=True)
+            for name, x in ((_STAMPS, rec.t), *rec.signals.items()):
+                with open(where / f"{name}.f64", mode) as f:
+                    np.ascontiguousarray(x, dtype=np.float64).tofile(f)
+        except OSError as exc:
+            raise StoreError(f"cannot keep samples in {self.folder}: "
+                             f"{exc.strerror or exc} (about 8 bytes per sample and signal; "
+                             f"TMPDIR chooses where)") from None
         self._sizes[key] = self._sizes.get(key, 0) + rec.t.size
 
     def size(self, key: str) -> int:

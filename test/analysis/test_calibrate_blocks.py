@@ -85,10 +85,28 @@ def test_blocks_from_the_reader_give_the_calibration_of_the_whole_recording(logs
                        folder=tmp_path / "store")
     _same(whole, blocks, rel=1e-12)
     # the samples went where asked: the stamps and every signal of the joint
-    assert {p.name for p in (tmp_path / "store" / "r0-sea_joint").iterdir()} == \
+    assert {p.name for p in (tmp_path / "store" / "r0-j0").iterdir()} == \
         {"t.f64", "theta_m.f64", "theta_l.f64", "tau_sea.f64", "i_m.f64", "v_m.f64"}
     shipped = calibrate([(str(path), iter_recording(path))], _config(), options, ship=True)
     _same(whole, shipped, rel=1e-12)
+    # the same folder again, with other data: this run's samples, not the last one's
+    other = logs / "real.csv"
+    again = calibrate([(str(other), iter_recording(other))], _config(), options,
+                      folder=tmp_path / "store")
+    _same(calibrate([(str(other), read_recording(other))], _config(), options), again,
+          rel=1e-12)
+
+
+def test_calibrate_names_a_temporary_folder_it_cannot_make(logs, tmp_path, monkeypatch,
+                                                           capsys):
+    import tempfile
+
+    (tmp_path / "file").write_text("", encoding="utf-8")
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "file" / "tmp"))
+    assert main(["calibrate", str(logs / "paper.csv"), "--out", str(tmp_path / "j.yaml"),
+                 "--fix", "inductance", "--jobs", "1"]) == 2
+    assert "error: cannot make a temporary folder for the samples in" in \
+        capsys.readouterr().err
 
 
 def test_spill_names_what_does_not_fit_the_parameters(tmp_path):

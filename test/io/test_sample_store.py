@@ -51,3 +51,30 @@ def test_a_block_with_other_signals_is_refused(tmp_path):
     with pytest.raises(ValueError, match=r"j: a block with signals theta_m after blocks with "
                                          r"theta_m, tau_sea"):
         store.append("j", JointRecord(np.zeros(2), {"theta_m": np.zeros(2)}))
+
+
+def test_a_folder_used_before_holds_none_of_its_samples_for_a_new_store(tmp_path):
+    SampleStore(tmp_path).append("k", _record(3))
+    store = SampleStore(tmp_path)
+    store.append("k", _record(2, start=10))
+    store.append("k", _record(1, start=20))
+    assert np.array_equal(store.part("k").load().t, np.array([10.0, 11.0, 20.0]) * 1e-3)
+
+
+def test_a_folder_that_cannot_be_written_is_named(tmp_path, monkeypatch):
+    import tempfile
+
+    from sea_diagnostics.io.sample_store import StoreError, scratch_folder
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder", encoding="utf-8")
+    store = SampleStore(tmp_path)
+    store.folder = blocker  # (a folder that became a file after the store was made)
+    with pytest.raises(StoreError, match=r"cannot keep samples in .*file: .* \(about 8 bytes "
+                                         r"per sample and signal; TMPDIR chooses where\)"):
+        store.append("k", _record(3))
+    monkeypatch.setattr(tempfile, "tempdir", str(blocker / "tmp"))
+    with pytest.raises(StoreError, match=r"cannot make a temporary folder for the samples in "
+                                         r".*file/tmp: .*\(TMPDIR chooses where\)"):
+        with scratch_folder():
+            pass
