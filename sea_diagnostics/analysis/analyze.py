@@ -24,7 +24,8 @@ from ..io.recording import (BLOCK_SAMPLES, JointRecord, Recording, RecordingDama
 from .envelope import Envelope
 
 __all__ = ["Analysis", "ConstraintReport", "OnGrid", "RESAMPLE_MODES", "TIMING_SAMPLES", "analyze",
-           "analyze_blocks", "format_reports", "on_grid"]
+           "analyze_blocks", "block_joints", "check_every_joint", "format_reports",
+           "on_grid"]
 
 
 @dataclass
@@ -276,18 +277,10 @@ def analyze_blocks(blocks, config: MonitorConfig, source: str = "recording",
             break
         if block is None:
             break
-        unknown = [n for n in block.joints if n not in runs]
-        if unknown:
-            raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the "
-                                 f"parameters (joints: {', '.join(names)})")
-        for name, rec in block.joints.items():
-            seen.setdefault(name, None)
+        for name, rec in block_joints(block, names, source, seen):
             runs[name].feed(rec)
     if not incomplete:
-        for name in names:
-            if name not in seen:
-                raise RecordingError(f"{source}: joint {name} of the parameters is not in the "
-                                     f"recording (has: {', '.join(seen)})")
+        check_every_joint(names, seen, source)
     result = Analysis([], [], {}, {}, incomplete, {})
     for name, run in runs.items():
         run.finish()
@@ -301,6 +294,35 @@ def analyze_blocks(blocks, config: MonitorConfig, source: str = "recording",
         result.analysed[name] = (run.count, run.first_s, run.last_s)
     result.notes += notes or []
     return result
+
+
+def block_joints(block: Recording, names, source: str, seen: dict):
+    """
+    Return the joints of a recording's block, ``(name, record)``, each one of ``names``.
+
+    ``seen`` gathers every joint met, in order of first appearance.
+
+    Raises
+    ------
+    RecordingError
+        For a joint the parameters (``names``) do not describe.
+
+    """
+    unknown = [n for n in block.joints if n not in names]
+    if unknown:
+        raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the "
+                             f"parameters (joints: {', '.join(names)})")
+    for name in block.joints:
+        seen.setdefault(name, None)
+    return block.joints.items()
+
+
+def check_every_joint(names, seen, source: str) -> None:
+    """Raise :class:`RecordingError` for a joint of ``names`` the recording did not hold."""
+    for name in names:
+        if name not in seen:
+            raise RecordingError(f"{source}: joint {name} of the parameters is not in the "
+                                 f"recording (has: {', '.join(seen)})")
 
 
 TIMING_SAMPLES = 1 << 16

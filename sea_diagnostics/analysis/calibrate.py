@@ -52,12 +52,13 @@ from ..io.sample_store import SampleStore, scratch_folder
 from .analyze import RESAMPLE_MODES
 from .frozen_limits import choose_frozen
 from .spill import spill
+from .stretches import Stretch, StretchFinder, scan_part
 from .spring_fit import MAX_DEGREE, fit_spring
 from .sequential_limits import choose_cusum
 from .identify import (ALLOWED_ZERO, BACKLASH, FRICTION, RELATION_PARAMETERS, RIPPLE, SIGNED,
                        UNITS, Estimate, IdentificationError, RelationFit, StateVariableFilter,
-                       Stretch, StretchFinder, identify_dynamics, identify_electrical,
-                       identify_ripple, identify_torsional, scan_part)
+                       identify_dynamics, identify_electrical, identify_ripple,
+                       identify_torsional)
 from .moments import Lazy, blocks_of, size_of, window
 from .thresholds import (choose_scaled_threshold, choose_threshold, filtered, promise,
                          scaled_process)

@@ -17,7 +17,7 @@ from ..core.monitor import JointMonitor
 from ..core.params import MonitorConfig
 from ..io.recording import RecordingError
 from ..io.sample_store import SampleStore, StoredPart
-from .analyze import RESAMPLE_MODES, OnGrid
+from .analyze import RESAMPLE_MODES, OnGrid, block_joints, check_every_joint
 
 __all__ = ["Spilled", "spill"]
 
@@ -86,17 +86,10 @@ def spill(source: str, blocks, config: MonitorConfig, folder, key: str,
         for rec in ready:
             store.append(keys[name], rec)
     for block in blocks:
-        unknown = [n for n in block.joints if n not in grids]
-        if unknown:
-            raise RecordingError(f"{source}: joints {', '.join(unknown)} are not in the "
-                                 f"parameters (joints: {', '.join(names)})")
-        for name, rec in block.joints.items():
-            seen.setdefault(name, None)
+        for name, rec in block_joints(block, names, source, seen):
             put(name, grids[name].feed(rec))
+    check_every_joint(names, seen, source)
     for name, grid in grids.items():
-        if name not in seen:
-            raise RecordingError(f"{source}: joint {name} of the parameters is not in the "
-                                 f"recording (has: {', '.join(seen)})")
         put(name, grid.finish())
         if grid.missing:
             raise RecordingError(f"{source}: joint {name} has no {', '.join(grid.missing)}")

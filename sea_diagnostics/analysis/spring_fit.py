@@ -30,8 +30,9 @@ from scipy.optimize import minimize_scalar
 from ..core.constraints import dead_zone, spring_torque
 from ..core.params import MAX_SPRING_TERMS
 from .block_fit import RowQR, fit_blocks
-from .identify import Z95, as_stretch, filtered_blocks, filtered_size
+from .identify import Z95, filtered_blocks, filtered_size
 from .moments import Moments, select
+from .stretches import as_stretch
 
 __all__ = ["FOLDS", "MAX_DEGREE", "RANGE_MARGIN_SD", "SpringFit", "fit_spring"]
 

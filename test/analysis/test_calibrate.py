@@ -8,6 +8,7 @@ import yaml
 
 from conftest import CONFIG
 from sea_diagnostics.analysis import identify as ident
+from sea_diagnostics.analysis import stretches
 from sea_diagnostics.analysis.thresholds import choose_threshold, rice_level
 from sea_diagnostics.app.cli import main
 from sea_diagnostics.io.param_files import load_node_parameters
@@ -89,9 +90,9 @@ def test_finite_stretches_split_at_nan_and_missing_samples():
     x = np.ones((2, t.size))
     x[1, 20:25] = np.nan
     steps, _ = place_on_grid(t, fs)
-    got = ident.finite_stretches(steps, x, min_samples=10)
+    got = stretches.finite_stretches(steps, x, min_samples=10)
     assert got == [slice(0, 20), slice(25, 60), slice(60, 97)]
-    assert ident.finite_stretches(steps, x, min_samples=30) == [slice(25, 60), slice(60, 97)]
+    assert stretches.finite_stretches(steps, x, min_samples=30) == [slice(25, 60), slice(60, 97)]
 
 
 def test_torsional_identification_is_exact_on_noise_free_data_and_honours_fixed_values():

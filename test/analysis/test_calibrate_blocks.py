@@ -7,6 +7,7 @@ import pytest
 
 from conftest import CONFIG
 from sea_diagnostics.analysis import identify as ident
+from sea_diagnostics.analysis import stretches
 from sea_diagnostics.analysis.calibrate import CalibrationOptions, calibrate
 from sea_diagnostics.analysis.spill import spill
 from sea_diagnostics.app.cli import main
@@ -158,16 +159,16 @@ def test_stretches_found_block_by_block_are_those_of_the_whole_part():
     rec = JointRecord(t, {"a": x[0], "b": x[1]})
     steps, rate = place_on_grid(t, 1000.0)
     for size in (1, 13, 1000, 10 ** 6):
-        finder = ident.StretchFinder()
+        finder = stretches.StretchFinder()
         for k in range(0, t.size, size):
             finder.add(steps[k:k + size], np.isfinite(x[:, k:k + size]).all(axis=0))
-        want = [(s.start, s.stop) for s in ident.finite_stretches(steps, x, 2)]
+        want = [(s.start, s.stop) for s in stretches.finite_stretches(steps, x, 2)]
         assert finder.finish() == want
-        got_rate, found = ident.scan_part(rec, 1000.0, [("a", "b"), ("a",)])
+        got_rate, found = stretches.scan_part(rec, 1000.0, [("a", "b"), ("a",)])
         assert got_rate == pytest.approx(rate, rel=1e-12)
         assert found[("a", "b")] == want
         assert found[("a",)] == [(s.start, s.stop)
-                                 for s in ident.finite_stretches(steps, x[:1], 2)]
+                                 for s in stretches.finite_stretches(steps, x[:1], 2)]
 
 
 @pytest.mark.parametrize("at_rest", [True, False])
