@@ -95,8 +95,8 @@ SECTIONS = (
      "other random joints, false alarms and torque-bias detection with each log."),
     ("Calibration speed", "calibrate_speed.py", [], ["--minutes", "0.5"],
      "The whole `sea-diagnostics calibrate` command on an hour of 7 joints at 1 kHz, in one "
-     "process and in one per core, from one recording and from four; the target is under a "
-     "minute."),
+     "process and in one per core, from one recording and from four; the targets are under a "
+     "minute and at most 500 MB."),
     ("Realistic profile", "realistic.py", [], ["--quick"],
      "config/realistic_simulator.yaml with random trajectories, loads, payloads, warm "
      "starts and the node's stamp timing: calibrated on some joints, evaluated on 100 h of "

@@ -29,7 +29,7 @@ def test_run_all_quick_writes_every_section(tmp_path):
             ("### Calibration payoff", "| torsional stiffness K_eq"),
             ("### Spring characteristic", "| curved | characteristic | "),
             ("### Irregular logs", "| k_eq | "),
-            ("### Calibration speed", "| one recording | 1 | "),
+            ("### Calibration speed", "| one recording | this | 1 | "),
             ("### Realistic profile", "| full model, scaled (recommended) | "),
             ("### Abusive input", "| 100,000 | ")):
         assert heading in text and row in text, (heading, row)
