@@ -44,7 +44,7 @@ __all__ = ["BACKLASH", "Carried", "Estimate", "FRICTION", "IdentificationError",
            "RELATION_PARAMETERS", "RIPPLE", "RelationFit", "SIGNED", "StateVariableFilter",
            "UNITS", "Z95", "filtered_blocks", "filtered_size", "filtered_terms", "fit_relation",
            "fit_terms", "identify_dynamics", "identify_electrical", "identify_ripple",
-           "identify_torsional", "linear_fit", "starts_at_rest"]
+           "identify_torsional", "linear_fit", "settled", "starts_at_rest"]
 
 Z95 = 1.959963984540054
 """Two-sided 95 % quantile of the standard normal distribution."""
@@ -217,7 +217,7 @@ def linear_fit(y: np.ndarray, columns: dict) -> tuple:
     return dict(zip(names, coef)), cov, y - a @ coef, lag
 
 
-def filtered_blocks(stretches, svf: StateVariableFilter, terms: dict):
+def filtered_blocks(stretches, svf: StateVariableFilter, terms: dict, skips=None):
     """
     Apply the state-variable filter to each stretch, block by block.
 
@@ -232,6 +232,9 @@ def filtered_blocks(stretches, svf: StateVariableFilter, terms: dict):
     terms : dict
         Term name -> (function of a block's signals giving the term, derivative order); the
         function may be a :class:`Carried`.
+    skips : list of int, optional
+        The outputs dropped at each stretch's start, as :func:`settled` gives them (which
+        reads each stretch once more): given, for a caller that filters them many times.
 
     Yields
     ------
@@ -239,8 +242,8 @@ def filtered_blocks(stretches, svf: StateVariableFilter, terms: dict):
         Term name -> filtered samples of one block (none empty), in order.
 
     """
-    for s in map(as_stretch, stretches):
-        skip = 0 if starts_at_rest(s, svf, terms) else svf.settle_samples
+    stretches = [as_stretch(s) for s in stretches]
+    for s, skip in zip(stretches, settled(stretches, svf, terms) if skips is None else skips):
         filters = {k: svf.filter(order) for k, (_, order) in terms.items()}
         makers = {k: _fresh(make) for k, (make, _) in terms.items()}
         for b in s.blocks():
@@ -261,10 +264,16 @@ def filtered_terms(stretches, svf: StateVariableFilter, terms: dict) -> dict:
     return {k: np.concatenate(v) if v else np.empty(0) for k, v in out.items()}
 
 
+def settled(stretches, svf: StateVariableFilter, terms: dict) -> list:
+    """Return the filtered outputs dropped at each stretch's start (:func:`starts_at_rest`)."""
+    return [0 if starts_at_rest(s, svf, terms) else svf.settle_samples for s in stretches]
+
+
 def filtered_size(stretches, svf: StateVariableFilter, terms: dict) -> int:
     """Return the samples :func:`filtered_blocks` gives, without filtering."""
-    return sum(max(0, s.size - (0 if starts_at_rest(s, svf, terms) else svf.settle_samples))
-               for s in map(as_stretch, stretches))
+    stretches = [as_stretch(s) for s in stretches]
+    return sum(max(0, s.size - skip)
+               for s, skip in zip(stretches, settled(stretches, svf, terms)))
 
 
 def starts_at_rest(stretch, svf: StateVariableFilter, terms: dict) -> bool:
@@ -390,15 +399,27 @@ def fit_relation(y: np.ndarray, columns: dict, params: dict, lhs=None) -> Relati
     return fit_terms(blocks, list(columns), params)
 
 
+def _designs(stretches, svf, terms: dict, design):
+    """
+    Return ``blocks()``: ``design(f)`` of each block ``f`` of filtered ``terms``, afresh.
+
+    Whether each stretch starts at rest is judged once, for every pass of the fit.
+    """
+    stretches = [as_stretch(s) for s in stretches]
+    skips = settled(stretches, svf, terms)
+
+    def blocks():
+        return (design(f) for f in filtered_blocks(stretches, svf, terms, skips))
+    return blocks
+
+
 def _relation(stretches, svf, terms: dict, design, names, params: dict) -> RelationFit:
     """
     Fit the relation ``design`` makes of each block of filtered ``terms`` (:func:`fit_terms`).
 
     ``design(f)`` takes a dict term -> filtered block and returns ``(columns, y, lhs)``.
     """
-    def blocks():
-        return (design(f) for f in filtered_blocks(stretches, svf, terms))
-    return fit_terms(blocks, names, params)
+    return fit_terms(_designs(stretches, svf, terms, design), names, params)
 
 
 def identify_torsional(stretches, svf, fixed: dict, gear_ratio: float,
@@ -490,9 +511,8 @@ def _linear_relation(blocks, names, fixed: dict, scale: dict, kept) -> RelationF
 
 
 def _filtered_relation(stretches, svf, terms, design, names, fixed, scale, kept):
-    def blocks():
-        return (design(f) for f in filtered_blocks(stretches, svf, terms))
-    return _linear_relation(blocks, names, fixed, scale, kept)
+    return _linear_relation(_designs(stretches, svf, terms, design), names, fixed, scale,
+                            kept)
 
 
 def identify_dynamics(stretches, svf, fixed: dict, gear_ratio: float, k_sea: float,
